@@ -1,0 +1,1 @@
+"""The mrr command-line tool, graph bring-up, and experiment recording."""

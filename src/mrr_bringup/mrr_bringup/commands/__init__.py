@@ -1,0 +1,1 @@
+"""Sub-commands of the mrr tool, one module each (see mrr_bringup.cli)."""

@@ -1,0 +1,1 @@
+"""One rclpy node per MRR joint module, bridging CAN to ROS topics and services."""

@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>mrr_sim</name>
+  <version>0.1.0</version>
+  <description>Hardware stand-ins: emulated module firmware, module_sim, and the PyBullet sim of arm, cart and door.</description>
+  <maintainer email="mrr-dev@example.com">MRR developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>mrr_msgs</exec_depend>
+  <exec_depend>mrr_protocol</exec_depend>
+  <exec_depend>mrr_wrist</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

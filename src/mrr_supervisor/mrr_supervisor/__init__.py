@@ -1,0 +1,1 @@
+"""Supervisor: Pinocchio task-space force control and the door-opening task."""
