@@ -4,7 +4,11 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 ruff="$root/.venv/bin/ruff"
-if [ $# -eq 0 ]; then set -- "$root/src" "$root/urdf" "$root/test" "$root/tools" "$root/conftest.py"; fi
+if [ $# -eq 0 ]; then
+  for path in src urdf test tools conftest.py; do
+    if [ -e "$root/$path" ]; then set -- "$@" "$root/$path"; fi
+  done
+fi
 status=0
 "$ruff" check --config "$root/pyproject.toml" "$@" || status=1
 "$ruff" format --check --config "$root/pyproject.toml" "$@" || status=1

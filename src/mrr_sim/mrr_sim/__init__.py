@@ -1,1 +1,1 @@
-"""Hardware stand-ins: emulated module firmware, module_sim, and the PyBullet sim of arm, cart and door."""
+"""Hardware stand-ins: emulated module firmware, module_sim, and the PyBullet arm/cart/door sim."""
