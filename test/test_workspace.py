@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -89,3 +90,34 @@ def test_lint_gate_accepts_well_formatted_code(tmp_path: Path) -> None:
         [str(ROOT / "tools" / "lint.sh"), str(good)], capture_output=True, text=True, check=False
     )
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_setup_names_missing_build_tools(tmp_path: Path) -> None:
+    # A PATH holding only python3.11: setup must say which tools are missing, without a traceback.
+    bindir = tmp_path / "bin"
+    bindir.mkdir()
+    (bindir / "python3.11").symlink_to(sys.executable)
+    env = {"PATH": str(bindir), "HOME": str(tmp_path)}
+    result = subprocess.run(
+        [str(bindir / "python3.11"), str(ROOT / "tools" / "setup_env.py")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    assert "missing build tools: cmake, gcc, g++, make" in result.stderr
+
+
+def test_setup_is_a_no_op_when_up_to_date() -> None:
+    result = subprocess.run(
+        ["python3.11", str(ROOT / "tools" / "setup_env.py")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "building" not in result.stdout and "installing" not in result.stdout
