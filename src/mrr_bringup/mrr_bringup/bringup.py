@@ -1,0 +1,252 @@
+"""Bring up a graph of node processes from a YAML description, as ``ros2 launch`` would.
+
+The graph file lists processes; each names a package and executable (resolved through the ament
+index like ``ros2 run``), and optionally a node name, namespace, ROS parameter files and
+parameters, and extra arguments::
+
+    processes:
+      - name: shoulder                  # log prefix and default node name
+        package: mrr_joint_driver
+        executable: joint_driver
+        namespace: /mrr                 # optional
+        params_files: [joint_drivers.yaml]   # relative to the graph file's directory
+        parameters: {node_id: 2}        # optional, passed as -p name:=value
+        arguments: []                   # optional, before --ros-args
+
+Every executable is resolved before anything starts, so a typo fails fast. Output of every
+process is prefixed with its name. Ctrl-C (or SIGTERM) stops all processes cleanly; if one
+process exits on its own, the rest are stopped and the one that ended is named.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+from mrr_bringup.ament_run import resolve_executable
+from mrr_bringup.exceptions import MrrError
+
+
+class GraphConfigError(MrrError):
+    """The graph file is missing or malformed; the message names the entry and field."""
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One process of the graph."""
+
+    name: str
+    package: str
+    executable: str
+    namespace: str = ""
+    params_files: tuple[Path, ...] = ()
+    parameters: tuple[tuple[str, Any], ...] = ()
+    arguments: tuple[str, ...] = ()
+    remappings: tuple[tuple[str, str], ...] = ()
+
+    def command(self, executable_path: str) -> list[str]:
+        """The argv that starts this process."""
+        ros_args = ["-r", f"__node:={self.name}"]
+        if self.namespace:
+            ros_args += ["-r", f"__ns:={self.namespace}"]
+        for src, dst in self.remappings:
+            ros_args += ["-r", f"{src}:={dst}"]
+        for path in self.params_files:
+            ros_args += ["--params-file", str(path)]
+        for key, value in self.parameters:
+            ros_args += ["-p", f"{key}:={_param_text(value)}"]
+        return [executable_path, *self.arguments, "--ros-args", *ros_args]
+
+
+def _param_text(value: Any) -> str:
+    """A parameter value as the command line's YAML syntax wants it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, dict)):
+        return json.dumps(value)
+    return str(value)
+
+
+def load_graph(path: Path) -> list[ProcessSpec]:
+    """Read and validate a graph file.
+
+    Raises:
+        GraphConfigError: the file is missing, is not YAML, or an entry is malformed.
+    """
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError as exc:
+        raise GraphConfigError(f"graph file not found: {path}") from exc
+    except yaml.YAMLError as exc:
+        raise GraphConfigError(f"{path} is not valid YAML: {exc}") from exc
+    entries = data.get("processes") if isinstance(data, dict) else None
+    if not isinstance(entries, list) or not entries:
+        raise GraphConfigError(f"{path}: expected a non-empty list under 'processes'")
+    specs: list[ProcessSpec] = []
+    for index, entry in enumerate(entries):
+        where = f"{path}: processes[{index}]"
+        if not isinstance(entry, dict):
+            raise GraphConfigError(f"{where} must be a mapping")
+        unknown = set(entry) - {
+            "name", "package", "executable", "namespace", "params_files", "parameters",
+            "arguments", "remappings",
+        }  # fmt: skip
+        if unknown:
+            raise GraphConfigError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}")
+        for key in ("package", "executable"):
+            if not isinstance(entry.get(key), str) or not entry[key]:
+                raise GraphConfigError(f"{where}: '{key}' must be a non-empty string")
+        params_files = []
+        for item in entry.get("params_files", []):
+            file = (path.parent / item).resolve()
+            if not file.is_file():
+                raise GraphConfigError(f"{where}: params file not found: {file}")
+            params_files.append(file)
+        specs.append(
+            ProcessSpec(
+                name=str(entry.get("name", entry["executable"])),
+                package=entry["package"],
+                executable=entry["executable"],
+                namespace=str(entry.get("namespace", "")),
+                params_files=tuple(params_files),
+                parameters=tuple(dict(entry.get("parameters", {})).items()),
+                arguments=tuple(str(a) for a in entry.get("arguments", [])),
+                remappings=tuple(dict(entry.get("remappings", {})).items()),
+            )
+        )
+    names = [spec.name for spec in specs]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise GraphConfigError(f"{path}: duplicate process names: {', '.join(duplicates)}")
+    return specs
+
+
+@dataclass
+class _Running:
+    spec: ProcessSpec
+    popen: subprocess.Popen
+    reader: threading.Thread
+
+
+@dataclass
+class GraphResult:
+    """How a bring-up ended."""
+
+    exit_codes: dict[str, int | None]
+    first_to_exit: str | None = None
+    interrupted: bool = False
+
+    @property
+    def ok(self) -> bool:
+        """True when the user stopped a healthy graph."""
+        return self.interrupted and self.first_to_exit is None
+
+
+@dataclass
+class Graph:
+    """A running graph of processes."""
+
+    specs: list[ProcessSpec]
+    log_dir: Path | None = None
+    out: IO[str] = field(default_factory=lambda: sys.stdout)
+    stop_timeout: float = 10.0
+    _running: list[_Running] = field(default_factory=list)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def start(self) -> None:
+        """Resolve every executable, then start all processes in order."""
+        resolved = [
+            (spec, resolve_executable(spec.package, spec.executable)) for spec in self.specs
+        ]
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        for spec, path in resolved:
+            popen = subprocess.Popen(
+                spec.command(path),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # our own Ctrl-C handling forwards SIGINT in order
+                env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0"),
+            )
+            reader = threading.Thread(target=self._pump, args=(spec.name, popen), daemon=True)
+            reader.start()
+            self._running.append(_Running(spec, popen, reader))
+
+    def _pump(self, name: str, popen: subprocess.Popen) -> None:
+        log = (self.log_dir / f"{name}.log").open("w") if self.log_dir else None
+        assert popen.stdout is not None
+        for raw in popen.stdout:
+            line = raw.decode(errors="replace").rstrip("\n")
+            with self._lock:
+                print(f"[{name}] {line}", file=self.out, flush=True)
+            if log:
+                log.write(line + "\n")
+                log.flush()
+        if log:
+            log.close()
+
+    def first_exited(self) -> str | None:
+        """Name of a process that has ended, if any."""
+        for run in self._running:
+            if run.popen.poll() is not None:
+                return run.spec.name
+        return None
+
+    def stop(self) -> dict[str, int | None]:
+        """SIGINT all (reverse start order), SIGKILL what is left after the timeout."""
+        for run in reversed(self._running):
+            if run.popen.poll() is None:
+                os.killpg(run.popen.pid, signal.SIGINT)
+        deadline = time.monotonic() + self.stop_timeout
+        for run in self._running:
+            try:
+                run.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(run.popen.pid, signal.SIGKILL)
+                run.popen.wait()
+            run.reader.join(timeout=2.0)
+        return {run.spec.name: run.popen.returncode for run in self._running}
+
+    def run(
+        self, until: threading.Event | None = None, duration: float | None = None
+    ) -> GraphResult:
+        """Start, supervise until interrupted, a process exits, ``until`` is set or time is up."""
+        interrupted = threading.Event()
+        previous = {
+            sig: signal.signal(sig, lambda *_: interrupted.set())
+            for sig in (signal.SIGINT, signal.SIGTERM)
+        }
+        ended_by: str | None = None
+        try:
+            self.start()
+            deadline = None if duration is None else time.monotonic() + duration
+            while not interrupted.is_set() and not (until and until.is_set()):
+                ended_by = self.first_exited()
+                if ended_by is not None:
+                    break
+                if deadline is not None and time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+        finally:
+            codes = self.stop()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        if ended_by is not None:
+            with self._lock:
+                print(
+                    f"[bringup] process '{ended_by}' exited with code {codes[ended_by]}; "
+                    "stopped the rest",
+                    file=self.out,
+                    flush=True,
+                )
+        return GraphResult(codes, ended_by, interrupted.is_set())

@@ -1,0 +1,139 @@
+"""Bring-up: graph-file validation (pure) and supervision of real processes."""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from mrr_bringup.bringup import Graph, GraphConfigError, ProcessSpec, load_graph
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "graph.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("processes: []", "non-empty list under 'processes'"),
+        ("processes: [3]", "processes[0] must be a mapping"),
+        ("processes:\n  - {package: a}", "'executable' must be a non-empty string"),
+        ("processes:\n  - {package: a, executable: b, colour: red}", "unknown field(s) colour"),
+        (
+            "processes:\n  - {package: a, executable: b}\n  - {package: c, executable: b}",
+            "duplicate process names: b",
+        ),
+        ("processes:\n  - {package: a, executable: b, params_files: [nope.yaml]}", "not found"),
+        ("processes: [unclosed", "not valid YAML"),
+    ],
+)
+def test_malformed_graph_files_are_explained(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(GraphConfigError, match=None) as info:
+        load_graph(_write(tmp_path, text))
+    assert message in str(info.value)
+
+
+def test_missing_graph_file_is_explained(tmp_path: Path) -> None:
+    with pytest.raises(GraphConfigError, match="graph file not found"):
+        load_graph(tmp_path / "absent.yaml")
+
+
+def test_command_line_carries_name_namespace_params_and_files(tmp_path: Path) -> None:
+    params = tmp_path / "p.yaml"
+    params.write_text("{}")
+    specs = load_graph(
+        _write(
+            tmp_path,
+            "processes:\n"
+            "  - name: shoulder\n    package: mrr_joint_driver\n    executable: joint_driver\n"
+            "    namespace: /mrr\n    params_files: [p.yaml]\n"
+            "    parameters: {node_id: 2, enabled: true, gains: [1.0, 2.0]}\n",
+        )
+    )
+    assert specs[0].command("/x/joint_driver") == [
+        "/x/joint_driver", "--ros-args", "-r", "__node:=shoulder", "-r", "__ns:=/mrr",
+        "--params-file", str(params.resolve()),
+        "-p", "node_id:=2", "-p", "enabled:=true", "-p", "gains:=[1.0, 2.0]",
+    ]  # fmt: skip
+
+
+def _peer(name: str, timeout: float) -> ProcessSpec:
+    return ProcessSpec(
+        name=name,
+        package="mrr_bringup",
+        executable="selftest_peer",
+        arguments=("server", "--timeout", str(timeout)),
+    )
+
+
+@pytest.mark.graph
+def test_when_one_process_dies_the_rest_are_stopped_and_it_is_named(tmp_path: Path) -> None:
+    out = io.StringIO()
+    graph = Graph([_peer("long", 60), _peer("short", 1)], log_dir=tmp_path, out=out)
+    started = time.monotonic()
+    result = graph.run(duration=30)
+    assert result.first_to_exit == "short"
+    assert result.exit_codes["short"] == 1  # the server gives up without a client
+    assert result.exit_codes["long"] is not None  # stopped, not left running
+    assert time.monotonic() - started < 25
+    text = out.getvalue()
+    assert "[bringup] process 'short' exited with code 1; stopped the rest" in text
+    assert "[short] selftest server: no peer answered" in text
+    assert (tmp_path / "short.log").read_text().startswith("selftest server")
+
+
+@pytest.mark.graph
+def test_ctrl_c_stops_the_whole_graph_cleanly(tmp_path: Path) -> None:
+    config = _write(
+        tmp_path,
+        "processes:\n"
+        "  - {name: a, package: mrr_bringup, executable: selftest_peer, arguments: [server]}\n"
+        "  - {name: b, package: mrr_bringup, executable: selftest_peer, arguments: [server]}\n",
+    )
+    env = dict(os.environ, MRR_SKIP_SETUP="1")
+    proc = subprocess.Popen(
+        [
+            str(ROOT / "mrr"),
+            "bringup",
+            "--config",
+            str(config),
+            "--log-dir",
+            str(tmp_path / "logs"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
+    try:
+        time.sleep(3.0)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)
+        output, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, output
+    assert "Traceback" not in output
+    assert sorted(p.name for p in (tmp_path / "logs").iterdir()) == ["a.log", "b.log"]
+
+
+def test_bringup_reports_an_unknown_executable_before_starting_anything(tmp_path: Path) -> None:
+    config = _write(tmp_path, "processes:\n  - {package: mrr_bringup, executable: nope}\n")
+    env = dict(os.environ, MRR_SKIP_SETUP="1")
+    result = subprocess.run(
+        [str(ROOT / "mrr"), "bringup", "--config", str(config)],
+        capture_output=True, text=True, env=env, timeout=30, check=False,
+    )  # fmt: skip
+    assert result.returncode == 1
+    assert "has no executable 'nope'" in result.stderr
+    assert "Traceback" not in result.stderr
