@@ -185,6 +185,7 @@ def build_workspace(python: Path, force: bool, quiet: bool) -> None:
         ],
         "colcon build (see log/latest_build for details)",
         env=env,
+        quiet=quiet,
     )
     BUILD_STAMP.write_text(want + "\n")
     say(f"workspace built in {time.monotonic() - started:.0f} s", quiet)

@@ -11,6 +11,7 @@
   <exec_depend>mrr_msgs</exec_depend>
   <exec_depend>mrr_protocol</exec_depend>
   <exec_depend>mrr_wrist</exec_depend>
+  <exec_depend>mrr_joint_driver</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
