@@ -1,0 +1,485 @@
+"""The door task: stage machine, door-angle estimate, strategies and aborts.
+
+The end-to-end tests run the task against a kinematic stand-in for the sim and the drivers
+(:class:`KinematicDoorPlant`): modules switch modes after a delay, POSITION joints reach their
+setpoints, and once the knob is grasped the arm is carried by the door (the closed chain is
+solved by IK on the true door, which the task never sees). How far the door turns per cycle
+depends on what the strategy commands: the force law's wrench against the pivot friction,
+the multimode ACTIVE joint's setpoint, or the position baseline's commanded tool heading.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mrr_supervisor.door_task import (
+    MULTIMODE_DEFAULT_ACTIVE_JOINT,
+    TRANSITIONS,
+    CartMoveRequest,
+    DoorAngleEstimator,
+    DoorGoal,
+    DoorTask,
+    DoorTaskConfig,
+    GraspRequest,
+    JointMode,
+    JointReading,
+    ModeRequest,
+    ReleaseRequest,
+    Stage,
+    Strategy,
+    TaskOutput,
+    cart_move_to_restore,
+    check_transition,
+    stage_modes,
+    vertical_rotation_angle,
+)
+from mrr_supervisor.exceptions import ConfigError, IllegalTransition
+from mrr_supervisor.force_control import estimate_tool_wrench
+from mrr_supervisor.ik import IkOptions, offset_along_tool, solve_ik
+from mrr_supervisor.model import ArmModel
+
+READY = np.array([0.0, -1.0, 0.7, 0.0, 0.3, 0.0])
+DT = 0.02  # s; the tests step the task at 50 Hz to stay fast
+
+
+def rz(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def knob_pose() -> np.ndarray:
+    """The thesis's placement (App. B): knob 0.734 m ahead of the waist axis, 1.01 m high."""
+    g = np.eye(4)
+    g[:3, 3] = [0.0, 0.734, 1.010]
+    return g
+
+
+@pytest.fixture(scope="module")
+def arm(thesis_urdf: str) -> ArmModel:
+    return ArmModel(thesis_urdf)
+
+
+class KinematicDoorPlant:
+    """Kinematic stand-in for sim + drivers (see the module docstring)."""
+
+    def __init__(
+        self,
+        model: ArmModel,
+        task: DoorTask,
+        *,
+        radius: float = 0.8,
+        friction: float = 18.0,
+        hinge_side: int = -1,
+        mode_delay: float = 0.04,
+    ) -> None:
+        self.model = model
+        self.task = task
+        self.radius = radius
+        self.friction = friction
+        self.opening = hinge_side  # rotation sense about +z that opens the door
+        self.base = np.eye(4)  # mrr_base in the world (the world is the initial base frame)
+        self.knob0 = knob_pose()
+        self.pivot = self.knob0[:3, 3] + hinge_side * radius * self.knob0[:3, 0]
+        self.door = 0.0
+        start = offset_along_tool(self.knob0, -0.25)
+        self.q = solve_ik(model, start, READY).q
+        self.modes = dict.fromkeys(model.joint_names, JointMode.POSITION)
+        self.mode_delay = mode_delay
+        self.scheduled: list[tuple[float, str, JointMode]] = []
+        self.grasped = False
+        self.faults: dict[str, int] = {}
+        self.frozen_stamps: dict[str, float] = {}
+        self.ignore_modes: set[str] = set()
+        self.refuse_grasp = False
+        self.mismatch = 0.0  # largest commanded-vs-true knob distance while grasped, m
+        self.history: list[tuple[Stage, float, float]] = []  # (stage, true, estimate)
+        self.requests: list[object] = []
+
+    def knob_in_base(self, angle: float) -> np.ndarray:
+        turn = np.eye(4)
+        turn[:3, :3] = rz(self.opening * angle)
+        turn[:3, 3] = self.pivot - turn[:3, :3] @ self.pivot
+        return np.linalg.inv(self.base) @ turn @ self.knob0
+
+    def readings(self, now: float) -> dict[str, JointReading]:
+        out = {}
+        for i, name in enumerate(self.model.joint_names):
+            out[name] = JointReading(
+                position=float(self.q[i]),
+                velocity=0.0,
+                torque=0.0,
+                mode=self.modes[name],
+                stamp=self.frozen_stamps.get(name, now),
+                fault_code=self.faults.get(name, 0),
+                fault_message="injected by the test" if name in self.faults else "",
+            )
+        return out
+
+    def follow_door(self, previous: float | None = None) -> None:
+        """Carry the arm with the door; a door the arm cannot follow (a joint at its limit)
+        is blocked by the arm: it stays at ``previous``."""
+        result = solve_ik(self.model, self.knob_in_base(self.door), self.q, IkOptions(restarts=0))
+        if result.success or previous is None:
+            self.q = result.q
+        else:
+            self.door = previous
+
+    def apply(self, now: float, out: TaskOutput) -> None:
+        task = self.task
+        # The task's estimate is from this cycle's readings, i.e. the door before this step.
+        self.history.append((task.stage, self.door, task.door_angle))
+        for request in out.requests:
+            self.requests.append(request)
+            if isinstance(request, ModeRequest):
+                task.on_mode_result(request.joint, True, "ok")
+                if request.joint not in self.ignore_modes:
+                    self.scheduled.append((now + self.mode_delay, request.joint, request.mode))
+            elif isinstance(request, GraspRequest):
+                distance = np.linalg.norm(
+                    self.model.tool_pose(self.q)[:3, 3] - self.knob_in_base(self.door)[:3, 3]
+                )
+                if self.refuse_grasp or distance > 0.01:
+                    task.on_grasp_result(False, f"knob is {distance * 1e3:.0f} mm away")
+                else:
+                    self.grasped = True
+                    task.on_grasp_result(True, "grasped")
+            elif isinstance(request, ReleaseRequest):
+                self.grasped = False
+                task.on_release_result(True, "released")
+            elif isinstance(request, CartMoveRequest):
+                move = np.eye(4)
+                move[:3, :3] = rz(request.dyaw)
+                move[:3, 3] = [request.dx, request.dy, 0.0]
+                self.base = self.base @ move
+                self.follow_door()
+                task.on_cart_move_result(True, "moved")
+        due = [s for s in self.scheduled if s[0] <= now]
+        self.scheduled = [s for s in self.scheduled if s[0] > now]
+        for _, joint, mode in due:
+            self.modes[joint] = mode
+        commands = out.commands
+        if not self.grasped:
+            for i, name in enumerate(self.model.joint_names):
+                if commands[name].mode is JointMode.POSITION and self.modes[name] is (
+                    JointMode.POSITION
+                ):
+                    self.q[i] = commands[name].setpoint
+        elif task.stage is Stage.PULL:
+            self._open_door(commands)
+
+    def _open_door(self, commands: dict) -> None:
+        names = self.model.joint_names
+        # A module acts on a command only if it was meant for the mode the module is in.
+        modes = [
+            self.modes[n] if commands[n].mode is self.modes[n] else JointMode.OFF for n in names
+        ]
+        strategy = self.task.goal.strategy
+        if strategy is Strategy.FORCE and all(m is JointMode.TORQUE for m in modes):
+            tau = np.array([commands[n].setpoint + commands[n].feedforward for n in names])
+            wrench = estimate_tool_wrench(self.model.evaluate(self.q), tau)
+            pull = -wrench[1]
+            rate = 0.05 * max(0.0, pull * self.radius - self.friction)  # rad/s per N·m
+            previous = self.door
+            self.door += rate * DT
+            self.follow_door(previous)
+        elif strategy is Strategy.MULTIMODE:
+            a = self.model.joint_index(self.task.active_joint)
+            if commands[names[a]].mode is not JointMode.POSITION:
+                return
+            want = commands[names[a]].setpoint
+            for _ in range(20):  # the passive chain lets the door turn until joint a is there
+                trial = self.door + math.radians(0.1)
+                r = solve_ik(self.model, self.knob_in_base(trial), self.q, IkOptions(restarts=0))
+                if not r.success or abs(r.q[a] - want) >= abs(self.q[a] - want):
+                    break
+                self.door, self.q = trial, r.q
+        elif strategy is Strategy.POSITION and all(m is JointMode.POSITION for m in modes):
+            q_cmd = np.array([commands[n].setpoint for n in names])
+            commanded = self.model.tool_pose(q_cmd)
+            grasp = self.knob_in_base(0.0)
+            turned = vertical_rotation_angle(commanded[:3, :3] @ grasp[:3, :3].T)
+            previous = self.door
+            self.door = max(self.door, self.opening * turned)
+            self.follow_door(previous)
+            true_knob = self.knob_in_base(self.door)[:3, 3]
+            self.mismatch = max(self.mismatch, float(np.linalg.norm(commanded[:3, 3] - true_knob)))
+
+
+def run(task: DoorTask, plant: KinematicDoorPlant, max_time: float = 120.0, hook=None) -> list:
+    now = 0.0
+    stages = [task.stage]
+    out = None
+    while now < max_time:
+        out = task.step(now, plant.readings(now))
+        if hook is not None:
+            hook(now, task, plant)
+        plant.apply(now, out)
+        if task.stage is not stages[-1]:
+            stages.append(task.stage)
+        if out.result is not None and task.stage in (Stage.DONE, Stage.ABORTED):
+            break
+        now += DT
+    return stages
+
+
+# ------------------------------------------------------------------------ the stage table
+def test_transition_table() -> None:
+    check_transition(Stage.APPROACH, Stage.GRASP)
+    check_transition(Stage.PULL, Stage.REPOSITION)
+    check_transition(Stage.REPOSITION, Stage.PULL)
+    with pytest.raises(IllegalTransition, match="approach -> pull") as err:
+        check_transition(Stage.APPROACH, Stage.PULL)
+    assert "grasp" in str(err.value) and err.value.source == "approach"
+    with pytest.raises(IllegalTransition, match="terminal"):
+        check_transition(Stage.DONE, Stage.APPROACH)
+    for stage, targets in TRANSITIONS.items():
+        if stage not in (Stage.DONE, Stage.ABORTED):
+            assert Stage.ABORTED in targets  # every live stage can abort
+        else:
+            assert not targets
+
+
+def test_modes_per_strategy_and_stage(arm: ArmModel) -> None:
+    names = arm.joint_names
+    assert MULTIMODE_DEFAULT_ACTIVE_JOINT == "shoulder"
+    for strategy in Strategy:
+        for stage in (Stage.APPROACH, Stage.GRASP, Stage.RELEASE, Stage.DONE, Stage.ABORTED):
+            assert set(stage_modes(strategy, stage, names, "shoulder").values()) == {
+                JointMode.POSITION
+            }
+        assert set(stage_modes(strategy, Stage.REPOSITION, names, "").values()) == {
+            JointMode.PASSIVE
+        }
+    assert set(stage_modes(Strategy.FORCE, Stage.PULL, names, "").values()) == {JointMode.TORQUE}
+    assert set(stage_modes(Strategy.POSITION, Stage.PULL, names, "").values()) == {
+        JointMode.POSITION
+    }
+    multimode = stage_modes(Strategy.MULTIMODE, Stage.PULL, names, "shoulder")
+    assert multimode.pop("shoulder") is JointMode.POSITION
+    assert set(multimode.values()) == {JointMode.PASSIVE}
+
+
+# ------------------------------------------------------------------ door angle, cart moves
+@settings(max_examples=60, deadline=None)
+@given(
+    radius=st.floats(0.3, 1.5),
+    angle=st.floats(0.0, 1.4),
+    sense=st.sampled_from([1, -1]),
+    heading=st.floats(-math.pi, math.pi),
+    pitch=st.floats(-0.5, 0.5),
+)
+def test_door_angle_from_the_tool_pose_alone(
+    radius: float, angle: float, sense: int, heading: float, pitch: float
+) -> None:
+    """Any radius, any pivot, any grasp orientation: the estimate is the door's rotation."""
+    R0 = rz(heading) @ np.array(
+        [[1, 0, 0], [0, math.cos(pitch), -math.sin(pitch)], [0, math.sin(pitch), math.cos(pitch)]]
+    )
+    estimator = DoorAngleEstimator()
+    estimator.reference(R0, 0.0)
+    for k in range(1, 11):
+        estimate = estimator.update(rz(sense * angle * k / 10) @ R0)
+    assert estimate == pytest.approx(angle, abs=1e-9)
+    if angle > math.radians(1.0):
+        assert estimator.opening_sign == sense
+    del radius  # the estimate has no radius to use: that is the point
+
+
+def test_door_angle_is_held_across_a_re_reference() -> None:
+    estimator = DoorAngleEstimator(opening_sign=-1)
+    estimator.reference(np.eye(3), 0.0)
+    assert estimator.update(rz(-0.2)) == pytest.approx(0.2)
+    # The cart turns by 0.1 rad while the door stands still: re-reference, then continue.
+    estimator.reference(rz(-0.2 - 0.1))
+    assert estimator.update(rz(-0.2 - 0.1 - 0.05)) == pytest.approx(0.25)
+
+
+@settings(max_examples=40, deadline=None)
+@given(x=st.floats(-1, 1), y=st.floats(-1, 1), yaw=st.floats(-1, 1), door=st.floats(0, 0.6))
+def test_cart_move_restores_the_grasp_posture(x: float, y: float, yaw: float, door: float) -> None:
+    grasp = knob_pose()
+    grasp[:3, :3] = rz(yaw)
+    grasp[:3, 3] += [x, y, 0.0]
+    pivot = np.array([x - 0.8, y + 0.3, 0.0])
+    turn = np.eye(4)
+    turn[:3, :3] = rz(-door)
+    turn[:3, 3] = pivot - turn[:3, :3] @ pivot
+    now = turn @ grasp
+    dx, dy, dyaw = cart_move_to_restore(grasp, now)
+    move = np.eye(4)
+    move[:3, :3] = rz(dyaw)
+    move[:3, 3] = [dx, dy, 0.0]
+    np.testing.assert_allclose(np.linalg.inv(move) @ now, grasp, atol=1e-9)
+
+
+# ------------------------------------------------------------------------- end to end
+@pytest.mark.parametrize("radius", [0.6, 0.8, 1.0])
+def test_force_strategy_opens_doors_of_any_radius(arm: ArmModel, radius: float) -> None:
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal)  # the same configuration for every radius
+    plant = KinematicDoorPlant(arm, task, radius=radius)
+    stages = run(task, plant)
+    assert task.result is not None and task.result.success, task.result
+    assert stages[:3] == [Stage.APPROACH, Stage.GRASP, Stage.PULL]
+    assert stages[-3:] == [Stage.PULL, Stage.RELEASE, Stage.DONE]
+    middle = stages[3:-2]
+    repositions = middle.count(Stage.REPOSITION)
+    assert repositions >= 1  # 30 deg is more than the wrist's +-30 deg yaw allows at once
+    assert middle == [Stage.REPOSITION, Stage.PULL] * repositions
+    assert goal.target_angle <= plant.door < goal.target_angle + math.radians(2)
+    assert task.result.angle_reached == pytest.approx(plant.door, abs=math.radians(0.2))
+    errors = [abs(true - est) for stage, true, est in plant.history if stage is Stage.PULL]
+    assert max(errors) < math.radians(0.5)
+    assert np.all(plant.q >= arm.lower_limits - 1e-9)
+    assert np.all(plant.q <= arm.upper_limits + 1e-9)
+    # One request per actual mode change: into each pull, each reposition and the release.
+    mode_requests = [r for r in plant.requests if isinstance(r, ModeRequest)]
+    assert len(mode_requests) == (2 + 2 * repositions) * arm.dof
+
+
+def test_force_strategy_commands_the_pull_wrench_and_gravity(arm: ArmModel) -> None:
+    """In steady pulling every module is in TORQUE with setpoint J_b^T F_b (the plant's joints
+    do not move, so no damping) and feed-forward g(q), F_b = [0, -F, 0, 0, 0, 0]."""
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal)
+    plant = KinematicDoorPlant(arm, task)
+    checked = 0
+    now = 0.0
+    while now < 60.0 and task.result is None:
+        readings = plant.readings(now)
+        out = task.step(now, readings)
+        in_torque = all(m is JointMode.TORQUE for m in out.feedback.joint_modes)
+        ramped = np.allclose(out.feedback.wrench_command, [0, -40.0, 0, 0, 0, 0])
+        if out.feedback.stage is Stage.PULL and in_torque and ramped:
+            q = np.array([readings[n].position for n in arm.joint_names])
+            expected = arm.body_jacobian(q).T @ np.array([0, -40.0, 0, 0, 0, 0])
+            setpoints = np.array([out.commands[n].setpoint for n in arm.joint_names])
+            feedforward = np.array([out.commands[n].feedforward for n in arm.joint_names])
+            np.testing.assert_allclose(setpoints, expected, atol=1e-9)
+            np.testing.assert_allclose(feedforward, arm.gravity(q), atol=1e-9)
+            checked += 1
+        plant.apply(now, out)
+        now += DT
+    assert task.result is not None and task.result.success
+    assert checked > 5
+
+
+def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:
+    goal = DoorGoal(knob_pose=knob_pose(), strategy=Strategy.MULTIMODE)
+    task = DoorTask(arm, goal)
+    plant = KinematicDoorPlant(arm, task)
+    modes_in_pull = set()
+
+    def hook(now, task, plant):
+        if task.stage is Stage.PULL:
+            modes_in_pull.add(tuple(plant.modes[n] for n in arm.joint_names))
+
+    run(task, plant, hook=hook)
+    assert task.result is not None and task.result.success, task.result
+    assert task.active_joint == "shoulder"
+    expected = tuple(
+        JointMode.POSITION if n == "shoulder" else JointMode.PASSIVE for n in arm.joint_names
+    )
+    assert expected in modes_in_pull
+    assert plant.door >= goal.target_angle
+
+
+def test_position_baseline_needs_the_right_radius(arm: ArmModel) -> None:
+    mismatch = {}
+    for estimate in (0.8, 0.88):
+        goal = DoorGoal(knob_pose=knob_pose(), strategy=Strategy.POSITION, radius_estimate=estimate)
+        task = DoorTask(arm, goal)
+        plant = KinematicDoorPlant(arm, task, radius=0.8)
+        run(task, plant)
+        assert task.result is not None and task.result.success, task.result
+        mismatch[estimate] = plant.mismatch
+    assert mismatch[0.8] < 2e-3  # the arc it tracks is the door's
+    assert mismatch[0.88] > 5 * max(mismatch[0.8], 1e-3)  # a 10 % error fights the door
+
+
+# ---------------------------------------------------------------------------- aborts
+def _inject(condition, action):
+    def hook(now, task, plant):
+        if condition(now, task, plant):
+            action(now, task, plant)
+
+    return hook
+
+
+def test_module_fault_aborts_and_holds(arm: ArmModel) -> None:
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal)
+    plant = KinematicDoorPlant(arm, task)
+    hook = _inject(
+        lambda now, t, p: t.stage is Stage.PULL and t.door_angle > math.radians(5),
+        lambda now, t, p: p.faults.setdefault("elbow", 3),
+    )
+    stages = run(task, plant, hook=hook)
+    assert stages[-1] is Stage.ABORTED
+    result = task.result
+    assert result is not None and not result.success
+    assert result.failed_module == "elbow"
+    assert "over torque" in result.message and "elbow" in result.message
+    out = task.step(1e3, plant.readings(1e3))
+    assert np.all(out.feedback.wrench_command == 0.0)
+    for cmd in out.commands.values():
+        assert cmd.mode in (JointMode.POSITION, JointMode.TORQUE)
+        if cmd.mode is JointMode.TORQUE:
+            assert cmd.setpoint == 0.0  # stop pulling, carry gravity only, until in POSITION
+    wanted = {r.joint for r in plant.requests[-arm.dof :] if isinstance(r, ModeRequest)}
+    assert wanted == set(arm.joint_names)
+
+
+def test_stale_state_aborts_naming_the_module(arm: ArmModel) -> None:
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal)
+    plant = KinematicDoorPlant(arm, task)
+    hook = _inject(
+        lambda now, t, p: t.stage is Stage.PULL and "wrist_pitch" not in p.frozen_stamps,
+        lambda now, t, p: p.frozen_stamps.__setitem__("wrist_pitch", now),
+    )
+    run(task, plant, hook=hook)
+    assert task.result is not None and task.result.failed_module == "wrist_pitch"
+    assert "stale" in task.result.message
+
+
+def test_unreachable_knob_aborts_in_the_approach(arm: ArmModel) -> None:
+    far = knob_pose()
+    far[:3, 3] = [0.0, 2.5, 1.0]
+    task = DoorTask(arm, DoorGoal(knob_pose=far))
+    plant = KinematicDoorPlant(arm, task)
+    stages = run(task, plant, max_time=1.0)
+    assert stages == [Stage.APPROACH, Stage.ABORTED]
+    assert "out of reach" in task.result.message
+
+
+def test_refused_grasp_and_mode_timeout_abort(arm: ArmModel) -> None:
+    task = DoorTask(arm, DoorGoal(knob_pose=knob_pose()))
+    plant = KinematicDoorPlant(arm, task)
+    plant.refuse_grasp = True
+    assert run(task, plant)[-1] is Stage.ABORTED
+    assert task.result.message.startswith("grasp failed")
+
+    task = DoorTask(arm, DoorGoal(knob_pose=knob_pose()))
+    plant = KinematicDoorPlant(arm, task)
+    plant.ignore_modes = {"waist"}
+    run(task, plant)
+    assert task.result.failed_module == "waist"
+    assert "did not switch to TORQUE" in task.result.message
+
+
+def test_goal_validation(arm: ArmModel) -> None:
+    with pytest.raises(ConfigError, match="radius_estimate"):
+        DoorTask(arm, DoorGoal(knob_pose=knob_pose(), strategy=Strategy.POSITION))
+    with pytest.raises(ConfigError, match="target_angle"):
+        DoorTask(arm, DoorGoal(knob_pose=knob_pose(), target_angle=math.radians(100)))
+    with pytest.raises(ConfigError, match="pull_force"):
+        DoorTask(arm, DoorGoal(knob_pose=knob_pose(), pull_force=0.0))
+    with pytest.raises(ConfigError, match="active_joint"):
+        DoorTask(arm, DoorGoal(knob_pose=knob_pose(), active_joint="elbow"))
+    with pytest.raises(ConfigError, match="hinge_side"):
+        DoorTask(arm, DoorGoal(knob_pose=knob_pose()), DoorTaskConfig(hinge_side=0))

@@ -1,0 +1,159 @@
+"""The force law tau = J_b^T F_b + g - D q_dot against independent computations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mrr_supervisor.exceptions import ConfigError, DimensionError
+from mrr_supervisor.force_control import (
+    WRENCH_ORDER,
+    ForceController,
+    default_damping,
+    door_pull_wrench,
+    estimate_tool_wrench,
+)
+from mrr_supervisor.model import ArmModel
+
+from mrr_supervisor import thesis_kinematics as tk
+
+DESCRIPTIONS = ["thesis_urdf", "synthetic_urdf"]
+
+
+@pytest.fixture(params=DESCRIPTIONS)
+def arm(request: pytest.FixtureRequest) -> ArmModel:
+    return ArmModel(request.getfixturevalue(request.param))
+
+
+def configurations(model: ArmModel, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    lo = np.maximum(model.lower_limits, -np.pi)
+    hi = np.minimum(model.upper_limits, np.pi)
+    return rng.uniform(lo, hi, size=(n, model.dof))
+
+
+def virtual_work_torques(model: ArmModel, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """tau_i = F_b . (body displacement of the tool per unit q_i), by central differences of
+    the forward kinematics alone: the principle of virtual work, no Jacobian involved."""
+    h = 1e-6
+    g_inv = tk.inverse_transform(model.tool_pose(q))
+    tau = np.zeros(model.dof)
+    for i in range(model.dof):
+        dq = np.zeros(model.dof)
+        dq[i] = h
+        d_plus = pin.log6(pin.SE3(g_inv @ model.tool_pose(q + dq))).vector
+        d_minus = pin.log6(pin.SE3(g_inv @ model.tool_pose(q - dq))).vector
+        tau[i] = wrench @ ((d_plus - d_minus) / (2 * h))
+    return tau
+
+
+def test_wrench_order_is_force_then_moment() -> None:
+    assert WRENCH_ORDER[:3] == ("force.x", "force.y", "force.z")
+    F = pin.Force(np.array([1.0, 2, 3, 4, 5, 6]))
+    np.testing.assert_array_equal(F.linear, [1, 2, 3])  # Pinocchio agrees
+    np.testing.assert_array_equal(door_pull_wrench(30.0), [0, -30.0, 0, 0, 0, 0])
+
+
+def test_wrench_term_is_virtual_work(arm: ArmModel) -> None:
+    controller = ForceController(arm, damping=0.0, torque_limits=np.full(arm.dof, 1e9))
+    rng = np.random.default_rng(11)
+    for q in configurations(arm, 15, seed=12):
+        F = rng.normal(size=6) * [20, 20, 20, 2, 2, 2]
+        terms = controller.compute(q, np.zeros(arm.dof), F)
+        np.testing.assert_allclose(terms.wrench, virtual_work_torques(arm, q, F), atol=1e-6)
+
+
+def test_wrench_term_is_the_thesis_route_5_4_5_5_with_the_transpose(arm: ArmModel) -> None:
+    """tau = J_s^T F_s with F_s = Ad_{g^-1}^T F_b (thesis J_s from the PoE); elbow2.m's
+    Ad_{g^-1} F_b (no transpose, DIGEST erratum 3) gives different torques."""
+    controller = ForceController(arm, damping=0.0, torque_limits=np.full(arm.dof, 1e9))
+    F_b = door_pull_wrench(40.0)
+    for q in configurations(arm, 10, seed=13):
+        g = arm.tool_pose(q)
+        Ad_inv = tk.adjoint(tk.inverse_transform(g))
+        J_s = tk.spatial_jacobian_poe(q)
+        tau_thesis = J_s.T @ (Ad_inv.T @ F_b)
+        np.testing.assert_allclose(
+            controller.compute(q, np.zeros(6), F_b).wrench, tau_thesis, atol=1e-9
+        )
+        tau_matlab = J_s.T @ (Ad_inv @ F_b)
+        assert np.max(np.abs(tau_matlab - tau_thesis)) > 1.0
+
+
+def test_gravity_and_damping_terms(arm: ArmModel) -> None:
+    D = np.array([3.0, 2.0, 1.0, 0.5, 0.4, 0.1])
+    controller = ForceController(arm, damping=D, torque_limits=np.full(arm.dof, 1e9))
+    rng = np.random.default_rng(14)
+    for q in configurations(arm, 5, seed=15):
+        qdot = rng.normal(size=arm.dof)
+        terms = controller.compute(q, qdot, np.zeros(6))
+        np.testing.assert_allclose(terms.gravity, arm.gravity(q))
+        np.testing.assert_allclose(terms.damping, -D * qdot)
+        np.testing.assert_allclose(terms.tau, arm.gravity(q) - D * qdot)
+        assert terms.task_scale == 1.0 and not terms.saturated.any()
+
+
+def test_pull_moves_a_free_tool_toward_the_wrist(arm: ArmModel) -> None:
+    """Sign check of the pull: the torques J_b^T F_b on a free arm accelerate the grasp point
+    toward the wrist centre (the robot), a = J_b M^-1 J_b^T F_b."""
+    controller = ForceController(arm, damping=0.0)
+    for q in configurations(arm, 10, seed=16):
+        sample = arm.evaluate(q)
+        tau = controller.compute(q, np.zeros(arm.dof), door_pull_wrench(30.0)).wrench
+        accel_tool = sample.body_jacobian @ np.linalg.solve(arm.mass_matrix(q), tau)
+        toward_wrist_tool = sample.tool_pose[:3, :3].T @ (
+            sample.wrist_pose[:3, 3] - sample.tool_pose[:3, 3]
+        )
+        assert accel_tool[:3] @ toward_wrist_tool > 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    scale=st.floats(0.1, 50.0),
+    direction=st.lists(st.floats(-1, 1), min_size=6, max_size=6),
+    seed=st.integers(0, 10_000),
+)
+def test_limits_keep_the_wrench_direction(
+    synthetic_urdf: str, scale: float, direction: list[float], seed: int
+) -> None:
+    arm = ArmModel(synthetic_urdf)
+    limits = np.array([30.0, 40.0, 25.0, 5.0, 5.0, 3.0])
+    controller = ForceController(arm, damping=0.0, torque_limits=limits)
+    q = configurations(arm, 1, seed)[0]
+    F = np.asarray(direction) * scale * np.array([10, 10, 10, 1, 1, 1])
+    terms = controller.compute(q, np.zeros(6), F)
+    assert np.all(np.abs(terms.tau) <= limits + 1e-9)
+    if np.all(np.abs(terms.gravity) <= limits):
+        task = terms.tau - terms.gravity
+        np.testing.assert_allclose(task, terms.task_scale * terms.wrench, atol=1e-9)
+        if terms.task_scale < 1.0:
+            assert terms.saturated.any()
+        else:
+            np.testing.assert_allclose(terms.tau, terms.unlimited, atol=1e-12)
+
+
+def test_wrench_estimate_inverts_the_law(arm: ArmModel) -> None:
+    controller = ForceController(arm, damping=0.0, torque_limits=np.full(arm.dof, 1e9))
+    rng = np.random.default_rng(17)
+    q = np.array([0.2, -0.6, 1.1, 0.3, -0.3, 0.4])
+    sample = arm.evaluate(q)
+    F = rng.normal(size=6) * 10
+    tau = controller.compute(q, np.zeros(6), F, sample=sample).tau
+    np.testing.assert_allclose(estimate_tool_wrench(sample, tau), F, atol=1e-8)
+
+
+def test_default_damping_and_bad_configuration(arm: ArmModel) -> None:
+    q = np.zeros(arm.dof)
+    D = default_damping(arm, q, time_constant=0.5)
+    np.testing.assert_allclose(D, np.diag(arm.mass_matrix(q)) / 0.5)
+    assert np.all(D > 0)
+    controller = ForceController(arm, damping={"shoulder": 2.0})
+    assert controller.damping[1] == 2.0 and controller.damping[0] == 0.0
+    with pytest.raises(ConfigError, match=">= 0"):
+        ForceController(arm, damping=-1.0)
+    with pytest.raises(DimensionError):
+        ForceController(arm, damping=1.0, torque_limits=[1.0, 2.0])
+    with pytest.raises(ConfigError, match="pull force"):
+        door_pull_wrench(-3.0)
