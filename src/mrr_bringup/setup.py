@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             "mrr_cli = mrr_bringup.cli:main",
             "selftest_peer = mrr_bringup.selftest_peer:main",
+            "recorder = mrr_bringup.recorder_node:main",
         ],
     },
 )

@@ -1,0 +1,647 @@
+"""Writing rosbag2-compatible MCAP bags from serialized (CDR) messages, and recovering them.
+
+The core of the recorder node, with no rclpy: :class:`BagWriter` takes CDR bytes exactly as they
+came off the wire and writes a bag directory the way ``ros2 bag record -s mcap`` (Jazzy) does::
+
+    <bag>/metadata.yaml          rosbag2 BagMetadata, version 9
+    <bag>/<bag>_0.mcap           profile "ros2"; schemas "ros2msg"; channels "cdr" with
+    <bag>/<bag>_1.mcap ...       offered_qos_profiles + topic_type_hash; a "rosbag2" metadata
+                                 record; summary with statistics, chunk and message indexes
+
+**What a SIGKILL can lose.** Messages are collected in an in-memory chunk. A chunk is written to
+the file (one ``write`` system call per record, no user-space buffering) when it exceeds
+``chunk_size`` bytes, and :meth:`BagWriter.flush` (called by the node every ``flush_period``)
+writes the open chunk early. Whatever reached the kernel survives the death of the process, so a
+SIGKILL loses at most the messages of the one open chunk: fewer than ``chunk_size`` bytes plus one
+message, and no more than ``flush_period`` seconds of data (a power cut can lose more: there is no
+``fsync``). The file then has no summary; :func:`recover_bag` rewrites every complete chunk into a
+finalised file and regenerates metadata.yaml (what ``ros2 bag reindex`` does for rosbag2).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import struct
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+
+import mcap
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+from mrr_bringup.exceptions import MrrError
+from mrr_bringup.rosbag2_schema import (
+    BagMetadata,
+    FileRecord,
+    MessageDefinitionSource,
+    QosProfile,
+    TopicRecord,
+    parse_qos_profiles,
+    serialize_qos_profiles,
+)
+
+#: Default chunk size, bytes: the one rosbag2's MCAP plugin uses (mcap C++ default, 768 KiB).
+DEFAULT_CHUNK_SIZE = 768 * 1024
+#: Library string in the MCAP header.
+LIBRARY = f"mrr_bringup recorder 0.1.0; mcap-python {mcap.__version__}"
+_COMPRESSION = {
+    "none": CompressionType.NONE,
+    "lz4": CompressionType.LZ4,
+    "zstd": CompressionType.ZSTD,
+}
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+class BagError(MrrError):
+    """A bag cannot be written or read as asked."""
+
+
+class _WriteThroughFile:
+    """A file sink with no user-space buffer: each ``write`` is handed to the kernel at once.
+
+    The mcap Writer collects a whole record before writing it, so this costs one system call per
+    record outside chunks (a few per chunk) and nothing per message.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self._pos = 0
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        view = memoryview(data)
+        while view:
+            n = os.write(self._fd, view)
+            view = view[n:]
+        self._pos += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        """Nothing to do: nothing is buffered here."""
+
+    def close(self) -> None:
+        os.close(self._fd)
+
+
+@dataclass
+class _OpenFile:
+    path: Path
+    sink: _WriteThroughFile
+    writer: Writer
+    record: FileRecord
+    schema_ids: dict[str, int] = field(default_factory=dict)
+    channel_ids: dict[str, int] = field(default_factory=dict)
+    first_ns: int | None = None
+    last_ns: int = 0
+    pending_bytes: int = 0  # message bytes in the open chunk, not yet in the file
+
+
+class BagWriter:
+    """Write a rosbag2 (MCAP storage) bag directory from CDR-serialized messages.
+
+    Args:
+        bag_dir: the bag directory to create (must not exist, or be empty).
+        chunk_size: close a chunk once it holds more than this many bytes.
+        compression: chunk compression, ``none`` (rosbag2's default), ``lz4`` or ``zstd``.
+        max_file_bytes: start a new file once the current one reaches this size (0: never).
+        max_file_duration_ns: start a new file once its messages span this long, ns (0: never).
+        ros_distro: written into the metadata (default: ``$ROS_DISTRO`` or ``jazzy``).
+        definitions: source of the schema texts (default: the ament index).
+        custom_data: ``custom_data`` of metadata.yaml.
+
+    Raises:
+        BagError: the directory exists and is not empty, or an option is invalid.
+    """
+
+    def __init__(
+        self,
+        bag_dir: Path,
+        *,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        compression: str = "none",
+        max_file_bytes: int = 0,
+        max_file_duration_ns: int = 0,
+        ros_distro: str | None = None,
+        definitions: MessageDefinitionSource | None = None,
+        custom_data: Mapping[str, str] | None = None,
+    ) -> None:
+        if compression not in _COMPRESSION:
+            raise BagError(
+                f"compression '{compression}' unknown; use one of {sorted(_COMPRESSION)}"
+            )
+        if chunk_size <= 0 or max_file_bytes < 0 or max_file_duration_ns < 0:
+            raise BagError("chunk_size must be > 0, split limits >= 0")
+        self.bag_dir = Path(bag_dir)
+        if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
+            raise BagError(f"bag directory '{self.bag_dir}' exists and is not empty")
+        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        self.chunk_size = chunk_size
+        self.compression = compression
+        self.max_file_bytes = max_file_bytes
+        self.max_file_duration_ns = max_file_duration_ns
+        self.ros_distro = ros_distro or os.environ.get("ROS_DISTRO") or "jazzy"
+        self.definitions = definitions or MessageDefinitionSource()
+        self.custom_data = dict(custom_data or {})
+        self._topics: dict[str, TopicRecord] = {}
+        self._schemas: dict[str, tuple[str, str]] = {}
+        self._files: list[FileRecord] = []
+        self._first_ns: int | None = None
+        self._last_ns = 0
+        self._file: _OpenFile | None = None
+        self._closed = False
+        self._open_next_file()
+
+    # -- properties -----------------------------------------------------------------------------
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far, all files."""
+        return sum(t.message_count for t in self._topics.values())
+
+    @property
+    def topics(self) -> dict[str, TopicRecord]:
+        """Topics added so far, by name (with their message counts)."""
+        return dict(self._topics)
+
+    @property
+    def current_file(self) -> Path:
+        """The file being written."""
+        assert self._file is not None
+        return self._file.path
+
+    @property
+    def files(self) -> list[Path]:
+        """Every file of the bag so far, in order."""
+        return [self.bag_dir / f.path for f in self._files]
+
+    def current_file_bytes(self) -> int:
+        """Size of the current file once its open chunk is written (approximately), bytes."""
+        assert self._file is not None
+        return self._file.sink.tell() + self._file.pending_bytes
+
+    # -- writing --------------------------------------------------------------------------------
+
+    def add_topic(
+        self,
+        name: str,
+        type_name: str,
+        offered_qos: Sequence[QosProfile],
+        type_hash: str = "",
+    ) -> None:
+        """Declare a topic (rosbag2's ``create_topic``): its schema and channel go into the file.
+
+        Args:
+            name: fully qualified topic name.
+            type_name: ``pkg/msg/Type``.
+            offered_qos: the QoS profiles its publishers offer (from graph discovery).
+            type_hash: ``RIHS01_...`` type description hash, as discovery reports it.
+
+        Raises:
+            BagError: the topic exists with another type, or the writer is closed.
+            DefinitionNotFound: no interface file for the type.
+        """
+        self._check_open()
+        if name in self._topics:
+            if self._topics[name].type != type_name:
+                raise BagError(
+                    f"topic '{name}' is already recorded as {self._topics[name].type}, "
+                    f"not {type_name}"
+                )
+            return
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self.definitions.full_text(type_name)
+        self._topics[name] = TopicRecord(
+            name=name,
+            type=type_name,
+            offered_qos_profiles=list(offered_qos),
+            type_description_hash=type_hash,
+        )
+        self._register(self._topics[name])
+
+    def write(
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        sequence: int = 0,
+    ) -> None:
+        """Append one CDR-serialized message as it is.
+
+        Args:
+            topic: a topic declared with :meth:`add_topic`.
+            data: the serialized message (CDR with its encapsulation header).
+            log_time_ns: the message's time in the bag, ns since the epoch (or sim time).
+            publish_time_ns: the publisher's send time, ns (default: ``log_time_ns``).
+            sequence: publisher's sequence number, 0 if unknown.
+
+        Raises:
+            BagError: unknown topic, or the writer is closed.
+        """
+        self._check_open()
+        record = self._topics.get(topic)
+        if record is None:
+            raise BagError(f"topic '{topic}' was not added to the bag")
+        f = self._file
+        assert f is not None
+        if (
+            self.max_file_duration_ns
+            and f.first_ns is not None
+            and log_time_ns - f.first_ns >= self.max_file_duration_ns
+        ):
+            self.split()
+            f = self._file
+            assert f is not None
+        f.writer.add_message(
+            channel_id=f.channel_ids[topic],
+            log_time=log_time_ns,
+            data=data,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+            sequence=sequence,
+        )
+        f.pending_bytes += len(data) + 31  # message record overhead
+        if f.pending_bytes > self.chunk_size:
+            f.pending_bytes = 0  # the writer has just closed the chunk
+        record.message_count += 1
+        f.record.message_count += 1
+        f.first_ns = log_time_ns if f.first_ns is None else min(f.first_ns, log_time_ns)
+        f.last_ns = max(f.last_ns, log_time_ns)
+        self._first_ns = log_time_ns if self._first_ns is None else min(self._first_ns, log_time_ns)
+        self._last_ns = max(self._last_ns, log_time_ns)
+        if self.max_file_bytes and self.current_file_bytes() >= self.max_file_bytes:
+            self.split()
+
+    def flush(self) -> None:
+        """Write the open chunk to the file now (bounds what a crash can lose)."""
+        self._check_open()
+        assert self._file is not None
+        self._file.writer.flush()
+        self._file.pending_bytes = 0
+
+    def split(self) -> Path:
+        """Finish the current file and continue in a new one; returns the new file's path."""
+        self._check_open()
+        self._finish_file()
+        self._open_next_file()
+        self.write_metadata()
+        return self.current_file
+
+    def close(self) -> BagMetadata:
+        """Finish the file (summary, indexes) and write metadata.yaml; idempotent."""
+        if not self._closed:
+            self._finish_file()
+            self._closed = True
+            self.write_metadata()
+        return self.metadata()
+
+    def metadata(self) -> BagMetadata:
+        """The bag's metadata as it stands."""
+        first = self._first_ns or 0
+        return BagMetadata(
+            topics=[
+                TopicRecord(
+                    name=t.name,
+                    type=t.type,
+                    offered_qos_profiles=list(t.offered_qos_profiles),
+                    type_description_hash=t.type_description_hash,
+                    message_count=t.message_count,
+                )
+                for t in self._topics.values()
+            ],
+            files=[FileRecord(**vars(f)) for f in self._files],
+            starting_time_ns=first,
+            duration_ns=max(0, self._last_ns - first) if self._first_ns is not None else 0,
+            message_count=self.message_count,
+            ros_distro=self.ros_distro,
+            custom_data=dict(self.custom_data),
+        )
+
+    def write_metadata(self) -> Path:
+        """(Re)write metadata.yaml atomically; returns its path."""
+        path = self.bag_dir / "metadata.yaml"
+        tmp = path.with_suffix(".yaml.tmp")
+        tmp.write_text(self.metadata().metadata_yaml(), encoding="utf-8")
+        tmp.replace(path)
+        return path
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- internals ------------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BagError(f"bag '{self.bag_dir}' is closed")
+
+    def _open_next_file(self) -> None:
+        name = f"{self.bag_dir.name}_{len(self._files)}.mcap"
+        path = self.bag_dir / name
+        sink = _WriteThroughFile(path)
+        writer = Writer(
+            sink,  # type: ignore[arg-type]  # any object with write/tell/flush
+            chunk_size=self.chunk_size,
+            compression=_COMPRESSION[self.compression],
+        )
+        writer.start(profile="ros2", library=LIBRARY)
+        record = FileRecord(path=name)
+        self._files.append(record)
+        self._file = _OpenFile(path=path, sink=sink, writer=writer, record=record)
+        for topic in self._topics.values():
+            self._register(topic)
+
+    def _register(self, topic: TopicRecord) -> None:
+        f = self._file
+        assert f is not None
+        if topic.type not in f.schema_ids:
+            encoding, text = self._schemas[topic.type]
+            f.schema_ids[topic.type] = f.writer.register_schema(
+                name=topic.type, encoding=encoding, data=text.encode("utf-8")
+            )
+        f.channel_ids[topic.name] = f.writer.register_channel(
+            topic=topic.name,
+            message_encoding="cdr",
+            schema_id=f.schema_ids[topic.type],
+            metadata={
+                "offered_qos_profiles": serialize_qos_profiles(topic.offered_qos_profiles),
+                "topic_type_hash": topic.type_description_hash,
+            },
+        )
+
+    def _finish_file(self) -> None:
+        f = self._file
+        assert f is not None
+        if f.first_ns is not None:
+            f.record.starting_time_ns = f.first_ns
+            f.record.duration_ns = f.last_ns - f.first_ns
+        f.writer.add_metadata("rosbag2", {"serialized_metadata": self.metadata().serialized()})
+        f.writer.finish()
+        f.sink.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Topic selection
+
+
+def is_hidden_topic(name: str) -> bool:
+    """True for a hidden topic: one of its name tokens starts with ``_`` (ROS 2 convention)."""
+    return any(token.startswith("_") for token in name.split("/") if token)
+
+
+@dataclass(frozen=True)
+class TopicSelector:
+    """Which topics to record: a list, a regex, or all (rosbag2's rules).
+
+    Attributes:
+        topics: exact topic names (fully qualified).
+        regex: a Python regular expression a whole topic name must match ("" for none).
+        all_topics: record every topic.
+        exclude_regex: topics matching this are never recorded ("" for none).
+        include_hidden: with ``all_topics`` or ``regex``, also record hidden topics (an explicit
+            name in ``topics`` is always recorded).
+    """
+
+    topics: tuple[str, ...] = ()
+    regex: str = ""
+    all_topics: bool = False
+    exclude_regex: str = ""
+    include_hidden: bool = False
+
+    def __post_init__(self) -> None:
+        for pattern in (self.regex, self.exclude_regex):
+            try:
+                re.compile(pattern)
+            except re.error as exc:
+                raise BagError(f"invalid topic regex '{pattern}': {exc}") from exc
+        if not (self.topics or self.regex or self.all_topics):
+            raise BagError("nothing to record: give topic names, a regex, or all")
+
+    def matches(self, name: str) -> bool:
+        """True if topic ``name`` is to be recorded."""
+        if self.exclude_regex and re.fullmatch(self.exclude_regex, name):
+            return False
+        if name in self.topics:
+            return True
+        if is_hidden_topic(name) and not self.include_hidden:
+            return False
+        return self.all_topics or bool(self.regex and re.fullmatch(self.regex, name))
+
+
+# ---------------------------------------------------------------------------------------------
+# Crash recovery
+
+
+@dataclass
+class RecoveryReport:
+    """What :func:`recover_file` found in a file that was not finalised.
+
+    Attributes:
+        path: the recovered (now finalised) file.
+        messages: messages recovered.
+        chunks: complete chunks recovered.
+        discarded_bytes: bytes after the last complete record (the chunk being written, if any).
+        original: where the unfinalised file was kept.
+    """
+
+    path: Path
+    messages: int
+    chunks: int
+    discarded_bytes: int
+    original: Path
+
+
+def is_finalised(path: Path) -> bool:
+    """True if the MCAP file ends with a footer and the closing magic (a clean close)."""
+    size = path.stat().st_size
+    if size < len(_MAGIC) * 2 + 29:
+        return False
+    with path.open("rb") as f:
+        f.seek(size - len(_MAGIC) - 29)
+        tail = f.read()
+    return tail[-len(_MAGIC) :] == _MAGIC and tail[0] == 0x02  # footer opcode
+
+
+def _complete_records(path: Path) -> tuple[list[object], int]:
+    """Records of the file up to the last complete, CRC-valid one; and the bytes left over."""
+    records: list[object] = []
+    good_end = len(_MAGIC)
+    data = path.read_bytes()
+    pos = len(_MAGIC)
+    if data[:pos] != _MAGIC:
+        raise BagError(f"'{path}' is not an MCAP file")
+    while pos + 9 <= len(data):
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        end = pos + 9 + length
+        if end > len(data):
+            break  # the record being written when the process died
+        try:
+            reader = StreamReader(BytesIO(data[pos:end]), skip_magic=True, emit_chunks=True)
+            rec = next(iter(reader.records))
+            if isinstance(rec, Chunk):
+                records.extend(breakup_chunk(rec, validate_crc=True))
+            records.append(rec)
+        except (McapError, StopIteration, struct.error, ValueError, zlib.error, RuntimeError):
+            break
+        pos = end
+        good_end = end
+        if opcode == 0x02:  # footer: the file was finalised after all
+            break
+    return records, len(data) - good_end
+
+
+def recover_file(path: Path) -> RecoveryReport:
+    """Rewrite an unfinalised MCAP file with every complete chunk; keep the original aside.
+
+    The original is renamed to ``<name>.mcap.unfinalised``; the new file has the same name, the
+    same header, schemas, channels and metadata records, and a summary.
+
+    Raises:
+        BagError: the file is not MCAP.
+    """
+    path = Path(path)
+    records, discarded = _complete_records(path)
+    original = path.with_name(path.name + ".unfinalised")
+    shutil.move(path, original)
+    header = next((r for r in records if isinstance(r, Header)), None)
+    sink = _WriteThroughFile(path)
+    writer = Writer(sink)  # type: ignore[arg-type]
+    writer.start(
+        profile=header.profile if header else "ros2",
+        library=header.library if header else LIBRARY,
+    )
+    schema_map: dict[int, int] = {}
+    channel_map: dict[int, int] = {}
+    messages = chunks = 0
+    for rec in records:
+        if isinstance(rec, Schema) and rec.id not in schema_map:
+            schema_map[rec.id] = writer.register_schema(rec.name, rec.encoding, rec.data)
+        elif isinstance(rec, Channel) and rec.id not in channel_map:
+            channel_map[rec.id] = writer.register_channel(
+                rec.topic, rec.message_encoding, schema_map.get(rec.schema_id, 0), rec.metadata
+            )
+        elif isinstance(rec, Message) and rec.channel_id in channel_map:
+            writer.add_message(
+                channel_map[rec.channel_id], rec.log_time, rec.data, rec.publish_time, rec.sequence
+            )
+            messages += 1
+        elif isinstance(rec, Metadata):
+            writer.add_metadata(rec.name, rec.metadata)
+        elif isinstance(rec, Chunk):
+            chunks += 1
+        elif isinstance(rec, Footer):
+            break
+    writer.finish()
+    sink.close()
+    return RecoveryReport(path, messages, chunks, discarded, original)
+
+
+def metadata_from_files(bag_dir: Path, files: Sequence[Path]) -> BagMetadata:
+    """Rebuild metadata.yaml's content from the finalised files themselves."""
+    from mcap.reader import make_reader
+
+    topics: dict[str, TopicRecord] = {}
+    records: list[FileRecord] = []
+    first: int | None = None
+    last = 0
+    distro = ""
+    for path in files:
+        with path.open("rb") as f:
+            summary = make_reader(f).get_summary()
+        if summary is None or summary.statistics is None:
+            raise BagError(f"'{path}' has no summary; recover it first")
+        stats = summary.statistics
+        for cid, channel in summary.channels.items():
+            schema = summary.schemas.get(channel.schema_id)
+            t = topics.setdefault(
+                channel.topic,
+                TopicRecord(
+                    name=channel.topic,
+                    type=schema.name if schema else "",
+                    serialization_format=channel.message_encoding,
+                    offered_qos_profiles=parse_qos_profiles(
+                        channel.metadata.get("offered_qos_profiles", "")
+                    ),
+                    type_description_hash=channel.metadata.get("topic_type_hash", ""),
+                ),
+            )
+            t.message_count += stats.channel_message_counts.get(cid, 0)
+        for meta in summary.metadata_indexes:
+            if meta.name == "rosbag2" and not distro:
+                distro = _distro_of(path, meta.offset)
+        records.append(
+            FileRecord(
+                path=path.name,
+                starting_time_ns=stats.message_start_time if stats.message_count else 0,
+                duration_ns=(stats.message_end_time - stats.message_start_time)
+                if stats.message_count
+                else 0,
+                message_count=stats.message_count,
+            )
+        )
+        if stats.message_count:
+            first = (
+                stats.message_start_time if first is None else min(first, stats.message_start_time)
+            )
+            last = max(last, stats.message_end_time)
+    return BagMetadata(
+        topics=list(topics.values()),
+        files=records,
+        starting_time_ns=first or 0,
+        duration_ns=(last - first) if first is not None else 0,
+        message_count=sum(r.message_count for r in records),
+        ros_distro=distro or os.environ.get("ROS_DISTRO") or "jazzy",
+    )
+
+
+def _distro_of(path: Path, offset: int) -> str:
+    import yaml
+
+    with path.open("rb") as f:
+        f.seek(offset)
+        rec = next(iter(StreamReader(f, skip_magic=True).records))
+    if isinstance(rec, Metadata) and "serialized_metadata" in rec.metadata:
+        try:
+            return str(yaml.safe_load(rec.metadata["serialized_metadata"]).get("ros_distro", ""))
+        except (yaml.YAMLError, AttributeError):
+            return ""
+    return ""
+
+
+def bag_files(bag_dir: Path) -> list[Path]:
+    """The ``<name>_<n>.mcap`` files of a bag directory, in index order."""
+
+    def index(p: Path) -> tuple[int, str]:
+        stem = p.stem.rsplit("_", 1)
+        return (int(stem[1]) if len(stem) == 2 and stem[1].isdigit() else 1 << 30, p.name)
+
+    return sorted((p for p in Path(bag_dir).glob("*.mcap")), key=index)
+
+
+def recover_bag(bag_dir: Path) -> tuple[list[RecoveryReport], BagMetadata]:
+    """Finalise every unfinalised file of a bag directory and regenerate metadata.yaml.
+
+    Returns:
+        One report per file that needed recovery, and the new metadata.
+
+    Raises:
+        BagError: no MCAP file in the directory, or a file is not MCAP.
+    """
+    bag_dir = Path(bag_dir)
+    files = bag_files(bag_dir)
+    if not files:
+        raise BagError(f"no .mcap files in '{bag_dir}'")
+    reports = [recover_file(p) for p in files if not is_finalised(p)]
+    meta = metadata_from_files(bag_dir, files)
+    (bag_dir / "metadata.yaml").write_text(meta.metadata_yaml(), encoding="utf-8")
+    return reports, meta

@@ -1,0 +1,343 @@
+"""The recorder node: record topics into rosbag2-compatible MCAP bags (``ros2 bag record -s mcap``).
+
+Thin wiring around :class:`mrr_bringup.recorder.BagWriter`. Topics (a list, a regex or all) are
+re-resolved every ``discovery_period`` from the graph; each is subscribed with ``raw=True`` and a
+QoS adapted to what its publishers offer, and the CDR bytes go into the bag as they are.
+
+Services (``std_srvs/srv/Trigger``): ``~/start`` opens a new bag, ``~/stop`` finalises it (the node
+keeps running), ``~/split`` continues in a new file of the same bag. Parameters: ``recording``
+(the same start/stop), ``max_bag_size`` / ``max_bag_duration`` (automatic splits), and the
+options below. SIGINT and SIGTERM finalise the bag.
+
+Message time: the publisher's send time (DDS source timestamp) when the middleware gives it,
+else the receive time; under ``use_sim_time`` the node's (sim) clock at reception. The send
+time is also written as the MCAP publish time.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from std_srvs.srv import Trigger
+
+from mrr_bringup.exceptions import MrrError
+from mrr_bringup.recorder import DEFAULT_CHUNK_SIZE, BagError, BagWriter, TopicSelector
+from mrr_bringup.rosbag2_schema import QosProfile, adapt_request_to_offers
+
+_RELIABILITY = {
+    "reliable": ReliabilityPolicy.RELIABLE,
+    "best_effort": ReliabilityPolicy.BEST_EFFORT,
+}
+_DURABILITY = {
+    "volatile": DurabilityPolicy.VOLATILE,
+    "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+}
+
+
+def qos_from_rclpy(profile: QoSProfile) -> QosProfile:
+    """The rosbag2 form of an rclpy QoS profile (e.g. a publisher's offered QoS)."""
+    return QosProfile(
+        history=profile.history.name.lower(),
+        depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(),
+        deadline_ns=int(profile.deadline.nanoseconds),
+        lifespan_ns=int(profile.lifespan.nanoseconds),
+        liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_ns=int(profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def default_bag_name() -> str:
+    """rosbag2's default bag directory name, ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
+    return datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+def _import_type(type_name: str) -> type:
+    package, namespace, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+
+
+class RecorderNode(Node):
+    """Records selected topics into MCAP bags; see the module docstring."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__("recorder", **kwargs)
+
+        def param(name: str, default: object, description: str, **extra: object) -> object:
+            return self.declare_parameter(
+                name, default, ParameterDescriptor(description=description, **extra)
+            ).value
+
+        self._output = str(
+            param("output", "", "bag directory; empty: rosbag2_<date>-<time> in the cwd")
+        )
+        topics = list(
+            param(
+                "topics",
+                Parameter.Type.STRING_ARRAY,
+                "topic names to record",
+                read_only=True,
+                dynamic_typing=False,
+            )
+            or []
+        )
+        regex = str(param("regex", "", "record topics whose whole name matches", read_only=True))
+        all_topics = bool(param("all", False, "record every topic", read_only=True))
+        exclude = str(param("exclude_regex", "", "never record these topics", read_only=True))
+        hidden = bool(param("include_hidden", False, "record hidden topics too", read_only=True))
+        self._chunk_size = int(
+            param("chunk_size", DEFAULT_CHUNK_SIZE, "MCAP chunk size, bytes", read_only=True)
+        )
+        self._compression = str(
+            param("compression", "none", "chunk compression: none, lz4, zstd", read_only=True)
+        )
+        flush_period = float(
+            param(
+                "flush_period",
+                1.0,
+                "write the open chunk at least this often, s (bounds the loss on SIGKILL)",
+                read_only=True,
+            )
+        )
+        self._depth = int(param("queue_depth", 1000, "subscription history depth", read_only=True))
+        discovery_period = float(
+            param("discovery_period", 0.2, "topic re-resolution period, s", read_only=True)
+        )
+        self._max_bytes = int(param("max_bag_size", 0, "split at this file size, bytes; 0 off"))
+        self._max_duration = float(
+            param("max_bag_duration", 0.0, "split at this file duration, s; 0 off")
+        )
+        timestamp = str(
+            param("timestamp", "send", "message time: send (publisher) or receive", read_only=True)
+        )
+        recording = bool(param("recording", True, "true: recording; set false to stop"))
+        if timestamp not in ("send", "receive"):
+            raise MrrError(f"parameter timestamp must be 'send' or 'receive', not '{timestamp}'")
+        self._use_send_time = timestamp == "send"
+        self._selector = TopicSelector(
+            topics=tuple(topics),
+            regex=regex,
+            all_topics=all_topics,
+            exclude_regex=exclude,
+            include_hidden=hidden,
+        )
+        self._subscribed: dict[str, tuple[str, list[QosProfile], str]] = {}
+        self._raw_subs: dict[str, object] = {}
+        self._ignored: set[str] = set()
+        self._clock = self.get_clock()
+        self._writer: BagWriter | None = None
+        self._bag_count = 0
+        self.dropped_while_stopped = 0
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_service(Trigger, "~/start", self._srv_start)
+        self.create_service(Trigger, "~/stop", self._srv_stop)
+        self.create_service(Trigger, "~/split", self._srv_split)
+        self.create_timer(discovery_period, self._discover)
+        self.create_timer(flush_period, self._flush)
+        if recording:
+            self._start()
+
+    # -- recording ------------------------------------------------------------------------------
+
+    def _next_bag_dir(self) -> Path:
+        base = Path(self._output) if self._output else Path(default_bag_name())
+        candidate = base
+        n = 1
+        while candidate.exists() and any(candidate.iterdir()):
+            n += 1
+            candidate = base.with_name(f"{base.name}_{n}")
+        return candidate
+
+    def _start(self) -> str:
+        if self._writer is not None:
+            return f"already recording to {self._writer.bag_dir}"
+        bag_dir = self._next_bag_dir()
+        self._writer = BagWriter(
+            bag_dir,
+            chunk_size=self._chunk_size,
+            compression=self._compression,
+            max_file_bytes=self._max_bytes,
+            max_file_duration_ns=int(self._max_duration * 1e9),
+        )
+        for name, (type_name, offers, type_hash) in self._subscribed.items():
+            self._writer.add_topic(name, type_name, offers, type_hash)
+        self._bag_count += 1
+        self.get_logger().info(f"recording to {bag_dir}")
+        return f"recording to {bag_dir}"
+
+    def _stop(self) -> str:
+        if self._writer is None:
+            return "not recording"
+        meta = self._writer.close()
+        text = f"bag {self._writer.bag_dir} closed: {meta.message_count} messages"
+        self._writer = None
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:  # shutting down on a signal: /rosout is gone
+            print(f"[recorder] {text}", flush=True)
+        return text
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            try:
+                if p.name == "recording" and p.value:
+                    self._start()
+                elif p.name == "recording":
+                    self._stop()
+                elif p.name == "max_bag_size":
+                    if p.value < 0:
+                        return SetParametersResult(successful=False, reason="must be >= 0")
+                    self._max_bytes = int(p.value)
+                    if self._writer:
+                        self._writer.max_file_bytes = self._max_bytes
+                elif p.name == "max_bag_duration":
+                    if p.value < 0:
+                        return SetParametersResult(successful=False, reason="must be >= 0")
+                    self._max_duration = float(p.value)
+                    if self._writer:
+                        self._writer.max_file_duration_ns = int(self._max_duration * 1e9)
+            except (BagError, OSError) as exc:
+                self.get_logger().error(str(exc))
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _set_recording(self, value: bool) -> Trigger.Response:
+        result = self.set_parameters([Parameter("recording", value=value)])[0]
+        response = Trigger.Response(success=result.successful)
+        if result.successful:
+            writer = self._writer
+            response.message = f"recording to {writer.bag_dir}" if writer else "stopped"
+        else:
+            response.message = result.reason
+        return response
+
+    def _srv_start(self, _req: Trigger.Request, _res: Trigger.Response) -> Trigger.Response:
+        return self._set_recording(True)
+
+    def _srv_stop(self, _req: Trigger.Request, _res: Trigger.Response) -> Trigger.Response:
+        return self._set_recording(False)
+
+    def _srv_split(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        if self._writer is None:
+            res.success, res.message = False, "not recording"
+            return res
+        try:
+            path = self._writer.split()
+        except (BagError, OSError) as exc:
+            res.success, res.message = False, str(exc)
+            return res
+        res.success, res.message = True, f"now writing {path}"
+        return res
+
+    # -- topics ---------------------------------------------------------------------------------
+
+    def _discover(self) -> None:
+        for name, types in self.get_topic_names_and_types():
+            if name in self._raw_subs or name in self._ignored:
+                continue
+            if not self._selector.matches(name):
+                continue
+            if len(types) != 1:
+                self.get_logger().warning(f"not recording {name}: several types {types}")
+                self._ignored.add(name)
+                continue
+            publishers = self.get_publishers_info_by_topic(name)
+            if not publishers:
+                continue  # subscribe once someone offers: the QoS follows the offers
+            type_name = types[0]
+            try:
+                msg_type = _import_type(type_name)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warning(f"not recording {name}: type {type_name} not installed")
+                self._ignored.add(name)
+                continue
+            offers = [qos_from_rclpy(p.qos_profile) for p in publishers]
+            type_hash = str(publishers[0].topic_type_hash)
+            request = adapt_request_to_offers(offers, self._depth)
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=request.depth,
+                reliability=_RELIABILITY[request.reliability],
+                durability=_DURABILITY[request.durability],
+            )
+            try:
+                if self._writer is not None:
+                    self._writer.add_topic(name, type_name, offers, type_hash)
+            except MrrError as exc:
+                self.get_logger().error(f"not recording {name}: {exc}")
+                self._ignored.add(name)
+                continue
+            self._subscribed[name] = (type_name, offers, type_hash)
+            self._raw_subs[name] = self.create_subscription(
+                msg_type, name, functools.partial(self._on_message, name), qos, raw=True
+            )
+            self.get_logger().info(f"recording {name} [{type_name}] ({request.reliability})")
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        writer = self._writer
+        if writer is None:
+            self.dropped_while_stopped += 1
+            return
+        send = info.get("source_timestamp") or 0
+        if self._clock.ros_time_is_active:
+            stamp = self.get_clock().now().nanoseconds
+        else:
+            received = info.get("received_timestamp") or time.time_ns()
+            stamp = send if (send and self._use_send_time) else received
+        try:
+            sequence = info.get("publication_sequence_number") or 0
+            writer.write(topic, data, stamp, send or stamp, sequence)
+        except (BagError, OSError) as exc:
+            self.get_logger().error(f"lost a message on {topic}: {exc}", throttle_duration_sec=1.0)
+
+    def _flush(self) -> None:
+        if self._writer is not None:
+            try:
+                self._writer.flush()
+            except OSError as exc:
+                self.get_logger().error(f"cannot write the bag: {exc}", throttle_duration_sec=1.0)
+
+    def destroy_node(self) -> None:
+        """Finalise the open bag, then destroy the node."""
+        self._stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the recorder until SIGINT/SIGTERM; the bag is finalised on the way out."""
+    rclpy.init(args=args)
+    try:
+        node = RecorderNode()
+    except MrrError as exc:
+        print(f"recorder: {exc}", flush=True)
+        rclpy.try_shutdown()
+        raise SystemExit(2) from None
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,244 @@
+"""The recorder executable in a live graph: exact field values, no loss, services, signals.
+
+Starts ``mrr_bringup recorder`` as a real process (resolved like ``ros2 run``), publishes standard
+and mrr_msgs messages from this process, and reads the bag back with rosbags and mcap_ros2.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from mrr_bringup.recorder import bag_files, is_finalised, recover_bag
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from mrr_msgs.msg import DoorState, ModuleState
+
+pytestmark = pytest.mark.graph
+
+TOPICS = {
+    "/joint_states": JointState,
+    "/mrr/shoulder/state": ModuleState,
+    "/mrr/elbow/state": ModuleState,
+    "/sim/door": DoorState,
+    "/mrr/supervisor/wrench_command": WrenchStamped,
+    "/chatter": String,
+}
+RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _message(cls: type, rng: random.Random, i: int):
+    msg = cls()
+    if cls is JointState:
+        msg.header.stamp.sec = i
+        msg.name = ["waist", "shoulder", "elbow", "pitch", "yaw", "roll"]
+        msg.position = [rng.uniform(-3, 3) for _ in range(6)]
+        msg.effort = [rng.uniform(-40, 40) for _ in range(6)]
+    elif cls is ModuleState:
+        msg.module = "shoulder"
+        msg.mode = rng.choice([ModuleState.MODE_POSITION, ModuleState.MODE_PASSIVE])
+        msg.position, msg.torque = rng.uniform(-2, 2), rng.gauss(0, 10)
+        msg.status = ModuleState.STATUS_HOMED
+        msg.fault_message = f"fault {i} ✓" if i % 5 == 0 else ""
+    elif cls is DoorState:
+        msg.angle = rng.uniform(0, 1.2)
+        msg.knob_wrench.force.y = rng.uniform(15, 30)
+    elif cls is WrenchStamped:
+        msg.header.frame_id = "tool"
+        msg.wrench.force.y = rng.uniform(15, 30)
+    else:
+        msg.data = f"chatter {i}"
+    return msg
+
+
+class _Graph:
+    """An rclpy context of its own with one node that publishes and calls services."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("recorder_test_peer", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.pubs = {t: self.node.create_publisher(c, t, RELIABLE) for t, c in TOPICS.items()}
+
+    def wait_for_recorder(self, topics, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(self.pubs[t].get_subscription_count() > 0 for t in topics):
+                time.sleep(0.5)  # let reliable matching finish both ways
+                return
+            self.executor.spin_once(timeout_sec=0.1)
+        raise AssertionError(f"recorder did not subscribe to {topics} in {timeout} s")
+
+    def call(self, service: str, timeout: float = 10.0) -> Trigger.Response:
+        client = self.node.create_client(Trigger, service)
+        assert client.wait_for_service(timeout_sec=timeout), service
+        future = client.call_async(Trigger.Request())
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        assert future.done(), f"{service} did not answer"
+        return future.result()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def graph():
+    g = _Graph()
+    try:
+        yield g
+    finally:
+        g.close()
+
+
+def _read_back(bag: Path) -> dict[str, list[bytes]]:
+    out: dict[str, list[bytes]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)  # every message decodes
+            out.setdefault(conn.topic, []).append(bytes(raw))
+    return out
+
+
+def _wait_exit(proc, timeout: float = 20.0) -> int:
+    return proc.popen.wait(timeout=timeout)
+
+
+def test_every_message_recorded_with_identical_fields(process_group, graph, tmp_path: Path):
+    bag = tmp_path / "run"
+    rec = process_group.start(
+        "mrr_bringup",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=['/joint_states', '/sim/door', '/mrr/supervisor/wrench_command', '/chatter']",
+        "-p",
+        "regex:=/mrr/[a-z]+/state",
+    )
+    graph.wait_for_recorder(list(TOPICS))
+    rng = random.Random(8)
+    sent: dict[str, list] = {t: [] for t in TOPICS}
+    rate_hz, seconds = 100.0, 3.0  # per topic: 600 messages/s in all
+    for i in range(int(rate_hz * seconds)):
+        for topic, cls in TOPICS.items():
+            msg = _message(cls, rng, i)
+            graph.pubs[topic].publish(msg)
+            sent[topic].append(msg)
+        time.sleep(1.0 / rate_hz)
+    time.sleep(1.5)
+    os.killpg(rec.popen.pid, signal.SIGINT)
+    assert _wait_exit(rec) == 0, rec.output()
+    assert all(is_finalised(p) for p in bag_files(bag))
+    got = _read_back(bag)
+    # no loss, same order, and the bytes decode to messages equal to the published ones
+    # (the wire CDR may carry trailing alignment padding, so bytes are not compared)
+    for topic, msgs in sent.items():
+        assert len(got.get(topic, [])) == len(msgs), topic
+        assert [deserialize_message(b, TOPICS[topic]) for b in got[topic]] == msgs, topic
+    # mcap_ros2 decodes the same values as the publisher sent (fields compared one by one)
+    (path,) = bag_files(bag)
+    with path.open("rb") as f:
+        decoded = [
+            (c.topic, d)
+            for _s, c, _m, d in make_reader(
+                f, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages(topics=["/mrr/shoulder/state", "/joint_states"])
+        ]
+    states = [d for t, d in decoded if t == "/mrr/shoulder/state"]
+    for ours, sent_msg in zip(states, sent["/mrr/shoulder/state"], strict=True):
+        assert (ours.mode, ours.position, ours.torque, ours.fault_message) == (
+            sent_msg.mode,
+            sent_msg.position,
+            sent_msg.torque,
+            sent_msg.fault_message,
+        )
+    joints = [d for t, d in decoded if t == "/joint_states"]
+    assert [list(j.position) for j in joints] == [list(m.position) for m in sent["/joint_states"]]
+
+
+def test_services_split_stop_start_and_sigterm(process_group, graph, tmp_path: Path):
+    bag = tmp_path / "svc"
+    rec = process_group.start(
+        "mrr_bringup", "recorder", "--ros-args", "-p", f"output:={bag}", "-p", "all:=true"
+    )
+    graph.wait_for_recorder(["/chatter"])
+
+    def burst(n: int) -> None:
+        for i in range(n):
+            graph.pubs["/chatter"].publish(String(data=f"x{i}"))
+            time.sleep(0.005)
+        time.sleep(0.5)
+
+    burst(50)
+    assert graph.call("/recorder/split").success
+    burst(50)
+    stop = graph.call("/recorder/stop")
+    assert stop.success, stop.message
+    burst(20)  # not recorded
+    start = graph.call("/recorder/start")
+    assert start.success and "svc_2" in start.message
+    burst(30)
+    os.killpg(rec.popen.pid, signal.SIGTERM)
+    assert _wait_exit(rec) == 0, rec.output()
+    first, second = bag, bag.with_name("svc_2")
+    assert [p.name for p in bag_files(first)] == ["svc_0.mcap", "svc_1.mcap"]
+    assert all(is_finalised(p) for p in [*bag_files(first), *bag_files(second)])
+    assert len(_read_back(first)["/chatter"]) == 100
+    assert len(_read_back(second)["/chatter"]) == 30
+
+
+def test_sigkill_loses_at_most_one_flush_period(process_group, graph, tmp_path: Path):
+    bag = tmp_path / "crash"
+    flush_period = 0.5
+    rec = process_group.start(
+        "mrr_bringup",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=['/chatter']",
+        "-p",
+        f"flush_period:={flush_period}",
+    )
+    graph.wait_for_recorder(["/chatter"])
+    rate_hz, published = 200.0, 0
+    t_end = time.monotonic() + 3.0
+    while time.monotonic() < t_end:
+        graph.pubs["/chatter"].publish(String(data=f"c{published}"))
+        published += 1
+        time.sleep(1.0 / rate_hz)
+    os.killpg(rec.popen.pid, signal.SIGKILL)
+    rec.popen.wait(timeout=10)
+    assert not (bag / "metadata.yaml").exists() or not all(is_finalised(p) for p in bag_files(bag))
+    reports, meta = recover_bag(bag)
+    survived = meta.message_count
+    with AnyReader([bag]) as reader:
+        texts = [reader.deserialize(raw, c.msgtype).data for c, _t, raw in reader.messages()]
+    assert texts == [f"c{i}" for i in range(survived)]  # a prefix, nothing garbled
+    lost = published - survived
+    # bound: one flush period of messages (+1 s for a loaded 2-core machine's scheduling)
+    print(f"SIGKILL: published {published}, recovered {survived}, lost {lost}")
+    assert 0 <= lost <= rate_hz * (flush_period + 1.0)
+    assert survived > 0 and reports
