@@ -12,7 +12,11 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ModuleState.msg"
   "msg/ModuleCommand.msg"
   "msg/DoorState.msg"
+  "msg/WristState.msg"
+  "msg/WristCommand.msg"
   "srv/SetMode.srv"
+  "srv/SetCartPose.srv"
+  "srv/Snapshot.srv"
   "action/OpenDoor.action"
   DEPENDENCIES std_msgs geometry_msgs builtin_interfaces action_msgs
 )

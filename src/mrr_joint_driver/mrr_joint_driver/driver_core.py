@@ -1,0 +1,745 @@
+"""Pure core of one joint driver: host mode machine, watchdog, clamping, counters, bus load.
+
+No rclpy and no python-can in here: the node (``joint_driver_node``) feeds received frames to
+:meth:`DriverCore.on_frame`, calls :meth:`DriverCore.cycle` at the control rate, sends the frames it
+returns and publishes :meth:`DriverCore.state`. Everything is a function of the times passed in,
+so tests drive it with a fake clock.
+
+Host modes (``ModuleState.MODE_*``) map onto firmware modes: PASSIVE runs on the module's TORQUE
+mode with the torque computed by :class:`~mrr_joint_driver.passive.PassiveCompensator` (thesis 2.2).
+Switching is bumpless and allowed at any position (thesis 2.2-2.3): entering POSITION holds the
+measured position, entering TORQUE or PASSIVE starts from the motor torque the module applies, and
+the module never passes through "torque off" (POSITION <-> TORQUE is one COMMAND).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from mrr_protocol.bus_timing import frame_bits
+from mrr_protocol.codec import FaultCode, Frame, Request, Result, WireMode
+from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
+
+from mrr_joint_driver.exceptions import ConfigError, DriverError
+from mrr_joint_driver.friction import FrictionParams
+from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator
+from mrr_protocol import codec
+
+
+class HostMode(enum.IntEnum):
+    """Working modes as the host sees them (= ``ModuleState.MODE_*``)."""
+
+    OFF = 0
+    POSITION = 1
+    TORQUE = 2
+    PASSIVE = 3
+    HOMING = 4
+    FAULT = 5
+
+
+#: Modes ~/set_mode may request, and from which host modes (FAULT: clear it first; HOMING: wait).
+SETTABLE_MODES = (HostMode.OFF, HostMode.POSITION, HostMode.TORQUE, HostMode.PASSIVE)
+MODE_TRANSITIONS: dict[HostMode, frozenset[HostMode]] = {
+    HostMode.OFF: frozenset(SETTABLE_MODES),
+    HostMode.POSITION: frozenset(SETTABLE_MODES),
+    HostMode.TORQUE: frozenset(SETTABLE_MODES),
+    HostMode.PASSIVE: frozenset(SETTABLE_MODES),
+    HostMode.HOMING: frozenset(),
+    HostMode.FAULT: frozenset(),
+}
+
+#: Why a transition out of a mode is refused.
+REFUSAL_REASON = {
+    HostMode.HOMING: "homing is in progress; wait until it completes",
+    HostMode.FAULT: "the module is in FAULT; call ~/clear_fault first",
+}
+
+#: Largest state_sequence gap counted as dropped frames; larger jumps resynchronise.
+MAX_COUNTED_GAP = 32
+
+# Host-only status bits (above the module's bits 0..6), = ModuleState.STATUS_*.
+STATUS_SETPOINT_CLAMPED = 64
+STATUS_MODULE_LOST = 128
+
+#: Host-detected faults: no state from the module (bus healthy, or bus down).
+HOST_LOSS_FAULTS = frozenset({FaultCode.MODULE_LOST, FaultCode.BUS_ERROR})
+
+FAULT_TEXT = {
+    FaultCode.NONE: "",
+    FaultCode.HOST_WATCHDOG: "module watchdog: no command from the host in time",
+    FaultCode.HARD_LIMIT: "hard limit exceeded",
+    FaultCode.OVER_TORQUE: "output torque above the module's limit",
+    FaultCode.ENCODER: "encoder fault",
+    FaultCode.TORQUE_SENSOR: "torque sensor fault",
+    FaultCode.OVER_TEMPERATURE: "over temperature",
+    FaultCode.MODULE_LOST: "module lost",
+    FaultCode.BUS_ERROR: "CAN bus error",
+    FaultCode.INJECTED: "fault injected (test)",
+}
+
+
+@dataclass
+class DriverConfig:
+    """Parameters of one driver (units SI; see config/*.yaml).
+
+    Attributes:
+        module: module name (node name), e.g. "shoulder".
+        node_id: CAN node id 1..127.
+        rated_torque: module rating, N·m; no torque beyond it is ever sent.
+        position_min: lower joint limit, rad.
+        position_max: upper joint limit, rad.
+        control_rate: cycle rate, Hz.
+        module_timeout: host watchdog, s: MODULE_LOST when no state came for this long
+            (0: 1.5 control periods) and ``module_timeout_cycles`` cycles went unanswered.
+        module_timeout_cycles: consecutive cycles without a state frame that raise
+            MODULE_LOST (with a reply to every frame, 2 means the fault shows in the second or
+            third cycle after the module fell silent).
+        request_timeout: how long a home/brake/clear request waits for the module's answer, s.
+        passive_strategy: default PASSIVE strategy (one of ``passive.STRATEGIES``).
+        bitrate: nominal bus bit rate for the bus-load figure, bit/s.
+        latency_window: command-to-state latency samples kept for percentiles.
+    """
+
+    module: str
+    node_id: int
+    rated_torque: float
+    position_min: float
+    position_max: float
+    control_rate: float = 250.0
+    module_timeout: float = 0.0
+    module_timeout_cycles: int = 2
+    request_timeout: float = 0.5
+    passive_strategy: str = "model"
+    bitrate: float = 1_000_000.0
+    latency_window: int = 5000
+
+    def __post_init__(self) -> None:
+        if not self.module or not self.module.replace("_", "").isalnum():
+            raise ConfigError("module", self.module, "a non-empty name of letters, digits and _")
+        if not 1 <= self.node_id <= codec.MAX_NODE_ID:
+            raise ConfigError("node_id", self.node_id, "1..127")
+        if not (math.isfinite(self.rated_torque) and 0.0 < self.rated_torque <= 327.0):
+            raise ConfigError("rated_torque", self.rated_torque, "0 < N·m <= 327 (STATE range)")
+        if not self.position_min < self.position_max:
+            raise ConfigError(
+                "position_min/position_max",
+                (self.position_min, self.position_max),
+                "position_min < position_max",
+            )
+        if not 1.0 <= self.control_rate <= 2000.0:
+            raise ConfigError("control_rate", self.control_rate, "1..2000 Hz")
+        if self.module_timeout_cycles < 1:
+            raise ConfigError("module_timeout_cycles", self.module_timeout_cycles, ">= 1")
+        if self.module_timeout < 0.0:
+            raise ConfigError("module_timeout", self.module_timeout, ">= 0 s")
+        if self.passive_strategy not in STRATEGIES:
+            raise ConfigError("passive_strategy", self.passive_strategy, f"one of {STRATEGIES}")
+
+    @property
+    def period(self) -> float:
+        """Control period, s."""
+        return 1.0 / self.control_rate
+
+    @property
+    def effective_module_timeout(self) -> float:
+        """Host watchdog timeout actually used, s."""
+        return self.module_timeout if self.module_timeout > 0.0 else 1.5 * self.period
+
+
+@dataclass
+class Counters:
+    """Frame and input counters reported in /diagnostics."""
+
+    cycles: int = 0
+    late_cycles: int = 0
+    tx_frames: int = 0
+    rx_frames: int = 0
+    state_frames: int = 0
+    dropped_frames: int = 0
+    sequence_resyncs: int = 0
+    malformed_frames: int = 0
+    unknown_id_frames: int = 0
+    foreign_frames: int = 0
+    own_echoes: int = 0
+    error_frames: int = 0
+    bus_errors: int = 0
+    bus_reopens: int = 0
+    nonfinite_setpoints: int = 0
+    clamped_setpoints: int = 0
+    refused_commands: int = 0
+    module_faults: int = 0
+    module_lost: int = 0
+
+
+@dataclass
+class StateSnapshot:
+    """The content of one ModuleState message (without header)."""
+
+    module: str
+    mode: int
+    firmware_mode: int
+    position: float
+    velocity: float
+    torque: float
+    motor_current: float
+    setpoint: float
+    torque_command: float
+    status: int
+    fault_code: int
+    fault_message: str
+    passive_strategy: str
+
+
+@dataclass
+class _Pending:
+    request: Request
+    token: int
+    deadline: float
+    result: tuple[bool, str] | None = None
+
+
+@dataclass
+class _ModuleView:
+    """What the host knows of the module, from its frames."""
+
+    position: float = 0.0
+    velocity: float = 0.0
+    torque: float = 0.0
+    motor_current: float = 0.0
+    motor_torque: float = 0.0
+    firmware_mode: int = int(WireMode.OFF)
+    fault_code: int = 0
+    status: int = 1  # brake engaged until told otherwise
+    state_sequence: int | None = None
+    last_state: float | None = None
+    last_heartbeat: float | None = None
+    fresh_state: bool = False
+
+
+@dataclass
+class Backoff:
+    """Exponential back-off for reopening the bus: initial, ×factor per failure, capped."""
+
+    initial: float = 0.1
+    factor: float = 2.0
+    maximum: float = 5.0
+    _next: float = field(default=0.0, init=False)
+
+    def __post_init__(self) -> None:
+        self._next = self.initial
+
+    def next_delay(self) -> float:
+        """Delay before the next attempt, s; grows with each call."""
+        delay = self._next
+        self._next = min(self.maximum, self._next * self.factor)
+        return delay
+
+    def reset(self) -> None:
+        """After a success: start again from the initial delay."""
+        self._next = self.initial
+
+
+class DriverCore:
+    """Host side of one joint module.
+
+    Args:
+        config: driver configuration.
+        nominal_friction: the driver's nominal friction model for PASSIVE.
+        compensator_factory: builds the PASSIVE compensator (tests may replace it).
+    """
+
+    def __init__(
+        self,
+        config: DriverConfig,
+        nominal_friction: FrictionParams,
+        compensator_factory: Callable[..., PassiveCompensator] = PassiveCompensator,
+    ) -> None:
+        self.config = config
+        self.counters = Counters()
+        self.module = _ModuleView()
+        self.mode = HostMode.OFF
+        self.setpoint = 0.0
+        self.feedforward = 0.0
+        self.torque_command = 0.0
+        self.passive = compensator_factory(
+            nominal_friction, strategy=config.passive_strategy, max_torque=config.rated_torque
+        )
+        self.connected = False
+        self.host_fault = FaultCode.NONE
+        self.fault_message = "waiting for the first frame from the module"
+        self.clamped = False
+        self.bus_error: str | None = None
+        self._started: float | None = None
+        self._last_cycle: float | None = None
+        self._sequence = 0
+        self._heartbeat_counter = 0
+        self._token = 0
+        self._pending: dict[int, _Pending] = {}
+        self._sent_at: list[float | None] = [None] * 256
+        self.latencies: deque[float] = deque(maxlen=config.latency_window)
+        self._bits: deque[tuple[float, int]] = deque()
+        self._bits_sum = 0
+        self._cycle_times: deque[float] = deque(maxlen=max(2, int(config.control_rate)))
+        self._mode_before_homing = HostMode.OFF
+        self._unanswered = 0
+
+    # ------------------------------------------------------------------ receive path
+    def _count_bits(self, now: float, arbitration_id: int, data: bytes) -> None:
+        try:
+            bits = frame_bits(arbitration_id, bytes(data[:8]))
+        except ValueError:
+            return
+        self._bits.append((now, bits))
+        self._bits_sum += bits
+
+    def on_frame(
+        self,
+        arbitration_id: int,
+        data: bytes,
+        now: float,
+        *,
+        is_extended_id: bool = False,
+        is_error_frame: bool = False,
+    ) -> None:
+        """Handle one received frame. Never raises: bad frames are counted and ignored."""
+        if is_error_frame:
+            self.counters.error_frames += 1
+            return
+        try:
+            frame, node_id = codec.split_id(arbitration_id, is_extended_id)
+        except UnknownFrameId:
+            self.counters.unknown_id_frames += 1
+            if not is_extended_id:
+                self._count_bits(now, arbitration_id, data)
+            return
+        if node_id != self.config.node_id:
+            self.counters.foreign_frames += 1
+            self._count_bits(now, arbitration_id, data)
+            return
+        if frame in codec.HOST_TO_MODULE:
+            # our own frame looped back by the bus (udp_multicast does); counted when sent
+            self.counters.own_echoes += 1
+            return
+        self._count_bits(now, arbitration_id, data)
+        try:
+            decoded = codec.decode(arbitration_id, data)
+        except MalformedFrame:
+            self.counters.malformed_frames += 1
+            return
+        except ProtocolError:
+            self.counters.malformed_frames += 1
+            return
+        self.counters.rx_frames += 1
+        self._handle(decoded, now)
+
+    def _handle(self, decoded: codec.Decoded, now: float) -> None:
+        s = decoded.signals
+        view = self.module
+        if decoded.frame is Frame.STATE:
+            view.position, view.velocity, view.torque = s["position"], s["velocity"], s["torque"]
+            view.last_state = now
+            view.fresh_state = True
+            self.counters.state_frames += 1
+            if not self.connected:
+                self.connected = True
+                if self.host_fault is FaultCode.NONE:
+                    self.fault_message = ""
+        elif decoded.frame is Frame.STATUS:
+            view.motor_current = s["motor_current"]
+            view.motor_torque = s["motor_torque"]
+            view.status = s["status"]
+            sequence = s["state_sequence"]
+            if view.state_sequence is not None:
+                gap = (sequence - view.state_sequence - 1) & 0xFF
+                if gap <= MAX_COUNTED_GAP:
+                    self.counters.dropped_frames += gap
+                else:  # a module restart or a corrupted counter: resynchronise, do not guess
+                    self.counters.sequence_resyncs += 1
+            view.state_sequence = sequence
+            sent = self._sent_at[s["command_sequence"]]
+            if sent is not None:
+                self.latencies.append(now - sent)
+                self._sent_at[s["command_sequence"]] = None
+            self._on_firmware(int(s["mode"]), int(s["fault_code"]))
+        elif decoded.frame is Frame.EMCY:
+            view.status = s["status"]
+            self._on_firmware(int(s["mode"]), int(s["fault_code"]), emcy_detail=int(s["detail"]))
+        elif decoded.frame is Frame.MODULE_HEARTBEAT:
+            view.last_heartbeat = now
+            view.status = s["status"]
+            self._on_firmware(int(s["mode"]), int(s["fault_code"]))
+        elif decoded.frame is Frame.RESPONSE:
+            self._on_response(s)
+
+    def _on_firmware(self, mode: int, fault_code: int, emcy_detail: int | None = None) -> None:
+        view = self.module
+        previous_fault = view.fault_code
+        view.firmware_mode = mode
+        view.fault_code = fault_code
+        if mode == WireMode.FAULT:
+            if self.mode is not HostMode.FAULT:
+                self.counters.module_faults += 1
+            self.mode = HostMode.FAULT
+            try:
+                text = FAULT_TEXT[FaultCode(fault_code)]
+            except ValueError:
+                text = f"unknown fault code {fault_code}"
+            if emcy_detail is not None and fault_code == FaultCode.HOST_WATCHDOG:
+                text += f" (silent for {emcy_detail} ms)"
+            if self.host_fault is FaultCode.NONE and (
+                previous_fault != fault_code or not self.fault_message
+            ):
+                self.fault_message = f"module fault {fault_code}: {text}"
+        elif self.mode is HostMode.HOMING and mode == WireMode.POSITION:
+            # homing done: hold where the module stopped
+            self.mode = HostMode.POSITION
+            self.setpoint = view.position
+        elif self.mode is HostMode.HOMING and mode == WireMode.OFF:
+            self.mode = HostMode.OFF
+
+    def _on_response(self, s: dict) -> None:
+        pending = self._pending.get(int(s["token"]))
+        if pending is None or pending.request != s["request"]:
+            return
+        result = int(s["result"])
+        if result == Result.OK:
+            if pending.request is Request.HOME:
+                self._mode_before_homing = self.mode
+                self.mode = HostMode.HOMING
+                pending.result = (True, "homing started")
+            elif pending.request is Request.CLEAR_FAULT:
+                self.mode = HostMode.OFF
+                self.host_fault = FaultCode.NONE
+                self.fault_message = ""
+                self.setpoint = self.module.position
+                pending.result = (True, "fault cleared; module is OFF with the brake engaged")
+            else:
+                pending.result = (True, "brake command accepted")
+        else:
+            try:
+                name = Result(result).name
+            except ValueError:
+                name = str(result)
+            why = {
+                Request.HOME: "homing is allowed from OFF, POSITION or TORQUE only",
+                Request.SET_BRAKE: "the brake follows the mode outside OFF; set OFF first",
+                Request.CLEAR_FAULT: "the module refused",
+            }[pending.request]
+            pending.result = (False, f"module answered {name}: {why}")
+
+    # ------------------------------------------------------------------ inputs from ROS
+    def command(self, setpoint: float, feedforward: float) -> tuple[bool, str]:
+        """A ~/command message. Returns (accepted, reason). Never raises."""
+        if not (math.isfinite(setpoint) and math.isfinite(feedforward)):
+            self.counters.nonfinite_setpoints += 1
+            return False, f"non-finite setpoint {setpoint} / feedforward {feedforward} dropped"
+        if self.mode in (HostMode.OFF, HostMode.HOMING, HostMode.FAULT) or not self.connected:
+            self.counters.refused_commands += 1
+            return False, f"commands are refused in {self.mode.name}"
+        cfg = self.config
+        clamped = False
+        rating = cfg.rated_torque
+        if abs(feedforward) > rating:
+            feedforward = math.copysign(rating, feedforward)
+            clamped = True
+        if self.mode is HostMode.POSITION:
+            limited = min(max(setpoint, cfg.position_min), cfg.position_max)
+        elif self.mode is HostMode.TORQUE:
+            limited = min(max(setpoint + feedforward, -rating), rating) - feedforward
+        else:  # PASSIVE: the setpoint is ignored, only the feed-forward is used
+            limited = setpoint
+        clamped = clamped or limited != setpoint
+        self.setpoint = limited
+        self.feedforward = feedforward
+        self.clamped = clamped
+        if clamped:
+            self.counters.clamped_setpoints += 1
+            return True, "clamped to the limits / rating"
+        return True, ""
+
+    def set_mode(self, mode: int, strategy: str = "", trend: int = 0) -> tuple[bool, str]:
+        """~/set_mode. Returns (success, message); bumpless and allowed at any position."""
+        try:
+            wanted = HostMode(mode)
+        except ValueError:
+            wanted = None
+        if wanted not in SETTABLE_MODES:
+            names = ", ".join(f"{m.value} {m.name}" for m in SETTABLE_MODES)
+            return False, f"unknown mode {mode}; valid modes: {names}"
+        if not self.connected:
+            return False, f"no frames from module node {self.config.node_id} yet"
+        if wanted not in MODE_TRANSITIONS[self.mode]:
+            return False, (
+                f"cannot switch from {self.mode.name} to {wanted.name}: "
+                f"{REFUSAL_REASON.get(self.mode, 'not allowed')}"
+            )
+        if strategy:
+            try:
+                self.passive.set_strategy(strategy)
+            except DriverError as exc:
+                return False, str(exc)
+        if trend:
+            try:
+                self.passive.set_trend(int(trend))
+            except ValueError as exc:
+                return False, str(exc)
+        view = self.module
+        if wanted is HostMode.POSITION:
+            self.setpoint = view.position
+        elif wanted is HostMode.TORQUE:
+            # start from the torque being applied: setpoint + feedforward = motor torque
+            self.setpoint = view.motor_torque - self.feedforward
+        elif wanted is HostMode.PASSIVE and self.mode is not HostMode.PASSIVE:
+            self.passive.reset(view.position, view.velocity, view.torque, view.motor_torque)
+        previous = self.mode
+        self.mode = wanted
+        self.clamped = False
+        extra = f" (strategy {self.passive.strategy})" if wanted is HostMode.PASSIVE else ""
+        return True, f"{previous.name} -> {wanted.name}{extra}"
+
+    def _new_request(self, request: Request, now: float) -> int:
+        self._token = (self._token + 1) & 0xFF
+        self._pending[self._token] = _Pending(
+            request, self._token, now + self.config.request_timeout
+        )
+        return self._token
+
+    def start_request(
+        self, request: Request, now: float, argument: int = 0
+    ) -> tuple[int | None, list[tuple[int, bytes]], str]:
+        """Begin home / set_brake / clear_fault.
+
+        Returns:
+            (token or None if refused locally, frames to send, message).
+        """
+        if request is Request.HOME and self.mode in (HostMode.HOMING, HostMode.FAULT):
+            return None, [], f"cannot home in {self.mode.name}: {REFUSAL_REASON[self.mode]}"
+        lost = self.host_fault in HOST_LOSS_FAULTS
+        if request is Request.CLEAR_FAULT and lost and not self._module_alive(now):
+            return None, [], "the module is still silent; cannot clear MODULE_LOST"
+        if not self.connected:
+            return None, [], f"no frames from module node {self.config.node_id} yet"
+        token = self._new_request(request, now)
+        frame = codec.encode(
+            Frame.REQUEST, self.config.node_id, request=int(request), token=token, argument=argument
+        )
+        self._count_bits(now, *frame)
+        self.counters.tx_frames += 1
+        return token, [frame], "sent"
+
+    def poll_request(self, token: int, now: float) -> tuple[bool, str] | None:
+        """Result of a request once answered or timed out, else None."""
+        pending = self._pending.get(token)
+        if pending is None:
+            return False, "unknown request"
+        if pending.result is None and now > pending.deadline:
+            pending.result = (
+                False,
+                f"no answer from module node {self.config.node_id} within "
+                f"{self.config.request_timeout:.3f} s",
+            )
+        if pending.result is not None:
+            del self._pending[token]
+        return pending.result
+
+    # ------------------------------------------------------------------ cycle
+    def _module_alive(self, now: float) -> bool:
+        last = self.module.last_state
+        return last is not None and now - last <= self.config.effective_module_timeout
+
+    def note_bus_error(self, message: str) -> None:
+        """A python-can error (send/recv failure, bus-off); the node reopens the bus."""
+        self.counters.bus_errors += 1
+        self.bus_error = message
+
+    def note_bus_reopened(self) -> None:
+        """The bus was reopened successfully."""
+        self.counters.bus_reopens += 1
+        self.bus_error = None
+
+    def _watchdog(self, now: float) -> None:
+        """Host watchdog: MODULE_LOST when the module answered none of our last frames.
+
+        Counting unanswered cycles (not only wall time) keeps a stalled host process from
+        blaming the module: a cycle that was not run sent nothing that could be answered.
+        """
+        if self._started is None:
+            self._started = now
+        view = self.module
+        self._unanswered = 0 if view.fresh_state else self._unanswered + 1
+        if not self.connected or self.host_fault in HOST_LOSS_FAULTS:
+            return
+        cfg = self.config
+        if self._unanswered >= cfg.module_timeout_cycles and not self._module_alive(now):
+            age = now - (view.last_state or now)
+            self.host_fault = FaultCode.BUS_ERROR if self.bus_error else FaultCode.MODULE_LOST
+            self.counters.module_lost += 1
+            cause = f"; bus error: {self.bus_error}" if self.bus_error else ""
+            self.fault_message = (
+                f"module lost: no state from node {cfg.node_id} for {age * 1e3:.1f} ms, "
+                f"{self._unanswered} cycles unanswered (timeout "
+                f"{cfg.effective_module_timeout * 1e3:.1f} ms){cause}"
+            )
+            self.mode = HostMode.FAULT
+
+    def cycle(self, now: float) -> list[tuple[int, bytes]]:
+        """One control cycle at ``now`` (s): watchdog, then the frame(s) to send."""
+        c = self.counters
+        period = self.config.period
+        if self._last_cycle is not None:
+            dt = now - self._last_cycle
+            if dt > 1.5 * period:
+                c.late_cycles += 1
+        else:
+            dt = period
+        self._last_cycle = now
+        self._cycle_times.append(now)
+        c.cycles += 1
+        self._watchdog(now)
+        frames = [self._cycle_frame(now, max(dt, 1e-6))]
+        for frame in frames:
+            self._count_bits(now, *frame)
+        c.tx_frames += len(frames)
+        self.module.fresh_state = False
+        return frames
+
+    def _cycle_frame(self, now: float, dt: float) -> tuple[int, bytes]:
+        node = self.config.node_id
+        rating = self.config.rated_torque
+        view = self.module
+        wire = None
+        if self.mode is HostMode.POSITION:
+            wire = WireMode.POSITION
+            signals = {"position_setpoint": self.setpoint}
+            self.torque_command = view.motor_torque
+        elif self.mode is HostMode.TORQUE:
+            wire = WireMode.TORQUE
+            total = min(max(self.setpoint + self.feedforward, -rating), rating)
+            signals = {"torque_setpoint": total - self.feedforward}
+            self.torque_command = total
+        elif self.mode is HostMode.PASSIVE:
+            wire = WireMode.TORQUE
+            torque = self.passive.update(
+                view.position, view.velocity, view.torque, self.feedforward, dt
+            )
+            total = min(max(torque, -rating), rating)
+            signals = {"torque_setpoint": total}
+            self.torque_command = total
+        elif self.mode is HostMode.OFF and view.firmware_mode in (
+            WireMode.POSITION,
+            WireMode.TORQUE,
+        ):
+            wire = WireMode.OFF
+            signals = {}
+            self.torque_command = 0.0
+        if wire is None:
+            self._heartbeat_counter = (self._heartbeat_counter + 1) & 0xFF
+            if self.mode is not HostMode.FAULT:
+                self.torque_command = 0.0
+            return codec.encode(Frame.HOST_HEARTBEAT, node, counter=self._heartbeat_counter)
+        self._sequence = (self._sequence + 1) & 0xFF
+        self._sent_at[self._sequence] = now
+        feedforward = 0.0 if self.mode is HostMode.PASSIVE else self.feedforward
+        return codec.encode(
+            Frame.COMMAND,
+            node,
+            mode=int(wire),
+            sequence=self._sequence,
+            feedforward_torque=feedforward,
+            **signals,
+        )
+
+    # ------------------------------------------------------------------ outputs
+    def state(self) -> StateSnapshot:
+        """Content of ~/state."""
+        view = self.module
+        status = int(view.status) & 0x7F
+        if self.clamped:
+            status |= STATUS_SETPOINT_CLAMPED
+        if not self.connected or self.host_fault in HOST_LOSS_FAULTS:
+            status |= STATUS_MODULE_LOST
+        fault_code = (
+            int(self.host_fault) if self.host_fault is not FaultCode.NONE else view.fault_code
+        )
+        return StateSnapshot(
+            module=self.config.module,
+            mode=int(self.mode),
+            firmware_mode=int(view.firmware_mode),
+            position=view.position,
+            velocity=view.velocity,
+            torque=view.torque,
+            motor_current=view.motor_current,
+            setpoint=self.setpoint,
+            torque_command=self.torque_command,
+            status=status,
+            fault_code=fault_code,
+            fault_message=self.fault_message,
+            passive_strategy=self.passive.strategy if self.mode is HostMode.PASSIVE else "",
+        )
+
+    def bus_load(self, now: float, window: float = 1.0) -> float:
+        """Fraction of bus time used by the frames seen in the last ``window`` s."""
+        while self._bits and self._bits[0][0] < now - window:
+            self._bits_sum -= self._bits.popleft()[1]
+        return self._bits_sum / (self.config.bitrate * window)
+
+    def cycle_rate(self) -> float:
+        """Achieved cycle rate over the last second of cycles, Hz."""
+        times = self._cycle_times
+        if len(times) < 2 or times[-1] <= times[0]:
+            return 0.0
+        return (len(times) - 1) / (times[-1] - times[0])
+
+    def latency_percentiles(self) -> tuple[float, float]:
+        """Command-to-state latency (p50, p99), s; NaN before any sample."""
+        if not self.latencies:
+            return math.nan, math.nan
+        ordered = sorted(self.latencies)
+
+        def pick(q: float) -> float:
+            return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+        return pick(0.50), pick(0.99)
+
+    def diagnostics(self, now: float) -> tuple[int, str, dict[str, str]]:
+        """(level 0 OK / 1 WARN / 2 ERROR, summary, key/values) for /diagnostics."""
+        view = self.module
+        c = self.counters
+        heartbeat_age = math.inf if view.last_heartbeat is None else now - view.last_heartbeat
+        state_age = math.inf if view.last_state is None else now - view.last_state
+        p50, p99 = self.latency_percentiles()
+        values = {
+            "node_id": str(self.config.node_id),
+            "mode": self.mode.name,
+            "firmware_mode": _wire_name(view.firmware_mode),
+            "fault_code": str(self.state().fault_code),
+            "fault_message": self.fault_message,
+            "heartbeat_age_s": f"{heartbeat_age:.3f}",
+            "state_age_s": f"{state_age:.4f}",
+            "bus_load": f"{self.bus_load(now):.4f}",
+            "cycle_rate_hz": f"{self.cycle_rate():.2f}",
+            "latency_p50_ms": f"{p50 * 1e3:.3f}",
+            "latency_p99_ms": f"{p99 * 1e3:.3f}",
+            "bus_error": self.bus_error or "",
+        }
+        values.update({name: str(value) for name, value in vars(c).items()})
+        if self.mode is HostMode.FAULT or self.bus_error:
+            level, summary = 2, self.fault_message or f"bus error: {self.bus_error}"
+        elif not self.connected:
+            level, summary = 1, self.fault_message
+        elif heartbeat_age > 0.5:
+            level, summary = 1, f"no module heartbeat for {heartbeat_age:.2f} s"
+        else:
+            level, summary = 0, f"{self.mode.name}"
+        return level, summary, values
+
+
+def _wire_name(mode: int) -> str:
+    try:
+        return WireMode(mode).name
+    except ValueError:
+        return str(mode)

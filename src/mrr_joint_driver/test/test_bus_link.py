@@ -1,0 +1,133 @@
+"""The receive thread survives python-can errors and reopens the bus with back-off."""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+
+import can
+import pytest
+from can.interfaces.virtual import VirtualBus
+from mrr_joint_driver.bus_link import CAN_ERR_BUSOFF, BusLink
+from mrr_joint_driver.driver_core import Backoff
+
+_channels = itertools.count()
+
+
+def _wait(predicate, timeout=3.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return False
+
+
+class FlakyBus(VirtualBus):
+    """A virtual bus whose receive fails once."""
+
+    failures = 1
+
+    def _recv_internal(self, timeout):
+        if FlakyBus.failures > 0:
+            FlakyBus.failures -= 1
+            raise can.CanOperationError("simulated controller error")
+        return super()._recv_internal(timeout)
+
+
+@pytest.fixture
+def channel():
+    return f"test_bus_link_{next(_channels)}"
+
+
+def test_open_failures_are_reported_and_retried(channel):
+    errors, reopened = [], threading.Event()
+    attempts = {"n": 0}
+
+    def factory(**kwargs):
+        attempts["n"] += 1
+        if attempts["n"] <= 2:
+            raise can.CanInitializationError("no such device")
+        return can.Bus(**kwargs)
+
+    link = BusLink(
+        {"interface": "virtual", "channel": channel},
+        errors.append,
+        on_reopen=reopened.set,
+        bus_factory=factory,
+        backoff=Backoff(initial=0.01, factor=2.0, maximum=0.05),
+    )
+    link.start()
+    try:
+        assert reopened.wait(2.0)
+        assert attempts["n"] == 3
+        assert len(errors) == 2 and "no such device" in errors[0]
+        peer = can.Bus(interface="virtual", channel=channel)
+        peer.send(can.Message(arbitration_id=0x181, data=bytes(8), is_extended_id=False))
+        assert _wait(lambda: bool(link._queue))
+        frames = link.drain()
+        assert frames[0].arbitration_id == 0x181
+        peer.shutdown()
+    finally:
+        link.close()
+
+
+def test_receive_error_reopens_and_keeps_receiving(channel):
+    errors, reopened = [], threading.Event()
+    FlakyBus.failures = 1
+    link = BusLink(
+        {"channel": channel},
+        errors.append,
+        on_reopen=reopened.set,
+        bus_factory=FlakyBus,
+        backoff=Backoff(initial=0.01),
+    )
+    link.start()
+    peer = can.Bus(interface="virtual", channel=channel)
+    try:
+        assert reopened.wait(2.0)
+        assert "simulated controller error" in errors[0]
+        assert _wait(lambda: link.is_open)
+        peer.send(can.Message(arbitration_id=0x283, data=bytes(8), is_extended_id=False))
+        assert _wait(lambda: any(f.arbitration_id == 0x283 for f in list(link._queue)))
+        assert link.send(0x203, bytes(8))
+        assert peer.recv(timeout=1.0).arbitration_id == 0x203
+    finally:
+        peer.shutdown()
+        link.close()
+
+
+def test_bus_off_error_frame_triggers_reopen(channel):
+    errors, reopened = [], threading.Event()
+    link = BusLink(
+        {"interface": "virtual", "channel": channel},
+        errors.append,
+        on_reopen=reopened.set,
+        backoff=Backoff(initial=0.01),
+    )
+    link.start()
+    peer = can.Bus(interface="virtual", channel=channel)
+    try:
+        peer.send(can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, data=bytes(8)))
+        assert reopened.wait(2.0)
+        assert any("bus-off" in e for e in errors)
+        assert any(f.is_error_frame for f in link.drain())
+    finally:
+        peer.shutdown()
+        link.close()
+
+
+def test_send_while_down_returns_false(channel):
+    errors = []
+
+    def factory(**kwargs):
+        raise can.CanInitializationError("down")
+
+    link = BusLink({"channel": channel}, errors.append, bus_factory=factory, backoff=Backoff(1.0))
+    link.start()
+    try:
+        assert not link.is_open
+        assert link.send(0x201, bytes(8)) is False
+    finally:
+        link.close()

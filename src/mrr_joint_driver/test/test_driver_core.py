@@ -1,0 +1,456 @@
+"""Driver core against the emulated firmware over python-can ``virtual`` buses (in-process).
+
+Both sides are stepped with a simulated clock: the firmware at 1 kHz, the driver every
+``period``; frames really travel through python-can virtual buses.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import can
+import numpy as np
+import pytest
+from mrr_joint_driver.driver_core import (
+    STATUS_MODULE_LOST,
+    STATUS_SETPOINT_CLAMPED,
+    Backoff,
+    DriverConfig,
+    DriverCore,
+    HostMode,
+)
+from mrr_joint_driver.exceptions import ConfigError
+from mrr_joint_driver.modules import NOMINAL_FRICTION
+from mrr_protocol.bus_timing import worst_case_frame_bits
+from mrr_protocol.codec import FaultCode, Frame, Request, WireMode
+from mrr_protocol.exceptions import ProtocolError
+from mrr_sim.joint_friction import JointFriction, module_friction
+from mrr_sim.joint_plant import JointPlant
+from mrr_sim.module_firmware import ModuleFirmware, firmware_config
+
+from mrr_protocol import codec
+
+NODE = 3
+_channels = itertools.count()
+
+
+class Bench:
+    """Driver core + firmware + plant on a shared virtual bus, simulated time."""
+
+    def __init__(self, rate=250.0, module_type="mrr2", friction=True, **fw_overrides):
+        channel = f"test_driver_core_{next(_channels)}"
+        self.host_bus = can.Bus(interface="virtual", channel=channel)
+        self.module_bus = can.Bus(interface="virtual", channel=channel)
+        self.spy_bus = can.Bus(interface="virtual", channel=channel)
+        rating = 40.0 if module_type == "mrr2" else 150.0
+        self.core = DriverCore(
+            DriverConfig("elbow", NODE, rating, -2.0, 2.0, control_rate=rate),
+            NOMINAL_FRICTION[module_type],
+        )
+        self.fw = ModuleFirmware(
+            firmware_config(module_type, NODE, **fw_overrides), np.random.default_rng(3)
+        )
+        fr = JointFriction(module_friction(module_type)) if friction else None
+        self.plant = JointPlant(0.05, 0.3, fr)
+        self.t = 0.0
+        self.ticks_per_cycle = round(1000.0 / rate)
+        self.tick = 0
+        self.states = []
+        self.module_running = True
+
+    def close(self):
+        for bus in (self.host_bus, self.module_bus, self.spy_bus):
+            bus.shutdown()
+
+    def _module_rx(self):
+        while (message := self.module_bus.recv(timeout=0.0)) is not None:
+            if self.module_running:
+                self.fw.receive(message.arbitration_id, bytes(message.data), self.t)
+        self._module_tx()
+
+    def _module_tx(self):
+        for arbitration_id, data in self.fw.drain():
+            self.module_bus.send(
+                can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+            )
+
+    def _host_rx(self):
+        while (message := self.host_bus.recv(timeout=0.0)) is not None:
+            self.core.on_frame(
+                message.arbitration_id,
+                bytes(message.data),
+                self.t,
+                is_extended_id=message.is_extended_id,
+                is_error_frame=message.is_error_frame,
+            )
+
+    def host_send(self, frames):
+        for arbitration_id, data in frames:
+            self.host_bus.send(
+                can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+            )
+        self._module_rx()
+        self._host_rx()
+
+    def run(self, duration, each_cycle=None):
+        for _ in range(round(duration * 1000)):
+            if self.tick % self.ticks_per_cycle == 0:
+                self._host_rx()
+                if each_cycle is not None:
+                    each_cycle()
+                self.host_send(self.core.cycle(self.t))
+                self.states.append(self.core.state())
+            if self.module_running:
+                actuation = self.fw.control(self.t, self.plant.measure())
+                self.plant.apply(actuation.motor_torque, actuation.brake_engaged)
+                self._module_tx()
+            self.plant.step(0.001)
+            self.t += 0.001
+            self.tick += 1
+
+    def spy(self):
+        out = []
+        while (message := self.spy_bus.recv(timeout=0.0)) is not None:
+            out.append(message)
+        return out
+
+    def request(self, request, argument=0, wait=0.2):
+        token, frames, message = self.core.start_request(request, self.t, argument)
+        assert token is not None, message
+        self.host_send(frames)
+        result = None
+        for _ in range(int(wait * 1000)):
+            self.run(0.001)
+            result = self.core.poll_request(token, self.t)
+            if result is not None:
+                return result
+        return self.core.poll_request(token, self.t + 10)
+
+
+@pytest.fixture
+def bench():
+    b = Bench()
+    yield b
+    b.close()
+
+
+def test_waits_for_module_then_connects(bench):
+    state = bench.core.state()
+    assert state.status & STATUS_MODULE_LOST
+    assert "waiting" in state.fault_message
+    assert bench.core.command(0.1, 0.0)[0] is False
+    bench.run(0.05)
+    state = bench.core.state()
+    assert not state.status & STATUS_MODULE_LOST
+    assert state.mode == HostMode.OFF
+    assert state.firmware_mode == WireMode.OFF
+    assert state.fault_message == ""
+    assert bench.core.counters.state_frames >= 10
+
+
+def test_position_mode_holds_then_tracks_and_clamps(bench):
+    bench.plant.position = 0.3
+    bench.run(0.05)
+    ok, message = bench.core.set_mode(HostMode.POSITION)
+    assert ok, message
+    assert bench.core.setpoint == pytest.approx(0.3, abs=1e-4)  # holds the measured position
+    bench.run(0.3)
+    assert bench.fw.mode == WireMode.POSITION
+    assert bench.plant.position == pytest.approx(0.3, abs=2e-3)
+    assert bench.core.command(0.8, 0.0) == (True, "")
+    bench.run(1.5)
+    assert bench.core.state().position == pytest.approx(0.8, abs=3e-3)
+    accepted, reason = bench.core.command(5.0, 0.0)
+    assert accepted and "clamped" in reason
+    assert bench.core.setpoint == 2.0
+    bench.run(0.02)
+    assert bench.core.state().status & STATUS_SETPOINT_CLAMPED
+    assert bench.core.counters.clamped_setpoints == 1
+
+
+def _sent_commands(bench):
+    out = []
+    for message in bench.spy():
+        try:
+            decoded = codec.decode(message.arbitration_id, bytes(message.data))
+        except ProtocolError:
+            continue
+        if decoded.frame is Frame.COMMAND:
+            out.append(decoded.signals)
+    return out
+
+
+def test_torque_never_sent_beyond_rating_and_nonfinite_dropped(bench):
+    bench.run(0.05)
+    assert bench.core.set_mode(HostMode.TORQUE)[0]
+    bench.spy()
+    for setpoint, feedforward in [(100.0, 0.0), (-30.0, -30.0), (10.0, 500.0), (0.0, -1e9)]:
+        assert bench.core.command(setpoint, feedforward)[0]
+        bench.run(0.02)
+    for bad in (math.nan, math.inf, -math.inf):
+        accepted, reason = bench.core.command(bad, 0.0)
+        assert not accepted and "non-finite" in reason
+    assert bench.core.command(1.0, math.nan)[0] is False
+    assert bench.core.counters.nonfinite_setpoints == 4
+    commands = _sent_commands(bench)
+    assert commands
+    for command in commands:
+        assert command["mode"] == WireMode.TORQUE
+        assert abs(command["torque_setpoint"] + command["feedforward_torque"]) <= 40.0 + 0.011
+    assert bench.core.counters.clamped_setpoints == 4
+    assert abs(bench.fw.motor_torque) <= 40.0
+
+
+def test_unknown_mode_and_refusals(bench):
+    bench.run(0.05)
+    ok, message = bench.core.set_mode(7)
+    assert not ok and "unknown mode 7" in message
+    ok, message = bench.core.set_mode(HostMode.HOMING)
+    assert not ok and "unknown mode 4" in message
+    ok, message = bench.core.set_mode(HostMode.PASSIVE, strategy="magic")
+    assert not ok and "magic" in message
+    bench.fw.inject_fault()
+    bench.run(0.02)
+    assert bench.core.mode is HostMode.FAULT
+    ok, message = bench.core.set_mode(HostMode.POSITION)
+    assert not ok and "clear_fault" in message
+    assert bench.core.state().fault_code == FaultCode.INJECTED
+    assert bench.request(Request.CLEAR_FAULT)[0]
+    bench.run(0.02)
+    assert bench.core.mode is HostMode.OFF
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+
+
+def _switch_steps(bench, to_mode, **kwargs):
+    """(torque step, position step beyond the motion) across a switch to ``to_mode``."""
+    before = bench.states[-3:]
+    ok, message = bench.core.set_mode(to_mode, **kwargs)
+    assert ok, message
+    bench.run(0.008)
+    after = bench.states[-2:]
+    q = [s.position for s in (*before, *after)]
+    tau = [s.torque for s in (*before, *after)]
+    # steps at the switch vs the steps just before it
+    position_step = abs((q[3] - q[2]) - (q[2] - q[1]))
+    torque_step = abs(tau[3] - tau[2])
+    return torque_step, position_step
+
+
+def test_mode_switches_while_moving_are_bumpless():
+    bench = Bench(module_type="mrr2")
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(HostMode.POSITION)[0]
+        bench.core.command(1.5, 0.0)
+        bench.run(0.5)
+        assert abs(bench.plant.velocity) > 0.5
+        steps = [_switch_steps(bench, HostMode.TORQUE)]
+        assert abs(bench.plant.velocity) > 0.1
+        bench.core.command(bench.core.setpoint, 0.0)
+        steps.append(_switch_steps(bench, HostMode.POSITION))
+        bench.core.command(-1.0, 0.0)
+        bench.run(0.6)
+        assert abs(bench.plant.velocity) > 0.5
+        steps.append(_switch_steps(bench, HostMode.PASSIVE, strategy="model"))
+        steps.append(_switch_steps(bench, HostMode.POSITION))
+        for torque_step, position_step in steps:
+            assert torque_step <= 1.0
+            assert position_step <= 1e-3
+        assert bench.fw.mode == WireMode.POSITION
+    finally:
+        bench.close()
+
+
+def test_passive_runs_on_torque_mode_with_feedforward(bench):
+    bench.run(0.05)
+    assert bench.core.set_mode(HostMode.PASSIVE, strategy="trend", trend=1)[0]
+    bench.core.command(0.0, 5.0)
+    bench.run(0.3)
+    state = bench.core.state()
+    assert state.mode == HostMode.PASSIVE
+    assert state.firmware_mode == WireMode.TORQUE
+    assert state.passive_strategy == "trend"
+    assert bench.core.passive.trend == 1
+    assert abs(state.torque_command) <= 40.0
+    assert state.torque_command > 5.0  # feed-forward plus a positive constant part (trend +1)
+
+
+def test_module_lost_within_three_cycles_and_recovery(bench):
+    bench.run(0.1)
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+    bench.run(0.1)
+    bench.module_running = False
+    cycles_before = len(bench.states)
+    bench.run(0.1)
+    lost_at = next(
+        i for i, s in enumerate(bench.states[cycles_before:]) if s.status & STATUS_MODULE_LOST
+    )
+    assert lost_at < 3
+    state = bench.states[-1]
+    assert state.mode == HostMode.FAULT
+    assert state.fault_code == FaultCode.MODULE_LOST
+    assert "no state from node 3" in state.fault_message
+    assert bench.core.command(0.0, 0.0)[0] is False
+    token, _, message = bench.core.start_request(Request.CLEAR_FAULT, bench.t)
+    assert token is None and "silent" in message
+    level, summary, values = bench.core.diagnostics(bench.t)
+    assert level == 2 and "module lost" in summary
+    assert values["module_lost"] == "1"
+    # frames return: still FAULT until cleared (the module's watchdog tripped meanwhile)
+    bench.module_running = True
+    bench.run(0.1)
+    assert bench.core.mode is HostMode.FAULT
+    assert bench.request(Request.CLEAR_FAULT)[0]
+    bench.run(0.02)
+    assert bench.core.mode is HostMode.OFF
+    assert not bench.core.state().status & STATUS_MODULE_LOST
+    assert bench.core.set_mode(HostMode.TORQUE)[0]
+
+
+def test_garbage_frames_counted_and_ignored(bench):
+    rng = np.random.default_rng(11)
+    bench.run(0.05)
+    # send garbage through the module-side bus (the host sees it like any bus traffic)
+    own_ids = {codec.arbitration_id(f, NODE) for f in codec.Frame}
+
+    def inject():
+        for _ in range(4):
+            kind = rng.integers(0, 3)
+            if kind == 0:  # unknown function code
+                arbitration_id = int(rng.choice([0x000, 0x100, 0x380, 0x400, 0x480, 0x780])) + int(
+                    rng.integers(1, 128)
+                )
+                data = bytes(rng.integers(0, 256, size=int(rng.integers(0, 9))).tolist())
+            elif kind == 1:  # our ids with the wrong length
+                arbitration_id = int(rng.choice(sorted(own_ids)))
+                frame, _ = codec.split_id(arbitration_id)
+                length = codec.frame_length(frame)
+                data = bytes(
+                    rng.integers(0, 256, size=(length + int(rng.integers(1, 8))) % 9 or 1).tolist()
+                )
+                if len(data) == length:
+                    data = data[:-1]
+            else:  # extended ids
+                arbitration_id = int(rng.integers(0, 2**29))
+                data = bytes(rng.integers(0, 256, size=8).tolist())
+            bench.module_bus.send(
+                can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=kind == 2)
+            )
+
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+    cycles = len(bench.states)
+    bench.run(0.5, each_cycle=inject)
+    c = bench.core.counters
+    assert c.unknown_id_frames + c.malformed_frames + c.own_echoes >= 400
+    assert c.malformed_frames > 50
+    assert c.unknown_id_frames > 100
+    assert len(bench.states) - cycles == 125
+    assert bench.core.mode is HostMode.POSITION
+    assert not bench.states[-1].status & STATUS_MODULE_LOST
+
+
+def test_dropped_and_corrupted_frames_are_counted(bench):
+    bench.run(0.05)
+    bench.fw.injection.drop_probability = 0.1
+    bench.run(0.4)
+    c = bench.core.counters
+    # every dropped STATUS leaves a gap in state_sequence (dropped STATE frames do not)
+    assert c.dropped_frames > 0
+    assert c.dropped_frames <= bench.fw.counters.tx_dropped
+    bench.fw.injection.drop_probability = 0.0
+    bench.fw.injection.corrupt_probability = 0.2
+    cycles = len(bench.states)
+    bench.run(0.4)
+    assert c.malformed_frames > 0
+    assert len(bench.states) - cycles == 100  # the driver carries on every cycle
+
+
+def test_bus_load_from_frames_seen(bench):
+    bench.run(0.05)
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+    bench.run(1.2)
+    load = bench.core.bus_load(bench.t)
+    # per cycle: COMMAND (sent) + STATE + STATUS (received), plus heartbeats at 10 Hz
+    upper = (250 * 3 * worst_case_frame_bits(8) + 10 * worst_case_frame_bits(3)) / 1e6
+    lower = (250 * 3 * (47 + 64)) / 1e6
+    assert lower <= load <= upper
+    p50, p99 = bench.core.latency_percentiles()
+    assert 0.0 <= p50 <= p99 < 0.004
+    level, _, values = bench.core.diagnostics(bench.t)
+    assert level == 0
+    assert float(values["bus_load"]) == pytest.approx(load, abs=1e-3)
+    assert float(values["cycle_rate_hz"]) == pytest.approx(250.0, rel=0.01)
+
+
+def test_homing_service_flow(bench):
+    bench.fw.config.home_switch_position = 0.05
+    bench.run(0.05)
+    ok, message = bench.request(Request.HOME)
+    assert ok, message
+    assert bench.core.mode is HostMode.HOMING
+    assert not bench.core.set_mode(HostMode.TORQUE)[0]
+    token, _, message = bench.core.start_request(Request.HOME, bench.t)
+    assert token is None and "HOMING" in message
+    bench.run(3.0)
+    assert bench.core.mode is HostMode.POSITION
+    assert bench.core.state().status & 2  # STATUS_HOMED
+    assert bench.core.setpoint == pytest.approx(bench.core.state().position, abs=0.01)
+
+
+def test_brake_requests(bench):
+    bench.run(0.05)
+    ok, _ = bench.request(Request.SET_BRAKE, 0)
+    assert ok
+    bench.run(0.01)
+    assert not bench.core.state().status & 1
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+    bench.run(0.02)
+    ok, message = bench.request(Request.SET_BRAKE, 1)
+    assert not ok and "OFF" in message
+
+
+def test_request_times_out_when_module_silent(bench):
+    bench.run(0.05)
+    bench.fw.injection.silent = True
+    ok, message = bench.request(Request.HOME, wait=0.6)
+    assert not ok and "no answer" in message
+
+
+def test_config_validation():
+    with pytest.raises(ConfigError, match="node_id"):
+        DriverConfig("elbow", 0, 40.0, -1.0, 1.0)
+    with pytest.raises(ConfigError, match="rated_torque"):
+        DriverConfig("elbow", 3, 1000.0, -1.0, 1.0)
+    with pytest.raises(ConfigError, match="position_min"):
+        DriverConfig("elbow", 3, 40.0, 1.0, -1.0)
+    with pytest.raises(ConfigError, match="passive_strategy"):
+        DriverConfig("elbow", 3, 40.0, -1.0, 1.0, passive_strategy="x")
+    assert DriverConfig("elbow", 3, 40.0, -1.0, 1.0, control_rate=100).effective_module_timeout == (
+        pytest.approx(0.015)
+    )
+    with pytest.raises(ConfigError, match="module_timeout_cycles"):
+        DriverConfig("elbow", 3, 40.0, -1.0, 1.0, module_timeout_cycles=0)
+
+
+def test_a_stalled_host_does_not_blame_the_module(bench):
+    bench.run(0.1)
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+    bench.run(0.1)
+    # the host process stalls for 100 ms (no cycles), the module is fine but was not asked
+    for _ in range(100):
+        actuation = bench.fw.control(bench.t, bench.plant.measure())
+        bench.plant.apply(actuation.motor_torque, actuation.brake_engaged)
+        bench._module_tx()
+        bench.plant.step(0.001)
+        bench.t += 0.001
+    bench.run(0.1)
+    assert not any(s.status & STATUS_MODULE_LOST for s in bench.states[-30:])
+    assert bench.core.counters.late_cycles >= 1
+
+
+def test_backoff_grows_and_resets():
+    backoff = Backoff(initial=0.1, factor=2.0, maximum=0.5)
+    assert [backoff.next_delay() for _ in range(5)] == [0.1, 0.2, 0.4, 0.5, 0.5]
+    backoff.reset()
+    assert backoff.next_delay() == 0.1

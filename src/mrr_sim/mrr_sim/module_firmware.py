@@ -1,0 +1,738 @@
+"""Emulated firmware of one MRR joint module (thesis ch. 2.1.1, Fig. 2-3).
+
+The layers of the DSP firmware map onto this class:
+
+- communication: CAN frames in and out, encoded and decoded through the DBC
+  (``mrr_protocol.codec``);
+- command interpreter: :meth:`ModuleFirmware.receive` decodes host frames, picks the working
+  mode through :data:`COMMAND_TRANSITIONS` and answers with STATE/STATUS frames;
+- action: homing to the homing switch, limit switches and hard limits, brake, the module
+  watchdog;
+- execution: :meth:`ModuleFirmware.control` runs the 1 kHz position loop (rate-limited
+  profile + PID) or the torque loop and returns the motor torque and brake command;
+- sensing: encoder quantisation and offset, output torque sensor noise, motor current.
+
+The firmware never integrates dynamics: a :class:`~mrr_sim.joint_plant.Plant` does (the
+standalone :class:`~mrr_sim.joint_plant.JointPlant`, or the PyBullet sim). One cycle is::
+
+    actuation = firmware.control(now, plant.measure())
+    plant.apply(actuation.motor_torque, actuation.brake_engaged)
+    plant.step(dt)
+    for arbitration_id, data in firmware.drain(): bus.send(...)
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+from typing import ClassVar
+
+import numpy as np
+from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result
+from mrr_protocol.exceptions import ProtocolError
+
+from mrr_protocol import codec
+from mrr_sim.joint_plant import JointMeasurement
+
+
+class FirmwareMode(enum.IntEnum):
+    """Firmware working modes; values are the wire numbers (``ModuleState.MODE_*``)."""
+
+    OFF = 0
+    POSITION = 1
+    TORQUE = 2
+    HOMING = 4
+    FAULT = 5
+
+
+#: Modes a COMMAND frame may switch to, from each mode (HOMING is entered by a HOME request,
+#: FAULT by the firmware itself and left only by CLEAR_FAULT). Switching to the same mode is
+#: always allowed. HOMING may be aborted to OFF.
+COMMAND_TRANSITIONS: dict[FirmwareMode, frozenset[FirmwareMode]] = {
+    FirmwareMode.OFF: frozenset({FirmwareMode.POSITION, FirmwareMode.TORQUE}),
+    FirmwareMode.POSITION: frozenset({FirmwareMode.OFF, FirmwareMode.TORQUE}),
+    FirmwareMode.TORQUE: frozenset({FirmwareMode.OFF, FirmwareMode.POSITION}),
+    FirmwareMode.HOMING: frozenset({FirmwareMode.OFF}),
+    FirmwareMode.FAULT: frozenset(),
+}
+
+#: Modes in which a HOME request is accepted.
+HOMING_ALLOWED_FROM = frozenset({FirmwareMode.OFF, FirmwareMode.POSITION, FirmwareMode.TORQUE})
+
+#: Modes in which the motor is powered (the watchdog is armed in these).
+ACTIVE_MODES = frozenset({FirmwareMode.POSITION, FirmwareMode.TORQUE, FirmwareMode.HOMING})
+
+
+class Flag(enum.IntFlag):
+    """Module status bits (= ``ModuleState.STATUS_*`` bits 0..6)."""
+
+    BRAKE_ENGAGED = 1
+    HOMED = 2
+    LIMIT_POSITIVE = 4
+    LIMIT_NEGATIVE = 8
+    WATCHDOG_TRIPPED = 16
+    HOLDING = 32
+    SETPOINT_CLAMPED = 64
+
+
+#: The same bits as plain ints: the 1 kHz loop avoids the cost of enum arithmetic.
+FLAG_BRAKE_ENGAGED = int(Flag.BRAKE_ENGAGED)
+FLAG_HOMED = int(Flag.HOMED)
+FLAG_LIMIT_POSITIVE = int(Flag.LIMIT_POSITIVE)
+FLAG_LIMIT_NEGATIVE = int(Flag.LIMIT_NEGATIVE)
+FLAG_WATCHDOG_TRIPPED = int(Flag.WATCHDOG_TRIPPED)
+FLAG_HOLDING = int(Flag.HOLDING)
+FLAG_SETPOINT_CLAMPED = int(Flag.SETPOINT_CLAMPED)
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """What the execution layer drives: motor torque τ_m (N·m, output side) and the brake."""
+
+    motor_torque: float
+    brake_engaged: bool
+
+
+@dataclass
+class FirmwareConfig:
+    """Configuration of one emulated module. Positions in rad (joint side), torques in N·m.
+
+    Limit switches, homing switch and hard-limit positions are physical: they are given in the
+    plant's true coordinates. ``position_min``/``position_max`` are the firmware's setpoint
+    limits in its own (encoder) coordinates.
+    """
+
+    node_id: int
+    rated_torque: float = 40.0
+    position_min: float = -math.radians(120.0)
+    position_max: float = math.radians(120.0)
+    velocity_limit: float = 1.5
+    acceleration_limit: float = 6.0
+    torque_rate_limit: float = 3000.0  # N·m/s, slew of the torque-mode reference
+    watchdog_timeout: float = 0.050
+    hold_time: float = 0.500
+    state_period: float = 0.0  # 0: reply to every host frame
+    heartbeat_period: float = 0.100
+    control_period: float = 0.001
+    # position loop (PID on the rate-limited profile)
+    kp: float = 1500.0  # N·m/rad
+    ki: float = 6000.0  # N·m/(rad·s)
+    kd: float = 80.0  # N·m·s/rad
+    velocity_filter_time: float = 0.003  # s, first-order filter of the differentiated encoder
+    # sensing
+    encoder_resolution: float = 2.0 * math.pi / 2**20  # rad per count (≈ 6.0e-6)
+    torque_noise: float = 0.05  # N·m, standard deviation of the torque sensor
+    current_noise: float = 0.005  # A
+    torque_per_amp: float = 6.0  # N·m of output torque per A of motor current
+    power_up_offset: float = 0.0  # encoder reads truth - offset before homing
+    # physical switches and stops (truth coordinates)
+    limit_switch_min: float = -math.radians(122.0)
+    limit_switch_max: float = math.radians(122.0)
+    hard_limit_overtravel: float = math.radians(3.0)
+    home_switch_position: float = 0.0
+    home_position: float = 0.0  # joint coordinate assigned at the homing switch edge
+    homing_velocity: float = 0.2
+    over_torque_factor: float = 1.6  # FAULT_OVER_TORQUE above this times the rating
+
+
+#: Per module type: rating, motor constant and loop tuning. The large module is the thesis's
+#: 150 N·m base joint (2.2.2; -1.5 A compensated about 28.7 N·m, so ~20 N·m/A at the output).
+MODULE_TYPES: dict[str, dict[str, float]] = {
+    "large": {
+        "rated_torque": 150.0,
+        "torque_per_amp": 20.0,
+        "kp": 4000.0,
+        "ki": 16000.0,
+        "kd": 250.0,
+        "velocity_limit": 1.0,
+        "acceleration_limit": 4.0,
+        "torque_noise": 0.1,
+    },
+    "mrr2": {
+        "rated_torque": 40.0,
+        "torque_per_amp": 6.0,
+        "kp": 1500.0,
+        "ki": 6000.0,
+        "kd": 80.0,
+        "velocity_limit": 1.5,
+        "acceleration_limit": 6.0,
+        "torque_noise": 0.05,
+    },
+}
+
+
+def firmware_config(module_type: str, node_id: int, **overrides: float) -> FirmwareConfig:
+    """A :class:`FirmwareConfig` for ``module_type`` ("large" or "mrr2") with overrides."""
+    if module_type not in MODULE_TYPES:
+        raise KeyError(f"unknown module type '{module_type}'; known: {sorted(MODULE_TYPES)}")
+    return replace(FirmwareConfig(node_id=node_id), **{**MODULE_TYPES[module_type], **overrides})
+
+
+class _HomingPhase(enum.Enum):
+    LEAVE_SWITCH = "leave"  # switch active at start: move negative until it releases
+    SEEK_EDGE = "seek"  # move positive until the rising edge
+
+
+@dataclass
+class FirmwareCounters:
+    """Frame counters of the module (diagnostics of the emulator)."""
+
+    rx_frames: int = 0
+    rx_malformed: int = 0
+    rx_foreign: int = 0
+    rx_refused: int = 0
+    tx_frames: int = 0
+    tx_corrupted: int = 0
+    tx_dropped: int = 0
+
+
+@dataclass
+class FaultInjection:
+    """Test hooks: silence the module, corrupt or drop its frames (raise a fault: inject_fault)."""
+
+    silent: bool = False
+    corrupt_probability: float = 0.0
+    drop_probability: float = 0.0
+    counters: FirmwareCounters = field(default_factory=FirmwareCounters)
+
+
+class ModuleFirmware:
+    """Firmware model of one joint module.
+
+    Args:
+        config: module configuration.
+        rng: random generator for sensor noise and corruption (seed it in tests).
+    """
+
+    def __init__(self, config: FirmwareConfig, rng: np.random.Generator | None = None) -> None:
+        self.config = config
+        self.node_id = config.node_id
+        codec.arbitration_id(Frame.STATE, config.node_id)  # validates the node id
+        self.rng = rng if rng is not None else np.random.default_rng(config.node_id)
+        self.injection = FaultInjection()
+        self.counters = self.injection.counters
+        self.mode = FirmwareMode.OFF
+        self.fault_code = FaultCode.NONE
+        self.fault_detail = 0
+        self.flags = FLAG_BRAKE_ENGAGED
+        self.offset = config.power_up_offset
+        self._outbox: list[tuple[int, bytes]] = []
+        self._now = 0.0
+        self._last_host: float | None = None
+        self._trip_time = 0.0
+        self._last_state_tx = -math.inf
+        self._last_heartbeat_tx = -math.inf
+        self._heartbeat_counter = 0
+        self._state_sequence = 0
+        self._command_sequence = 0
+        # setpoints from the host
+        self.position_target = 0.0
+        self.torque_setpoint = 0.0
+        self.feedforward = 0.0
+        # loop state
+        self._ref_position = 0.0
+        self._ref_velocity = 0.0
+        self._integral = 0.0
+        self._torque_ref = 0.0
+        self.motor_torque = 0.0
+        self._homing_phase = _HomingPhase.SEEK_EDGE
+        self._last_reported_status: tuple[int, int, int] | None = None
+        # sensed values (updated by control())
+        self.position = 0.0
+        self.velocity = 0.0
+        self.torque = 0.0
+        self.current = 0.0
+        self._last_encoder: float | None = None
+        self._truth_position = 0.0
+        self._home_switch_was = False
+        self._ref_hold = 0.0
+        self._noise_block: list[float] = []
+        self._noise_index = 0
+
+    # ------------------------------------------------------------------ sensing layer
+    def _noise(self) -> float:
+        """One standard-normal sample (drawn from the seeded generator in blocks, for speed)."""
+        if self._noise_index >= len(self._noise_block):
+            self._noise_block = self.rng.standard_normal(1024).tolist()
+            self._noise_index = 0
+        value = self._noise_block[self._noise_index]
+        self._noise_index += 1
+        return value
+
+    def _sense(self, truth: JointMeasurement) -> None:
+        cfg = self.config
+        dt = cfg.control_period
+        counts = round((truth.position - self.offset) / cfg.encoder_resolution)
+        encoder = counts * cfg.encoder_resolution
+        if self._last_encoder is None:
+            raw_velocity = truth.velocity
+        else:
+            raw_velocity = (encoder - self._last_encoder) / dt
+        self._last_encoder = encoder
+        alpha = dt / (cfg.velocity_filter_time + dt)
+        self.velocity += alpha * (raw_velocity - self.velocity)
+        self.position = encoder
+        self.torque = truth.output_torque + cfg.torque_noise * self._noise()
+        self.current = self.motor_torque / cfg.torque_per_amp + cfg.current_noise * self._noise()
+        self._truth_position = truth.position
+        flags = self.flags & ~(FLAG_LIMIT_POSITIVE | FLAG_LIMIT_NEGATIVE)
+        if truth.position >= cfg.limit_switch_max:
+            flags |= FLAG_LIMIT_POSITIVE
+        if truth.position <= cfg.limit_switch_min:
+            flags |= FLAG_LIMIT_NEGATIVE
+        self.flags = flags
+
+    def home_switch_active(self) -> bool:
+        """The homing switch: active on the positive side of ``home_switch_position`` (truth)."""
+        return self._truth_position >= self.config.home_switch_position
+
+    # ------------------------------------------------------------------ execution layer
+    def control(self, now: float, truth: JointMeasurement) -> Actuation:
+        """One 1 kHz firmware cycle: sense, supervise, run the active loop.
+
+        Args:
+            now: time, s (monotonic).
+            truth: the plant's true joint state.
+
+        Returns:
+            Motor torque and brake command for the plant.
+        """
+        self._now = now
+        self._sense(truth)
+        self._supervise(now)
+        cfg = self.config
+        if self.mode is FirmwareMode.POSITION:
+            tau = self._position_loop(self._clamp_target(self.position_target))
+        elif self.mode is FirmwareMode.TORQUE:
+            tau = self._torque_loop()
+        elif self.mode is FirmwareMode.HOMING:
+            tau = self._homing_loop()
+        elif self.mode is FirmwareMode.FAULT and self.flags & FLAG_HOLDING:
+            tau = self._position_loop(self._ref_hold)
+        else:
+            tau = 0.0
+        rating = cfg.rated_torque
+        if abs(tau) > rating:
+            tau = math.copysign(rating, tau)
+        # limit switches: never push further into an active limit
+        if self.flags & FLAG_LIMIT_POSITIVE and tau > 0.0:
+            tau = 0.0
+        if self.flags & FLAG_LIMIT_NEGATIVE and tau < 0.0:
+            tau = 0.0
+        brake = bool(self.flags & FLAG_BRAKE_ENGAGED)
+        self.motor_torque = 0.0 if brake else tau
+        self._periodic_tx(now)
+        return Actuation(self.motor_torque, brake)
+
+    def _clamp_target(self, target: float) -> float:
+        cfg = self.config
+        clamped = min(max(target, cfg.position_min), cfg.position_max)
+        if clamped != target:
+            self.flags |= FLAG_SETPOINT_CLAMPED
+        return clamped
+
+    def _profile(self, target: float) -> None:
+        """Rate-limited reference: |v| ≤ velocity_limit, |a| ≤ acceleration_limit."""
+        cfg = self.config
+        dt = cfg.control_period
+        error = target - self._ref_position
+        # velocity that still allows stopping at the target with the acceleration limit
+        # (discrete-time form: v + (v - a dt) + ... stops within |error| at a per-step decrement)
+        a_dt = cfg.acceleration_limit * dt
+        v_stop = (
+            a_dt * (math.sqrt(0.25 + 2.0 * abs(error) / (a_dt * dt)) - 0.5) if a_dt > 0 else 0.0
+        )
+        v_desired = math.copysign(min(cfg.velocity_limit, v_stop), error)
+        dv = max(
+            -cfg.acceleration_limit * dt,
+            min(cfg.acceleration_limit * dt, v_desired - self._ref_velocity),
+        )
+        self._ref_velocity += dv
+        step = self._ref_velocity * dt
+        if abs(step) >= abs(error) and abs(self._ref_velocity) <= cfg.acceleration_limit * dt * 2:
+            self._ref_position, self._ref_velocity = target, 0.0
+        else:
+            self._ref_position += step
+
+    def _pid(self) -> float:
+        cfg = self.config
+        error = self._ref_position - self.position
+        self._integral += cfg.ki * error * cfg.control_period
+        limit = cfg.rated_torque
+        self._integral = max(-limit, min(limit, self._integral))
+        return (
+            cfg.kp * error
+            + cfg.kd * (self._ref_velocity - self.velocity)
+            + self._integral
+            + self.feedforward
+        )
+
+    def _position_loop(self, target: float) -> float:
+        self._profile(target)
+        return self._pid()
+
+    def _torque_loop(self) -> float:
+        cfg = self.config
+        wanted = self.torque_setpoint + self.feedforward
+        if abs(wanted) > cfg.rated_torque:
+            wanted = math.copysign(cfg.rated_torque, wanted)
+            self.flags |= FLAG_SETPOINT_CLAMPED
+        max_step = cfg.torque_rate_limit * cfg.control_period
+        self._torque_ref += max(-max_step, min(max_step, wanted - self._torque_ref))
+        return self._torque_ref
+
+    def _homing_loop(self) -> float:
+        cfg = self.config
+        active = self.home_switch_active()
+        if self._homing_phase is _HomingPhase.LEAVE_SWITCH:
+            velocity = -cfg.homing_velocity
+            if not active:
+                self._homing_phase = _HomingPhase.SEEK_EDGE
+        else:
+            velocity = cfg.homing_velocity * 0.5
+            if active and not self._home_switch_was:
+                self._finish_homing()
+                self._home_switch_was = active
+                return self._pid()
+        self._home_switch_was = active
+        dt = cfg.control_period
+        dv = velocity - self._ref_velocity
+        limit = cfg.acceleration_limit * dt
+        self._ref_velocity += max(-limit, min(limit, dv))
+        self._ref_position += self._ref_velocity * dt
+        if self.flags & (FLAG_LIMIT_POSITIVE | FLAG_LIMIT_NEGATIVE):
+            self._raise_fault(FaultCode.HARD_LIMIT, round(self._truth_position * 1e6))
+            return 0.0
+        return self._pid()
+
+    def _finish_homing(self) -> None:
+        cfg = self.config
+        # the switch edge defines home_position: shift the encoder and every loop state with it
+        shift = (self._truth_position - self.offset) - cfg.home_position
+        shift_counts = round(shift / cfg.encoder_resolution) * cfg.encoder_resolution
+        self.offset += shift_counts
+        self.position -= shift_counts
+        if self._last_encoder is not None:
+            self._last_encoder -= shift_counts
+        self._ref_position -= shift_counts
+        self._ref_velocity = 0.0
+        self.position_target = self.position
+        self.flags |= FLAG_HOMED
+        self.mode = FirmwareMode.POSITION
+
+    # ------------------------------------------------------------------ action layer
+    def _supervise(self, now: float) -> None:
+        cfg = self.config
+        if self.mode in ACTIVE_MODES and self._last_host is not None:
+            silence = now - self._last_host
+            if silence > cfg.watchdog_timeout:
+                self._trip_watchdog(silence)
+        holding = self.mode is FirmwareMode.FAULT and self.flags & FLAG_HOLDING
+        if holding and now - self._trip_time >= cfg.hold_time:
+            self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
+        if self.mode in ACTIVE_MODES:
+            hard_max = cfg.limit_switch_max + cfg.hard_limit_overtravel
+            hard_min = cfg.limit_switch_min - cfg.hard_limit_overtravel
+            if not hard_min <= self._truth_position <= hard_max:
+                self._raise_fault(FaultCode.HARD_LIMIT, round(self.position * 1e6))
+            elif abs(self.torque) > cfg.over_torque_factor * cfg.rated_torque:
+                self._raise_fault(FaultCode.OVER_TORQUE, round(self.torque * 100))
+
+    def _trip_watchdog(self, silence: float) -> None:
+        """Host silent: hold the measured position, brake after ``hold_time``, report why."""
+        self.mode = FirmwareMode.FAULT
+        self.fault_code = FaultCode.HOST_WATCHDOG
+        self.fault_detail = round(silence * 1000.0)
+        self._trip_time = self._now
+        self._ref_hold = self.position
+        self._ref_position = self.position
+        self._ref_velocity = self.velocity
+        self._integral = self.motor_torque - self.feedforward
+        self.flags = (self.flags | FLAG_WATCHDOG_TRIPPED | FLAG_HOLDING) & ~FLAG_BRAKE_ENGAGED
+        self._emit_emcy()
+        self._emit_status()
+
+    def _raise_fault(self, code: FaultCode, detail: int = 0) -> None:
+        """Immediate safe stop: motor off, brake on."""
+        self.mode = FirmwareMode.FAULT
+        self.fault_code = code
+        self.fault_detail = detail
+        self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
+        self._emit_emcy()
+        self._emit_status()
+
+    def inject_fault(self, code: FaultCode = FaultCode.INJECTED) -> None:
+        """Test hook: the module reports ``code`` and stops as for a real fault."""
+        self._raise_fault(code)
+
+    def _enter(self, mode: FirmwareMode) -> None:
+        """Bumpless entry: the position loop starts at the measured state, TORQUE at τ_m."""
+        if mode is FirmwareMode.POSITION:
+            self._ref_position = self.position
+            self._ref_velocity = self.velocity
+            self._integral = self.motor_torque - self.feedforward
+            self.flags &= ~FLAG_BRAKE_ENGAGED
+        elif mode is FirmwareMode.TORQUE:
+            self._torque_ref = self.motor_torque
+            self.flags &= ~FLAG_BRAKE_ENGAGED
+        elif mode is FirmwareMode.HOMING:
+            self._ref_position = self.position
+            self._ref_velocity = self.velocity
+            self._integral = self.motor_torque
+            self.feedforward = 0.0
+            self._homing_phase = (
+                _HomingPhase.LEAVE_SWITCH if self.home_switch_active() else _HomingPhase.SEEK_EDGE
+            )
+            self._home_switch_was = self.home_switch_active()
+            self.flags &= ~FLAG_BRAKE_ENGAGED
+        elif mode is FirmwareMode.OFF:
+            self.flags |= FLAG_BRAKE_ENGAGED
+        self.mode = mode
+
+    # ------------------------------------------------------------------ command interpreter
+    def receive(
+        self, arbitration_id: int, data: bytes, now: float, is_extended_id: bool = False
+    ) -> None:
+        """Handle one frame seen on the bus (any node's; others are ignored).
+
+        Replies are queued; fetch them with :meth:`drain`.
+        """
+        self._now = now
+        try:
+            frame, node_id = codec.split_id(arbitration_id, is_extended_id)
+        except ProtocolError:
+            self.counters.rx_foreign += 1
+            return
+        if node_id != self.node_id or frame not in codec.HOST_TO_MODULE:
+            self.counters.rx_foreign += 1
+            return
+        try:
+            decoded = codec.decode(arbitration_id, data, is_extended_id)
+        except ProtocolError:
+            self.counters.rx_malformed += 1
+            return
+        self.counters.rx_frames += 1
+        self._last_host = now
+        signals = decoded.signals
+        if frame is Frame.COMMAND:
+            self._on_command(signals)
+            self._reply_state()
+        elif frame is Frame.HOST_HEARTBEAT:
+            self._reply_state()
+        elif frame is Frame.REQUEST:
+            self._on_request(signals)
+        elif frame is Frame.CONFIG_REQUEST:
+            self._on_config(signals)
+
+    def _on_command(self, signals: dict) -> None:
+        try:
+            wanted = FirmwareMode(int(signals["mode"]))
+        except ValueError:
+            self.counters.rx_refused += 1
+            return
+        if wanted is not self.mode:
+            if wanted not in COMMAND_TRANSITIONS[self.mode]:
+                self.counters.rx_refused += 1
+                return
+            self._enter(wanted)
+        self._command_sequence = int(signals["sequence"])
+        self.feedforward = float(signals["feedforward_torque"])
+        self.flags &= ~FLAG_SETPOINT_CLAMPED
+        if wanted is FirmwareMode.POSITION:
+            self.position_target = float(signals["position_setpoint"])
+        elif wanted is FirmwareMode.TORQUE:
+            self.torque_setpoint = float(signals["torque_setpoint"])
+
+    def _respond(
+        self,
+        request: int,
+        token: int,
+        result: Result,
+        parameter: Parameter = Parameter.NONE,
+        value: float | None = None,
+    ) -> None:
+        signals = {
+            "request": request,
+            "token": token,
+            "result": int(result),
+            "parameter": int(parameter),
+        }
+        if parameter is not Parameter.NONE and value is not None:
+            lo, hi = codec.signal_range(Frame.RESPONSE, parameter.signal)
+            signals[parameter.signal] = min(max(value, lo), hi)
+        self._queue(*codec.encode(Frame.RESPONSE, self.node_id, **signals))
+
+    def _on_request(self, signals: dict) -> None:
+        request, token, argument = (
+            int(signals["request"]),
+            int(signals["token"]),
+            int(signals["argument"]),
+        )
+        if request == Request.HOME:
+            if self.mode not in HOMING_ALLOWED_FROM:
+                self._respond(request, token, Result.REFUSED)
+                return
+            self._enter(FirmwareMode.HOMING)
+            self._respond(request, token, Result.OK)
+        elif request == Request.SET_BRAKE:
+            engage = bool(argument)
+            if self.mode is FirmwareMode.OFF or (self.mode is FirmwareMode.FAULT and engage):
+                if engage:
+                    self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
+                else:
+                    self.flags &= ~FLAG_BRAKE_ENGAGED
+                self._respond(request, token, Result.OK)
+            else:
+                self._respond(request, token, Result.REFUSED)
+        elif request == Request.CLEAR_FAULT:
+            if self.mode is FirmwareMode.FAULT:
+                code = self.fault_code
+                self.fault_code = FaultCode.NONE
+                self.fault_detail = 0
+                self.flags &= ~(FLAG_WATCHDOG_TRIPPED | FLAG_HOLDING)
+                self.mode = FirmwareMode.OFF
+                self.flags |= FLAG_BRAKE_ENGAGED
+                self.motor_torque = 0.0
+                if code is not FaultCode.NONE:
+                    self._emit_emcy()
+            self._respond(request, token, Result.OK)
+        else:
+            self._respond(request, token, Result.UNKNOWN_REQUEST)
+        self._emit_status_if_changed()
+
+    _CONFIG_FIELDS: ClassVar[dict[Parameter, tuple[str, float, float]]] = {
+        Parameter.RATED_TORQUE: ("rated_torque", 0.0, 400.0),
+        Parameter.POSITION_MIN: ("position_min", -2000.0, 2000.0),
+        Parameter.POSITION_MAX: ("position_max", -2000.0, 2000.0),
+        Parameter.WATCHDOG_TIMEOUT: ("watchdog_timeout", 0.002, 10.0),
+        Parameter.HOLD_TIME: ("hold_time", 0.0, 60.0),
+        Parameter.VELOCITY_LIMIT: ("velocity_limit", 0.0, 30.0),
+        Parameter.ACCELERATION_LIMIT: ("acceleration_limit", 0.0, 1000.0),
+        Parameter.STATE_PERIOD: ("state_period", 0.0, 1.0),
+        Parameter.HEARTBEAT_PERIOD: ("heartbeat_period", 0.01, 10.0),
+    }
+
+    def _on_config(self, signals: dict) -> None:
+        operation, token = int(signals["operation"]), int(signals["token"])
+        try:
+            parameter = Parameter(int(signals["parameter"]))
+            name, lo, hi = self._CONFIG_FIELDS[parameter]
+        except (ValueError, KeyError):
+            self._respond(operation, token, Result.UNKNOWN_PARAMETER)
+            return
+        if operation == Request.CONFIG_WRITE:
+            value = float(signals[parameter.signal])
+            if not lo <= value <= hi or (parameter is Parameter.RATED_TORQUE and value <= 0.0):
+                self._respond(
+                    operation, token, Result.OUT_OF_RANGE, parameter, getattr(self.config, name)
+                )
+                return
+            setattr(self.config, name, value)
+        elif operation != Request.CONFIG_READ:
+            self._respond(operation, token, Result.UNKNOWN_REQUEST)
+            return
+        self._respond(operation, token, Result.OK, parameter, getattr(self.config, name))
+
+    # ------------------------------------------------------------------ transmission
+    def _status_signals(self) -> dict:
+        return {
+            "mode": int(self.mode),
+            "fault_code": min(int(self.fault_code), 15),
+            "status": int(self.flags),
+        }
+
+    def _queue(self, arbitration_id: int, data: bytes) -> None:
+        if self.injection.silent:
+            return
+        if (
+            self.injection.drop_probability > 0.0
+            and self.rng.random() < self.injection.drop_probability
+        ):
+            self.counters.tx_dropped += 1
+            return
+        p = self.injection.corrupt_probability
+        if p > 0.0 and self.rng.random() < p:
+            self.counters.tx_corrupted += 1
+            if self.rng.random() < 0.5:
+                data = bytes(self.rng.integers(0, 256, size=int(self.rng.integers(0, 9))).tolist())
+            else:
+                data = bytes(self.rng.integers(0, 256, size=len(data)).tolist())
+        self.counters.tx_frames += 1
+        self._outbox.append((arbitration_id, data))
+
+    def _emit_state_pair(self) -> None:
+        lo_p, hi_p = codec.signal_range(Frame.STATE, "position")
+        lo_v, hi_v = codec.signal_range(Frame.STATE, "velocity")
+        lo_t, hi_t = codec.signal_range(Frame.STATE, "torque")
+        self._queue(
+            *codec.encode(
+                Frame.STATE,
+                self.node_id,
+                position=min(max(self.position, lo_p), hi_p),
+                velocity=min(max(self.velocity, lo_v), hi_v),
+                torque=min(max(self.torque, lo_t), hi_t),
+            )
+        )
+        self._emit_status()
+        self._last_state_tx = self._now
+
+    def _emit_status(self) -> None:
+        lo, hi = codec.signal_range(Frame.STATUS, "motor_current")
+        self._state_sequence = (self._state_sequence + 1) & 0xFF
+        self._queue(
+            *codec.encode(
+                Frame.STATUS,
+                self.node_id,
+                motor_current=min(max(self.current, lo), hi),
+                motor_torque=self.motor_torque,
+                command_sequence=self._command_sequence,
+                state_sequence=self._state_sequence,
+                **self._status_signals(),
+            )
+        )
+        self._last_reported_status = (int(self.mode), int(self.fault_code), int(self.flags))
+
+    def _emit_status_if_changed(self) -> None:
+        if self._last_reported_status != (int(self.mode), int(self.fault_code), int(self.flags)):
+            self._emit_status()
+
+    def _emit_emcy(self) -> None:
+        lo, hi = codec.signal_range(Frame.EMCY, "detail")
+        self._queue(
+            *codec.encode(
+                Frame.EMCY,
+                self.node_id,
+                fault_code=int(self.fault_code),
+                mode=int(self.mode),
+                status=int(self.flags),
+                detail=int(min(max(self.fault_detail, lo), hi)),
+            )
+        )
+
+    def _reply_state(self) -> None:
+        if self.config.state_period == 0.0:
+            self._emit_state_pair()
+
+    def _periodic_tx(self, now: float) -> None:
+        cfg = self.config
+        if cfg.state_period > 0.0 and now - self._last_state_tx >= cfg.state_period:
+            self._emit_state_pair()
+        else:
+            self._emit_status_if_changed()
+        if now - self._last_heartbeat_tx >= cfg.heartbeat_period:
+            self._last_heartbeat_tx = now
+            self._heartbeat_counter = (self._heartbeat_counter + 1) & 0xFF
+            self._queue(
+                *codec.encode(
+                    Frame.MODULE_HEARTBEAT,
+                    self.node_id,
+                    counter=self._heartbeat_counter,
+                    **self._status_signals(),
+                )
+            )
+
+    def drain(self) -> list[tuple[int, bytes]]:
+        """Frames queued since the last call, as (arbitration id, data), in send order."""
+        out, self._outbox = self._outbox, []
+        return out

@@ -1,0 +1,407 @@
+"""Firmware model: each mode, watchdog, limits, homing, sensors, fault injection."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mrr_protocol import codec
+from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result
+from mrr_protocol.exceptions import ProtocolError
+
+from mrr_sim.joint_friction import JointFriction, module_friction
+from mrr_sim.joint_plant import JointPlant
+from mrr_sim.module_firmware import (
+    COMMAND_TRANSITIONS,
+    Flag,
+    FirmwareMode,
+    ModuleFirmware,
+    firmware_config,
+)
+
+NODE = 3
+DT = 0.001
+
+
+class Rig:
+    """Firmware + standalone plant + a scripted host, stepped at 1 kHz."""
+
+    def __init__(self, module_type="mrr2", friction=None, position=0.0, **overrides):
+        self.fw = ModuleFirmware(
+            firmware_config(module_type, NODE, **overrides), np.random.default_rng(7)
+        )
+        self.plant = JointPlant(0.05, 0.3, friction, position=position)
+        self.t = 0.0
+        self.frames: list[tuple[float, codec.Decoded]] = []
+        self.bad_frames = 0
+        self.seq = 0
+        self.token = 0
+
+    def send(self, frame, **signals):
+        arbitration_id, data = codec.encode(frame, NODE, **signals)
+        self.fw.receive(arbitration_id, data, self.t)
+        self._collect()
+
+    def command(self, mode, setpoint=0.0, feedforward=0.0):
+        self.seq = (self.seq + 1) & 0xFF
+        signals = {"mode": int(mode), "sequence": self.seq, "feedforward_torque": feedforward}
+        if mode == FirmwareMode.POSITION:
+            signals["position_setpoint"] = setpoint
+        elif mode == FirmwareMode.TORQUE:
+            signals["torque_setpoint"] = setpoint
+        self.send(Frame.COMMAND, **signals)
+
+    def request(self, request, argument=0):
+        self.token = (self.token + 1) & 0xFF
+        self.send(Frame.REQUEST, request=int(request), token=self.token, argument=argument)
+        return self.last(Frame.RESPONSE)
+
+    def _collect(self):
+        for arbitration_id, data in self.fw.drain():
+            try:
+                self.frames.append((self.t, codec.decode(arbitration_id, data)))
+            except ProtocolError:
+                self.bad_frames += 1
+
+    def step(self, duration, host=None):
+        """Run for ``duration`` s; ``host()`` is called every ms (e.g. to send commands)."""
+        for _ in range(round(duration / DT)):
+            if host is not None:
+                host()
+            actuation = self.fw.control(self.t, self.plant.measure())
+            self.plant.apply(actuation.motor_torque, actuation.brake_engaged)
+            self.plant.step(DT)
+            self.t += DT
+            self._collect()
+
+    def last(self, frame):
+        for _, decoded in reversed(self.frames):
+            if decoded.frame is frame:
+                return decoded.signals
+        raise AssertionError(f"no {frame} received")
+
+    def of(self, frame):
+        return [(t, d.signals) for t, d in self.frames if d.frame is frame]
+
+
+def test_off_mode_brakes_and_applies_no_torque():
+    rig = Rig()
+    rig.plant.external_torque = 20.0
+    rig.step(0.2, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=1))
+    status = rig.last(Frame.STATUS)
+    assert status["mode"] == FirmwareMode.OFF
+    assert status["status"] & Flag.BRAKE_ENGAGED
+    assert status["motor_torque"] == 0.0
+    assert rig.plant.position == 0.0
+
+
+def test_position_mode_reaches_target_within_rate_limits():
+    rig = Rig(friction=JointFriction(module_friction("mrr2")))
+    cfg = rig.fw.config
+    velocities, references = [], []
+
+    def host():
+        rig.command(FirmwareMode.POSITION, 0.6)
+        velocities.append(rig.plant.velocity)
+        references.append(rig.fw._ref_velocity)
+
+    rig.step(2.0, host)
+    assert rig.last(Frame.STATE)["position"] == pytest.approx(0.6, abs=2e-3)
+    assert not rig.last(Frame.STATUS)["status"] & Flag.BRAKE_ENGAGED
+    assert max(abs(v) for v in velocities) <= cfg.velocity_limit * 1.15
+    # the reference the loop tracks obeys the acceleration limit exactly
+    # (the last step may snap a residual of at most 2 a dt to zero at the target)
+    assert np.max(np.abs(np.diff(references[1:]))) <= 2 * cfg.acceleration_limit * DT + 1e-9
+    assert np.percentile(np.abs(np.diff(references[1:])), 99) <= cfg.acceleration_limit * DT + 1e-9
+    assert max(abs(v) for v in references) <= cfg.velocity_limit
+
+
+def test_position_entry_ramps_from_measured_position_not_to_stale_setpoint():
+    rig = Rig(position=0.3)
+    rig.step(0.01, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=0))
+    positions = []
+
+    def host():
+        rig.command(FirmwareMode.POSITION, -0.5)  # far away: must ramp, not jump
+        positions.append(rig.plant.position)
+
+    rig.step(0.05, host)
+    # in 50 ms with a_max = 6 rad/s^2 the joint can move at most a t^2 / 2 = 7.5 mrad
+    assert abs(positions[-1] - 0.3) < 0.5 * rig.fw.config.acceleration_limit * 0.05**2 * 1.5
+
+
+def test_torque_mode_tracks_setpoint_and_clamps_at_rating():
+    rig = Rig()
+    rig.plant.hard_stop_max = 0.0  # joint pressed against a stop: motor torque is measurable
+    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 10.0, feedforward=2.0))
+    status = rig.last(Frame.STATUS)
+    assert status["mode"] == FirmwareMode.TORQUE
+    assert status["motor_torque"] == pytest.approx(12.0, abs=0.01)
+    assert status["motor_current"] == pytest.approx(12.0 / rig.fw.config.torque_per_amp, abs=0.05)
+    assert not status["status"] & Flag.SETPOINT_CLAMPED
+    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 1000.0))
+    status = rig.last(Frame.STATUS)
+    assert status["motor_torque"] == pytest.approx(rig.fw.config.rated_torque, abs=0.01)
+    assert status["status"] & Flag.SETPOINT_CLAMPED
+
+
+def test_torque_sensor_reads_minus_external_torque_when_stuck():
+    rig = Rig(friction=JointFriction(module_friction("mrr2")))
+    rig.plant.external_torque = 8.0  # below the 15 N*m breakaway: the joint stays stuck
+    rig.step(0.3, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    torques = [s["torque"] for _, s in rig.of(Frame.STATE)[-200:]]
+    assert np.mean(torques) == pytest.approx(-8.0, abs=0.02)
+    assert np.std(torques) == pytest.approx(rig.fw.config.torque_noise, rel=0.25)
+
+
+def test_encoder_is_quantised():
+    rig = Rig()
+    rig.step(0.5, host=lambda: rig.command(FirmwareMode.TORQUE, 3.0))
+    resolution = rig.fw.config.encoder_resolution
+    assert resolution <= 1e-5
+    for _, state in rig.of(Frame.STATE)[-50:]:
+        counts = state["position"] / resolution
+        assert abs(counts - round(counts)) < 0.2  # 1 urad wire resolution vs 6 urad counts
+    assert rig.fw.position != rig.plant.position
+
+
+def test_commands_feed_watchdog_and_silence_trips_it():
+    rig = Rig()
+    rig.step(0.3, host=lambda: rig.command(FirmwareMode.POSITION, 0.1))
+    assert rig.last(Frame.STATUS)["mode"] == FirmwareMode.POSITION
+    silent_from = rig.t
+    rig.step(0.2)  # host silent
+    emcy = rig.of(Frame.EMCY)
+    assert len(emcy) == 1
+    trip_time, signals = emcy[0]
+    assert signals["fault_code"] == FaultCode.HOST_WATCHDOG
+    assert signals["status"] & Flag.HOLDING
+    assert signals["status"] & Flag.WATCHDOG_TRIPPED
+    assert not signals["status"] & Flag.BRAKE_ENGAGED
+    assert 0.050 <= trip_time - silent_from <= 0.053
+    assert signals["detail"] >= 50
+    held = rig.plant.position
+    rig.step(0.2)
+    assert rig.plant.position == pytest.approx(held, abs=1e-3)  # holding with the motor
+    assert rig.fw.flags & Flag.HOLDING
+    rig.step(0.4)  # hold time 0.5 s after the trip has passed
+    status = rig.last(Frame.MODULE_HEARTBEAT)
+    assert status["mode"] == FirmwareMode.FAULT
+    assert status["status"] & Flag.BRAKE_ENGAGED
+    assert not status["status"] & Flag.HOLDING
+    assert rig.fw.motor_torque == 0.0
+    braked_at = next(t for t, s in rig.of(Frame.STATUS) if s["status"] & Flag.BRAKE_ENGAGED)
+    assert braked_at - trip_time == pytest.approx(rig.fw.config.hold_time, abs=0.002)
+
+
+def test_fault_refuses_commands_until_cleared():
+    rig = Rig()
+    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
+    rig.fw.inject_fault()
+    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
+    assert rig.last(Frame.EMCY)["fault_code"] == FaultCode.INJECTED
+    assert rig.last(Frame.STATUS)["mode"] == FirmwareMode.FAULT
+    assert rig.fw.counters.rx_refused >= 5
+    assert rig.fw.motor_torque == 0.0
+    response = rig.request(Request.CLEAR_FAULT)
+    assert response["result"] == Result.OK
+    assert rig.last(Frame.EMCY)["fault_code"] == FaultCode.NONE
+    assert rig.fw.mode is FirmwareMode.OFF
+    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
+    assert rig.fw.mode is FirmwareMode.TORQUE
+
+
+def test_transition_table_is_enforced():
+    for source, targets in COMMAND_TRANSITIONS.items():
+        assert source not in targets
+    assert COMMAND_TRANSITIONS[FirmwareMode.FAULT] == frozenset()
+    assert FirmwareMode.POSITION not in COMMAND_TRANSITIONS[FirmwareMode.HOMING]
+
+
+def test_position_setpoint_beyond_limits_is_clamped_and_flagged():
+    rig = Rig(position_max=0.2)
+    rig.step(1.0, host=lambda: rig.command(FirmwareMode.POSITION, 5.0))
+    assert rig.last(Frame.STATE)["position"] == pytest.approx(0.2, abs=2e-3)
+    assert rig.last(Frame.STATUS)["status"] & Flag.SETPOINT_CLAMPED
+
+
+def test_limit_switch_blocks_torque_into_the_limit():
+    rig = Rig(
+        friction=JointFriction(module_friction("mrr2")),
+        limit_switch_max=0.1,
+        hard_limit_overtravel=0.5,
+    )
+    rig.step(1.0, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0))
+    status = rig.last(Frame.STATUS)
+    assert status["status"] & Flag.LIMIT_POSITIVE
+    assert status["motor_torque"] == 0.0
+    assert rig.plant.position < 0.1 + 0.1  # coasts past the switch, friction stops it
+    stopped = rig.plant.position
+    rig.step(0.1, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0))
+    assert rig.plant.position == stopped
+    # torque out of the limit is allowed
+    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, -25.0))
+    assert rig.last(Frame.STATUS)["motor_torque"] == pytest.approx(-25.0)
+
+
+def test_hard_limit_faults_and_brakes():
+    rig = Rig(limit_switch_max=0.1, hard_limit_overtravel=0.02)
+    rig.plant.external_torque = 10.0  # the load drags the joint over the limit
+    rig.step(1.0, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    emcy = rig.last(Frame.EMCY)
+    assert emcy["fault_code"] == FaultCode.HARD_LIMIT
+    assert emcy["status"] & Flag.BRAKE_ENGAGED
+    assert rig.fw.mode is FirmwareMode.FAULT
+    stopped = rig.plant.position
+    rig.step(0.1, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    assert rig.plant.position == stopped
+
+
+@pytest.mark.parametrize("start", [-0.3, 0.25])
+def test_homing_finds_switch_and_sets_zero(start):
+    # encoder powers up with a wrong zero: it reads truth - 0.7
+    rig = Rig(position=start, power_up_offset=0.7, home_switch_position=0.05, home_position=0.05)
+    rig.step(0.01, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=0))
+    assert rig.fw.position == pytest.approx(start - 0.7, abs=1e-5)
+    response = rig.request(Request.HOME)
+    assert response["result"] == Result.OK
+    assert rig.fw.mode is FirmwareMode.HOMING
+    rig.step(8.0, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=0))
+    status = rig.last(Frame.STATUS)
+    assert status["status"] & Flag.HOMED
+    assert status["mode"] == FirmwareMode.POSITION
+    # encoder now agrees with the truth: home_position was assigned at the switch edge
+    assert rig.fw.position == pytest.approx(rig.plant.position, abs=2e-4)
+    assert rig.plant.position == pytest.approx(0.05, abs=0.02)
+
+
+def test_homing_refused_in_fault_and_commands_refused_while_homing():
+    rig = Rig(home_switch_position=0.3)
+    rig.request(Request.HOME)
+    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
+    assert rig.fw.mode is FirmwareMode.HOMING
+    assert rig.fw.counters.rx_refused > 0
+    rig.fw.inject_fault(FaultCode.ENCODER)
+    assert rig.request(Request.HOME)["result"] == Result.REFUSED
+
+
+def test_brake_requests():
+    rig = Rig()
+    assert rig.request(Request.SET_BRAKE, 0)["result"] == Result.OK
+    assert not rig.fw.flags & Flag.BRAKE_ENGAGED
+    assert rig.last(Frame.STATUS)["status"] & Flag.BRAKE_ENGAGED == 0
+    assert rig.request(Request.SET_BRAKE, 1)["result"] == Result.OK
+    assert rig.fw.flags & Flag.BRAKE_ENGAGED
+    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    assert rig.request(Request.SET_BRAKE, 1)["result"] == Result.REFUSED
+    assert rig.request(99)["result"] == Result.UNKNOWN_REQUEST
+
+
+def test_config_read_write():
+    rig = Rig()
+    rig.send(
+        Frame.CONFIG_REQUEST,
+        operation=int(Request.CONFIG_WRITE),
+        token=5,
+        parameter=int(Parameter.WATCHDOG_TIMEOUT),
+        watchdog_timeout=0.1,
+    )
+    response = rig.last(Frame.RESPONSE)
+    assert response["result"] == Result.OK
+    assert response["watchdog_timeout"] == pytest.approx(0.1)
+    assert rig.fw.config.watchdog_timeout == pytest.approx(0.1)
+    rig.send(
+        Frame.CONFIG_REQUEST,
+        operation=int(Request.CONFIG_READ),
+        token=6,
+        parameter=int(Parameter.RATED_TORQUE),
+        rated_torque=0.0,
+    )
+    assert rig.last(Frame.RESPONSE)["rated_torque"] == pytest.approx(40.0)
+    rig.send(
+        Frame.CONFIG_REQUEST,
+        operation=int(Request.CONFIG_WRITE),
+        token=7,
+        parameter=int(Parameter.RATED_TORQUE),
+        rated_torque=-5.0,
+    )
+    assert rig.last(Frame.RESPONSE)["result"] == Result.OUT_OF_RANGE
+    assert rig.fw.config.rated_torque == pytest.approx(40.0)
+
+
+def test_malformed_and_foreign_frames_are_counted_and_ignored():
+    rig = Rig()
+    rig.fw.receive(codec.arbitration_id(Frame.COMMAND, NODE), b"\x01", 0.0)
+    rig.fw.receive(codec.arbitration_id(Frame.COMMAND, NODE + 1), bytes(8), 0.0)
+    rig.fw.receive(0x7FF, bytes(8), 0.0)
+    assert rig.fw.counters.rx_malformed == 1
+    assert rig.fw.counters.rx_foreign == 2
+    assert rig.fw.drain() == []
+
+
+def test_injection_silent_and_corrupt():
+    rig = Rig()
+    rig.fw.injection.silent = True
+    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    assert rig.frames == []
+    rig.fw.injection.silent = False
+    rig.fw.injection.corrupt_probability = 0.5
+    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    assert rig.fw.counters.tx_corrupted > 50
+    assert rig.bad_frames > 10
+
+
+def test_streaming_state_period_and_heartbeat():
+    rig = Rig(state_period=0.01, heartbeat_period=0.05)
+    rig.step(0.5, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    states = rig.of(Frame.STATE)
+    assert len(states) == pytest.approx(50, abs=2)
+    assert len(rig.of(Frame.MODULE_HEARTBEAT)) == pytest.approx(10, abs=1)
+
+
+def test_state_sequence_increments_and_command_sequence_echoed():
+    rig = Rig()
+    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    statuses = [s for _, s in rig.of(Frame.STATUS)]
+    gaps = {
+        (b["state_sequence"] - a["state_sequence"]) & 0xFF for a, b in zip(statuses, statuses[1:])
+    }
+    assert gaps == {1}
+    assert statuses[-1]["command_sequence"] == rig.seq
+
+
+def _switch_while_moving(first, second):
+    """Move in ``first`` mode, switch to ``second`` bumplessly like the driver does."""
+    rig = Rig(friction=JointFriction(module_friction("mrr2")))
+    if first == FirmwareMode.POSITION:
+        rig.step(0.6, host=lambda: rig.command(FirmwareMode.POSITION, 1.5))
+    else:
+        rig.step(0.6, host=lambda: rig.command(FirmwareMode.TORQUE, 18.0))
+    assert abs(rig.plant.velocity) > 0.2
+    before_state = rig.last(Frame.STATE)
+    before_status = rig.last(Frame.STATUS)
+    if second == FirmwareMode.TORQUE:
+        setpoint = before_status["motor_torque"]
+    else:
+        setpoint = before_state["position"]
+    rig.step(0.001, host=lambda: rig.command(second, setpoint))
+    after_state = rig.last(Frame.STATE)
+    assert rig.fw.mode is second
+    return before_state, after_state
+
+
+@pytest.mark.parametrize(
+    ("first", "second"),
+    [(FirmwareMode.POSITION, FirmwareMode.TORQUE), (FirmwareMode.TORQUE, FirmwareMode.POSITION)],
+)
+def test_mode_switch_while_moving_is_bumpless(first, second):
+    before, after = _switch_while_moving(first, second)
+    assert abs(after["torque"] - before["torque"]) <= 1.0
+    assert abs(after["position"] - before["position"]) <= 1e-3 + abs(before["velocity"]) * 0.002
+
+
+def test_invalid_node_id_rejected():
+    with pytest.raises(codec.InvalidNodeId if hasattr(codec, "InvalidNodeId") else ProtocolError):
+        ModuleFirmware(firmware_config("mrr2", 0))
+    assert math.isfinite(firmware_config("large", 1).rated_torque)
