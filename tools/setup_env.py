@@ -98,7 +98,7 @@ def ensure_venv(quiet: bool) -> Path:
         [str(python), "-m", "pip", "install", "--quiet", "--no-deps", "-r", str(LOCK)],
         "pip install -r requirements/lock.txt",
     )
-    run([str(python), "-m", "pip", "check"], "pip check of the installed set")
+    run([str(python), "-m", "pip", "check"], "pip check of the installed set", quiet=quiet)
     PIP_STAMP.write_text(want + "\n")
     FIX_STAMP.unlink(missing_ok=True)
     return python

@@ -17,6 +17,10 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-pybullet</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>mrr_description</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

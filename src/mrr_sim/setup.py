@@ -21,6 +21,9 @@ setup(
     description="Hardware stand-ins: emulated module firmware, module_sim, and the PyBullet sim of arm, cart and door.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "module_sim = mrr_sim.module_sim_node:main",
+            "sim = mrr_sim.sim_node:main",
+        ],
     },
 )

@@ -1,0 +1,515 @@
+"""``sim``: the PyBullet sim of arm, cart and door, speaking CAN like the real modules.
+
+Thin wiring around :class:`mrr_sim.pybullet_sim.ArmSim` (world + emulated firmware + bus).
+The physics loop runs in its own thread at the fixed step (1 kHz), paced to real time by
+``real_time_factor`` (0: as fast as possible); ROS callbacks only take the world's lock for
+short operations. Topics and services (names absolute)::
+
+    /clock               rosgraph_msgs/Clock      sim time at ``clock_rate`` (others: use_sim_time)
+    /sim/door            mrr_msgs/DoorState       ground truth: angle, velocity, knob wrench
+    /sim/cart_pose       geometry_msgs/PoseStamped  ground truth, frame "world"
+    /sim/joint_states    sensor_msgs/JointState   ground truth of every URDF joint
+    /sim/cart_velocity   geometry_msgs/Twist (in) drive the cart, mrr_base axes
+    /sim/grasp, /sim/release, /sim/reset          std_srvs/Trigger
+    /sim/set_cart_pose   mrr_msgs/SetCartPose
+    /sim/snapshot        mrr_msgs/Snapshot        PNG from PyBullet's CPU renderer
+
+Run it with ``./mrr run mrr_sim sim`` (``ros2 run mrr_sim sim``) instead of ``module_sim``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Twist
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from mrr_msgs.msg import DoorState
+from mrr_msgs.srv import SetCartPose, Snapshot
+from mrr_sim.door import DoorParams
+from mrr_sim.pybullet_sim import ArmSim, Pacer
+from mrr_sim.sim_errors import GraspError, SimConfigError, SimError
+from mrr_sim.world import CartPose, World, WorldParams, png_bytes
+
+#: /clock: reliable keep-last(1), so both reliable and best-effort subscribers match.
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+)
+#: Ground-truth streams: latest value wins.
+TRUTH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+)
+#: Cart velocity commands: latest wins, best effort so any publisher matches.
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+)
+DIAGNOSTICS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Longest a service waits for the physics loop to hand over the world, s.
+LOCK_TIMEOUT = 2.0
+
+
+def _descriptor(
+    description: str, *, read_only: bool = False, float_range: tuple[float, float] | None = None
+) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if float_range is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)
+        ]
+    return descriptor
+
+
+def _stamp(seconds: float) -> Time:
+    sec = math.floor(seconds)
+    return Time(sec=int(sec), nanosec=round((seconds - sec) * 1e9) % 1_000_000_000)
+
+
+class SimNode(Node):
+    """ROS wiring of the PyBullet sim."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("sim", **kwargs)
+        p = self.declare_parameter
+        assembly = p(
+            "assembly", "thesis_arm", _descriptor("mrr_description assembly", read_only=True)
+        ).value
+        interface = p(
+            "can.interface", "udp_multicast", _descriptor("python-can interface", read_only=True)
+        ).value
+        channel = p(
+            "can.channel", "239.74.163.2", _descriptor("python-can channel", read_only=True)
+        ).value
+        bitrate = p(
+            "can.bitrate", 1_000_000, _descriptor("bit rate, bit/s (real buses)", read_only=True)
+        ).value
+        extra = p(
+            "can.extra_args",
+            '{"hop_limit": 0}',
+            _descriptor("extra can.Bus keyword arguments as a JSON object", read_only=True),
+        ).value
+        port = p(
+            "can.port",
+            0,
+            _descriptor("udp_multicast port (0: python-can's default 43113)", read_only=True),
+        ).value
+        self.rtf = p(
+            "real_time_factor",
+            1.0,
+            _descriptor("sim s per wall s; 0 = as fast as possible", float_range=(0.0, 100.0)),
+        ).value
+        gui = p(
+            "gui", False, _descriptor("open the PyBullet GUI (needs a display)", read_only=True)
+        ).value
+        seed = p("seed", 1, _descriptor("seed of the sensor noise", read_only=True)).value
+        joint_friction = p(
+            "joint_friction", True, _descriptor("truth friction in the drives", read_only=True)
+        ).value
+        wrist = p(
+            "wrist_coupling",
+            "dauj",
+            _descriptor(
+                "how wrist_m1/wrist_m3 move wrist_yaw/wrist_pitch: 'dauj' (mrr_wrist.dauj "
+                "relations) or 'identity' (m1 -> yaw, m3 -> pitch)",
+                read_only=True,
+            ),
+        ).value
+        defaults = DoorParams()
+        door = DoorParams(
+            width=p(
+                "door.width", defaults.width, _descriptor("door width, m", read_only=True)
+            ).value,
+            knob_radius=p(
+                "door.knob_radius",
+                defaults.knob_radius,
+                _descriptor("hinge to knob, m", read_only=True),
+            ).value,
+            knob_height=p(
+                "door.knob_height",
+                defaults.knob_height,
+                _descriptor("knob height, m", read_only=True),
+            ).value,
+            friction_moment=p(
+                "door.friction_moment",
+                defaults.friction_moment,
+                _descriptor("pivot friction moment M_f, N·m", float_range=(0.0, 30.0)),
+            ).value,
+            viscous=p(
+                "door.viscous",
+                defaults.viscous,
+                _descriptor("hinge viscous friction, N·m·s/rad", read_only=True),
+            ).value,
+            mass=p("door.mass", defaults.mass, _descriptor("panel mass, kg", read_only=True)).value,
+        )
+        cart_xyz = [
+            p(
+                f"cart.{k}",
+                math.nan,
+                _descriptor(f"initial cart {k} (NaN: App. B)", read_only=True),
+            ).value
+            for k in ("x", "y", "yaw")
+        ]
+        self.grasp_tolerance = p(
+            "grasp_tolerance",
+            0.02,
+            _descriptor(
+                "largest tool-to-knob distance for /sim/grasp, m", float_range=(0.001, 0.2)
+            ),
+        ).value
+        clock_rate = p(
+            "clock_rate",
+            250.0,
+            _descriptor(
+                "rate of /clock in sim time, Hz (every step at 1000; each use_sim_time node "
+                "handles every /clock message in Python, so less is kinder to a small machine)",
+                read_only=True,
+                float_range=(10.0, 1000.0),
+            ),
+        ).value
+        truth_rate = p(
+            "truth_rate",
+            100.0,
+            _descriptor(
+                "rate of the ground-truth topics, Hz", read_only=True, float_range=(1.0, 1000.0)
+            ),
+        ).value
+
+        cart = None if any(math.isnan(v) for v in cart_xyz) else CartPose(*cart_xyz)
+        params = WorldParams(
+            assembly=str(assembly),
+            door=door,
+            cart=cart,
+            grasp_tolerance=float(self.grasp_tolerance),
+            joint_friction=bool(joint_friction),
+            wrist=str(wrist),
+        )
+        try:
+            extra_args = json.loads(extra) if extra else {}
+        except json.JSONDecodeError as exc:
+            raise SimConfigError(f"can.extra_args is not a JSON object: {exc}") from exc
+        if not isinstance(extra_args, dict):
+            raise SimConfigError("can.extra_args must be a JSON object")
+        if interface == "udp_multicast" and int(extra_args.get("hop_limit", 1)) != 0:
+            raise SimConfigError('can.extra_args needs "hop_limit": 0 for udp_multicast')
+        bus_kwargs = {"interface": interface, "channel": channel, **extra_args}
+        if interface == "udp_multicast" and int(port):
+            bus_kwargs["port"] = int(port)
+        if interface not in ("virtual", "udp_multicast"):
+            bus_kwargs["bitrate"] = int(bitrate)
+
+        self.world = World(params, gui=bool(gui))
+        try:
+            self.bus = can.Bus(**bus_kwargs)
+        except (can.CanError, OSError, ValueError) as exc:
+            self.world.close()
+            raise SimConfigError(f"cannot open the CAN bus {bus_kwargs}: {exc}") from exc
+        self.sim = ArmSim(self.world, self.bus, seed=int(seed), on_error=self._on_bus_error)
+        self.pacer = Pacer(float(self.rtf))
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._truth_every = max(1, round(1.0 / (truth_rate * params.time_step)))
+        self._clock_every = max(1, round(1.0 / (clock_rate * params.time_step)))
+        self._wall_start = time.monotonic()
+        self._rtf_window = (time.monotonic(), 0.0)
+        self.measured_rtf = 0.0
+
+        self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.door_pub = self.create_publisher(DoorState, "/sim/door", TRUTH_QOS)
+        self.cart_pub = self.create_publisher(PoseStamped, "/sim/cart_pose", TRUTH_QOS)
+        self.joint_pub = self.create_publisher(JointState, "/sim/joint_states", TRUTH_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.create_subscription(Twist, "/sim/cart_velocity", self._on_cart_velocity, COMMAND_QOS)
+        self.create_service(Trigger, "/sim/grasp", self._on_grasp)
+        self.create_service(Trigger, "/sim/release", self._on_release)
+        self.create_service(Trigger, "/sim/reset", self._on_reset)
+        self.create_service(SetCartPose, "/sim/set_cart_pose", self._on_set_cart_pose)
+        self.create_service(Snapshot, "/sim/snapshot", self._on_snapshot)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._thread = threading.Thread(target=self._run, name="sim-physics", daemon=True)
+        modules = ", ".join(f"{m.name}={m.firmware.node_id}" for m in self.sim.modules)
+        self.get_logger().info(
+            f"sim: assembly {assembly}, modules {modules} on {bus_kwargs}, "
+            f"real_time_factor {self.rtf:g}, door M_f {door.friction_moment:g} N·m"
+        )
+
+    # ------------------------------------------------------------------ physics thread
+    def start(self) -> None:
+        """Start the physics loop (call after construction, before spinning)."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the physics loop and wait for it (bounded)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        dt = self.world.params.time_step
+        while not self._stop.is_set():
+            wait = self.pacer.wait_time(self.world.time + dt)
+            if wait > 0.0:
+                # Answer host frames while waiting for the wall clock.
+                with self.lock:
+                    self.sim.receive(timeout=min(wait, 0.002))
+                continue
+            with self.lock:
+                self.sim.receive()
+                self.sim.step()
+                if self.world.steps % self._clock_every == 0:
+                    self.clock_pub.publish(Clock(clock=_stamp(self.world.time)))
+                if self.world.steps % self._truth_every == 0:
+                    self._publish_truth()
+
+    def _publish_truth(self) -> None:
+        stamp = _stamp(self.world.time)
+        truth = self.world.door_truth()
+        door = DoorState()
+        door.header.stamp = stamp
+        door.header.frame_id = "tool"
+        door.angle = truth.angle
+        door.velocity = truth.velocity
+        (
+            door.knob_wrench.force.x,
+            door.knob_wrench.force.y,
+            door.knob_wrench.force.z,
+        ) = truth.force
+        (
+            door.knob_wrench.torque.x,
+            door.knob_wrench.torque.y,
+            door.knob_wrench.torque.z,
+        ) = truth.torque
+        self.door_pub.publish(door)
+        pose = self.world.cart_pose()
+        cart = PoseStamped()
+        cart.header.stamp = stamp
+        cart.header.frame_id = "world"
+        cart.pose.position.x, cart.pose.position.y = pose.x, pose.y
+        cart.pose.orientation.z = math.sin(0.5 * pose.yaw)
+        cart.pose.orientation.w = math.cos(0.5 * pose.yaw)
+        self.cart_pub.publish(cart)
+        joints = JointState()
+        joints.header.stamp = stamp
+        joints.name = list(self.world.joint_names)
+        joints.position = [p.position for p in self.world.plants.values()]
+        joints.velocity = [p.velocity for p in self.world.plants.values()]
+        joints.effort = [p.measure().output_torque for p in self.world.plants.values()]
+        self.joint_pub.publish(joints)
+
+    def _on_bus_error(self, message: str) -> None:
+        self.get_logger().warning(message, throttle_duration_sec=5.0)
+
+    # ------------------------------------------------------------------ callbacks
+    def _locked(self) -> bool:
+        return self.lock.acquire(timeout=LOCK_TIMEOUT)
+
+    def _on_grasp(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        del request
+        if not self._locked():
+            response.success, response.message = False, "sim busy; try again"
+            return response
+        try:
+            distance = self.world.grasp(self.grasp_tolerance)
+            response.success = True
+            response.message = f"grasped the knob; the tool was {distance * 1000:.1f} mm from it"
+        except GraspError as exc:
+            response.success, response.message = False, str(exc)
+        finally:
+            self.lock.release()
+        return response
+
+    def _on_release(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        del request
+        if not self._locked():
+            response.success, response.message = False, "sim busy; try again"
+            return response
+        try:
+            held = self.world.release()
+        finally:
+            self.lock.release()
+        response.success = True
+        response.message = "released the knob" if held else "the gripper held nothing"
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        del request
+        if not self._locked():
+            response.success, response.message = False, "sim busy; try again"
+            return response
+        try:
+            self.sim.reset()
+        finally:
+            self.lock.release()
+        response.success = True
+        response.message = (
+            "world reset to its initial state; modules power-cycled (OFF, brakes on); "
+            "sim time keeps running"
+        )
+        return response
+
+    def _on_set_cart_pose(
+        self, request: SetCartPose.Request, response: SetCartPose.Response
+    ) -> SetCartPose.Response:
+        if not self._locked():
+            response.success, response.message = False, "sim busy; try again"
+            return response
+        try:
+            self.world.set_cart_pose(CartPose(request.x, request.y, request.yaw))
+            response.success = True
+            response.message = (
+                f"cart at ({request.x:.3f}, {request.y:.3f}) m, yaw {request.yaw:.3f} rad"
+            )
+        except SimConfigError as exc:
+            response.success, response.message = False, str(exc)
+        finally:
+            self.lock.release()
+        return response
+
+    def _on_snapshot(
+        self, request: Snapshot.Request, response: Snapshot.Response
+    ) -> Snapshot.Response:
+        width = int(request.width) or 960
+        height = int(request.height) or 720
+        if not (16 <= width <= 4096 and 16 <= height <= 4096):
+            response.success, response.message = False, "width and height must be 16..4096"
+            return response
+        if not request.path:
+            response.success, response.message = False, "no path given"
+            return response
+        if not self._locked():
+            response.success, response.message = False, "sim busy; try again"
+            return response
+        try:
+            image = self.world.render(width, height)  # pauses the physics while it renders
+        finally:
+            self.lock.release()
+        try:
+            Path(request.path).write_bytes(png_bytes(image))
+        except OSError as exc:
+            response.success, response.message = (
+                False,
+                f"cannot write {request.path}: {exc.strerror}",
+            )
+            return response
+        response.success = True
+        response.message = f"wrote {width}x{height} PNG to {request.path}"
+        return response
+
+    def _on_cart_velocity(self, msg: Twist) -> None:
+        try:
+            with self.lock:
+                self.world.set_cart_velocity(msg.linear.x, msg.linear.y, msg.angular.z)
+        except SimConfigError as exc:
+            self.get_logger().warning(f"/sim/cart_velocity ignored: {exc}")
+
+    def _on_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for param in parameters:
+            if param.name == "real_time_factor":
+                value = float(param.value)
+                with self.lock:
+                    self.pacer = Pacer(value)
+                    self.pacer.restart(self.world.time)
+                self.rtf = value
+            elif param.name == "door.friction_moment":
+                try:
+                    with self.lock:
+                        self.world.door.set_friction_moment(float(param.value))
+                except SimError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+            elif param.name == "grasp_tolerance":
+                self.grasp_tolerance = float(param.value)
+        return SetParametersResult(successful=True)
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        wall0, sim0 = self._rtf_window
+        sim_now = self.world.time
+        if now > wall0:
+            self.measured_rtf = (sim_now - sim0) / (now - wall0)
+        self._rtf_window = (now, sim_now)
+        c = self.sim.counters
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK if not c.last_error else DiagnosticStatus.WARN,
+            name="mrr_sim: physics",
+            hardware_id="pybullet",
+            message=c.last_error or "running",
+        )
+        values = {
+            "sim_time": f"{sim_now:.3f}",
+            "real_time_factor_set": f"{self.rtf:g}",
+            "real_time_factor_measured": f"{self.measured_rtf:.3f}",
+            "rx_frames": str(c.rx_frames),
+            "tx_frames": str(c.tx_frames),
+            "send_errors": str(c.send_errors),
+            "receive_errors": str(c.receive_errors),
+            "pacer_resyncs": str(self.pacer.resyncs),
+            "door_angle": f"{self.world.door.angle:.4f}",
+            "grasped": str(self.world.grasped),
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+
+    def destroy_node(self) -> None:
+        """Stop the physics, close the bus and PyBullet."""
+        self.stop()
+        try:
+            self.bus.shutdown()
+        finally:
+            self.world.close()
+        super().destroy_node()
+
+
+#: GIL switch interval for the sim process, s. The 1 kHz physics thread shares the interpreter
+#: with the executor; Python's default (5 ms) would let a busy callback hold it for 5 steps.
+SWITCH_INTERVAL = 2e-4
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``sim``."""
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        node.start()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SimError as exc:
+        # a configuration error: explain it, no traceback
+        rclpy.logging.get_logger("sim").fatal(str(exc))
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

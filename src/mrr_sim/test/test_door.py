@@ -1,0 +1,122 @@
+"""Door physics (mrr_sim.door): pivot friction M_f, eqs. (5.1) and (5.2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+from mrr_sim.door import Door, DoorParams
+from mrr_sim.sim_errors import SimConfigError
+
+DT = 1e-3  # the sim's fixed 1 kHz step
+
+
+@pytest.fixture
+def client():
+    cid = pb.connect(pb.DIRECT)
+    pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+    pb.setTimeStep(DT, physicsClientId=cid)
+    yield cid
+    pb.disconnect(cid)
+
+
+def _pull_torque(door: Door, client: int, torque: float, seconds: float) -> None:
+    """Pull at the knob, along the door normal, with a constant moment F r about the hinge."""
+    force = torque / door.params.knob_radius
+    for _ in range(round(seconds / DT)):
+        door.pull(force)
+        pb.stepSimulation(physicsClientId=client)
+
+
+@pytest.mark.parametrize("friction_moment", [12.0, 18.0, 24.0])
+def test_pull_below_friction_moment_does_not_open(client, friction_moment):
+    door = Door(client, DoorParams(friction_moment=friction_moment))
+    _pull_torque(door, client, 0.9 * friction_moment, seconds=1.0)
+    assert abs(door.angle) < 1e-4
+    assert abs(door.velocity) < 1e-3
+
+
+@pytest.mark.parametrize("friction_moment", [12.0, 18.0, 24.0])
+def test_pull_above_friction_moment_opens_as_eq_5_1(client, friction_moment):
+    params = DoorParams(friction_moment=friction_moment, viscous=0.0)
+    door = Door(client, params)
+    torque, seconds = 1.2 * friction_moment, 0.5
+    _pull_torque(door, client, torque, seconds)
+    # (5.1): J_d rho_dd = F r - M_f, from rest: rho = (F r - M_f) t^2 / (2 J_d).
+    expected = (torque - friction_moment) * seconds**2 / (2.0 * params.inertia)
+    assert door.angle > 0.01
+    assert door.angle == pytest.approx(expected, rel=0.10)
+
+
+def test_door_does_not_open_by_pushing(client):
+    door = Door(client)
+    _pull_torque(door, client, -40.0, seconds=0.5)
+    assert door.angle == pytest.approx(0.0, abs=1e-4)
+
+
+@pytest.mark.parametrize(("friction_moment", "radius"), [(18.0, 0.8), (12.0, 0.6), (24.0, 0.8)])
+def test_slow_ramp_breaks_away_at_friction_moment_over_radius(client, friction_moment, radius):
+    door = Door(client, DoorParams(friction_moment=friction_moment, knob_radius=radius))
+    rate = 4.0  # N/s, a slow ramp of the pull force
+    force = 0.0
+    for _ in range(round(60.0 / DT)):
+        door.pull(force)
+        pb.stepSimulation(physicsClientId=client)
+        if door.angle > 1e-3:
+            break
+        force += rate * DT
+    assert door.angle > 1e-3, "the door never opened"
+    # (5.2): F = M_f / r when the door starts to open slowly.
+    assert force * radius == pytest.approx(friction_moment, rel=0.10)
+
+
+@pytest.mark.parametrize("friction_moment", [12.0, 18.0, 24.0])
+def test_slow_constant_speed_pull_needs_friction_moment(client, friction_moment):
+    door = Door(client, DoorParams(friction_moment=friction_moment))
+    r = door.params.knob_radius
+    target = 0.03  # rad/s: a slow opening
+    kp, ki = 300.0, 2000.0  # PI on the door speed, N per rad/s and N per rad
+    integral, moments = 0.0, []
+    for i in range(round(4.0 / DT)):
+        error = target - door.velocity
+        integral += error * DT
+        force = max(0.0, kp * error + ki * integral)
+        door.pull(force)
+        pb.stepSimulation(physicsClientId=client)
+        if i * DT > 2.0:
+            moments.append(force * r)
+    assert door.velocity == pytest.approx(target, rel=0.2)
+    # (5.2): F r -> M_f (+ the small viscous part b * rho_dot).
+    assert float(np.mean(moments)) == pytest.approx(friction_moment, rel=0.10)
+
+
+def test_knob_position_follows_the_door(client):
+    door = Door(client)
+    for angle in (0.0, 0.2, 0.7):
+        door.reset(angle)
+        position, quat = door.panel_pose()
+        R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        knob = position + R @ door.knob_local()
+        assert np.allclose(knob, door.knob_position(), atol=1e-9)
+        r = door.params.knob_radius
+        assert np.allclose(knob[:2], [r * math.sin(angle), r * math.cos(angle)], atol=1e-9)
+        assert np.allclose(R @ [1.0, 0.0, 0.0], door.outward_normal(), atol=1e-9)
+
+
+def test_friction_moment_range_is_checked(client):
+    with pytest.raises(SimConfigError, match="friction_moment"):
+        Door(client, DoorParams(friction_moment=31.0))
+    door = Door(client)
+    with pytest.raises(SimConfigError, match=r"0\.\.30"):
+        door.set_friction_moment(-1.0)
+
+
+def test_panel_geometry(client):
+    params = DoorParams()
+    door = Door(client, params)
+    lower, upper = pb.getAABB(door.body, Door.HINGE, physicsClientId=client)
+    # Closed: the panel fills x in [-t, 0], y in [0, w] (hinge at y = 0), z in [0, h].
+    assert np.allclose(lower, [-params.thickness, 0.0, 0.0], atol=1e-3)
+    assert np.allclose(upper, [0.0, params.width, params.height], atol=1e-3)

@@ -1,0 +1,137 @@
+"""The sim loop (mrr_sim.pybullet_sim): firmware on CAN drives the PyBullet joints.
+
+A host speaks the module protocol (mrr_protocol's DBC) on an in-process virtual bus, as the
+joint drivers do; the wrist motors use the documented identity mapping (wrist_m1 -> wrist_yaw,
+wrist_m3 -> wrist_pitch) of :meth:`mrr_sim.world.World.module_joint`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import can
+import pytest
+from mrr_protocol.codec import Frame, WireMode, arbitration_id, decode, encode
+from mrr_sim.pybullet_sim import ArmSim, Pacer
+from mrr_sim.world import World, WorldParams
+
+_channels = itertools.count()
+
+
+@pytest.fixture
+def rig():
+    channel = f"mrr_sim_test_{next(_channels)}"
+    host = can.Bus(interface="virtual", channel=channel)
+    sim_bus = can.Bus(interface="virtual", channel=channel)
+    world = World()
+    sim = ArmSim(world, sim_bus, seed=3)
+    yield host, sim
+    host.shutdown()
+    sim_bus.shutdown()
+    world.close()
+
+
+def _drain_states(host: can.BusABC) -> dict[int, float]:
+    positions = {}
+    while (message := host.recv(timeout=0.0)) is not None:
+        if message.arbitration_id >> 7 == arbitration_id(Frame.STATE, 1) >> 7:
+            decoded = decode(message.arbitration_id, bytes(message.data))
+            positions[message.arbitration_id & 0x7F] = decoded.signals["position"]
+    return positions
+
+
+def test_modules_and_the_joints_they_move(rig):
+    _, sim = rig
+    mapping = {m.name: m.joints for m in sim.modules}
+    assert mapping == {
+        "waist": ("waist",),
+        "shoulder": ("shoulder",),
+        "elbow": ("elbow",),
+        "wrist_m1": ("wrist_yaw", "wrist_pitch"),  # the DAUJ couples both motors
+        "wrist_m3": ("wrist_yaw", "wrist_pitch"),
+        "gripper_roll": ("gripper_roll",),
+    }
+    assert [m.firmware.node_id for m in sim.modules] == [1, 2, 3, 4, 5, 6]
+    # Firmware rating and limits come from the description.
+    shoulder = sim.world.assembly.can_module("shoulder")
+    config = sim.by_node[2].firmware.config
+    assert config.rated_torque == shoulder.rated_torque
+    assert (config.position_min, config.position_max) == (shoulder.lower, shoulder.upper)
+
+
+def test_position_mode_over_can_holds_the_app_b_pose(rig):
+    host, sim = rig
+    world = sim.world
+    modules = world.module_positions()
+    target = {m.firmware.node_id: modules[m.name] for m in sim.modules}
+    joints0 = world.joint_positions()
+    seconds, period = 3.0, 4  # a 250 Hz host cycle, as the drivers run
+    worst = 0.0
+    seen: dict[int, float] = {}
+    for step in range(round(seconds / world.params.time_step)):
+        if step % period == 0:
+            for node, setpoint in target.items():
+                arbitration, data = encode(
+                    Frame.COMMAND,
+                    node,
+                    mode=int(WireMode.POSITION),
+                    sequence=(step // period) % 256,
+                    position_setpoint=setpoint,
+                    feedforward_torque=0.0,
+                )
+                host.send(can.Message(arbitration_id=arbitration, data=data, is_extended_id=False))
+        sim.receive()
+        sim.step()
+        seen.update(_drain_states(host))
+        if step * world.params.time_step > 0.5:  # after the brake release and settling
+            q = world.joint_positions()
+            worst = max(worst, *(abs(q[n] - joints0[n]) for n in q))
+    assert worst < 1e-3, f"worst deviation {worst:.2e} rad"
+    # The host sees the module states (encoder positions) on the bus.
+    assert set(seen) == set(target)
+    for node, position in seen.items():
+        assert position == pytest.approx(target[node], abs=1e-3)
+    assert sim.counters.send_errors == 0
+
+
+def test_without_commands_the_brakes_hold_and_nothing_moves(rig):
+    _, sim = rig
+    start = sim.world.joint_positions()
+    for _ in range(500):
+        sim.receive()
+        sim.step()
+    q = sim.world.joint_positions()
+    assert max(abs(q[n] - start[n]) for n in q) < 1e-4
+    assert all(m.firmware.mode.name == "OFF" for m in sim.modules)
+
+
+def test_pacer_paces_and_free_runs():
+    now = [100.0]
+    pacer = Pacer(1.0, clock=lambda: now[0])
+    assert pacer.wait_time(0.010) == pytest.approx(0.010)
+    now[0] += 0.010
+    assert pacer.wait_time(0.010) == pytest.approx(0.0)
+    half = Pacer(0.5, clock=lambda: now[0])
+    assert half.wait_time(0.010) == pytest.approx(0.020)
+    assert Pacer(0.0, clock=lambda: now[0]).wait_time(1e6) == 0.0
+    late = Pacer(1.0, clock=lambda: now[0])
+    now[0] += 5.0  # the machine stalled: resynchronise instead of racing to catch up
+    assert late.wait_time(0.001) == 0.0 and late.resyncs == 1
+    assert late.wait_time(0.002) == pytest.approx(0.001)
+    with pytest.raises(ValueError):
+        Pacer(-1.0)
+    assert math.isfinite(pacer.wait_time(1.0))
+
+
+def test_identity_wrist_mapping():
+    """The documented alternative: motor k drives URDF joint k, angle for angle."""
+    world = World(WorldParams(wrist="identity"))
+    try:
+        sim = ArmSim(world, None)
+        mapping = {m.name: m.joints for m in sim.modules}
+        assert mapping["wrist_m1"] == ("wrist_yaw",)
+        assert mapping["wrist_m3"] == ("wrist_pitch",)
+        assert world.module_positions()["wrist_m3"] == world.joint_positions()["wrist_pitch"]
+    finally:
+        world.close()

@@ -1,0 +1,174 @@
+"""End to end: the ``sim`` node replaces ``module_sim``; six joint drivers hold the arm over CAN.
+
+Real processes (resolved through the ament index like ``ros2 run``) on python-can udp_multicast
+with hop_limit 0 and a port of this test's own; the ROS domain is the test's own (conftest).
+The wrist motors act through the sim's documented identity mapping (wrist_m1 -> wrist_yaw,
+wrist_m3 -> wrist_pitch).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import threading
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from mrr_msgs.msg import ModuleState
+from mrr_msgs.srv import SetMode
+
+pytestmark = pytest.mark.graph
+
+MODULES = ["waist", "shoulder", "elbow", "wrist_m1", "wrist_m3", "gripper_roll"]
+HOLD_SECONDS = 10.0
+TOLERANCE = 1e-3  # rad
+
+
+class Observer:
+    """Watches the drivers' states and the sim's joint truth, calls services."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("sim_graph_observer", context=self.context)
+        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.states: dict[str, list[ModuleState]] = {m: [] for m in MODULES}
+        for module in MODULES:
+            self.node.create_subscription(
+                ModuleState, f"/mrr/{module}/state", self.states[module].append, qos
+            )
+        self.truth: list[JointState] = []
+        self.node.create_subscription(JointState, "/sim/joint_states", self.truth.append, qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stopping = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stopping and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
+                return
+
+    def wait_for(self, what: str, condition, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return
+            time.sleep(0.02)
+        raise AssertionError(f"timed out waiting for {what}")
+
+    def call(self, srv_type, name: str, request, timeout: float = 10.0):
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout_sec=timeout), f"{name} not available"
+            future = client.call_async(request)
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert future.done(), f"{name} did not answer within {timeout} s"
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self.stopping = True
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _port() -> int:
+    return 20000 + (os.getpid() * 53 + random.randrange(10000)) % 30000
+
+
+def _enter_position(observer: Observer, module: str) -> None:
+    observer.wait_for(
+        f"{module} connected",
+        lambda: (
+            observer.states[module]
+            and not observer.states[module][-1].status & ModuleState.STATUS_MODULE_LOST
+        ),
+    )
+    message = ""
+    for _ in range(3):
+        if observer.states[module][-1].mode == ModuleState.MODE_FAULT:
+            observer.call(Trigger, f"/mrr/{module}/clear_fault", Trigger.Request())
+            time.sleep(0.2)
+        response = observer.call(
+            SetMode, f"/mrr/{module}/set_mode", SetMode.Request(mode=ModuleState.MODE_POSITION)
+        )
+        if response.success:
+            observer.wait_for(
+                f"{module} in POSITION",
+                lambda: observer.states[module][-1].firmware_mode == ModuleState.MODE_POSITION,
+            )
+            return
+        message = response.message
+        time.sleep(0.3)
+    raise AssertionError(f"{module}: cannot enter POSITION: {message}")
+
+
+def test_six_drivers_hold_the_app_b_pose_through_the_sim(process_group):
+    from mrr_sim.world import World
+
+    world = World()  # the App. B pose the sim starts in, computed by the same code path
+    initial = dict(world.placement.joints)
+    world.close()
+
+    port = _port()
+    process_group.start(
+        "mrr_sim",
+        "sim",
+        "--ros-args",
+        "-p",
+        f"can.port:={port}",
+        "-p",
+        "real_time_factor:=1.0",
+        name="sim",
+    )
+    for module in MODULES:
+        process_group.start(
+            "mrr_joint_driver",
+            "joint_driver",
+            "--ros-args",
+            "-r",
+            "__ns:=/mrr",
+            "-r",
+            f"__node:={module}",
+            "-p",
+            f"can.port:={port}",
+            name=f"driver_{module}",
+        )
+    observer = Observer()
+    try:
+        for module in MODULES:
+            _enter_position(observer, module)
+        observer.wait_for("sim joint truth", lambda: len(observer.truth) > 0)
+        time.sleep(0.5)  # brakes released, loops settled
+        start = len(observer.truth)
+        time.sleep(HOLD_SECONDS)
+        samples = observer.truth[start:]
+        assert len(samples) > 50 * HOLD_SECONDS, "too few ground-truth samples"
+        span = samples[-1].header.stamp.sec - samples[0].header.stamp.sec
+        assert span >= HOLD_SECONDS - 1.5  # sim time advanced with the wall clock
+        worst = {}
+        for message in samples:
+            for name, position in zip(message.name, message.position, strict=True):
+                worst[name] = max(worst.get(name, 0.0), abs(position - initial[name]))
+        assert set(worst) == set(initial)
+        assert max(worst.values()) < TOLERANCE, worst
+        for module in MODULES:
+            last = observer.states[module][-1]
+            assert last.mode == ModuleState.MODE_POSITION, (module, last.fault_message)
+    finally:
+        observer.close()

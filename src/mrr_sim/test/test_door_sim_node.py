@@ -1,0 +1,163 @@
+"""The ``sim`` node (mrr_sim.sim_node): clock, ground truth and services, in its own Context."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+import threading
+import time
+
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from mrr_sim.sim_node import CLOCK_QOS, SWITCH_INTERVAL, TRUTH_QOS, SimNode
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from mrr_msgs.msg import DoorState
+from mrr_msgs.srv import SetCartPose, Snapshot
+
+_channels = itertools.count()
+
+
+class Harness:
+    def __init__(self) -> None:
+        self.switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL)  # as the node's main() does
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.sim = SimNode(
+            context=self.context,
+            parameter_overrides=[
+                Parameter("can.interface", value="virtual"),
+                Parameter("can.channel", value=f"mrr_sim_node_test_{next(_channels)}"),
+                Parameter("real_time_factor", value=1.0),
+            ],
+        )
+        self.client = rclpy.create_node("sim_test_client", context=self.context)
+        self.clock: list[float] = []
+        self.door: list[DoorState] = []
+        self.cart: list[PoseStamped] = []
+        self.client.create_subscription(
+            Clock, "/clock", lambda m: self.clock.append(m.clock.sec + m.clock.nanosec * 1e-9),
+            CLOCK_QOS,
+        )  # fmt: skip
+        self.client.create_subscription(DoorState, "/sim/door", self.door.append, TRUTH_QOS)
+        self.client.create_subscription(PoseStamped, "/sim/cart_pose", self.cart.append, TRUTH_QOS)
+        self.cart_cmd = self.client.create_publisher(Twist, "/sim/cart_velocity", TRUTH_QOS)
+        self.executor = MultiThreadedExecutor(num_threads=3, context=self.context)
+        self.executor.add_node(self.sim)
+        self.executor.add_node(self.client)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+        self.sim.start()
+
+    def call(self, srv_type, name: str, request):
+        client = self.client.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=5.0), f"{name} not offered"
+        future = client.call_async(request)
+        deadline = time.monotonic() + 10.0
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert future.done(), f"{name} did not answer"
+        return future.result()
+
+    def wait_for(self, condition, timeout: float = 5.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            time.sleep(0.02)
+        return False
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=2.0)
+        self.sim.destroy_node()
+        self.client.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        sys.setswitchinterval(self.switch_interval)
+
+
+@pytest.fixture(scope="module")
+def harness():
+    h = Harness()
+    yield h
+    h.close()
+
+
+def test_clock_and_ground_truth_are_published(harness):
+    assert harness.wait_for(lambda: len(harness.clock) > 50 and len(harness.door) > 5)
+    assert all(b >= a for a, b in itertools.pairwise(harness.clock))
+    door = harness.door[-1]
+    assert door.header.frame_id == "tool"
+    assert door.angle == pytest.approx(0.0, abs=1e-3)
+    assert harness.wait_for(lambda: len(harness.cart) > 0)
+    assert harness.cart[-1].pose.position.y == pytest.approx(0.8)
+
+
+def test_paced_to_real_time(harness):
+    sim0, wall0 = harness.sim.world.time, time.monotonic()
+    time.sleep(1.5)
+    factor = (harness.sim.world.time - sim0) / (time.monotonic() - wall0)
+    assert factor == pytest.approx(1.0, abs=0.1)
+
+
+def test_grasp_release_and_refusal(harness):
+    response = harness.call(Trigger, "/sim/grasp", Trigger.Request())
+    assert response.success, response.message
+    assert harness.sim.world.grasped
+    assert harness.call(Trigger, "/sim/release", Trigger.Request()).success
+    moved = harness.call(
+        SetCartPose, "/sim/set_cart_pose", SetCartPose.Request(x=1.1, y=0.8, yaw=math.pi / 2)
+    )
+    assert moved.success
+    refused = harness.call(Trigger, "/sim/grasp", Trigger.Request())
+    assert not refused.success
+    assert "mm from the knob" in refused.message
+    bad = harness.call(
+        SetCartPose, "/sim/set_cart_pose", SetCartPose.Request(x=math.nan, y=0.0, yaw=0.0)
+    )
+    assert not bad.success and "finite" in bad.message
+
+
+def test_reset_keeps_the_clock_monotonic(harness):
+    before = harness.sim.world.time
+    response = harness.call(Trigger, "/sim/reset", Trigger.Request())
+    assert response.success
+    assert harness.sim.world.time >= before
+    assert harness.sim.world.knob_distance() < 1e-6  # back at the App. B placement
+    assert all(m.firmware.mode.name == "OFF" for m in harness.sim.sim.modules)
+
+
+def test_cart_velocity_topic_drives_the_cart(harness):
+    harness.call(Trigger, "/sim/reset", Trigger.Request())
+    start = harness.sim.world.cart_pose()
+    command = Twist()
+    command.linear.y = -0.2  # backwards, away from the door
+    harness.cart_cmd.publish(command)
+    assert harness.wait_for(lambda: harness.sim.world.cart_pose().x > start.x + 0.05)
+    harness.cart_cmd.publish(Twist())
+    assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, 0.0, 0.0))
+
+
+def test_snapshot_service_writes_a_png(harness, tmp_path):
+    path = tmp_path / "scene.png"
+    response = harness.call(
+        Snapshot, "/sim/snapshot", Snapshot.Request(path=str(path), width=200, height=150)
+    )
+    assert response.success, response.message
+    assert path.read_bytes().startswith(b"\x89PNG")
+    bad = harness.call(Snapshot, "/sim/snapshot", Snapshot.Request(path="", width=0, height=0))
+    assert not bad.success
+
+
+def test_friction_moment_parameter_is_range_checked(harness):
+    ok = harness.sim.set_parameters([Parameter("door.friction_moment", value=12.0)])
+    assert ok[0].successful
+    assert harness.sim.world.door.friction_moment == pytest.approx(12.0)
+    refused = harness.sim.set_parameters([Parameter("door.friction_moment", value=45.0)])
+    assert not refused[0].successful
+    assert harness.sim.world.door.friction_moment == pytest.approx(12.0)

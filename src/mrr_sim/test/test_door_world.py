@@ -1,0 +1,263 @@
+"""The PyBullet world (mrr_sim.world): App. B placement, torque-controlled joints, grasp, cart."""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import mrr_description
+import numpy as np
+import pinocchio as pin
+import pybullet as pb
+import pytest
+from mrr_sim.door import DoorParams
+from mrr_sim.sim_errors import GraspError, SimConfigError
+from mrr_sim.world import CartPose, World, WorldParams, png_bytes
+
+L0, L1, L2, C = 0.620, 0.380, 0.380, 0.200  # thesis 5.3.2
+KNOB_R, KNOB_H = 0.800, 1.010
+
+
+@pytest.fixture
+def world():
+    w = World()
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def frictionless():
+    # Torques straight onto every URDF joint: the identity wrist mapping, no drive friction.
+    w = World(WorldParams(joint_friction=False, wrist="identity"))
+    yield w
+    w.close()
+
+
+_MODELS: dict[str, pin.Model] = {}
+
+
+def _gravity_torques(world: World) -> dict[str, float]:
+    """g(q) from Pinocchio on the same URDF, computed independently of PyBullet."""
+    name = world.params.assembly
+    if name not in _MODELS:
+        _MODELS[name] = pin.buildModelFromXML(mrr_description.load(name))
+    model = _MODELS[name]
+    data = model.createData()
+    q = np.array([world.joint_positions()[n] for n in list(model.names)[1:]])
+    g = pin.computeGeneralizedGravity(model, data, q)
+    return dict(zip(list(model.names)[1:], g, strict=True))
+
+
+def test_physics_runs_at_1khz(world):
+    assert world.params.time_step == pytest.approx(1e-3)
+    params = pb.getPhysicsEngineParameters(physicsClientId=world.client)
+    assert params["fixedTimeStep"] == pytest.approx(1e-3)
+    world.step(250)
+    assert world.time == pytest.approx(0.25)
+
+
+def test_app_b_placement_puts_the_tool_on_the_knob(world):
+    q = world.joint_positions()
+    # elbowink2.m at door angle 0, by the law of cosines: the wrist centre H is c in front of
+    # the knob at knob height, the cart axis LL + c in front of it.
+    ll = L1 * math.cos(math.radians(63)) + L2 * math.cos(math.radians(63 - 45))
+    dh = KNOB_H - L0
+    d2 = ll**2 + dh**2
+    elbow_inner = math.acos((L1**2 + L2**2 - d2) / (2 * L1 * L2))
+    t2 = -(math.pi - elbow_inner)  # elbow-up branch, T2 < 0
+    t1 = math.atan2(dh, ll) + math.asin(L2 * math.sin(elbow_inner) / math.sqrt(d2))
+    assert q["shoulder"] == pytest.approx(-t1, abs=1e-9)
+    assert q["elbow"] == pytest.approx(-t2, abs=1e-9)
+    assert q["wrist_pitch"] == pytest.approx(t1 + t2, abs=1e-9)
+    assert q["waist"] == q["wrist_yaw"] == q["gripper_roll"] == 0.0
+    assert world.cart_pose().x == pytest.approx(C + ll)
+    assert world.cart_pose().y == pytest.approx(KNOB_R)
+    position, R = world.tool_pose()
+    assert np.allclose(position, [0.0, KNOB_R, KNOB_H], atol=1e-6)
+    # The gripper axis (tool +y) is horizontal and points at the door, normal to it (-x).
+    assert np.allclose(R[:, 1], [-1.0, 0.0, 0.0], atol=1e-6)
+    assert world.knob_distance() < 1e-6
+
+
+def test_joints_are_torque_controlled_without_default_motors(frictionless):
+    w = frictionless
+    start = w.joint_positions()
+    w.set_motor_torques({n: 0.0 for n in w.joint_names})
+    w.step(300)
+    # No motor, no friction, no brake: the arm falls under gravity.
+    assert abs(w.joint_positions()["shoulder"] - start["shoulder"]) > 0.05
+
+
+def test_gravity_torques_from_the_urdf_hold_the_arm(frictionless):
+    w = frictionless
+    start = w.joint_positions()
+    for _ in range(1000):
+        w.set_motor_torques(_gravity_torques(w))
+        w.step()
+    drift = max(abs(w.joint_positions()[n] - start[n]) for n in w.joint_names)
+    assert drift < 2e-3
+
+
+def test_the_brake_holds(world):
+    start = world.joint_positions()
+    world.step(500)  # brakes engaged by default (firmware OFF)
+    drift = max(abs(world.joint_positions()[n] - start[n]) for n in world.joint_names)
+    assert drift < 1e-4
+
+
+def test_drive_friction_has_stiction(world):
+    """Truth friction of the MRR2 elbow (Table 6-1, about 15 / 19.6 N*m breakaway)."""
+    plant = world.plants["elbow"]
+    static_pos = plant.friction.breakaway(1.0, plant.position, 0.0)
+    static_neg = plant.friction.breakaway(-1.0, plant.position, 0.0)
+    assert 10.0 < static_pos < 25.0 and 10.0 < static_neg < 25.0
+    for extra, moves in ((0.8, False), (1.3, True)):
+        world.reset()
+        start = world.joint_positions()["elbow"]
+        for _ in range(400):
+            torques = _gravity_torques(world)
+            torques["elbow"] += extra * static_pos
+            world.set_motor_torques(torques)
+            world.step()
+        moved = world.joint_positions()["elbow"] - start
+        assert (abs(moved) > 0.01) is moves, f"extra {extra}: moved {moved}"
+        if moves:
+            assert moved > 0.0
+        if not moves:
+            # Stuck: the friction takes the extra torque, the torque sensor (tau_s = tau_m -
+            # tau_f) reads what holds the link, its gravity load.
+            assert plant.friction_torque == pytest.approx(extra * static_pos, rel=0.05)
+            gravity = _gravity_torques(world)["elbow"]
+            assert plant.measure().output_torque == pytest.approx(gravity, abs=0.05 * static_pos)
+
+
+def test_grasp_refuses_far_from_the_knob_and_attaches_near(world):
+    world.reset(cart=CartPose(1.0, KNOB_R, math.pi / 2))
+    with pytest.raises(GraspError, match="mm from the knob"):
+        world.grasp()
+    assert not world.grasped
+    world.reset()
+    distance = world.grasp()
+    assert distance < 1e-6 and world.grasped
+    assert world.door_truth().grasped
+    assert world.release() and not world.grasped
+    assert world.knob_wrench()[0].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_knob_wrench_is_the_constraint_reaction_in_the_tool_frame():
+    w = World(WorldParams(door=DoorParams(friction_moment=0.0), gravity=0.0))
+    try:
+        # Let the door swing both ways so the stop takes no load, hold the arm on its brakes.
+        pb.changeDynamics(
+            w.door.body, 0, jointLowerLimit=-1.0, jointUpperLimit=1.0, physicsClientId=w.client
+        )
+        w.grasp()
+        hinge_moments = {}
+        for pull in (0.0, 15.0):
+            for _ in range(300):
+                w.door.apply_knob_force([pull, 0.0, 0.0])  # an outside pull, opening
+                w.step()
+            force, torque = w.knob_wrench()
+            _, R = w.tool_pose()
+            knob = w.door.knob_position()
+            # Moment of the gripper's wrench on the knob about the hinge axis (-z, opening).
+            moment = np.cross(knob, R @ force) + R @ torque
+            hinge_moments[pull] = float(moment @ [0.0, 0.0, -1.0])
+        assert abs(w.door.angle) < 1e-3  # the arm on its brakes holds the door
+        # The gripper balances the outside pull's moment F r about the hinge (the split
+        # between force and moment at a fixed grasp is the solver's, the moment is not).
+        delta = hinge_moments[15.0] - hinge_moments[0.0]
+        assert delta == pytest.approx(-15.0 * KNOB_R, rel=0.05)
+    finally:
+        w.close()
+
+
+def test_cart_pose_and_drive(world):
+    world.set_cart_pose(CartPose(1.5, 0.3, 0.0))
+    pose = world.cart_pose()
+    assert (pose.x, pose.y, pose.yaw) == pytest.approx((1.5, 0.3, 0.0))
+    world.reset()
+    start = world.cart_pose()
+    world.set_cart_velocity(0.0, 0.1)  # forward: along mrr_base +y, towards the door (-x)
+    world.step(1000)
+    pose = world.cart_pose()
+    assert pose.x == pytest.approx(start.x - 0.1, abs=1e-6)
+    assert pose.y == pytest.approx(start.y, abs=1e-6)
+    with pytest.raises(SimConfigError):
+        world.set_cart_velocity(5.0)
+
+
+def test_door_opens_with_the_arm_attached(frictionless):
+    """A constant pull from the arm (tau = J_b^T F_b on the tool) opens the door (5.1)."""
+    w = frictionless
+    model = pin.buildModelFromXML(mrr_description.load("thesis_arm"))
+    data = model.createData()
+    tool = model.getFrameId("tool")
+    names = list(model.names)[1:]
+    w.grasp()
+    pull = np.array([0.0, -40.0, 0.0, 0.0, 0.0, 0.0])  # 40 N towards the cart, tool frame
+    for _ in range(1500):
+        q = np.array([w.joint_positions()[n] for n in names])
+        J = pin.computeFrameJacobian(model, data, q, tool, pin.ReferenceFrame.LOCAL)
+        tau = pin.computeGeneralizedGravity(model, data, q) + J.T @ pull
+        damping = -2.0 * np.array([w.joint_velocities()[n] for n in names])
+        w.set_motor_torques(dict(zip(names, tau + damping, strict=True)))
+        w.step()
+    assert w.door.angle > 2.0 * math.pi / 180.0  # 40 N * 0.8 m = 32 N*m > M_f = 18 N*m
+
+
+def test_snapshot_png(world):
+    image = world.render(160, 120)
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+    assert image.std() > 5.0  # not a blank picture
+    data = png_bytes(image)
+    assert data.startswith(b"\x89PNG\r\n\x1a\n")
+    start = data.index(b"IDAT") + 4
+    length = int.from_bytes(data[start - 8 : start - 4], "big")
+    raw = zlib.decompress(data[start : start + length])
+    assert len(raw) == 120 * (1 + 160 * 3)
+
+
+def test_world_parameters_are_checked():
+    with pytest.raises(SimConfigError, match="time_step"):
+        World(WorldParams(time_step=0.5))
+    with pytest.raises(SimConfigError, match="friction_moment"):
+        World(WorldParams(door=DoorParams(friction_moment=40.0)))
+
+
+def test_dauj_wrist_follows_its_motors(world):
+    """wrist_yaw / wrist_pitch are where (4-11)..(4-15) put them for the motor angles."""
+    from mrr_wrist import dauj
+
+    wrist = world.wrist
+    assert wrist is not None
+    m1, m3 = wrist.motors
+    # Brakes off, motor torques just above the MRR2 breakaway levels (15 / 19.6 N*m).
+    m1.apply(17.0, False)
+    m3.apply(-21.5, False)
+    world.step(80)
+    m1.apply(0.0, True)  # brakes on: the motors stop, the wrist settles where they are
+    m3.apply(0.0, True)
+    world.step(50)
+    theta1, theta3 = dauj.module_to_motor_angles(m1.position, m3.position)
+    pitch, yaw = dauj.forward(theta1, theta3, dauj.DEFAULT_PHI)
+    q = world.joint_positions()
+    assert abs(m1.position) + abs(m3.position) > 0.01  # they did move
+    assert q["wrist_pitch"] == pytest.approx(dauj.PITCH_SIGN * pitch, abs=1e-4)
+    assert q["wrist_yaw"] == pytest.approx(dauj.YAW_SIGN * yaw, abs=1e-4)
+
+
+def test_dauj_motors_carry_the_wrist_load_by_eq_4_28(world):
+    from mrr_wrist import dauj
+
+    world.step(200)  # everything on its brakes; the mechanism holds the wrist links
+    wrist = world.wrist
+    gravity = _gravity_torques(world)
+    # The load the motors see is the gravity torque of the wrist joints mapped by (4-28).
+    theta1, theta3 = dauj.module_to_motor_angles(*(m.position for m in wrist.motors))
+    pitch_g, yaw_g = dauj.arm_joints_to_dauj(gravity["wrist_yaw"], gravity["wrist_pitch"])
+    tau1, tau3 = dauj.motor_torques(theta1, theta3, pitch_g, yaw_g, dauj.DEFAULT_PHI)
+    wrist.before_physics(world.params.time_step)
+    assert -wrist.motors[0].external_torque == pytest.approx(tau1, abs=0.05 + 0.05 * abs(tau1))
+    assert -wrist.motors[1].external_torque == pytest.approx(tau3, abs=0.05 + 0.05 * abs(tau3))
+    assert abs(tau1) + abs(tau3) > 0.05  # a real load, not zero against zero
