@@ -13,6 +13,14 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>mrr_description</exec_depend>
+  <exec_depend>mrr_joint_driver</exec_depend>
+  <exec_depend>mrr_sim</exec_depend>
+  <exec_depend>mrr_supervisor</exec_depend>
+  <exec_depend>mrr_wrist</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
