@@ -21,6 +21,8 @@ setup(
     description="DAUJ spherical wrist: kinematics, torque mapping (thesis ch. 4) and the wrist node.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "wrist = mrr_wrist.wrist_node:main",
+        ],
     },
 )

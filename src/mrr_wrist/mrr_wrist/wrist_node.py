@@ -1,0 +1,546 @@
+"""The wrist node ``/mrr/wrist``: the DAUJ wrist as two joints on top of two motor drivers.
+
+Interface (the same shape as a joint driver's, for two joints ``wrist_yaw``, ``wrist_pitch``):
+
+- ``~/state`` (mrr_msgs/WristState) at the cycle rate: joint positions and rates through the
+  DAUJ relations, joint torques estimated from the motor torques through (4-30) and flagged
+  unreliable near the straight wrist, the common mode, faults, and both raw motor states;
+- ``~/command`` (mrr_msgs/WristCommand): setpoints interpreted according to the mode, sent to
+  the motors through (4-16)/(4-13) (POSITION) or (4-28) (torques), every cycle;
+- ``~/set_mode`` (mrr_msgs/srv/SetMode): OFF, POSITION, TORQUE, PASSIVE (model-based friction
+  compensation only), applied to both motors together; if one refuses, the other is put back;
+- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz.
+
+It drives the motor modules' drivers (``/mrr/wrist_m1``, ``/mrr/wrist_m3`` by default) through
+their ``~/command`` topics and ``~/set_mode`` services, and reads their ``~/state``. All logic
+is in :mod:`mrr_wrist.wrist_core`; this file wires it to ROS.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.client import Client
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+
+from mrr_msgs.msg import ModuleCommand, ModuleState, WristCommand, WristState
+from mrr_msgs.srv import SetMode
+from mrr_wrist import dauj
+from mrr_wrist import wrist_core as core
+from mrr_wrist.exceptions import UnsupportedMode, WristError
+
+#: Motor states: best effort, newest only. A best-effort subscription matches both reliable and
+#: best-effort publishers, whatever the drivers choose.
+MOTOR_STATE_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1
+)
+#: Our own state: reliable, newest only, so it reaches reliable and best-effort subscribers.
+WRIST_STATE_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1
+)
+#: Commands in and out: reliable, a short queue.
+COMMAND_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10
+)
+#: Diagnostics: reliable, volatile, as diagnostic aggregators expect.
+DIAGNOSTICS_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def _sample(msg: ModuleState) -> core.MotorSample:
+    return core.MotorSample(
+        position=float(msg.position),
+        velocity=float(msg.velocity),
+        torque=float(msg.torque),
+        torque_command=float(msg.torque_command),
+        setpoint=float(msg.setpoint),
+        mode=int(msg.mode),
+        status=int(msg.status),
+        fault_code=int(msg.fault_code),
+        fault_message=str(msg.fault_message),
+        passive_strategy=str(msg.passive_strategy),
+    )
+
+
+class WristNode(Node):
+    """ROS wiring of :mod:`mrr_wrist.wrist_core` (see the module docstring)."""
+
+    def __init__(self, **kwargs: object) -> None:
+        """Create the node; ``kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``)."""
+        super().__init__("wrist", namespace="/mrr", **kwargs)
+        self._phi = self._declare_float(
+            "phi",
+            dauj.DEFAULT_PHI,
+            "inclination angle of the DAUJ oblique joint J2, rad (thesis ch. 4)",
+            1e-3,
+            math.pi / 4 - 1e-3,
+            read_only=True,
+        )
+        self._limit = self._declare_float(
+            "pitch_yaw_limit",
+            dauj.PITCH_YAW_LIMIT,
+            "POSITION setpoints beyond +-this pitch or yaw are refused, rad (thesis 6.2)",
+            0.0,
+            math.pi / 2 - 1e-3,
+            read_only=True,
+        )
+        rate = self._declare_float(
+            "rate", 250.0, "cycle rate: state publication and motor commands, Hz", 1.0, 1000.0
+        )
+        self._state_timeout = self._declare_float(
+            "state_timeout", 0.1, "a motor state older than this is stale, s", 1e-3, 10.0
+        )
+        self._service_timeout = self._declare_float(
+            "service_timeout",
+            2.0,
+            "longest wait for a motor driver's set_mode answer, s",
+            0.01,
+            30.0,
+        )
+        self._reliable_condition = self._declare_float(
+            "reliable_condition",
+            dauj.RELIABLE_CONDITION,
+            "condition number of J2 J1 above which estimated joint torques are flagged unreliable",
+            1.0,
+            1e6,
+        )
+        self._torque_source = self.declare_parameter(
+            "torque_source",
+            "torque_command",
+            ParameterDescriptor(
+                description=(
+                    "motor torque used for the (4-30) estimate: 'torque_command' (what the "
+                    "motor module was told to apply) or 'torque' (its reported torque)"
+                )
+            ),
+        ).value
+        motor_nodes = self.declare_parameter(
+            "motor_nodes",
+            [f"/mrr/{name}" for name in core.MOTOR_NAMES],
+            ParameterDescriptor(
+                description="fully qualified names of the drivers of motors J1 and J3",
+                read_only=True,
+            ),
+        ).value
+        motor_zero = self.declare_parameter(
+            "motor_zero",
+            list(dauj.MOTOR_ZERO),
+            ParameterDescriptor(
+                description=(
+                    "thesis motor angles (theta1, theta3) at which the two modules read zero, "
+                    "rad; default the straight wrist (-pi/2, pi/2)"
+                ),
+                read_only=True,
+            ),
+        ).value
+        if len(motor_zero) != 2:
+            raise WristError(f"motor_zero must hold two angles, got {motor_zero}")
+        self._zero: tuple[float, float] = (float(motor_zero[0]), float(motor_zero[1]))
+        if len(motor_nodes) != 2 or self._torque_source not in core.TORQUE_SOURCES:
+            raise WristError(
+                f"motor_nodes must name two drivers (got {motor_nodes}) and torque_source be one "
+                f"of {core.TORQUE_SOURCES} (got '{self._torque_source}')"
+            )
+        self._motor_nodes: tuple[str, str] = (motor_nodes[0], motor_nodes[1])
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+        self._samples: list[core.MotorSample | None] = [None, None]
+        self._raw: list[ModuleState] = [ModuleState(), ModuleState()]
+        self._received: list[float | None] = [None, None]
+        self._command: core.JointCommand | None = None
+        self._command_mode: int | None = None
+        self._command_reference: tuple[float, float] | None = None
+        self._mode_change_busy = False
+        self._spent_timers: list = []
+        self._last_state: core.WristJointState | None = None
+        self._counters = {"commands": 0, "rejected": 0, "cycles": 0, "stale_cycles": 0}
+        self._last_rejection = ""
+        self._last_mode_change = ""
+
+        self._client_group = ReentrantCallbackGroup()
+        self._service_group = ReentrantCallbackGroup()
+        self._motor_cmd_pubs = [
+            self.create_publisher(ModuleCommand, f"{node}/command", COMMAND_QOS)
+            for node in self._motor_nodes
+        ]
+        self._mode_clients: list[Client] = [
+            self.create_client(SetMode, f"{node}/set_mode", callback_group=self._client_group)
+            for node in self._motor_nodes
+        ]
+        for index, node in enumerate(self._motor_nodes):
+            self.create_subscription(
+                ModuleState, f"{node}/state", self._make_state_callback(index), MOTOR_STATE_QOS
+            )
+        self._state_pub = self.create_publisher(WristState, "~/state", WRIST_STATE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.create_subscription(WristCommand, "~/command", self._on_command, COMMAND_QOS)
+        self.create_service(
+            SetMode, "~/set_mode", self._on_set_mode, callback_group=self._service_group
+        )
+        self._cycle_timer = self.create_timer(1.0 / rate, self._on_cycle)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f"DAUJ wrist on {self._motor_nodes[0]} and {self._motor_nodes[1]}, "
+            f"phi = {math.degrees(self._phi):.2f} deg, {rate:.0f} Hz"
+        )
+
+    # ------------------------------------------------------------------ parameters
+
+    def _declare_float(
+        self,
+        name: str,
+        default: float,
+        description: str,
+        low: float,
+        high: float,
+        *,
+        read_only: bool = False,
+    ) -> float:
+        descriptor = ParameterDescriptor(
+            description=description,
+            read_only=read_only,
+            floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+        )
+        return float(self.declare_parameter(name, default, descriptor).value)
+
+    def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            if param.name == "torque_source" and param.value not in core.TORQUE_SOURCES:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"torque_source must be one of {core.TORQUE_SOURCES}",
+                )
+        for param in params:
+            if param.name == "state_timeout":
+                self._state_timeout = float(param.value)
+            elif param.name == "service_timeout":
+                self._service_timeout = float(param.value)
+            elif param.name == "reliable_condition":
+                self._reliable_condition = float(param.value)
+            elif param.name == "torque_source":
+                self._torque_source = str(param.value)
+            elif param.name == "rate":
+                self._cycle_timer.timer_period_ns = int(1e9 / float(param.value))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ inputs
+
+    def _make_state_callback(self, index: int) -> Callable[[ModuleState], None]:
+        def callback(msg: ModuleState) -> None:
+            self._samples[index] = _sample(msg)
+            self._raw[index] = msg
+            self._received[index] = time.monotonic()
+
+        return callback
+
+    def _fresh_samples(self) -> tuple[core.MotorSample, core.MotorSample] | str:
+        """Both motor samples, or the reason they cannot be used."""
+        now = time.monotonic()
+        for index, node in enumerate(self._motor_nodes):
+            received = self._received[index]
+            if received is None:
+                return f"no state from {node} yet"
+            if now - received > self._state_timeout:
+                return (
+                    f"state of {node} is {now - received:.3f} s old "
+                    f"(timeout {self._state_timeout:.3f} s)"
+                )
+        m1, m3 = self._samples
+        if m1 is None or m3 is None:
+            return "motor states missing"
+        return m1, m3
+
+    def _reject(self, reason: str) -> None:
+        self._counters["rejected"] += 1
+        self._last_rejection = reason
+        self.get_logger().warning(f"wrist command rejected: {reason}", throttle_duration_sec=1.0)
+
+    def _on_command(self, msg: WristCommand) -> None:
+        command = core.JointCommand(
+            setpoint=(float(msg.setpoint[0]), float(msg.setpoint[1])),
+            feedforward=(float(msg.feedforward_torque[0]), float(msg.feedforward_torque[1])),
+        )
+        if not all(math.isfinite(v) for v in (*command.setpoint, *command.feedforward)):
+            self._reject(f"non-finite value in {command}")
+            return
+        samples = self._fresh_samples()
+        if isinstance(samples, str):
+            self._reject(samples)
+            return
+        if self._mode_change_busy:
+            self._reject("mode change in progress")
+            return
+        m1, m3 = samples
+        mode, message = core.combined_mode(m1, m3)
+        if mode == core.Mode.POSITION:
+            pitch, yaw = dauj.arm_joints_to_dauj(*command.setpoint)
+            reason = dauj.workspace_violation(pitch, yaw, self._phi, self._limit)
+            if reason is not None:
+                self._reject(f"position setpoint {command.setpoint} rad: {reason}")
+                return
+        elif mode not in (core.Mode.TORQUE, core.Mode.PASSIVE):
+            self._reject(f"wrist in {core.mode_name(mode)} takes no setpoints {message}".strip())
+            return
+        self._command = command
+        self._command_mode = mode
+        self._command_reference = (m1.position, m3.position)
+        self._counters["commands"] += 1
+
+    # ------------------------------------------------------------------ cycle
+
+    def _on_cycle(self) -> None:
+        self._counters["cycles"] += 1
+        if not self._mode_change_busy:
+            while self._spent_timers:
+                self.destroy_timer(self._spent_timers.pop())
+        msg = WristState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.joint_names = list(core.JOINT_NAMES)
+        msg.motors = list(self._raw)
+        samples = self._fresh_samples()
+        if isinstance(samples, str):
+            self._counters["stale_cycles"] += 1
+            msg.mode = int(core.Mode.FAULT)
+            msg.status = core.STATUS_MODULE_LOST
+            msg.fault_code = core.FAULT_MODULE_LOST
+            msg.fault_message = samples
+            msg.torque_reliable = False
+            self._last_state = None
+            self._state_pub.publish(msg)
+            return
+        m1, m3 = samples
+        try:
+            state = core.joint_state(
+                m1,
+                m3,
+                self._phi,
+                reliable_condition=self._reliable_condition,
+                torque_source=self._torque_source,
+                zero=self._zero,
+            )
+        except (WristError, ValueError) as exc:
+            msg.mode = int(core.Mode.FAULT)
+            msg.fault_message = f"wrist state not computable: {exc}"
+            self.get_logger().error(msg.fault_message, throttle_duration_sec=1.0)
+            self._state_pub.publish(msg)
+            return
+        self._last_state = state
+        setpoint = core.held_setpoint(state.mode, m1, m3, self._phi, self._zero)
+        joint_torque = (0.0, 0.0)
+        plan = self._forward_command(state.mode, m1, m3)
+        if plan is not None:
+            setpoint, joint_torque = plan.joint_setpoint, plan.joint_torque
+        msg.mode = state.mode
+        msg.position = list(state.position)
+        msg.velocity = list(state.velocity)
+        msg.torque = list(state.torque)
+        msg.torque_reliable = state.torque_reliable
+        msg.condition_number = min(state.condition_number, 1e300)
+        msg.setpoint = [float(v) for v in setpoint]
+        msg.torque_command = [float(v) for v in joint_torque]
+        msg.status = state.status
+        msg.fault_code = state.fault_code
+        msg.fault_message = state.fault_message
+        msg.passive_strategy = state.passive_strategy
+        self._state_pub.publish(msg)
+
+    def _forward_command(
+        self, mode: int, m1: core.MotorSample, m3: core.MotorSample
+    ) -> core.MotorCommandPlan | None:
+        """Send the held joint command to both motors, mapped at the present configuration."""
+        if self._command is None or self._command_mode != mode or self._mode_change_busy:
+            return None
+        try:
+            plan = core.motor_commands(
+                mode,
+                self._command,
+                m1,
+                m3,
+                self._phi,
+                limit=self._limit,
+                position_reference=self._command_reference,
+                zero=self._zero,
+            )
+        except (WristError, ValueError) as exc:
+            self._command = None
+            self._reject(str(exc))
+            return None
+        if plan is None:
+            return None
+        stamp = self.get_clock().now().to_msg()
+        for pub, motor_command in zip(self._motor_cmd_pubs, plan.motors, strict=True):
+            out = ModuleCommand()
+            out.header.stamp = stamp
+            out.setpoint = float(motor_command.setpoint)
+            out.feedforward_torque = float(motor_command.feedforward_torque)
+            pub.publish(out)
+        return plan
+
+    # ------------------------------------------------------------------ modes
+
+    def _start_set_mode(self, index: int, mode: core.Mode, strategy: str) -> Future:
+        """Ask one motor driver to switch; the returned future yields a MotorModeResult."""
+        result = Future()
+        client = self._mode_clients[index]
+        if not client.service_is_ready():
+            result.set_result(
+                core.MotorModeResult("unavailable", f"service {client.srv_name} not available")
+            )
+            return result
+        request = SetMode.Request()
+        request.mode = int(mode)
+        request.passive_strategy = strategy
+        request.motion_trend = 0
+        call = client.call_async(request)
+        timeout = self._service_timeout
+
+        def on_timeout() -> None:
+            timer.cancel()
+            if not result.done():
+                client.remove_pending_request(call)
+                result.set_result(
+                    core.MotorModeResult(
+                        "timeout", f"no answer from {client.srv_name} within {timeout:.2f} s"
+                    )
+                )
+
+        def on_done(done: Future) -> None:
+            timer.cancel()
+            if result.done():
+                return
+            if done.cancelled():
+                result.set_result(core.MotorModeResult("timeout", "request cancelled"))
+                return
+            response = done.result()
+            outcome = "ok" if response.success else "refused"
+            result.set_result(core.MotorModeResult(outcome, str(response.message)))
+
+        timer = self.create_timer(timeout, on_timeout, callback_group=self._client_group)
+        # Destroyed in the next cycle, never from inside its own callback.
+        self._spent_timers.append(timer)
+        call.add_done_callback(on_done)
+        return result
+
+    async def _on_set_mode(
+        self, request: SetMode.Request, response: SetMode.Response
+    ) -> SetMode.Response:
+        try:
+            mode, strategy = core.validate_mode_request(
+                int(request.mode), str(request.passive_strategy), int(request.motion_trend)
+            )
+        except UnsupportedMode as exc:
+            return self._answer(response, False, str(exc))
+        if self._mode_change_busy:
+            return self._answer(response, False, "another wrist mode change is in progress")
+        samples = self._fresh_samples()
+        if isinstance(samples, str):
+            return self._answer(response, False, f"wrist mode unchanged: {samples}")
+        m1, m3 = samples
+        change = core.ModeChange(
+            mode, strategy, (m1.mode, m3.mode), (m1.passive_strategy, m3.passive_strategy)
+        )
+        self._mode_change_busy = True
+        try:
+            pending = [self._start_set_mode(i, mode, strategy) for i in range(2)]
+            results = (await pending[0], await pending[1])
+            outcome = change.conclude(results)
+            if outcome.success:
+                self._command = None
+                return self._answer(response, True, outcome.message)
+            back = {
+                i: self._start_set_mode(i, *change.rollback_request(i)) for i in outcome.rollback
+            }
+            rollback_results = {i: await future for i, future in back.items()}
+            return self._answer(
+                response, False, change.describe_rollback(outcome, rollback_results)
+            )
+        finally:
+            self._mode_change_busy = False
+
+    def _answer(self, response: SetMode.Response, success: bool, message: str) -> SetMode.Response:
+        response.success = success
+        response.message = message
+        self._last_mode_change = message
+        if success:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(f"set_mode: {message}")
+        return response
+
+    # ------------------------------------------------------------------ diagnostics
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus()
+        status.name = f"{self.get_fully_qualified_name()}: DAUJ wrist"
+        status.hardware_id = ",".join(self._motor_nodes)
+        state = self._last_state
+        samples = self._fresh_samples()
+        if isinstance(samples, str):
+            status.level = DiagnosticStatus.ERROR
+            status.message = samples
+        elif state is not None and state.mode == core.Mode.FAULT:
+            status.level = DiagnosticStatus.ERROR
+            status.message = state.fault_message or "motor fault"
+        elif state is not None and not state.torque_reliable:
+            status.level = DiagnosticStatus.WARN
+            status.message = "near the straight-wrist singularity: torque estimate unreliable"
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = "ok"
+        now = time.monotonic()
+        values = {
+            "mode": core.mode_name(state.mode) if state is not None else "unknown",
+            "condition_number": f"{state.condition_number:.3g}" if state is not None else "",
+            "torque_reliable": str(state.torque_reliable) if state is not None else "False",
+            "commands_received": str(self._counters["commands"]),
+            "commands_rejected": str(self._counters["rejected"]),
+            "last_rejection": self._last_rejection,
+            "cycles": str(self._counters["cycles"]),
+            "stale_cycles": str(self._counters["stale_cycles"]),
+            "last_mode_change": self._last_mode_change,
+            "phi_deg": f"{math.degrees(self._phi):.3f}",
+        }
+        for node, received in zip(self._motor_nodes, self._received, strict=True):
+            values[f"{node}_state_age_s"] = "" if received is None else f"{now - received:.4f}"
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [status]
+        self._diag_pub.publish(array)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the wrist node."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = WristNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except WristError as exc:
+        # A configuration error: explain it instead of a traceback.
+        sys.stderr.write(f"wrist: {exc}\n")
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
