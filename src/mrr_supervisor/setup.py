@@ -21,6 +21,8 @@ setup(
     description="Supervisor: Pinocchio task-space force control and the door-opening task.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "supervisor = mrr_supervisor.supervisor_node:main",
+        ],
     },
 )

@@ -1,0 +1,76 @@
+# Parameters of the six joint drivers /mrr/<module> (mrr_joint_driver.joint_driver_node).
+# Node ids, module classes, ratings and limits are those of the description
+# (urdf/assemblies/thesis_arm.yaml, urdf/modules/module_types.yaml); test_door_graph.py checks
+# that they agree. Common settings are repeated per node (a params file has no inheritance).
+/mrr/waist:
+  ros__parameters:
+    node_id: 1
+    module_type: large
+    rated_torque: 150.0
+    position_min: -3.141592653589793
+    position_max: 3.141592653589793
+    control_rate: 250.0
+    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    passive_strategy: model
+/mrr/shoulder:
+  ros__parameters:
+    node_id: 2
+    module_type: large
+    rated_torque: 150.0
+    position_min: -2.0943951023931953
+    position_max: 2.0943951023931953
+    control_rate: 250.0
+    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    passive_strategy: model
+/mrr/elbow:
+  ros__parameters:
+    node_id: 3
+    module_type: mrr2
+    rated_torque: 40.0
+    position_min: -2.0943951023931953
+    position_max: 2.0943951023931953
+    control_rate: 250.0
+    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    passive_strategy: model
+/mrr/wrist_m1:
+  ros__parameters:
+    node_id: 4
+    module_type: mrr2
+    rated_torque: 40.0
+    position_min: -1.5707963267948966
+    position_max: 1.5707963267948966
+    control_rate: 250.0
+    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    passive_strategy: model
+/mrr/wrist_m3:
+  ros__parameters:
+    node_id: 5
+    module_type: mrr2
+    rated_torque: 40.0
+    position_min: -1.5707963267948966
+    position_max: 1.5707963267948966
+    control_rate: 250.0
+    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    passive_strategy: model
+/mrr/gripper_roll:
+  ros__parameters:
+    node_id: 6
+    module_type: mrr2
+    rated_torque: 40.0
+    position_min: -3.141592653589793
+    position_max: 3.141592653589793
+    control_rate: 250.0
+    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    passive_strategy: model

@@ -1,0 +1,7 @@
+# Parameters of the recorder /recorder (mrr_bringup.recorder_node): what the report needs.
+/recorder:
+  ros__parameters:
+    regex: "/joint_states|/robot_description|/sim/door|/sim/cart_pose|/mrr/[a-z_0-9]+/state|/mrr/supervisor/wrench_command|/mrr/open_door/_action/feedback|/diagnostics"
+    include_hidden: true
+    compression: none
+    recording: true

@@ -1,0 +1,16 @@
+# Parameters of the PyBullet sim node /sim (mrr_sim.sim_node). The only place the door is known:
+# the supervisor never sees these values (it does not subscribe to /sim/*).
+/sim:
+  ros__parameters:
+    assembly: thesis_arm
+    real_time_factor: 1.0        # paced to the wall clock; the other nodes use /clock
+    truth_rate: 100.0            # Hz, /sim/door, /sim/cart_pose, /sim/joint_states
+    grasp_tolerance: 0.02        # m
+    joint_friction: true         # truth friction in the drives (Tables 2-1, 6-1)
+    can.interface: udp_multicast
+    can.channel: 239.74.163.2
+    can.extra_args: '{"hop_limit": 0}'   # TTL 0: frames never leave the host
+    door.knob_radius: 0.8        # m, thesis 5.3.2
+    door.knob_height: 1.01       # m
+    door.friction_moment: 18.0   # N*m, M_f
+    # cart.x / cart.y / cart.yaw unset: the thesis's App. B placement in front of the knob

@@ -1,0 +1,37 @@
+# Parameters of the supervisor node /mrr/supervisor, as in src/mrr_supervisor/config/supervisor.yaml
+# (test_door_graph.py checks they agree).
+# The same file for every run of the sweep: nothing here knows the door (radius, pivot, friction).
+/mrr/supervisor:
+  ros__parameters:
+    assembly: thesis_arm            # robot description (mrr_description), the one the sim loads
+    control_rate: 250.0             # Hz
+    driver_namespace: /mrr          # joint drivers /mrr/<module>
+    wrist_node: /mrr/wrist          # the DAUJ joints wrist_yaw, wrist_pitch
+    grasp_service: /sim/grasp       # stands in for the gripper
+    release_service: /sim/release
+    cart_velocity_topic: /sim/cart_velocity  # stands in for the mobile base's drive
+    cart_yaw_rate: 0.2              # rad/s
+    feedback_rate: 10.0             # Hz
+    task:
+      pre_grasp_standoff: 0.10      # m, back from the knob along the gripper axis
+      approach_speed_fraction: 0.3  # of the URDF velocity limits
+      grasp_tolerance: 0.01         # m
+      settle_timeout: 3.0           # s
+      force_ramp_time: 0.5          # s
+      damping_time_constant: 0.5    # s: D_ii = M_ii(q_grasp) / 0.5 s (force_control.py)
+      torque_limit_fraction: 1.0    # of each module's rated torque
+      reposition_angle_deg: 15.0    # thesis 5.3.1: reposition at 15..20 deg
+      limit_margin_deg: 2.0
+      reposition_min_remaining_deg: 5.0
+      multimode_joint_speed: 0.05   # rad/s, the ACTIVE joint
+      position_door_rate_deg: 3.0   # deg/s, position baseline
+      hinge_side: -1                # position baseline only (the thesis door, App. B)
+      opening_sign: 0               # 0: latch the opening sense from the motion
+      cart_speed: 0.1               # m/s
+      stale_timeout: 0.25           # s (the drivers declare a module lost after 0.25 s)
+      mode_switch_timeout: 1.0      # s
+      service_timeout: 5.0          # s
+      cart_timeout: 30.0            # s
+      stall_timeout: 15.0           # s
+      stall_angle_deg: 0.5
+      max_duration: 240.0           # s

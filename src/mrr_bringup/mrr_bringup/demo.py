@@ -1,0 +1,670 @@
+"""The main job: bring the whole graph up headless, open the door, record, and report.
+
+One *run* is one graph bring-up (sim, six joint drivers, wrist, supervisor, recorder, as in
+``config/graph.yaml``) on one door, one ``/mrr/open_door`` goal, one bag. Runs are independent:
+each starts from the sim's initial state and has its own CAN port (UDP multicast, TTL 0), so
+nothing of one run leaks into the next, nor into anyone else's graph on the same host.
+
+This process plays two roles the supervisor must not: *perception* (the knob pose handed to the
+goal is computed from the sim's own door parameters and cart placement) and *evaluation* (it
+subscribes to ``/sim/door`` for the true door angle and the knob wrench from the grasp
+constraint). The supervisor itself never sees either.
+
+Evaluation of a run, from ``/sim/door`` (the knob wrench is what the gripper applies to the
+knob, in ``tool``; the pull is along -y of ``tool``):
+
+* ``mean_knob_force_along_pull_n``: mean of -f_y over steady pulling, i.e. the samples of the
+  ``pull`` stage from ``STEADY_AFTER`` s after each (re-)entry of the stage on;
+* ``peak_internal_force_n``: the largest |(f_x, f_z)| (the knob force orthogonal to the pull
+  axis) over the same samples;
+* ``door_angle_deg``: the final true door angle; ``success`` needs the action to succeed and the
+  true angle to be within ``ANGLE_TOLERANCE_DEG`` of the target.
+
+:func:`run_demo` is ``./mrr demo`` (``make demo``); :func:`run_case` is the unit the sweep uses.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from mrr_bringup.bringup import Graph, ProcessSpec, load_graph
+from mrr_bringup.exceptions import MrrError
+
+#: Samples of the pull stage this long after it (re-)starts count as steady pulling, s.
+STEADY_AFTER = 1.0
+#: The true door angle may fall this short of the target for a run to count as reaching it, deg.
+ANGLE_TOLERANCE_DEG = 1.0
+#: Time allowed for the graph to come up (executables, discovery, first module states), s.
+STARTUP_TIMEOUT = 60.0
+
+
+class DemoError(MrrError):
+    """A run could not be carried out (graph did not come up, a process died, a timeout)."""
+
+
+@dataclass(frozen=True)
+class DoorCase:
+    """The world of one run (parameters of the sim only).
+
+    Attributes:
+        knob_radius: r, hinge to knob, m.
+        friction_moment: M_f, pivot friction moment, N·m.
+        waist_start_deg: thesis 5.4.2 initial placement: the cart stands so that the arm meets
+            the handle point with this waist angle (elbowink3.m: Phi_0), deg.
+    """
+
+    knob_radius: float = 0.8
+    friction_moment: float = 18.0
+    waist_start_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One door-opening run.
+
+    Attributes:
+        name: run name (bag directory name and log prefix).
+        strategy: ``force``, ``multimode`` or ``position``.
+        door: the world.
+        pull_force: commanded pull, N.
+        target_deg: target door angle, deg.
+        radius_estimate: position baseline only: the radius it assumes, m.
+        active_joint: multimode only: "" for the thesis default.
+    """
+
+    name: str
+    strategy: str
+    door: DoorCase = field(default_factory=DoorCase)
+    pull_force: float = 30.0
+    target_deg: float = 30.0
+    radius_estimate: float = 0.0
+    active_joint: str = ""
+
+
+# ------------------------------------------------------------------------------ perception
+def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float, float, float]:
+    """Cart pose (x, y, yaw) in the sim's world for ``door`` (thesis App. B, elbowink3.m).
+
+    The App. B placement puts the waist axis at H_0 + LL (cos Phi_0, sin Phi_0) with the handle
+    point H_0 = (c, a) in front of the knob; Phi_0 = ``waist_start_deg``. The cart's heading
+    is the App. B one for every Phi_0 (the thesis turns the arm's waist, not the cart).
+    """
+    import mrr_description
+    from mrr_sim.door import DoorParams
+    from mrr_sim.world import app_b_placement
+
+    params = DoorParams(knob_radius=door.knob_radius, friction_moment=door.friction_moment)
+    arm = mrr_description.get_assembly(assembly)
+    placement = app_b_placement(arm, params)
+    c = float(
+        np.linalg.norm(
+            np.array(arm.frame_positions["tool"]) - np.array(arm.frame_positions["wrist_center"])
+        )
+    )
+    reach = placement.cart.x - c  # LL
+    phi0 = math.radians(door.waist_start_deg)
+    return (
+        c + reach * math.cos(phi0),
+        door.knob_radius + reach * math.sin(phi0),
+        placement.cart.yaw,
+    )
+
+
+def knob_pose_in_base(
+    cart: tuple[float, float, float], knob_radius: float, knob_height: float
+) -> np.ndarray:
+    """Grasp pose of ``tool`` at the closed door's knob, in ``mrr_base`` (4x4).
+
+    The sim's door (mrr_sim.door): hinge at the world origin, closed panel in the plane x = 0
+    along +y, knob K = (0, r, H) on its +x face. The grasp frame has +y into the door (world
+    -x) and z up, so x = y cross z = world +y.
+    """
+    x, y, yaw = cart
+    c, s = math.cos(yaw), math.sin(yaw)
+    R_world_base = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R_world_tool = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    g = np.eye(4)
+    g[:3, :3] = R_world_base.T @ R_world_tool
+    g[:3, 3] = R_world_base.T @ (np.array([0.0, knob_radius, knob_height]) - np.array([x, y, 0]))
+    return g
+
+
+# ------------------------------------------------------------------------------ graph
+def graph_for_run(
+    graph_file: Path,
+    run: RunSpec,
+    bag_dir: Path,
+    can_port: int,
+    cart: tuple[float, float, float],
+) -> list[ProcessSpec]:
+    """The graph of ``graph_file`` with this run's door, cart, CAN port and bag directory."""
+    out: list[ProcessSpec] = []
+    for spec in load_graph(graph_file):
+        extra: list[tuple[str, Any]] = []
+        if spec.package == "mrr_sim" and spec.executable == "sim":
+            extra += [
+                ("door.knob_radius", float(run.door.knob_radius)),
+                ("door.friction_moment", float(run.door.friction_moment)),
+                ("cart.x", float(cart[0])),
+                ("cart.y", float(cart[1])),
+                ("cart.yaw", float(cart[2])),
+                # single-quoted: -p values are YAML, and a bare {...} would be a mapping
+                ("can.extra_args", "'" + json.dumps({"hop_limit": 0, "port": can_port}) + "'"),
+            ]
+        elif spec.package == "mrr_joint_driver":
+            extra += [("can.port", int(can_port))]
+        elif spec.package == "mrr_bringup" and spec.executable == "recorder":
+            extra += [("output", str(bag_dir)), ("recording", True)]
+        out.append(replace(spec, parameters=(*spec.parameters, *extra)))
+    return out
+
+
+def _sim_param(graph_file: Path, name: str, default: float) -> float:
+    """A parameter of the sim from its params file in the graph (e.g. ``door.knob_height``)."""
+    import yaml
+
+    for spec in load_graph(graph_file):
+        if spec.package != "mrr_sim":
+            continue
+        for path in spec.params_files:
+            data = yaml.safe_load(path.read_text()) or {}
+            for section in data.values():
+                params = (section or {}).get("ros__parameters", {})
+                if name in params:
+                    return float(params[name])
+    return default
+
+
+# ------------------------------------------------------------------------------ evaluation
+@dataclass
+class RunRecord:
+    """What the evaluator saw during one run."""
+
+    door: list[tuple[float, float, float, float, float, float]] = field(default_factory=list)
+    # (sim time s, angle rad, fx, fy, fz, wall time) of /sim/door
+    stage_changes: list[tuple[float, str]] = field(default_factory=list)  # (wall time, stage)
+    efforts: list[tuple[float, list[float]]] = field(default_factory=list)  # (wall, tau)
+    joint_names: list[str] = field(default_factory=list)
+
+
+def steady_mask(wall: np.ndarray, stage_changes: Sequence[tuple[float, str]]) -> np.ndarray:
+    """Which sample times fall in steady pulling (pull stage, ``STEADY_AFTER`` s after entry)."""
+    mask = np.zeros(len(wall), dtype=bool)
+    for k, (t0, stage) in enumerate(stage_changes):
+        if stage != "pull":
+            continue
+        t1 = stage_changes[k + 1][0] if k + 1 < len(stage_changes) else math.inf
+        mask |= (wall >= t0 + STEADY_AFTER) & (wall < t1)
+    return mask
+
+
+def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
+    """Knob-force figures of the steady pull (see the module docstring)."""
+    out = {
+        "mean_knob_force_along_pull_n": float("nan"),
+        "peak_internal_force_n": float("nan"),
+        "steady_samples": 0,
+    }
+    if not record.door:
+        return out
+    d = np.array(record.door)
+    mask = steady_mask(d[:, 5], record.stage_changes)
+    out["steady_samples"] = int(mask.sum())
+    if mask.any():
+        along = -d[mask, 3]
+        internal = np.hypot(d[mask, 2], d[mask, 4])
+        out["mean_knob_force_along_pull_n"] = float(along.mean())
+        out["peak_internal_force_n"] = float(internal.max())
+        out["along_pull_error_pct"] = float(100.0 * (along.mean() - pull_force) / pull_force)
+        out["internal_force_pct"] = float(100.0 * internal.max() / pull_force)
+    if record.efforts:
+        wall = np.array([w for w, _ in record.efforts])
+        tau = np.array([e for _, e in record.efforts])
+        m = steady_mask(wall, record.stage_changes)
+        if m.any():
+            out["torque_fluctuation_nm"] = {
+                name: float(np.ptp(tau[m, i])) for i, name in enumerate(record.joint_names)
+            }
+            out["torque_std_nm"] = {
+                name: float(np.std(tau[m, i])) for i, name in enumerate(record.joint_names)
+            }
+    return out
+
+
+class _Evaluator:
+    """An rclpy node of its own context: action client, /sim/door, /joint_states, services."""
+
+    def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
+        import rclpy
+        from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
+        from rclpy.action import ActionClient
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+        from std_srvs.srv import Trigger
+
+        from mrr_msgs.action import OpenDoor
+        from mrr_msgs.msg import DoorState, ModuleState, WristState
+        from mrr_msgs.srv import Snapshot
+
+        self.OpenDoor = OpenDoor
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("demo", context=self.context)
+        self.record = RunRecord()
+        self._lock = threading.Lock()
+        self.joint_states_seen = 0
+        best_effort = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(DoorState, "/sim/door", self._on_door, best_effort)
+        self.node.create_subscription(JointState, "/joint_states", self._on_joints, best_effort)
+        # Health of every module as its driver reports it: (time healthy since, or None; text).
+        self.health: dict[str, tuple[float | None, str]] = {}
+        lost = ModuleState.STATUS_MODULE_LOST
+        for module in modules:
+            self.node.create_subscription(
+                ModuleState,
+                f"/mrr/{module}/state",
+                lambda m, name=module: self._on_health(
+                    name, not (m.fault_code or m.status & lost), m.fault_message
+                ),
+                best_effort,
+            )
+        self.node.create_subscription(
+            WristState,
+            f"{wrist_node}/state",
+            lambda m: self._on_health(
+                "wrist", m.mode != ModuleState.MODE_FAULT and not m.fault_code, m.fault_message
+            ),
+            best_effort,
+        )
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self._description = self.node.create_publisher(String, "/robot_description", latched)
+        self._description.publish(String(data=urdf))
+        self.clear_fault = {
+            m: self.node.create_client(Trigger, f"/mrr/{m}/clear_fault") for m in modules
+        }
+        self._clearing: dict[str, object] = {}
+        self.action = ActionClient(self.node, OpenDoor, "/mrr/open_door")
+        self.snapshot = self.node.create_client(Snapshot, "/sim/snapshot")
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+
+    def _on_door(self, msg) -> None:
+        f = msg.knob_wrench.force
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        with self._lock:
+            self.record.door.append((t, msg.angle, f.x, f.y, f.z, time.monotonic()))
+
+    def _on_joints(self, msg) -> None:
+        with self._lock:
+            self.joint_states_seen += 1
+            if len(msg.name) == 6:
+                self.record.joint_names = list(msg.name)
+                self.record.efforts.append((time.monotonic(), list(msg.effort)))
+
+    def _on_health(self, name: str, healthy: bool, message: str) -> None:
+        with self._lock:
+            since, _ = self.health.get(name, (None, ""))
+            if healthy:
+                self.health[name] = (since if since is not None else time.monotonic(), "")
+            else:
+                self.health[name] = (None, message or "not healthy")
+
+    def ready(self, expected: int, hold: float = 1.0) -> bool:
+        """Every module (and the wrist) healthy for ``hold`` s."""
+        now = time.monotonic()
+        with self._lock:
+            return len(self.health) >= expected and all(
+                since is not None and now - since >= hold for since, _ in self.health.values()
+            )
+
+    def clear_faults(self) -> None:
+        """Ask every faulted driver to clear its fault (start-up stalls latch MODULE_LOST)."""
+        from std_srvs.srv import Trigger
+
+        with self._lock:
+            faulted = [n for n, (since, _) in self.health.items() if since is None]
+        for name in faulted:
+            client = self.clear_fault.get(name)
+            pending = self._clearing.get(name)
+            if client is None or (pending is not None and not pending.done()):
+                continue
+            if client.service_is_ready():
+                self._clearing[name] = client.call_async(Trigger.Request())
+
+    def unhealthy(self) -> str:
+        """The modules not (yet) healthy, with their reasons."""
+        with self._lock:
+            return "; ".join(f"{n}: {m}" for n, (s, m) in self.health.items() if s is None)
+
+    def on_feedback(self, msg) -> None:
+        stage = msg.feedback.stage
+        with self._lock:
+            if not self.record.stage_changes or self.record.stage_changes[-1][1] != stage:
+                self.record.stage_changes.append((time.monotonic(), stage))
+
+    def door_angle(self) -> float | None:
+        with self._lock:
+            return self.record.door[-1][1] if self.record.door else None
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=2.0)
+        self._thread.join(timeout=5.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _wait(condition: Callable[[], object], timeout: float, what: str, alive: Callable[[], None]):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        alive()
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise DemoError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def _can_port(index: int) -> int:
+    """A UDP port of this run's own for the CAN multicast group (TTL 0)."""
+    return 44000 + (os.getpid() * 7 + index * 131) % 4000
+
+
+def run_case(
+    run: RunSpec,
+    out_dir: Path,
+    graph_file: Path,
+    *,
+    index: int = 0,
+    snapshot: Path | None = None,
+    log: IO[str] | None = None,
+    result_timeout: float = 240.0,
+) -> dict[str, Any]:
+    """Bring the graph up, run one goal, evaluate it, stop the graph (finalising the bag).
+
+    Returns:
+        The run's summary entry (the keys of ``summary.json``, plus diagnostics).
+
+    Raises:
+        DemoError: the graph did not come up, a process died, or no result came in time.
+    """
+    import mrr_description
+    import pinocchio as pin
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    bag_dir = out_dir / run.name
+    if bag_dir.exists() and any(bag_dir.iterdir()):
+        raise DemoError(f"bag directory {bag_dir} exists and is not empty; remove it first")
+    # A DDS domain of the run's own (101..109: between ./mrr's 1..100 and the tests' 110..229):
+    # `./mrr` processes of one checkout share a domain, and a second supervisor on it would
+    # answer our goal too.
+    os.environ["ROS_DOMAIN_ID"] = str(101 + (os.getpid() + index) % 9)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    cart = cart_placement(run.door)
+    knob_height = _sim_param(graph_file, "door.knob_height", 1.01)
+    specs = graph_for_run(graph_file, run, bag_dir, _can_port(index), cart)
+    log_dir = out_dir / "logs" / run.name
+    log_dir.mkdir(parents=True, exist_ok=True)
+    sink = log or (log_dir.parent / f"{run.name}.log").open("w")
+    graph = Graph(specs, log_dir=log_dir, out=sink)
+    evaluator: _Evaluator | None = None
+    started = time.monotonic()
+    try:
+        graph.start()
+
+        def alive() -> None:
+            dead = graph.first_exited()
+            if dead is not None:
+                raise DemoError(
+                    f"process '{dead}' exited during run '{run.name}'; see {log_dir}/{dead}.log"
+                )
+
+        arm = mrr_description.get_assembly("thesis_arm")
+        evaluator = _Evaluator(arm.urdf(), arm.can_module_names)
+        ev = evaluator
+        _wait(ev.action.server_is_ready, STARTUP_TIMEOUT, "the open_door server", alive)
+
+        def healthy() -> bool:
+            ev.clear_faults()
+            return ev.ready(len(arm.can_module_names) + 1)
+
+        try:
+            _wait(
+                lambda: ev.joint_states_seen > 10 and ev.door_angle() is not None and healthy(),
+                STARTUP_TIMEOUT,
+                "every module healthy and the sim running",
+                alive,
+            )
+        except DemoError as exc:
+            raise DemoError(f"{exc}: {ev.unhealthy() or 'no module states'}") from None
+        time.sleep(1.0)  # the recorder discovers topics every 0.2 s
+        goal = ev.OpenDoor.Goal()
+        knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height)
+        goal.knob_pose.header.frame_id = "mrr_base"
+        p, o = goal.knob_pose.pose.position, goal.knob_pose.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in knob[:3, 3])
+        o.x, o.y, o.z, o.w = (float(v) for v in pin.Quaternion(knob[:3, :3]).coeffs())
+        goal.pull_force = float(run.pull_force)
+        goal.target_angle = math.radians(run.target_deg)
+        goal.strategy = run.strategy
+        goal.active_joint = run.active_joint
+        goal.radius_estimate = float(run.radius_estimate)
+        sent = ev.action.send_goal_async(goal, feedback_callback=ev.on_feedback)
+        handle = _wait(lambda: sent.done() and sent.result(), 10.0, "goal acceptance", alive)
+        if not handle.accepted:
+            raise DemoError(f"the supervisor rejected the goal of run '{run.name}'")
+        result_future = handle.get_result_async()
+        wrapped = _wait(
+            lambda: result_future.done() and result_future.result(),
+            result_timeout,
+            f"the result of run '{run.name}'",
+            alive,
+        )
+        result = wrapped.result
+        time.sleep(0.5)  # the last /sim/door samples
+        if snapshot is not None and ev.snapshot.wait_for_service(timeout_sec=5.0):
+            from mrr_msgs.srv import Snapshot
+
+            req = Snapshot.Request(path=str(snapshot.resolve()), width=960, height=720)
+            shot = ev.snapshot.call_async(req)
+            _wait(shot.done, 30.0, "the snapshot", alive)
+        angle = ev.door_angle()
+        with ev._lock:
+            record = RunRecord(
+                list(ev.record.door),
+                list(ev.record.stage_changes),
+                list(ev.record.efforts),
+                list(ev.record.joint_names),
+            )
+    finally:
+        if evaluator is not None:
+            evaluator.close()
+        codes = graph.stop()
+        if log is None:
+            sink.close()
+    figures = evaluate(record, run.pull_force)
+    door_deg = math.degrees(angle) if angle is not None else float("nan")
+    reached = door_deg >= run.target_deg - ANGLE_TOLERANCE_DEG
+    entry: dict[str, Any] = {
+        "name": run.name,
+        "strategy": run.strategy,
+        "door_radius_m": run.door.knob_radius,
+        "pivot_friction_nm": run.door.friction_moment,
+        "target_deg": run.target_deg,
+        "door_angle_deg": round(door_deg, 2),
+        "success": bool(result.success and reached),
+        "duration_s": round(float(result.duration), 2),
+        "bag": str(bag_dir),
+        "pull_force_n": run.pull_force,
+        "mean_knob_force_along_pull_n": _round(figures["mean_knob_force_along_pull_n"]),
+        "peak_internal_force_n": _round(figures["peak_internal_force_n"]),
+        "control_rate_hz": round(float(result.control_rate_hz), 1),
+        "late_cycles": int(result.late_cycles),
+        "cycles": int(result.cycles),
+        "latency_p50_ms": round(float(result.latency_p50_ms), 3),
+        "latency_p99_ms": round(float(result.latency_p99_ms), 3),
+        "estimated_angle_deg": round(math.degrees(result.angle_reached), 2),
+        "message": result.message,
+        "failed_module": result.failed_module,
+        "waist_start_deg": run.door.waist_start_deg,
+        "radius_estimate_m": run.radius_estimate,
+        "steady_samples": figures["steady_samples"],
+        "wall_time_s": round(time.monotonic() - started, 1),
+        "exit_codes": codes,
+    }
+    for key in ("along_pull_error_pct", "internal_force_pct"):
+        if key in figures:
+            entry[key] = _round(figures[key])
+    for key in ("torque_fluctuation_nm", "torque_std_nm"):
+        if key in figures:
+            entry[key] = {k: _round(v) for k, v in figures[key].items()}
+    return entry
+
+
+def _round(value: float, digits: int = 3) -> float | None:
+    return None if value is None or not math.isfinite(value) else round(float(value), digits)
+
+
+# ------------------------------------------------------------------------------ the demo
+#: The fields of a run in summary.json, in the issue's order.
+SUMMARY_FIELDS = (
+    "strategy",
+    "door_radius_m",
+    "pivot_friction_nm",
+    "target_deg",
+    "door_angle_deg",
+    "success",
+    "duration_s",
+    "bag",
+    "pull_force_n",
+    "mean_knob_force_along_pull_n",
+    "peak_internal_force_n",
+    "control_rate_hz",
+    "late_cycles",
+    "latency_p50_ms",
+    "latency_p99_ms",
+)
+
+DEMO_RUNS = (
+    RunSpec("force", "force"),
+    RunSpec("multimode", "multimode"),
+)
+
+
+def default_graph() -> Path:
+    """The installed default graph file."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("mrr_bringup")) / "config" / "graph.yaml"
+
+
+def _bag_file(bag_dir: Path) -> str:
+    files = sorted(bag_dir.glob("*.mcap"))
+    return str(files[0]) if files else str(bag_dir)
+
+
+def run_demo(
+    out_dir: Path,
+    graph_file: Path | None = None,
+    runs: Sequence[RunSpec] = DEMO_RUNS,
+    report: bool = True,
+    echo: Callable[[str], None] = print,
+) -> int:
+    """``./mrr demo``: every run of ``runs``, then summary.json, plots, snapshot, a summary.
+
+    Returns:
+        0 when every run reached its target, else 1.
+    """
+    graph_file = graph_file or default_graph()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for run in runs:
+        stale = out_dir / run.name
+        if stale.exists():
+            import shutil
+
+            shutil.rmtree(stale)
+    entries = []
+    start = time.monotonic()
+    for index, run in enumerate(runs):
+        echo(
+            f"[demo] run {index + 1}/{len(runs)}: {run.strategy} on r = {run.door.knob_radius} m, "
+            f"M_f = {run.door.friction_moment} N·m, {run.pull_force:g} N to {run.target_deg:g} deg"
+        )
+        shot = out_dir / "snapshot.png" if index == 0 else None
+        try:
+            entry = run_case(run, out_dir, graph_file, index=index, snapshot=shot)
+        except DemoError as exc:
+            echo(f"[demo] run '{run.name}' failed: {exc}")
+            entry = {"name": run.name, "strategy": run.strategy, "success": False,
+                     "message": str(exc), "bag": str(out_dir / run.name)}  # fmt: skip
+        entry["bag"] = _bag_file(Path(entry["bag"]))
+        entries.append(entry)
+        echo(f"[demo]   {_one_line(entry)}")
+    summary = {"runs": [{k: e.get(k) for k in SUMMARY_FIELDS} for e in entries]}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out_dir / "details.json").write_text(json.dumps({"runs": entries}, indent=2) + "\n")
+    if report:
+        _reports(entries, out_dir, echo)
+    ok = all(e.get("success") for e in entries)
+    echo(
+        f"[demo] {'PASS' if ok else 'FAIL'}: {sum(bool(e.get('success')) for e in entries)}/"
+        f"{len(entries)} runs reached the target in {time.monotonic() - start:.0f} s; "
+        f"results in {out_dir}"
+    )
+    return 0 if ok else 1
+
+
+def _reports(entries: Sequence[dict[str, Any]], out_dir: Path, echo: Callable[[str], None]):
+    try:
+        from mrr_bringup import report
+    except ImportError:
+        echo("[demo] no report module (mrr_bringup.report); plots skipped")
+        return
+    for e in entries:
+        bag = Path(e["bag"])
+        bag_dir = bag.parent if bag.suffix == ".mcap" else bag
+        if not bag_dir.is_dir():
+            continue
+        try:
+            plots = report.build_report(bag_dir, out_dir / f"report_{e['name']}", progress=False)
+            echo(f"[demo]   report_{e['name']}/: {len(plots)} plots")
+        except Exception as exc:
+            echo(f"[demo]   no report for {e['name']}: {type(exc).__name__}: {exc}")
+
+
+def _one_line(e: dict[str, Any]) -> str:
+    if "door_angle_deg" not in e:
+        return f"{e['strategy']}: FAILED: {e.get('message', '')}"
+    verdict = "reached" if e["success"] else "did NOT reach"
+    return (
+        f"{e['strategy']}: door {e['door_angle_deg']} deg ({verdict} {e['target_deg']} deg) in "
+        f"{e['duration_s']} s; knob force along the pull {e['mean_knob_force_along_pull_n']} N "
+        f"(commanded {e['pull_force_n']} N), peak internal {e['peak_internal_force_n']} N; "
+        f"{e['control_rate_hz']} Hz, {e['late_cycles']} late cycles, latency p50/p99 "
+        f"{e['latency_p50_ms']}/{e['latency_p99_ms']} ms"
+        + ("" if e["success"] else f"; {e.get('message', '')}")
+    )
+
+
+def spec_dict(run: RunSpec) -> dict[str, Any]:
+    """A run spec as plain data (for JSON)."""
+    return asdict(run)

@@ -1,0 +1,182 @@
+"""The door sweep of issue 7: 18 runs, the position baseline, and the initial-placement study.
+
+Every run is a fresh bring-up of the whole graph (:func:`mrr_bringup.demo.run_case`) with the
+supervisor's configuration identical in all of them (``config/supervisor.yaml``); only the sim's
+door (r, M_f) and the cart placement change. Run it inside the ROS environment::
+
+    ./mrr exec -- python src/mrr_supervisor/benchmarks/sweep.py -o results/sweep [--only sweep]
+
+Outputs ``results/sweep/sweep.json`` (every run's figures) and ``results/sweep/sweep.md`` (the
+tables), and prints the JSON.
+
+Pull force. The slow-opening force is F = M_f / r (5.2); the sweep's hardest door, r = 0.6 m
+with M_f = 24 N·m, needs 40 N before the hinge's viscous term and the arm's joint damping, so
+the default 30 N of the goal cannot open it. The sweep uses one uniform pull of 45 N (12.5 %
+above 40 N) for every run, so that the commanded force is the same everywhere and the criterion
+"knob force along the pull within 15 % of the commanded force" is judged against one value.
+
+Criteria (issue 7): the door reaches the target in all 18 runs; in steady pulling the mean
+knob force along the pull is within 15 % of the commanded force and the peak orthogonal
+(internal) force under 20 % of it. The ``position`` baseline tracks the arc of a radius 10 %
+too long (r_est = 1.1 r) and reports its peak internal force beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from mrr_bringup.demo import DemoError, DoorCase, RunSpec, default_graph, run_case
+
+RADII = (0.6, 0.8, 1.0)
+FRICTIONS = (12.0, 18.0, 24.0)
+STRATEGIES = ("force", "multimode")
+PULL_FORCE = 45.0  # N, see the module docstring
+TARGET_DEG = 30.0
+RADIUS_ERROR = 0.10
+PLACEMENTS = (0.0, 30.0, -30.0)  # waist start angle, deg (thesis 5.4.2)
+
+
+def sweep_runs() -> list[RunSpec]:
+    """The 18 runs and the 3 position-baseline runs (default friction, each radius)."""
+    runs = [
+        RunSpec(
+            f"{s}_r{r:.1f}_m{m:.0f}",
+            s,
+            DoorCase(knob_radius=r, friction_moment=m),
+            pull_force=PULL_FORCE,
+            target_deg=TARGET_DEG,
+        )
+        for r in RADII
+        for m in FRICTIONS
+        for s in STRATEGIES
+    ]
+    runs += [
+        RunSpec(
+            f"position_r{r:.1f}_m18_est{r * (1 + RADIUS_ERROR):.2f}",
+            "position",
+            DoorCase(knob_radius=r, friction_moment=18.0),
+            pull_force=PULL_FORCE,
+            target_deg=TARGET_DEG,
+            radius_estimate=r * (1.0 + RADIUS_ERROR),
+        )
+        for r in RADII
+    ]
+    return runs
+
+
+def placement_runs() -> list[RunSpec]:
+    """Thesis 5.4.2: the force strategy from waist start angles 0, +30 and -30 deg."""
+    return [
+        RunSpec(
+            f"placement_waist{w:+.0f}",
+            "force",
+            DoorCase(knob_radius=0.8, friction_moment=18.0, waist_start_deg=w),
+            pull_force=30.0,
+            target_deg=TARGET_DEG,
+        )
+        for w in PLACEMENTS
+    ]
+
+
+def _ok(e: dict) -> tuple[bool, bool]:
+    along, internal = e.get("mean_knob_force_along_pull_n"), e.get("peak_internal_force_n")
+    f = e.get("pull_force_n") or 0.0
+    within = along is not None and abs(along - f) <= 0.15 * f
+    low = internal is not None and internal < 0.20 * f
+    return within, low
+
+
+def table(entries: list[dict]) -> str:
+    """The markdown table of the runs."""
+    lines = [
+        "| run | strategy | r m | M_f N·m | door deg | reached | F cmd N | F along N | "
+        "internal peak N | rate Hz | late | latency p50/p99 ms | within 15 % | internal < 20 % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in entries:
+        within, low = _ok(e)
+        lines.append(
+            f"| {e['name']} | {e['strategy']} | {e.get('door_radius_m')} | "
+            f"{e.get('pivot_friction_nm')} | {e.get('door_angle_deg')} | "
+            f"{'yes' if e.get('success') else 'NO'} | {e.get('pull_force_n')} | "
+            f"{e.get('mean_knob_force_along_pull_n')} | {e.get('peak_internal_force_n')} | "
+            f"{e.get('control_rate_hz')} | {e.get('late_cycles')} | "
+            f"{e.get('latency_p50_ms')}/{e.get('latency_p99_ms')} | "
+            f"{'yes' if within else 'no'} | {'yes' if low else 'no'} |"
+        )
+    return "\n".join(lines)
+
+
+def placement_table(entries: list[dict]) -> str:
+    """Torque fluctuation (peak-to-peak in steady pulling) per joint and placement."""
+    joints = sorted({j for e in entries for j in (e.get("torque_fluctuation_nm") or {})})
+    head = "| waist start deg | reached | " + " | ".join(f"{j} p-p N·m" for j in joints)
+    lines = [head + " | sum of std N·m |", "|---" * (len(joints) + 3) + "|"]
+    for e in entries:
+        fl = e.get("torque_fluctuation_nm") or {}
+        sd = e.get("torque_std_nm") or {}
+        total = sum(v for v in sd.values() if v is not None) if sd else None
+        lines.append(
+            f"| {e.get('waist_start_deg')} | {'yes' if e.get('success') else 'NO'} | "
+            + " | ".join(str(fl.get(j)) for j in joints)
+            + f" | {None if total is None else round(total, 3)} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sweep and/or the placement study; write JSON and markdown."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-o", "--output", type=Path, default=Path("results/sweep"))
+    parser.add_argument("--config", type=Path, default=None, help="graph YAML")
+    parser.add_argument("--only", choices=("sweep", "placement"), default=None)
+    parser.add_argument("--limit", type=int, default=0, help="run only the first N runs")
+    args = parser.parse_args(argv)
+    graph = args.config or default_graph()
+    out: Path = args.output
+    out.mkdir(parents=True, exist_ok=True)
+    groups = {"sweep": sweep_runs(), "placement": placement_runs()}
+    results: dict[str, list[dict]] = {}
+    index = 0
+    for group, runs in groups.items():
+        if args.only and group != args.only:
+            continue
+        selected = runs[: args.limit] if args.limit else runs
+        results[group] = []
+        for run in selected:
+            index += 1
+            print(f"[sweep] {run.name}", file=sys.stderr, flush=True)
+            try:
+                entry = run_case(run, out / group, graph, index=index)
+            except DemoError as exc:
+                entry = {"name": run.name, "strategy": run.strategy, "success": False,
+                         "message": str(exc), "door_radius_m": run.door.knob_radius,
+                         "pivot_friction_nm": run.door.friction_moment,
+                         "waist_start_deg": run.door.waist_start_deg}  # fmt: skip
+            results[group].append(entry)
+            print(f"[sweep]   success={entry.get('success')} {entry.get('message', '')}",
+                  file=sys.stderr, flush=True)  # fmt: skip
+    md = []
+    if "sweep" in results:
+        md += ["## Sweep", "", table(results["sweep"]), ""]
+        runs18 = [e for e in results["sweep"] if e["strategy"] != "position"]
+        md.append(
+            f"Reached the target: {sum(bool(e.get('success')) for e in runs18)}/{len(runs18)}; "
+            f"force within 15 %: {sum(_ok(e)[0] for e in runs18)}/{len(runs18)}; "
+            f"internal < 20 %: {sum(_ok(e)[1] for e in runs18)}/{len(runs18)}."
+        )
+    if "placement" in results:
+        md += ["", "## Initial placement (force, r = 0.8 m, M_f = 18 N·m)", ""]
+        md.append(placement_table(results["placement"]))
+    (out / "sweep.json").write_text(json.dumps(results, indent=2) + "\n")
+    (out / "sweep.md").write_text("\n".join(md) + "\n")
+    print(json.dumps(results, indent=2))
+    ok = all(e.get("success") for e in results.get("sweep", []) if e["strategy"] != "position")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""The default graph: its parameters agree with the description, and it comes up end to end.
+
+The configuration tests read the params files of ``src/mrr_bringup/config`` and compare them
+with ``mrr_description`` (node ids, module classes, ratings, limits) and with the packages' own
+params files. The bring-up test starts the real executables (sim, six joint drivers over CAN
+UDP multicast with TTL 0, the wrist node, the supervisor) on a CAN port of its own and checks
+that the supervisor aggregates every URDF joint into ``/joint_states`` from the drivers' states,
+i.e. that sim -> CAN -> drivers -> wrist -> supervisor is wired.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import mrr_description
+import pytest
+import rclpy
+import yaml
+from mrr_bringup.bringup import Graph
+from mrr_bringup.demo import RunSpec, cart_placement, graph_for_run, knob_pose_in_base
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+REPO = Path(__file__).resolve().parents[3]
+CONFIG = REPO / "src" / "mrr_bringup" / "config"
+CLASS_TO_TYPE = {"large": "large", "mrr2": "mrr2"}
+
+
+def _params(path: Path) -> dict[str, dict]:
+    data = yaml.safe_load(path.read_text())
+    return {node: section["ros__parameters"] for node, section in data.items()}
+
+
+def test_driver_params_match_the_description() -> None:
+    arm = mrr_description.get_assembly("thesis_arm")
+    params = _params(CONFIG / "joint_drivers.yaml")
+    assert sorted(params) == sorted(f"/mrr/{m.name}" for m in arm.can_modules)
+    for m in arm.can_modules:
+        p = params[f"/mrr/{m.name}"]
+        assert p["node_id"] == m.node_id, m.name
+        assert p["module_type"] == CLASS_TO_TYPE[m.module_class], m.name
+        assert p["rated_torque"] == pytest.approx(m.rated_torque), m.name
+        assert p["position_min"] == pytest.approx(m.lower), m.name
+        assert p["position_max"] == pytest.approx(m.upper), m.name
+
+
+def test_bringup_copies_of_package_params_agree() -> None:
+    assert _params(CONFIG / "supervisor.yaml") == _params(
+        REPO / "src" / "mrr_supervisor" / "config" / "supervisor.yaml"
+    )
+    assert _params(CONFIG / "wrist.yaml") == _params(
+        REPO / "src" / "mrr_wrist" / "config" / "wrist.yaml"
+    )
+
+
+def test_knob_pose_is_reachable_and_normal_to_the_door() -> None:
+    """The perception stand-in: App. B placement puts the knob where the arm starts."""
+    from mrr_sim.door import DoorParams
+    from mrr_sim.world import app_b_placement
+    from mrr_supervisor.model import ArmModel
+
+    arm = mrr_description.get_assembly("thesis_arm")
+    run = RunSpec("t", "force")
+    cart = cart_placement(run.door)
+    knob = knob_pose_in_base(cart, run.door.knob_radius, 1.01)
+    model = ArmModel(arm.urdf())
+    q0 = app_b_placement(arm, DoorParams()).joints
+    tool = model.tool_pose([q0[n] for n in model.joint_names])
+    assert knob[:3, 3] == pytest.approx(tool[:3, 3], abs=1e-6)
+    assert knob[:3, 1] == pytest.approx(tool[:3, 1], abs=1e-6)  # gripper axis into the door
+
+
+def test_graph_comes_up_and_joint_states_aggregate_every_joint(tmp_path: Path) -> None:
+    try:
+        import msgpack  # noqa: F401
+    except ImportError:
+        pytest.fail(
+            "python-can's udp_multicast interface needs msgpack, which is not installed; "
+            "add msgpack to requirements/lock.txt"
+        )
+    graph_file = CONFIG / "graph.yaml"
+    run = RunSpec("graph_test", "force")
+    specs = [
+        s
+        for s in graph_for_run(
+            graph_file,
+            run,
+            tmp_path / "bag",
+            43900 + os.getpid() % 97,
+            cart_placement(run.door),
+        )
+        if s.executable != "recorder"
+    ]
+    graph = Graph(specs, log_dir=tmp_path / "logs", out=(tmp_path / "graph.log").open("w"))
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("graph_test", context=context)
+    seen: list[JointState] = []
+    node.create_subscription(
+        JointState,
+        "/joint_states",
+        seen.append,
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
+    joints = mrr_description.get_assembly("thesis_arm").joint_names
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        graph.start()
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+            assert graph.first_exited() is None, f"{graph.first_exited()} exited; see logs"
+            if seen and list(seen[-1].name) == list(joints):
+                break
+        assert seen, "no /joint_states from the supervisor within 60 s"
+        assert list(seen[-1].name) == list(joints)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        graph.stop()
