@@ -21,6 +21,8 @@ setup(
     description="One rclpy node per MRR joint module, bridging CAN to ROS topics and services.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "joint_driver = mrr_joint_driver.joint_driver_node:main",
+        ],
     },
 )

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mrr_protocol.bus_timing import frame_bits
-from mrr_protocol.codec import FaultCode, Frame, Request, Result, WireMode
+from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result, WireMode
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
 
 from mrr_joint_driver.exceptions import ConfigError, DriverError
@@ -99,6 +99,9 @@ class DriverConfig:
             MODULE_LOST (with a reply to every frame, 2 means the fault shows in the second or
             third cycle after the module fell silent).
         request_timeout: how long a home/brake/clear request waits for the module's answer, s.
+        module_watchdog_timeout: module-side watchdog written to the module on connect, s.
+        module_hold_time: how long the module holds position after its watchdog trips
+            before braking, written on connect, s.
         passive_strategy: default PASSIVE strategy (one of ``passive.STRATEGIES``).
         bitrate: nominal bus bit rate for the bus-load figure, bit/s.
         latency_window: command-to-state latency samples kept for percentiles.
@@ -113,6 +116,8 @@ class DriverConfig:
     module_timeout: float = 0.0
     module_timeout_cycles: int = 2
     request_timeout: float = 0.5
+    module_watchdog_timeout: float = 0.050
+    module_hold_time: float = 0.500
     passive_strategy: str = "model"
     bitrate: float = 1_000_000.0
     latency_window: int = 5000
@@ -136,6 +141,12 @@ class DriverConfig:
             raise ConfigError("module_timeout_cycles", self.module_timeout_cycles, ">= 1")
         if self.module_timeout < 0.0:
             raise ConfigError("module_timeout", self.module_timeout, ">= 0 s")
+        if not 0.002 <= self.module_watchdog_timeout <= 10.0:
+            raise ConfigError(
+                "module_watchdog_timeout", self.module_watchdog_timeout, "0.002..10 s"
+            )
+        if not 0.0 <= self.module_hold_time <= 60.0:
+            raise ConfigError("module_hold_time", self.module_hold_time, "0..60 s")
         if self.passive_strategy not in STRATEGIES:
             raise ConfigError("passive_strategy", self.passive_strategy, f"one of {STRATEGIES}")
 
@@ -286,6 +297,10 @@ class DriverCore:
         self._cycle_times: deque[float] = deque(maxlen=max(2, int(config.control_rate)))
         self._mode_before_homing = HostMode.OFF
         self._unanswered = 0
+        self._config_plan: deque = deque()
+        self._config_outstanding: tuple | None = None
+        self._config_problems: list[str] = []
+        self.config_status = "not connected"
 
     # ------------------------------------------------------------------ receive path
     def _count_bits(self, now: float, arbitration_id: int, data: bytes) -> None:
@@ -346,6 +361,7 @@ class DriverCore:
             self.counters.state_frames += 1
             if not self.connected:
                 self.connected = True
+                self._start_config_sync()
                 if self.host_fault is FaultCode.NONE:
                     self.fault_message = ""
         elif decoded.frame is Frame.STATUS:
@@ -401,7 +417,79 @@ class DriverCore:
         elif self.mode is HostMode.HOMING and mode == WireMode.OFF:
             self.mode = HostMode.OFF
 
+    # ------------------------------------------------------------------ module configuration
+    def _start_config_sync(self) -> None:
+        """Write limits and watchdog to the module, read back its rating (on every (re)connect)."""
+        cfg = self.config
+        self._config_plan = deque(
+            [
+                (Request.CONFIG_WRITE, Parameter.POSITION_MIN, cfg.position_min),
+                (Request.CONFIG_WRITE, Parameter.POSITION_MAX, cfg.position_max),
+                (Request.CONFIG_WRITE, Parameter.WATCHDOG_TIMEOUT, cfg.module_watchdog_timeout),
+                (Request.CONFIG_WRITE, Parameter.HOLD_TIME, cfg.module_hold_time),
+                (Request.CONFIG_READ, Parameter.RATED_TORQUE, 0.0),
+            ]
+        )
+        self._config_outstanding = None
+        self._config_problems = []
+        self.config_status = "in progress"
+
+    def _config_frame(self, now: float) -> tuple[int, bytes] | None:
+        outstanding = self._config_outstanding
+        if outstanding is not None:
+            token, item, deadline, tries = outstanding
+            if now <= deadline:
+                return None
+            if tries >= 3:
+                self._config_problems.append(f"no answer to {item[1].name}")
+                self._config_outstanding = None
+                return self._config_frame(now)
+            self._config_outstanding = (token, item, now + self.config.request_timeout, tries + 1)
+        else:
+            if not self._config_plan:
+                return None
+            item = self._config_plan.popleft()
+            self._token = (self._token + 1) & 0xFF
+            token = self._token
+            self._config_outstanding = (token, item, now + self.config.request_timeout, 1)
+        operation, parameter, value = item
+        return codec.encode(
+            Frame.CONFIG_REQUEST,
+            self.config.node_id,
+            operation=int(operation),
+            token=token,
+            parameter=int(parameter),
+            **{parameter.signal: value},
+        )
+
+    def _on_config_response(self, s: dict) -> bool:
+        outstanding = self._config_outstanding
+        if outstanding is None or int(s["token"]) != outstanding[0]:
+            return False
+        _, (_operation, parameter, _value), _, _ = outstanding
+        self._config_outstanding = None
+        result = int(s["result"])
+        if result != Result.OK:
+            try:
+                name = Result(result).name
+            except ValueError:
+                name = str(result)
+            self._config_problems.append(f"module refused {parameter.name}: {name}")
+        elif parameter is Parameter.RATED_TORQUE:
+            rating = float(s.get(parameter.signal, 0.0))
+            if rating + 0.01 < self.config.rated_torque:
+                self._config_problems.append(
+                    f"module rating {rating:g} N·m is below the driver's "
+                    f"rated_torque {self.config.rated_torque:g} N·m"
+                )
+        if not self._config_plan and self._config_outstanding is None:
+            self.config_status = "; ".join(self._config_problems) or "ok"
+        return True
+
     def _on_response(self, s: dict) -> None:
+        if int(s["request"]) in (Request.CONFIG_READ, Request.CONFIG_WRITE):
+            self._on_config_response(s)
+            return
         pending = self._pending.get(int(s["token"]))
         if pending is None or pending.request != s["request"]:
             return
@@ -412,6 +500,8 @@ class DriverCore:
                 self.mode = HostMode.HOMING
                 pending.result = (True, "homing started")
             elif pending.request is Request.CLEAR_FAULT:
+                if self.host_fault in HOST_LOSS_FAULTS:
+                    self._start_config_sync()  # the module may have restarted meanwhile
                 self.mode = HostMode.OFF
                 self.host_fault = FaultCode.NONE
                 self.fault_message = ""
@@ -601,6 +691,10 @@ class DriverCore:
         c.cycles += 1
         self._watchdog(now)
         frames = [self._cycle_frame(now, max(dt, 1e-6))]
+        if self.connected:
+            config_frame = self._config_frame(now)
+            if config_frame is not None:
+                frames.append(config_frame)
         for frame in frames:
             self._count_bits(now, *frame)
         c.tx_frames += len(frames)
@@ -725,6 +819,7 @@ class DriverCore:
             "latency_p50_ms": f"{p50 * 1e3:.3f}",
             "latency_p99_ms": f"{p99 * 1e3:.3f}",
             "bus_error": self.bus_error or "",
+            "module_config": self.config_status,
         }
         values.update({name: str(value) for name, value in vars(c).items()})
         if self.mode is HostMode.FAULT or self.bus_error:

@@ -454,3 +454,23 @@ def test_backoff_grows_and_resets():
     assert [backoff.next_delay() for _ in range(5)] == [0.1, 0.2, 0.4, 0.5, 0.5]
     backoff.reset()
     assert backoff.next_delay() == 0.1
+
+
+def test_limits_and_watchdog_are_written_to_the_module_on_connect(bench):
+    bench.fw.config.watchdog_timeout = 0.3
+    bench.run(0.2)
+    assert bench.core.config_status == "ok"
+    assert bench.fw.config.position_min == pytest.approx(-2.0, abs=1e-6)
+    assert bench.fw.config.position_max == pytest.approx(2.0, abs=1e-6)
+    assert bench.fw.config.watchdog_timeout == pytest.approx(0.05, abs=1e-6)
+    assert bench.fw.config.hold_time == pytest.approx(0.5, abs=1e-6)
+    assert bench.core.diagnostics(bench.t)[2]["module_config"] == "ok"
+
+
+def test_module_rating_below_driver_rating_is_reported():
+    bench = Bench(rated_torque=30.0)  # firmware rated 30 N*m, driver configured for 40
+    try:
+        bench.run(0.2)
+        assert "module rating 30 N·m is below" in bench.core.config_status
+    finally:
+        bench.close()

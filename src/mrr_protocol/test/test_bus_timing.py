@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mrr_protocol.bus_timing import bus_load, frame_bits, worst_case_frame_bits
+from mrr_protocol.bus_timing import bus_load, crc15, frame_bits, worst_case_frame_bits
 
 
 def test_all_zero_frame_by_hand():
@@ -35,3 +35,37 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="positive"):
         bus_load(100, 0.0)
     assert bus_load(500_000, 1.0) == pytest.approx(0.5)
+
+
+def _reference_frame_bits(arbitration_id: int, data: bytes) -> int:
+    """Bit-by-bit reference: build the frame, CRC it bit-serially, stuff it bit by bit."""
+    bits = [0] + [(arbitration_id >> (10 - i)) & 1 for i in range(11)] + [0, 0, 0]
+    bits += [(len(data) >> (3 - i)) & 1 for i in range(4)]
+    for byte in data:
+        bits += [(byte >> (7 - i)) & 1 for i in range(8)]
+    crc = 0
+    for bit in bits:
+        feedback = bit ^ ((crc >> 14) & 1)
+        crc = (crc << 1) & 0x7FFF
+        if feedback:
+            crc ^= 0x4599
+    bits += [(crc >> (14 - i)) & 1 for i in range(15)]
+    stuffed, run_bit, run = 0, None, 0
+    for bit in bits:
+        run = run + 1 if bit == run_bit else 1
+        run_bit = bit
+        if run == 5:
+            stuffed += 1
+            run_bit, run = 1 - bit, 1
+    return len(bits) + stuffed + 13
+
+
+@settings(max_examples=1000, deadline=None)
+@given(arbitration_id=st.integers(0, 0x7FF), data=st.binary(max_size=8))
+def test_fast_frame_bits_equal_the_bitwise_reference(arbitration_id, data):
+    assert frame_bits(arbitration_id, data) == _reference_frame_bits(arbitration_id, data)
+
+
+def test_crc15_of_a_known_message():
+    # CRC-15/CAN check value: the CRC of ASCII "123456789" is 0x059E
+    assert crc15(int.from_bytes(b"123456789", "big"), 72) == 0x059E

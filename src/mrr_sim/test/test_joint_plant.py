@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 

@@ -2,23 +2,24 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
-from mrr_protocol import codec
 from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result
 from mrr_protocol.exceptions import ProtocolError
-
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.module_firmware import (
     COMMAND_TRANSITIONS,
-    Flag,
     FirmwareMode,
+    Flag,
     ModuleFirmware,
     firmware_config,
 )
+
+from mrr_protocol import codec
 
 NODE = 3
 DT = 0.001
@@ -365,7 +366,7 @@ def test_state_sequence_increments_and_command_sequence_echoed():
     rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
     statuses = [s for _, s in rig.of(Frame.STATUS)]
     gaps = {
-        (b["state_sequence"] - a["state_sequence"]) & 0xFF for a, b in zip(statuses, statuses[1:])
+        (b["state_sequence"] - a["state_sequence"]) & 0xFF for a, b in itertools.pairwise(statuses)
     }
     assert gaps == {1}
     assert statuses[-1]["command_sequence"] == rig.seq

@@ -1,0 +1,307 @@
+"""Benchmark: six joint_driver processes and one module_sim at 250 Hz; prints JSON.
+
+Run inside the built environment (own ROS domain, localhost-only discovery)::
+
+    ./mrr exec -- python src/mrr_joint_driver/benchmarks/bench_driver_graph.py --duration 60
+
+Every driver is switched to POSITION and fed a slow sine setpoint on ``~/command`` at 50 Hz. After
+a warm-up, counters are read from ``/diagnostics`` at the start and the end of the measured
+window. Reported per driver: achieved cycle rate, late cycles (a cycle started more than 1.5
+periods after the previous one), CAN command-to-state latency p50/p99 (the driver's COMMAND
+frame to the module's STATUS echoing its sequence, as timestamped by the driver's receive
+thread), dropped/malformed frames; CPU per process from /proc; the bus load each driver
+computed from the frames it saw (exact stuffed bit lengths), next to the worst-case figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from mrr_bringup.process_group import ProcessGroup
+from mrr_joint_driver.modules import MODULES
+from mrr_protocol.bus_timing import worst_case_frame_bits
+from rclpy.executors import SingleThreadedExecutor
+from std_srvs.srv import Trigger
+
+from mrr_msgs.msg import ModuleCommand, ModuleState
+from mrr_msgs.srv import SetMode
+
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process, s (from /proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+
+class Monitor:
+    """Collects the latest diagnostics of each driver; publishes commands."""
+
+    def __init__(self, modules: list[str]) -> None:
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("bench_monitor", context=self.context)
+        self.latest: dict[str, dict[str, str]] = {}
+        self.lock = threading.Lock()
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
+        self.publishers = {
+            m: self.node.create_publisher(ModuleCommand, f"/mrr/{m}/command", 10) for m in modules
+        }
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stopping = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stopping and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
+                return
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith("mrr/") and status.name.endswith(": joint driver"):
+                module = status.name[4:].split(":")[0]
+                with self.lock:
+                    self.latest[module] = {kv.key: kv.value for kv in status.values}
+                    self.latest[module]["_received"] = str(time.monotonic())
+
+    def snapshot(self) -> dict[str, dict[str, str]]:
+        """Latest diagnostics key/values per module."""
+        with self.lock:
+            return {k: dict(v) for k, v in self.latest.items()}
+
+    def call(self, name: str, mode: int, timeout: float = 10.0) -> SetMode.Response:
+        """Call a SetMode service, waiting at most ``timeout`` s."""
+        client = self.node.create_client(SetMode, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise RuntimeError(f"{name} not available")
+            future = client.call_async(SetMode.Request(mode=mode))
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not future.done():
+                raise RuntimeError(f"{name} did not answer")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def trigger(self, name: str, timeout: float = 10.0) -> Trigger.Response | None:
+        """Call a Trigger service; None if it did not answer within ``timeout`` s."""
+        client = self.node.create_client(Trigger, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(Trigger.Request())
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            return future.result() if future.done() else None
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        """Stop spinning and shut the context down."""
+        self.stopping = True
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _wait_diagnostics(monitor: Monitor, modules: list[str], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        snap = monitor.snapshot()
+        if all(m in snap and snap[m].get("state_frames", "0") != "0" for m in modules):
+            return
+        time.sleep(0.1)
+    raise RuntimeError(
+        f"no diagnostics from all drivers within {timeout} s: {sorted(monitor.snapshot())}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; prints one JSON document."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="measured window, s")
+    parser.add_argument("--rate", type=float, default=250.0, help="driver cycle rate, Hz")
+    parser.add_argument("--warmup", type=float, default=5.0, help="s before measuring")
+    parser.add_argument("--port", type=int, default=0, help="udp_multicast port (0: random)")
+    parser.add_argument("--sim-nice", type=int, default=0, help="niceness of module_sim")
+    parser.add_argument(
+        "--driver-nice", type=int, default=0, help="niceness of the drivers (negative: root)"
+    )
+    parser.add_argument(
+        "--module-timeout-cycles",
+        type=int,
+        default=2,
+        help="drivers' host watchdog (2 = the default; raise it on a loaded machine so that a "
+        "process stall does not fault the pair and stop the measurement)",
+    )
+    parser.add_argument(
+        "--sim-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="module_sim firmware override, e.g. watchdog_timeout=0.2",
+    )
+    args = parser.parse_args(argv)
+
+    modules = list(MODULES)
+    port = args.port or random.randrange(20000, 50000)
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_driver_graph_"))
+    group = ProcessGroup(log_dir=log_dir, env=dict(os.environ))
+    monitor = None
+    try:
+        sim_args = ["--arm", "--port", str(port)]
+        if args.sim_nice:
+            sim_args += ["--nice", str(args.sim_nice)]
+        for item in args.sim_set:
+            sim_args += ["--set", item]
+        sim = group.start("mrr_sim", "module_sim", *sim_args, name="module_sim")
+        drivers = {}
+        for module in modules:
+            drivers[module] = group.start(
+                "mrr_joint_driver",
+                "joint_driver",
+                "--ros-args",
+                "-r",
+                "__ns:=/mrr",
+                "-r",
+                f"__node:={module}",
+                "-p",
+                f"can.port:={port}",
+                "-p",
+                f"control_rate:={args.rate}",
+                "-p",
+                "latency_window:=1000000",
+                "-p",
+                f"module_timeout_cycles:={args.module_timeout_cycles}",
+                name=f"driver_{module}",
+            )
+            if args.driver_nice:
+                # before the process starts its threads, which inherit the priority
+                os.setpriority(os.PRIO_PROCESS, drivers[module].popen.pid, args.driver_nice)
+        monitor = Monitor(modules)
+        _wait_diagnostics(monitor, modules, timeout=60.0)
+        time.sleep(2.0)  # let the start-up of seven processes on two cores settle
+        refused = {}
+        for module in modules:
+            for _attempt in range(5):
+                response = monitor.call(f"/mrr/{module}/set_mode", ModuleState.MODE_POSITION)
+                if response.success:
+                    refused.pop(module, None)
+                    break
+                fault = monitor.snapshot().get(module, {}).get("fault_message", "")
+                refused[module] = f"{response.message} ({fault})"
+                # a start-up stall may have faulted the pair: clear it and retry
+                monitor.trigger(f"/mrr/{module}/clear_fault")
+                time.sleep(0.5)
+        stop = threading.Event()
+
+        def feed() -> None:
+            start = time.monotonic()
+            while not stop.is_set():
+                t = time.monotonic() - start
+                for i, module in enumerate(modules):
+                    spec = MODULES[module]
+                    centre = 0.5 * (spec.position_min + spec.position_max)
+                    setpoint = centre + 0.2 * math.sin(2 * math.pi * 0.2 * t + i)
+                    monitor.publishers[module].publish(ModuleCommand(setpoint=setpoint))
+                stop.wait(0.02)
+
+        feeder = threading.Thread(target=feed, daemon=True)
+        feeder.start()
+        time.sleep(args.warmup)
+        pids = {"module_sim": sim.popen.pid} | {
+            f"driver_{m}": p.popen.pid for m, p in drivers.items()
+        }
+        cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        diag0 = monitor.snapshot()
+        t0 = time.monotonic()
+        time.sleep(args.duration)
+        elapsed = time.monotonic() - t0
+        cpu1 = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        time.sleep(1.2)  # one more diagnostics period so the end snapshot covers the window
+        diag1 = monitor.snapshot()
+        stop.set()
+        feeder.join(timeout=1.0)
+        per_driver = {}
+        for module in modules:
+            a, b = diag0[module], diag1[module]
+            cycles = int(b["cycles"]) - int(a["cycles"])
+            late = int(b["late_cycles"]) - int(a["late_cycles"])
+            per_driver[module] = {
+                "cycles": cycles,
+                "cycle_rate_hz": cycles / (elapsed + 1.2),
+                "late_cycles": late,
+                "late_fraction": late / cycles if cycles else None,
+                "latency_p50_ms": float(b["latency_p50_ms"]),
+                "latency_p99_ms": float(b["latency_p99_ms"]),
+                "dropped_frames": int(b["dropped_frames"]) - int(a["dropped_frames"]),
+                "malformed_frames": int(b["malformed_frames"]) - int(a["malformed_frames"]),
+                "module_lost": int(b["module_lost"]) - int(a["module_lost"]),
+                "module_faults": int(b["module_faults"]) - int(a["module_faults"]),
+                "bus_load": float(b["bus_load"]),
+                "mode": b["mode"],
+            }
+        total_cycles = sum(d["cycles"] for d in per_driver.values())
+        total_late = sum(d["late_cycles"] for d in per_driver.values())
+        worst_case = len(modules) * args.rate * 3 * worst_case_frame_bits(8) / 1e6
+        result = {
+            "benchmark": "bench_driver_graph",
+            "drivers": len(modules),
+            "rate_hz": args.rate,
+            "settings": {
+                "module_timeout_cycles": args.module_timeout_cycles,
+                "sim_nice": args.sim_nice,
+                "driver_nice": args.driver_nice,
+                "sim_set": args.sim_set,
+            },
+            "duration_s": elapsed,
+            "cpu_count": os.cpu_count(),
+            "load_average_1min_end": os.getloadavg()[0],
+            "cycle_rate_hz_mean": sum(d["cycle_rate_hz"] for d in per_driver.values())
+            / len(per_driver),
+            "late_cycles_total": total_late,
+            "late_fraction": total_late / total_cycles if total_cycles else None,
+            "latency_p50_ms_max": max(d["latency_p50_ms"] for d in per_driver.values()),
+            "latency_p99_ms_max": max(d["latency_p99_ms"] for d in per_driver.values()),
+            "bus_load_measured": sum(d["bus_load"] for d in per_driver.values()) / len(per_driver),
+            "bus_load_worst_case": worst_case,
+            "cpu_percent": {name: 100.0 * (cpu1[name] - cpu0[name]) / elapsed for name in pids},
+            "set_mode_refused": refused,
+            "per_driver": per_driver,
+            "logs": str(log_dir),
+        }
+        print(json.dumps(result, indent=2))
+        return 0
+    except RuntimeError as exc:
+        print(
+            json.dumps({"benchmark": "bench_driver_graph", "error": str(exc), "logs": str(log_dir)})
+        )
+        return 1
+    finally:
+        if monitor is not None:
+            monitor.close()
+        group.stop()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,465 @@
+"""ROS 2 node of one joint module: CAN <-> ~/state, ~/command, services, /diagnostics.
+
+Thin wiring around :class:`~mrr_joint_driver.driver_core.DriverCore` (mode machine, watchdog,
+clamping, counters) and :class:`~mrr_joint_driver.bus_link.BusLink` (python-can receive thread,
+reopen with back-off). One node per module, named after it, in namespace ``/mrr``::
+
+    ros2 run mrr_joint_driver joint_driver --ros-args -r __ns:=/mrr -r __node:=shoulder
+        --params-file config/arm_modules.yaml  (one line)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mrr_protocol.codec import Request
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.task import Future
+from std_srvs.srv import SetBool, Trigger
+
+from mrr_joint_driver.bus_link import BusLink
+from mrr_joint_driver.driver_core import DriverConfig, DriverCore
+from mrr_joint_driver.exceptions import ConfigError, DriverError
+from mrr_joint_driver.friction import FrictionParams
+from mrr_joint_driver.modules import MODULE_RATING, MODULES, NOMINAL_FRICTION
+from mrr_joint_driver.passive import STRATEGIES
+from mrr_msgs.msg import ModuleCommand, ModuleState
+from mrr_msgs.srv import SetMode
+
+#: High-rate state: latest value wins, never queue stale states.
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+)
+#: Setpoint stream: latest value wins. Best effort so that both reliable and best-effort
+#: publishers match (a reliable subscription would ignore best-effort publishers).
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+)
+DIAGNOSTICS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def _descriptor(
+    description: str,
+    *,
+    read_only: bool = False,
+    float_range: tuple[float, float] | None = None,
+    int_range: tuple[int, int] | None = None,
+) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if float_range is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)
+        ]
+    if int_range is not None:
+        descriptor.integer_range = [
+            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)
+        ]
+    return descriptor
+
+
+class JointDriverNode(Node):
+    """Driver node of one joint module."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("joint_driver", **kwargs)
+        name = self.get_name()
+        spec = MODULES.get(name)
+        p = self.declare_parameter
+        module = p("module", name, _descriptor("module name", read_only=True)).value
+        spec = MODULES.get(module, spec)
+        node_id = p(
+            "node_id",
+            spec.node_id if spec else 1,
+            _descriptor("CAN node id of the module", read_only=True, int_range=(1, 127)),
+        ).value
+        module_type = p(
+            "module_type",
+            spec.module_type if spec else "mrr2",
+            _descriptor("module class: large (150 N·m) or mrr2", read_only=True),
+        ).value
+        interface = p(
+            "can.interface",
+            "udp_multicast",
+            _descriptor(
+                "python-can interface (socketcan, virtual, udp_multicast, ...)", read_only=True
+            ),
+        ).value
+        channel = p(
+            "can.channel", "239.74.163.2", _descriptor("python-can channel", read_only=True)
+        ).value
+        bitrate = p(
+            "can.bitrate",
+            1_000_000,
+            _descriptor("nominal bit rate, bit/s", read_only=True, int_range=(10_000, 1_000_000)),
+        ).value
+        extra = p(
+            "can.extra_args",
+            "{}",
+            _descriptor("extra can.Bus keyword arguments as a JSON object", read_only=True),
+        ).value
+        port = p(
+            "can.port",
+            0,
+            _descriptor(
+                "udp_multicast port (0: python-can's default 43113)",
+                read_only=True,
+                int_range=(0, 65535),
+            ),
+        ).value
+        rating_default = spec.rated_torque if spec else MODULE_RATING.get(module_type, 40.0)
+        rated_torque = p(
+            "rated_torque",
+            rating_default,
+            _descriptor("rated output torque, N·m", float_range=(0.1, 327.0)),
+        ).value
+        position_min = p(
+            "position_min", spec.position_min if spec else -math.pi, _descriptor("lower limit, rad")
+        ).value
+        position_max = p(
+            "position_max", spec.position_max if spec else math.pi, _descriptor("upper limit, rad")
+        ).value
+        control_rate = p(
+            "control_rate",
+            250.0,
+            _descriptor("cycle rate, Hz", read_only=True, float_range=(1.0, 2000.0)),
+        ).value
+        module_timeout = p(
+            "module_timeout",
+            0.0,
+            _descriptor(
+                "no state for this long -> MODULE_LOST, s (0: 1.5 cycles)", float_range=(0.0, 10.0)
+            ),
+        ).value
+        module_timeout_cycles = p(
+            "module_timeout_cycles",
+            2,
+            _descriptor(
+                "consecutive cycles without a state frame -> MODULE_LOST", int_range=(1, 1000)
+            ),
+        ).value
+        module_watchdog_timeout = p(
+            "module_watchdog_timeout",
+            0.050,
+            _descriptor(
+                "module-side watchdog written to the module on connect, s",
+                float_range=(0.002, 10.0),
+            ),
+        ).value
+        module_hold_time = p(
+            "module_hold_time",
+            0.500,
+            _descriptor(
+                "module holds position this long after its watchdog trips, then brakes, s",
+                float_range=(0.0, 60.0),
+            ),
+        ).value
+        request_timeout = p(
+            "request_timeout",
+            0.5,
+            _descriptor("wait for the module's answer to a service, s", float_range=(0.01, 10.0)),
+        ).value
+        strategy = p(
+            "passive_strategy",
+            "model",
+            _descriptor(f"default PASSIVE strategy, one of {', '.join(STRATEGIES)}"),
+        ).value
+        latency_window = p(
+            "latency_window",
+            5000,
+            _descriptor(
+                "command-to-state latency samples kept for the percentiles in /diagnostics",
+                read_only=True,
+                int_range=(10, 1_000_000),
+            ),
+        ).value
+        friction_file = p(
+            "friction_file",
+            "",
+            _descriptor(
+                "YAML of the nominal friction model (FrictionParams.to_dict); '' = built-in"
+            ),
+        ).value
+
+        self.config = DriverConfig(
+            module=module,
+            node_id=int(node_id),
+            rated_torque=float(rated_torque),
+            position_min=float(position_min),
+            position_max=float(position_max),
+            control_rate=float(control_rate),
+            module_timeout=float(module_timeout),
+            module_timeout_cycles=int(module_timeout_cycles),
+            request_timeout=float(request_timeout),
+            module_watchdog_timeout=float(module_watchdog_timeout),
+            module_hold_time=float(module_hold_time),
+            passive_strategy=str(strategy),
+            bitrate=float(bitrate),
+            latency_window=int(latency_window),
+        )
+        nominal = self._nominal_friction(str(module_type), str(friction_file))
+        self.core = DriverCore(self.config, nominal)
+        try:
+            extra_args = json.loads(extra) if extra else {}
+        except json.JSONDecodeError as exc:
+            raise ConfigError("can.extra_args", extra, f"a JSON object ({exc})") from exc
+        if not isinstance(extra_args, dict):
+            raise ConfigError("can.extra_args", extra, "a JSON object")
+        if interface == "udp_multicast" and int(extra_args.get("hop_limit", 0)) != 0:
+            raise ConfigError(
+                "can.extra_args", extra, 'hop_limit 0 for udp_multicast ("hop_limit": 0)'
+            )
+        bus_kwargs = {"interface": interface, "channel": channel, **extra_args}
+        if interface == "udp_multicast":
+            bus_kwargs["hop_limit"] = 0
+            if port:
+                bus_kwargs["port"] = int(port)
+        if interface not in ("virtual", "udp_multicast"):
+            bus_kwargs["bitrate"] = int(bitrate)
+        self.link = BusLink(bus_kwargs, self._on_bus_error, on_reopen=self.core.note_bus_reopened)
+
+        self.state_pub = self.create_publisher(ModuleState, "~/state", STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.create_subscription(ModuleCommand, "~/command", self._on_command, COMMAND_QOS)
+        # The request services await the module's answer (completed by the control thread):
+        # a reentrant group, so one waiting request never holds up other callbacks.
+        services = ReentrantCallbackGroup()
+        self.create_service(SetMode, "~/set_mode", self._on_set_mode)
+        self.create_service(Trigger, "~/home", self._on_home, callback_group=services)
+        self.create_service(Trigger, "~/clear_fault", self._on_clear_fault, callback_group=services)
+        self.create_service(SetBool, "~/set_brake", self._on_set_brake, callback_group=services)
+        self._waiting: dict[int, Future] = {}
+        self._last_error_log = 0.0
+        # The core is shared by the control thread and the executor's callbacks.
+        self._lock = threading.Lock()
+        # Wakes the executor when the control thread completes a request future.
+        self._wake = self.create_guard_condition(lambda: None)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.link.start()
+        # The control cycle runs on its own thread with absolute deadlines rather than as an
+        # rclpy timer: the Python executor costs several hundred µs per wake-up and adds jitter.
+        self._stop = threading.Event()
+        self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
+        self._control.start()
+        self.get_logger().info(
+            f"driver for module '{module}' (node id {node_id}, {module_type}, "
+            f"{rated_torque:g} N·m) on {interface}:{channel} at {control_rate:g} Hz"
+        )
+
+    def _nominal_friction(self, module_type: str, friction_file: str) -> FrictionParams:
+        if friction_file:
+            try:
+                data = yaml.safe_load(Path(friction_file).read_text(encoding="utf-8"))
+                return FrictionParams.from_dict(data)
+            except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+                raise ConfigError(
+                    "friction_file", friction_file, f"a readable friction YAML ({exc})"
+                ) from exc
+        if module_type not in NOMINAL_FRICTION:
+            raise ConfigError("module_type", module_type, f"one of {sorted(NOMINAL_FRICTION)}")
+        return NOMINAL_FRICTION[module_type]
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_bus_error(self, message: str) -> None:
+        self.core.note_bus_error(message)
+        now = time.monotonic()
+        if now - self._last_error_log > 1.0:  # the receive thread may report at a high rate
+            self._last_error_log = now
+            self.get_logger().error(f"CAN bus error: {message}; reopening with back-off")
+
+    def _control_loop(self) -> None:
+        period = self.config.period
+        deadline = time.monotonic()
+        while not self._stop.is_set() and self.context.ok():
+            deadline += period
+            delay = deadline - time.monotonic()
+            if delay > 0.0:
+                if self._stop.wait(delay):
+                    return
+            elif delay < -period:
+                deadline = time.monotonic()  # overran by more than a cycle: do not catch up
+            self._cycle()
+
+    def _cycle(self) -> None:
+        core = self.core
+        completed = []
+        with self._lock:
+            for frame in self.link.drain():
+                core.on_frame(
+                    frame.arbitration_id,
+                    frame.data,
+                    frame.timestamp,
+                    is_extended_id=frame.is_extended_id,
+                    is_error_frame=frame.is_error_frame,
+                )
+            now = time.monotonic()
+            frames = core.cycle(now)
+            for token in list(self._waiting):
+                result = core.poll_request(token, now)
+                if result is not None:
+                    completed.append((self._waiting.pop(token), result))
+            msg = self._state_msg()
+        for arbitration_id, data in frames:
+            self.link.send(arbitration_id, data)
+        self._publish(self.state_pub, msg)
+        if completed:
+            for future, result in completed:
+                future.set_result(result)
+            self._wake.trigger()
+
+    def _publish(self, publisher: Publisher, msg: object) -> None:
+        # A SIGINT shuts the context down while the control thread may be publishing: that
+        # last publish fails harmlessly; any other publish error is real and propagates.
+        try:
+            publisher.publish(msg)
+        except RCLError:
+            if self.context.ok():
+                raise
+
+    def _state_msg(self) -> ModuleState:
+        snapshot = self.core.state()
+        msg = ModuleState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = snapshot.module
+        for field in (
+            "module",
+            "mode",
+            "firmware_mode",
+            "position",
+            "velocity",
+            "torque",
+            "motor_current",
+            "setpoint",
+            "torque_command",
+            "status",
+            "fault_code",
+            "fault_message",
+            "passive_strategy",
+        ):
+            setattr(msg, field, getattr(snapshot, field))
+        return msg
+
+    def _on_command(self, msg: ModuleCommand) -> None:
+        with self._lock:
+            accepted, reason = self.core.command(msg.setpoint, msg.feedforward_torque)
+        if not accepted:
+            self.get_logger().warn(reason, throttle_duration_sec=2.0)
+
+    def _on_set_mode(
+        self, request: SetMode.Request, response: SetMode.Response
+    ) -> SetMode.Response:
+        try:
+            with self._lock:
+                response.success, response.message = self.core.set_mode(
+                    request.mode, request.passive_strategy, request.motion_trend
+                )
+        except DriverError as exc:
+            response.success, response.message = False, str(exc)
+        if not response.success:
+            self.get_logger().warn(f"set_mode refused: {response.message}")
+        return response
+
+    async def _request(self, request: Request, argument: int = 0) -> tuple[bool, str]:
+        with self._lock:
+            token, frames, message = self.core.start_request(request, time.monotonic(), argument)
+        if token is None:
+            return False, message
+        for arbitration_id, data in frames:
+            if not self.link.send(arbitration_id, data):
+                with self._lock:
+                    self.core.poll_request(token, math.inf)  # discard
+                return False, f"bus error while sending the request: {self.core.bus_error}"
+        future = Future()
+        with self._lock:
+            self._waiting[token] = future
+        return await future
+
+    async def _on_home(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        del request
+        response.success, response.message = await self._request(Request.HOME)
+        return response
+
+    async def _on_clear_fault(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        del request
+        response.success, response.message = await self._request(Request.CLEAR_FAULT)
+        return response
+
+    async def _on_set_brake(
+        self, request: SetBool.Request, response: SetBool.Response
+    ) -> SetBool.Response:
+        response.success, response.message = await self._request(
+            Request.SET_BRAKE, 1 if request.data else 0
+        )
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            level, summary, values = self.core.diagnostics(time.monotonic())
+        status = DiagnosticStatus()
+        status.level = bytes([level])
+        status.name = f"mrr/{self.config.module}: joint driver"
+        status.hardware_id = f"can node {self.config.node_id}"
+        status.message = summary
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [status]
+        self._publish(self.diag_pub, array)
+
+    def destroy_node(self) -> None:
+        """Stop the control thread and close the bus before the node goes."""
+        self._stop.set()
+        if self._control.is_alive():
+            self._control.join(timeout=1.0)
+        self.link.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``joint_driver``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = JointDriverNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except DriverError as exc:
+        # a configuration error: explain it, no traceback
+        if node is None:
+            rclpy.logging.get_logger("joint_driver").fatal(str(exc))
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

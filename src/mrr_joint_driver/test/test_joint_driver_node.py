@@ -1,0 +1,162 @@
+"""The driver node in-process against module_sim's serve loop over a python-can virtual bus."""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+
+import can
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from mrr_joint_driver.joint_driver_node import JointDriverNode
+from mrr_sim.module_sim_node import ModuleSimulator, build_module
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool, Trigger
+
+from mrr_msgs.msg import ModuleCommand, ModuleState
+from mrr_msgs.srv import SetMode
+
+_channels = itertools.count()
+
+
+class Graph:
+    def __init__(self):
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        channel = f"test_joint_driver_node_{next(_channels)}"
+        self.sim_bus = can.Bus(interface="virtual", channel=channel)
+        self.module = build_module("elbow", 3, "mrr2", seed=5)
+        self.sim = ModuleSimulator(self.sim_bus, [self.module])
+        self.sim_thread = threading.Thread(target=self.sim.run, daemon=True)
+        self.sim_thread.start()
+        self.driver = JointDriverNode(
+            context=self.context,
+            cli_args=["--ros-args", "-r", "__node:=elbow", "-r", "__ns:=/mrr"],
+            parameter_overrides=[
+                Parameter("can.interface", value="virtual"),
+                Parameter("can.channel", value=channel),
+                Parameter("control_rate", value=100.0),
+                Parameter("module_timeout", value=0.1),
+            ],
+        )
+        self.client = rclpy.create_node("tester", context=self.context)
+        self.states: list[ModuleState] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.client.create_subscription(ModuleState, "/mrr/elbow/state", self.states.append, qos)
+        self.client.create_subscription(
+            DiagnosticArray, "/diagnostics", self.diagnostics.append, 10
+        )
+        self.command_pub = self.client.create_publisher(ModuleCommand, "/mrr/elbow/command", 10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.driver)
+        self.executor.add_node(self.client)
+        self.stopping = False
+        self.spin_thread = threading.Thread(target=self._spin, daemon=True)
+        self.spin_thread.start()
+
+    def _spin(self):
+        while self.context.ok() and not self.stopping:
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
+                return
+
+    def call(self, srv_type, name, request, timeout=5.0):
+        client = self.client.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=timeout), name
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert future.done(), f"{name} did not answer"
+        return future.result()
+
+    def wait_for(self, predicate, timeout=5.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.states and predicate(self.states[-1]):
+                return self.states[-1]
+            time.sleep(0.01)
+        raise AssertionError(f"condition not met; last state {self.states[-1:]}")
+
+    def close(self):
+        self.sim.running = False
+        self.sim_thread.join(timeout=2.0)
+        self.stopping = True
+        self.spin_thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.driver.destroy_node()
+        self.client.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self.sim_bus.shutdown()
+
+
+@pytest.fixture
+def graph():
+    g = Graph()
+    try:
+        yield g
+    finally:
+        g.close()
+
+
+def test_state_topic_services_and_commands(graph):
+    state = graph.wait_for(lambda s: not s.status & ModuleState.STATUS_MODULE_LOST)
+    assert state.module == "elbow"
+    assert state.mode == ModuleState.MODE_OFF
+    assert state.header.stamp.sec > 0
+    count = len(graph.states)
+    time.sleep(0.5)
+    assert 25 <= len(graph.states) - count <= 60  # ~100 Hz, best effort
+
+    response = graph.call(SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=9))
+    assert not response.success and "unknown mode 9" in response.message
+    response = graph.call(
+        SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=ModuleState.MODE_POSITION)
+    )
+    assert response.success, response.message
+    graph.wait_for(lambda s: s.firmware_mode == ModuleState.MODE_POSITION)
+
+    response = graph.call(SetBool, "/mrr/elbow/set_brake", SetBool.Request(data=True))
+    assert not response.success and "OFF" in response.message
+
+    graph.command_pub.publish(ModuleCommand(setpoint=0.3))
+    graph.wait_for(lambda s: abs(s.position - 0.3) < 5e-3, timeout=5.0)
+
+    graph.command_pub.publish(ModuleCommand(setpoint=float("nan")))
+    graph.command_pub.publish(ModuleCommand(setpoint=10.0))
+    state = graph.wait_for(lambda s: s.status & ModuleState.STATUS_SETPOINT_CLAMPED)
+    assert state.setpoint == pytest.approx(graph.driver.config.position_max)
+
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline and not graph.diagnostics:
+        time.sleep(0.05)
+    values = {kv.key: kv.value for kv in graph.diagnostics[-1].status[0].values}
+    assert graph.diagnostics[-1].status[0].name == "mrr/elbow: joint driver"
+    for key in ("heartbeat_age_s", "bus_load", "dropped_frames", "malformed_frames", "bus_errors"):
+        assert key in values
+    assert float(values["bus_load"]) > 0.0
+
+
+def test_home_and_clear_fault_services(graph):
+    graph.wait_for(lambda s: not s.status & ModuleState.STATUS_MODULE_LOST)
+    response = graph.call(Trigger, "/mrr/elbow/home", Trigger.Request())
+    assert response.success, response.message
+    graph.wait_for(lambda s: s.status & ModuleState.STATUS_HOMED, timeout=10.0)
+    state = graph.wait_for(lambda s: s.mode == ModuleState.MODE_POSITION)
+    assert abs(state.setpoint - state.position) < 0.01
+    graph.module.firmware.inject_fault()
+    state = graph.wait_for(lambda s: s.mode == ModuleState.MODE_FAULT)
+    assert state.fault_code == ModuleState.FAULT_INJECTED
+    response = graph.call(
+        SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=ModuleState.MODE_TORQUE)
+    )
+    assert not response.success and "clear_fault" in response.message
+    response = graph.call(Trigger, "/mrr/elbow/clear_fault", Trigger.Request())
+    assert response.success, response.message
+    graph.wait_for(lambda s: s.mode == ModuleState.MODE_OFF)

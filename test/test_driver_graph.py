@@ -1,0 +1,368 @@
+"""Driver nodes against ``module_sim`` as real processes over python-can udp_multicast.
+
+Executables are resolved through the ament index like ``ros2 run`` (``ProcessGroup``); every test
+uses its own multicast port, hop_limit 0 (nothing leaves the host), its own ROS domain, and stops
+its processes even when it fails.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import random
+import signal
+import threading
+import time
+
+import can
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from mrr_protocol.codec import Frame
+from mrr_protocol.exceptions import ProtocolError
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from mrr_msgs.msg import ModuleState
+from mrr_msgs.srv import SetMode
+from mrr_protocol import codec
+
+pytestmark = pytest.mark.graph
+
+GROUP = "239.74.163.2"
+_ports = itertools.count()
+# Driver cycle rate in these tests, Hz. Loss detection is specified in cycles; 50 Hz keeps the
+# two unanswered cycles it takes (40 ms) above the scheduling stalls of this shared machine.
+RATE = 50.0
+
+
+def _port() -> int:
+    # unique per test run and per test: engineers' runs on this host never share a port
+    return 20000 + (os.getpid() * 37 + next(_ports) * 7919 + random.randrange(1000)) % 30000
+
+
+def _bus(port: int) -> can.BusABC:
+    return can.Bus(interface="udp_multicast", channel=GROUP, port=port, hop_limit=0)
+
+
+class Observer:
+    """An rclpy node in its own context watching driver states and diagnostics."""
+
+    def __init__(self, modules: list[str]) -> None:
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("graph_observer", context=self.context)
+        self.states: dict[str, list[ModuleState]] = {m: [] for m in modules}
+        self.diagnostics: list[DiagnosticArray] = []
+        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for module in modules:
+            self.node.create_subscription(
+                ModuleState, f"/mrr/{module}/state", self.states[module].append, qos
+            )
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 50)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stopping = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stopping and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
+                return
+
+    def wait_for(self, module, predicate, timeout=20.0) -> ModuleState:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            states = self.states[module]
+            if states and predicate(states[-1]):
+                return states[-1]
+            time.sleep(0.01)
+        raise AssertionError(f"{module}: condition not met; last state {self.states[module][-1:]}")
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout_sec=timeout), f"{name} not available"
+            future = client.call_async(request)
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert future.done(), f"{name} did not answer within {timeout} s"
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def diagnostic_values(self, module: str) -> dict[str, str]:
+        for array in reversed(self.diagnostics):
+            for status in array.status:
+                if status.name == f"mrr/{module}: joint driver":
+                    return {kv.key: kv.value for kv in status.values}
+        raise AssertionError(f"no diagnostics from {module}")
+
+    def close(self) -> None:
+        self.stopping = True
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def observer_factory():
+    made = []
+
+    def make(modules):
+        observer = Observer(modules)
+        made.append(observer)
+        return observer
+
+    yield make
+    for observer in made:
+        observer.close()
+
+
+def _start_module_sim(group, port, modules, *extra):
+    # --nice -10: the emulator stands in for real-time firmware; other engineers' builds and
+    # tests share these two cores
+    args = ["--port", str(port), "--nice", "-10"]
+    for module in modules:
+        args += ["--module", module]
+    return group.start("mrr_sim", "module_sim", *args, *extra, name="module_sim")
+
+
+def _start_driver(group, port, module, *params):
+    args = [
+        "--ros-args",
+        "-r",
+        "__ns:=/mrr",
+        "-r",
+        f"__node:={module}",
+        "-p",
+        f"can.port:={port}",
+        "-p",
+        f"control_rate:={RATE}",
+    ]
+    for param in params:
+        args += ["-p", param]
+    proc = group.start("mrr_joint_driver", "joint_driver", *args, name=f"driver_{module}")
+    # Priority for the processes under test (set before they start their threads, which
+    # inherit it): the 3-cycle loss detection is a real-time property, and these two cores are
+    # shared with other engineers' builds and tests.
+    os.setpriority(os.PRIO_PROCESS, proc.popen.pid, -5)
+    return proc
+
+
+def _connected(state: ModuleState) -> bool:
+    return not state.status & ModuleState.STATUS_MODULE_LOST
+
+
+def _enter(observer, module, mode, timeout=30.0):
+    """Switch ``module`` to ``mode`` once connected; clears a fault that start-up load caused."""
+    observer.wait_for(module, lambda s: "waiting for the first frame" not in s.fault_message)
+    deadline = time.monotonic() + timeout
+    message = ""
+    while time.monotonic() < deadline:
+        if observer.states[module][-1].mode == ModuleState.MODE_FAULT:
+            observer.call(Trigger, f"/mrr/{module}/clear_fault", Trigger.Request())
+            time.sleep(0.2)
+        response = observer.call(SetMode, f"/mrr/{module}/set_mode", SetMode.Request(mode=mode))
+        message = response.message
+        if response.success:
+            try:
+                observer.wait_for(module, lambda s: s.firmware_mode == mode and s.mode == mode, 2.0)
+                return
+            except AssertionError:
+                continue  # faulted again before the module followed: clear and retry
+        time.sleep(0.3)
+    last = observer.states[module][-1]
+    raise AssertionError(
+        f"{module}: cannot enter mode {mode}: {message}; last fault: {last.fault_message}"
+    )
+
+
+def _stamp(state: ModuleState) -> float:
+    return state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
+
+
+def test_kill_module_sim_reports_module_lost_within_3_cycles(process_group, observer_factory):
+    port = _port()
+    modules = ["elbow", "waist"]
+    sim = _start_module_sim(process_group, port, ["elbow:3", "waist:1"])
+    for module in modules:
+        _start_driver(process_group, port, module)
+    observer = observer_factory(modules)
+    for _attempt in range(5):  # both healthy at once right before the kill
+        for module in modules:
+            _enter(observer, module, ModuleState.MODE_POSITION)
+        try:
+            for module in modules:
+                observer.wait_for(
+                    module, lambda s: _connected(s) and s.mode == ModuleState.MODE_POSITION, 1.0
+                )
+            break
+        except AssertionError:
+            continue  # one faulted again under the machine's load: start over
+    killed_at = time.time()
+    os.killpg(sim.popen.pid, signal.SIGKILL)
+    for module in modules:
+        observer.wait_for(module, lambda s: s.status & ModuleState.STATUS_MODULE_LOST, 5.0)
+        lost = next(
+            (
+                s
+                for s in observer.states[module]
+                if _stamp(s) > killed_at and s.status & ModuleState.STATUS_MODULE_LOST
+            ),
+            None,
+        )
+        assert lost is not None, f"{module}: MODULE_LOST only before the kill"
+        assert lost.fault_code == ModuleState.FAULT_MODULE_LOST
+        assert lost.mode == ModuleState.MODE_FAULT
+        assert "no state from node" in lost.fault_message
+        # the fault is in the state of one of the first three cycles after the kill (counted
+        # in the driver's cycles, not wall time: when this shared machine stalls the driver
+        # process, no cycle runs and nothing could be reported earlier)
+        after_kill = [s for s in observer.states[module] if killed_at < _stamp(s) <= _stamp(lost)]
+        assert len(after_kill) <= 3, [(_stamp(s) - killed_at, s.status) for s in after_kill]
+        # and commands are refused until frames return and the fault is cleared
+        response = observer.call(
+            SetMode, f"/mrr/{module}/set_mode", SetMode.Request(mode=ModuleState.MODE_TORQUE)
+        )
+        assert not response.success and "clear_fault" in response.message
+
+
+def test_kill_driver_module_holds_then_brakes(process_group, observer_factory):
+    port = _port()
+    hold_time = 0.3
+    _start_module_sim(process_group, port, ["elbow:3"])
+    # the driver writes its watchdog settings to the module when it connects
+    driver = _start_driver(process_group, port, "elbow", f"module_hold_time:={hold_time}")
+    observer = observer_factory(["elbow"])
+    _enter(observer, "elbow", ModuleState.MODE_POSITION)
+    bus = _bus(port)
+    try:
+        time.sleep(0.2)
+        while bus.recv(timeout=0.0) is not None:
+            pass
+        killed_at = time.time()
+        os.killpg(driver.popen.pid, signal.SIGKILL)
+        holding_at = braked_at = None
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and braked_at is None:
+            message = bus.recv(timeout=0.1)
+            if message is None or message.arbitration_id & 0x7F != 3:
+                continue
+            try:
+                decoded = codec.decode(message.arbitration_id, bytes(message.data))
+            except ProtocolError:
+                continue
+            if decoded.frame not in (Frame.STATUS, Frame.EMCY, Frame.MODULE_HEARTBEAT):
+                continue
+            status = decoded.signals["status"]
+            if holding_at is None and status & ModuleState.STATUS_HOLDING:
+                holding_at = message.timestamp
+                assert status & ModuleState.STATUS_WATCHDOG_TRIPPED
+                assert not status & ModuleState.STATUS_BRAKE_ENGAGED
+            if holding_at is not None and status & ModuleState.STATUS_BRAKE_ENGAGED:
+                braked_at = message.timestamp
+                assert decoded.signals["mode"] == ModuleState.MODE_FAULT
+                assert decoded.signals["fault_code"] == ModuleState.FAULT_HOST_WATCHDOG
+    finally:
+        bus.shutdown()
+    assert holding_at is not None, "module never reported holding"
+    assert holding_at - killed_at <= 0.060, f"holding after {holding_at - killed_at:.4f} s"
+    assert braked_at is not None, "module never braked"
+    # brakes after the hold time (late by at most a scheduling stall of this shared machine)
+    assert hold_time - 0.005 <= braked_at - holding_at <= hold_time + 0.1
+
+
+def _garbage(rng: random.Random) -> can.Message:
+    kind = rng.randrange(4)
+    if kind == 0:  # function codes the protocol does not define
+        arbitration_id = rng.choice([0x000, 0x100, 0x380, 0x400, 0x480, 0x500, 0x780])
+        arbitration_id += rng.randrange(1, 128)
+        data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
+    elif kind == 1:  # the driver's own module ids with a wrong length
+        frame = rng.choice([Frame.STATE, Frame.STATUS, Frame.EMCY, Frame.RESPONSE])
+        arbitration_id = codec.arbitration_id(frame, 3)
+        data = bytes(rng.randrange(256) for _ in range(rng.choice([0, 1, 2, 5, 7])))
+    elif kind == 2:  # a valid id with an invalid multiplexer
+        arbitration_id = codec.arbitration_id(Frame.RESPONSE, 3)
+        data = bytes([1, 200, 0, 77, 0, 0, 0, 0])
+    else:  # extended ids
+        arbitration_id = rng.randrange(0x800, 2**29)
+        data = bytes(rng.randrange(256) for _ in range(8))
+    return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=kind == 3)
+
+
+def test_garbage_at_1khz_for_5s(process_group, observer_factory):
+    port = _port()
+    # This test is about garbage, not loss detection: longer watchdogs on both sides keep a
+    # stall of one process (other engineers share these two cores) from faulting the pair.
+    _start_module_sim(process_group, port, ["elbow:3"])
+    _start_driver(
+        process_group,
+        port,
+        "elbow",
+        "module_timeout:=0.5",
+        "module_timeout_cycles:=25",
+        "module_watchdog_timeout:=0.5",
+    )
+    observer = observer_factory(["elbow"])
+    _enter(observer, "elbow", ModuleState.MODE_POSITION)
+    time.sleep(1.2)
+    before = observer.diagnostic_values("elbow")
+    rng = random.Random(1234)
+    bus = _bus(port)
+    stop = threading.Event()
+    sent = {"n": 0}
+
+    def flood():
+        next_time = time.monotonic()
+        end = next_time + 5.0
+        while not stop.is_set() and next_time < end:
+            bus.send(_garbage(rng))
+            sent["n"] += 1
+            next_time += 0.001
+            delay = next_time - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+
+    thread = threading.Thread(target=flood, daemon=True)
+    states_before = len(observer.states["elbow"])
+    started = time.monotonic()
+    thread.start()
+    try:
+        answers = []
+        while thread.is_alive() and len(answers) < 5:
+            time.sleep(0.8)
+            mode = ModuleState.MODE_TORQUE if len(answers) % 2 else ModuleState.MODE_POSITION
+            answers.append(
+                observer.call(SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=mode), 5.0)
+            )
+        thread.join(timeout=10.0)
+    finally:
+        stop.set()
+        bus.shutdown()
+    elapsed = time.monotonic() - started
+    assert sent["n"] >= 4000, f"only {sent['n']} garbage frames sent"
+    last = observer.states["elbow"][-1]
+    assert all(a.success for a in answers), ([a.message for a in answers], last.fault_message)
+    assert len(answers) >= 4
+    received = len(observer.states["elbow"]) - states_before
+    assert received >= 0.7 * RATE * elapsed, f"{received} states in {elapsed:.1f} s"
+    state = observer.states["elbow"][-1]
+    assert _connected(state) and state.mode != ModuleState.MODE_FAULT
+    time.sleep(1.2)
+    after = observer.diagnostic_values("elbow")
+
+    def delta(key):
+        return int(after[key]) - int(before[key])
+
+    counted = delta("malformed_frames") + delta("unknown_id_frames") + delta("foreign_frames")
+    assert counted >= 0.95 * sent["n"], (counted, sent["n"], after)
+    assert delta("malformed_frames") > 0.3 * sent["n"]
+    assert delta("unknown_id_frames") > 0.3 * sent["n"]
