@@ -162,6 +162,9 @@ def _start_graph(group, port: int) -> list:
             f"control_rate:={RATE}",
             "-p",
             "module_timeout:=1.0",
+            "-p",
+            # the driver writes this watchdog to its module on connect
+            "module_watchdog_timeout:=1.0",
             name=f"driver_{motor}",
         )
     group.start(
@@ -309,6 +312,7 @@ def test_same_chain_in_process_over_a_virtual_bus(observer_factory) -> None:
                     Parameter("control_rate", value=RATE),
                     # one executor thread serves four nodes here: allow late module frames
                     Parameter("module_timeout", value=1.0),
+                    Parameter("module_watchdog_timeout", value=1.0),
                 ],
             )
             for motor in MOTORS
