@@ -147,6 +147,14 @@ def test_six_drivers_hold_the_app_b_pose_through_the_sim(process_group):
             f"__node:={module}",
             "-p",
             f"can.port:={port}",
+            # Seven Python processes share two cores here: a 100 Hz cycle and watchdogs of a
+            # few cycles keep this a test of holding the pose, not of the host's scheduler.
+            "-p",
+            "control_rate:=100.0",
+            "-p",
+            "module_timeout:=0.25",
+            "-p",
+            "module_watchdog_timeout:=0.25",
             name=f"driver_{module}",
         )
     observer = Observer()
