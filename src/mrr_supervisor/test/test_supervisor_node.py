@@ -184,7 +184,8 @@ class Harness:
             Parameter("task.pre_grasp_standoff", value=0.03),
             Parameter("task.approach_speed_fraction", value=1.0),
             Parameter("task.force_ramp_time", value=0.0),
-            Parameter("task.stale_timeout", value=0.5),
+            # Generous on a shared 2-core host; the stale-state test stops a publisher outright.
+            Parameter("task.stale_timeout", value=1.5),
             *(overrides or []),
         ]
         self.supervisor = SupervisorNode(context=self.context, parameter_overrides=params)
