@@ -1,4 +1,4 @@
-# MRR: the two commands a user needs are `make test` and (later) `make demo`.
+# MRR: the two commands a user needs are `make demo` and `make test`.
 # Every target sets up what is missing first (tools/setup_env.py is a no-op when up to date).
 SHELL := /bin/bash
 PYTHON ?= python3.11
@@ -6,7 +6,13 @@ PYTHON ?= python3.11
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 110 )))
 
-.PHONY: test setup build lint pytest clean
+.PHONY: demo test setup build lint pytest clean
+
+# The main job: bring the graph up headless, open the door with `force` then `multimode`,
+# record bags and write results/demo/ (summary.json, plots, snapshot). Exits 0 only if the door
+# reached the target both times.
+demo: setup
+	@MRR_SKIP_SETUP=1 ./mrr demo
 
 test: setup lint pytest
 

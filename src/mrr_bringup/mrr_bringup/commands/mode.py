@@ -1,0 +1,58 @@
+"""``mrr mode <node> <mode>``: switch a joint module's (or the wrist's) working mode.
+
+The equivalent of ``ros2 service call /mrr/<node>/set_mode mrr_msgs/srv/SetMode "{mode: 3}"``
+for machines without ros2cli. The reply's message is printed; a refused switch exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from mrr_bringup.exceptions import MrrError
+
+MODES = {"off": 0, "position": 1, "torque": 2, "passive": 3}
+STRATEGIES = ("trend", "model", "torque_feedback")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``mode`` command."""
+    parser = subparsers.add_parser(
+        "mode",
+        help="switch a module's working mode through its ~/set_mode service",
+        description="Call /mrr/<node>/set_mode, e.g. `mrr mode shoulder passive --strategy model`.",
+    )
+    parser.add_argument("node", help="module or wrist node name under /mrr, e.g. shoulder, wrist")
+    parser.add_argument("mode", choices=sorted(MODES, key=MODES.get))
+    parser.add_argument("--strategy", choices=STRATEGIES, default="", help="PASSIVE strategy")
+    parser.add_argument("--trend", type=int, choices=(-1, 0, 1), default=0, help="motion trend")
+    parser.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for a reply")
+    parser.set_defaults(func=_mode)
+
+
+def _mode(args: argparse.Namespace) -> int:
+    import rclpy
+
+    from mrr_msgs.srv import SetMode
+
+    service = f"/mrr/{args.node}/set_mode"
+    rclpy.init()
+    node = rclpy.create_node("mrr_mode_cli")
+    try:
+        client = node.create_client(SetMode, service)
+        if not client.wait_for_service(timeout_sec=args.timeout):
+            raise MrrError(f"service {service} is not available (is the driver running?)")
+        request = SetMode.Request(
+            mode=MODES[args.mode], passive_strategy=args.strategy, motion_trend=args.trend
+        )
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
+        if not future.done():
+            raise MrrError(f"{service} did not answer within {args.timeout:.1f} s")
+        reply = future.result()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    stream = sys.stdout if reply.success else sys.stderr
+    print(f"{args.node}: {reply.message}", file=stream)
+    return 0 if reply.success else 1
