@@ -37,7 +37,10 @@ def test_mode_switches_through_the_driver_service(process_group) -> None:
     deadline = time.monotonic() + 40
     result = _mrr("mode", "shoulder", "position", "--timeout", "5")
     while result.returncode != 0 and time.monotonic() < deadline:
-        time.sleep(0.5)  # the driver is still connecting (or clears a start-up fault)
+        time.sleep(0.5)  # the driver is still connecting, or start-up load latched a fault
+        if "clear_fault first" in result.stderr:
+            cleared = _mrr("clear-fault", "shoulder")
+            assert cleared.returncode == 0, cleared.stderr
         result = _mrr("mode", "shoulder", "position", "--timeout", "5")
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith("shoulder: ")
@@ -45,6 +48,8 @@ def test_mode_switches_through_the_driver_service(process_group) -> None:
     assert passive.returncode == 0, passive.stderr
     back = _mrr("mode", "shoulder", "position")
     assert back.returncode == 0, back.stderr
+    brake = _mrr("brake", "shoulder", "on")
+    assert "shoulder: " in brake.stdout + brake.stderr
 
 
 def test_mode_refuses_unknown_modes_and_missing_nodes() -> None:

@@ -7,9 +7,6 @@ for machines without ros2cli. The reply's message is printed; a refused switch e
 from __future__ import annotations
 
 import argparse
-import sys
-
-from mrr_bringup.exceptions import MrrError
 
 MODES = {"off": 0, "position": 1, "torque": 2, "passive": 3}
 STRATEGIES = ("trend", "model", "torque_feedback")
@@ -31,28 +28,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _mode(args: argparse.Namespace) -> int:
-    import rclpy
-
+    from mrr_bringup.commands.module import call_service, report_reply
     from mrr_msgs.srv import SetMode
 
-    service = f"/mrr/{args.node}/set_mode"
-    rclpy.init()
-    node = rclpy.create_node("mrr_mode_cli")
-    try:
-        client = node.create_client(SetMode, service)
-        if not client.wait_for_service(timeout_sec=args.timeout):
-            raise MrrError(f"service {service} is not available (is the driver running?)")
-        request = SetMode.Request(
-            mode=MODES[args.mode], passive_strategy=args.strategy, motion_trend=args.trend
-        )
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-        if not future.done():
-            raise MrrError(f"{service} did not answer within {args.timeout:.1f} s")
-        reply = future.result()
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    stream = sys.stdout if reply.success else sys.stderr
-    print(f"{args.node}: {reply.message}", file=stream)
-    return 0 if reply.success else 1
+    request = SetMode.Request(
+        mode=MODES[args.mode], passive_strategy=args.strategy, motion_trend=args.trend
+    )
+    return report_reply(
+        args.node, call_service(args.node, "set_mode", SetMode, request, args.timeout)
+    )
