@@ -1,17 +1,25 @@
 """The thesis's passive-joint friction experiment, run on an emulated module (Tables 2-1, 6-1).
 
 An external torque on the output link is ramped slowly from zero in one direction while the
-driver's passive-mode compensator runs at the driver's cycle rate (250 Hz) against the module's
-1 kHz physics, with torque-sensor noise on. The torque at which the joint starts the rotation
-that carries it past ``detect_angle`` is the "external torque needed to rotate the joint". This is
-done for no compensation and for each strategy, in both directions, at several seeded start
-positions (the thesis rotated over 0..360 deg), and compared with the uncompensated case:
+joint is in the driver's PASSIVE mode (or, for "none", in TORQUE mode with a zero command), with
+torque-sensor noise on. The torque at which the joint starts the rotation that carries it past
+``detect_angle`` is the "external torque needed to rotate the joint". This is done for no
+compensation and for each strategy, in both directions, at several seeded start positions (the
+thesis rotated over 0..360 deg), and compared with the uncompensated case:
 reduction = 1 - with / without (the thesis's ratio b/a).
 
-The physics runs in-process (:class:`FrictionBench`: the emulator's ``mrr_sim.joint_plant``
-with the contract's dynamics (J_m + J_l) qdd = tau_m - tau_f + tau_ext, the truth
-``mrr_sim.joint_friction.JointFriction``, tau_s = tau_m - tau_f - J_m qdd + noise). Nothing
-here is typed in except the thesis reference values in :data:`THESIS_REFERENCE`, which are
+The physics takes the driver's real path (:class:`~mrr_joint_driver.module_bench.ModuleBench`):
+the driver core at 250 Hz, running PASSIVE on the module's TORQUE mode with its
+``PassiveCompensator`` fed from decoded STATE frames, exchanges DBC-encoded frames with the emulated
+module firmware (``mrr_sim.module_firmware``: modes, 1 kHz torque loop clamped to the rating,
+torque-sensor noise, encoder quantisation, its filtered velocity estimate), which drives the
+plant ``mrr_sim.joint_plant.JointPlant`` ((J_m + J_l) qdd = tau_m - tau_f + tau_ext with the truth
+``mrr_sim.joint_friction.JointFriction``). The external torque ramp acts on the plant, and the
+breakaway is read from the plant truth (the experimenter's instrument, never shown to the driver).
+
+:class:`FrictionBench` is the idealised bench (plant + rating clamp, the compensator called
+directly with the true state, no firmware) kept for unit tests of the control law in isolation.
+Nothing here is typed in except the thesis reference values in :data:`THESIS_REFERENCE`, which are
 labelled as such.
 """
 
@@ -26,6 +34,7 @@ from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 
 from mrr_joint_driver.friction import FrictionParams
+from mrr_joint_driver.module_bench import BenchPhysics, ModuleBench
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator, PassiveTuning
 
 #: "none" (no compensation: the joint in TORQUE mode with a zero command) and the strategies.
@@ -83,11 +92,13 @@ class ExperimentError(ValueError):
 
 
 class FrictionBench:
-    """A module on a test bench: the emulator's 1 kHz joint physics plus a noisy torque sensor.
+    """Idealised bench: the plant's 1 kHz physics plus a noisy torque sensor, no firmware.
 
-    The dynamics are ``mrr_sim.joint_plant.JointPlant`` (contract: (J_m + J_l) qdd =
-    tau_m - tau_f + tau_ext, tau_s = tau_m - tau_f - J_m qdd) with the truth friction; the motor
-    torque is the commanded torque clamped to the rated torque (the firmware's TORQUE mode).
+    For unit tests of the compensator's law in isolation (the experiment itself runs on
+    :class:`~mrr_joint_driver.module_bench.ModuleBench`, through the firmware). The dynamics are
+    ``mrr_sim.joint_plant.JointPlant`` (contract: (J_m + J_l) qdd = tau_m - tau_f + tau_ext,
+    tau_s = tau_m - tau_f - J_m qdd) with the truth friction; the motor torque is the commanded
+    torque clamped to the rated torque, and the controller sees the true position and velocity.
 
     Args:
         friction: Truth friction with the JointFriction ``step`` API.
@@ -157,6 +168,35 @@ class FrictionBench:
         limit = self.spec.rated_torque
         self.plant.apply(max(-limit, min(limit, self.torque_command)), brake_engaged=False)
         self.plant.step(self.dt)
+
+    # The cycle-level bench API shared with ModuleBench (used by the identification).
+    cycle_dt: float = 0.004
+    encoder_resolution: float = 0.0
+
+    @property
+    def measured_position(self) -> float:
+        """Position the controller sees: the truth on this ideal bench, rad."""
+        return self.plant.position
+
+    @property
+    def measured_velocity(self) -> float:
+        """Velocity the controller sees: the truth on this ideal bench, rad/s."""
+        return self.plant.velocity
+
+    @property
+    def rated_torque(self) -> float:
+        """Motor torque limit, N·m."""
+        return self.spec.rated_torque
+
+    def torque_mode(self, torque: float) -> None:
+        """Command motor torque ``torque`` (N·m) from the next step on."""
+        self.torque_command = torque
+
+    def cycle(self) -> None:
+        """One controller period ``cycle_dt`` of physics with no external torque."""
+        self.external_torque = 0.0
+        for _ in range(max(1, round(self.cycle_dt / self.dt))):
+            self.step()
 
 
 @dataclass
@@ -261,6 +301,7 @@ class ExperimentResult:
                 "trials": cfg.trials,
                 "driver_rate_hz": cfg.driver_rate,
                 "physics_rate_hz": 1000.0,
+                "physics_path": "driver core -> DBC frames -> module firmware -> joint plant",
                 "detect_angle_rad": cfg.detect_angle,
                 "ramp_rate_nm_per_s": MODULE_BENCH[cfg.module].ramp_rate,
                 "sensor_noise_nm": self.sensor_noise,
@@ -283,21 +324,6 @@ class ExperimentResult:
 
 
 Controller = Callable[[FrictionBench, float], float]
-
-
-def make_controller(
-    strategy: str,
-    nominal: FrictionParams,
-    tuning: PassiveTuning,
-    trend: int,
-    max_torque: float,
-) -> PassiveCompensator | None:
-    """The compensator of a strategy ("none" gives None: zero torque command)."""
-    if strategy == "none":
-        return None
-    comp = PassiveCompensator(nominal, strategy=strategy, tuning=tuning, max_torque=max_torque)
-    comp.set_trend(trend)
-    return comp
 
 
 def run_closed_loop(
@@ -351,52 +377,90 @@ def run_closed_loop(
             return
 
 
+def bench_physics(module: str, spec: ModuleBenchSpec) -> BenchPhysics:
+    """The :class:`BenchPhysics` of module type ``module`` with the bench data ``spec``."""
+    return BenchPhysics(
+        module_type=module,
+        motor_inertia=spec.motor_inertia,
+        link_inertia=spec.link_inertia,
+        rated_torque=spec.rated_torque,
+        sensor_noise=spec.sensor_noise,
+    )
+
+
+def module_bench(
+    module: str,
+    friction: JointFriction,
+    nominal: FrictionParams,
+    *,
+    spec: ModuleBenchSpec | None = None,
+    rng: np.random.Generator | None = None,
+    position: float = 0.0,
+    tuning: PassiveTuning | None = None,
+    driver_rate: float = 250.0,
+) -> ModuleBench:
+    """A :class:`ModuleBench` (driver core + firmware + plant) of module type ``module``.
+
+    Args:
+        module: Module type, "large" or "mrr2".
+        friction: Truth friction of the plant.
+        nominal: The driver's nominal friction model.
+        spec: Bench data (default :data:`MODULE_BENCH` of the type).
+        rng: Sensor-noise generator of the firmware; None for noise-free sensors.
+        position: Start position, rad.
+        tuning: Tuning of the driver's passive compensator.
+        driver_rate: Driver cycle rate, Hz.
+    """
+    return ModuleBench(
+        bench_physics(module, spec or MODULE_BENCH[module]),
+        friction,
+        nominal,
+        tuning=tuning,
+        rng=rng,
+        position=position,
+        driver_rate=driver_rate,
+    )
+
+
 def breakaway_ramp(
-    bench: FrictionBench,
-    compensator: PassiveCompensator | None,
+    bench: ModuleBench,
+    strategy: str,
     direction: int,
     *,
     ramp_rate: float,
     max_torque: float,
     detect_angle: float,
     settle_time: float,
-    driver_rate: float = 250.0,
     record: list[tuple[float, float, float, float, float]] | None = None,
 ) -> tuple[float | None, float | None, float]:
-    """Settle in PASSIVE, then ramp tau_ext and find the torque that rotates the joint.
+    """Settle in PASSIVE (or zero-torque TORQUE for "none"), then ramp tau_ext on the link.
+
+    The driver core switches the module bumplessly from OFF into the mode; for ``trend`` the
+    motion trend is ``direction`` (given in the mode request, as the thesis did).
 
     Returns:
         (breakaway torque N·m or None, torque at detection N·m or None, motion during the
         settle phase rad). The breakaway torque is |tau_ext| when the joint last left rest
-        before it passed ``detect_angle`` from its start.
+        (true velocity exactly zero) before it passed ``detect_angle`` from its start.
     """
-    if compensator is not None:
-        compensator.reset(bench.position, bench.velocity, bench.measured_torque())
+    if strategy == "none":
+        bench.torque_mode(0.0)
+    else:
+        bench.passive_mode(strategy, trend=direction)
     start = bench.position
-    run_closed_loop(
-        bench, compensator, lambda _t: 0.0, settle_time, driver_rate=driver_rate, record=record
-    )
+    bench.run(settle_time, record=record)
     rest_motion = abs(bench.position - start)
     start = bench.position
-    onset = {"torque": None}
+    onset: dict[str, float | None] = {"torque": None}
 
-    def stop(b: FrictionBench) -> bool:
+    def stop(b: ModuleBench) -> bool:
         if b.velocity == 0.0:
             onset["torque"] = None
         elif onset["torque"] is None:
             onset["torque"] = abs(b.external_torque)
         return direction * (b.position - start) > detect_angle
 
-    duration = max_torque / ramp_rate
-    run_closed_loop(
-        bench,
-        compensator,
-        lambda t: direction * ramp_rate * t,
-        duration,
-        driver_rate=driver_rate,
-        stop=stop,
-        record=record,
-    )
+    bench.run(max_torque / ramp_rate, lambda t: direction * ramp_rate * t, stop=stop, record=record)
     if direction * (bench.position - start) <= detect_angle:
         return None, None, rest_motion
     return onset["torque"], abs(bench.external_torque), rest_motion
@@ -446,19 +510,24 @@ def run_experiment(config: ExperimentConfig) -> ExperimentResult:
                 rng = np.random.default_rng([config.seed, 3, s_index, d_index, trial])
                 friction = JointFriction(truth, rng=rng)
                 start = float(starts[d_index, trial])
-                bench = FrictionBench(friction, spec, rng=rng, position=start)
-                comp = make_controller(
-                    strategy, nominal, config.tuning, direction, spec.rated_torque
+                bench = module_bench(
+                    config.module,
+                    friction,
+                    nominal,
+                    spec=spec,
+                    rng=rng,
+                    position=start,
+                    tuning=config.tuning,
+                    driver_rate=config.driver_rate,
                 )
                 torque, at_detection, rest_motion = breakaway_ramp(
                     bench,
-                    comp,
+                    strategy,
                     direction,
                     ramp_rate=spec.ramp_rate,
                     max_torque=max_ext,
                     detect_angle=config.detect_angle,
                     settle_time=config.settle_time,
-                    driver_rate=config.driver_rate,
                 )
                 trials.append(
                     TrialResult(

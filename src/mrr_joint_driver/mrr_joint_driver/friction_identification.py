@@ -1,11 +1,17 @@
 """Friction identification of one joint module: velocity sweep + breakaway ramps, per direction.
 
-Procedure (works on anything that takes a torque command and reports position/velocity at the
-driver's cycle, here the emulated :class:`~mrr_joint_driver.friction_experiment.FrictionBench`):
+Procedure (works on anything with the cycle-level :class:`TorqueBench` API: a torque command in
+TORQUE mode and the position/velocity the driver sees, once per driver cycle). The emulated module
+is :class:`~mrr_joint_driver.module_bench.ModuleBench`: the driver core's TORQUE mode at 250 Hz,
+DBC frames to the emulated firmware (1 kHz torque loop, encoder quantisation, its velocity
+estimate) and the plant with the truth friction; the sweep's velocity loop closes on the STATE
+frames' velocity, exactly as it would through the driver on a real module. (The idealised
+:class:`~mrr_joint_driver.friction_experiment.FrictionBench` has the same API, with the truth.)
 
-1. Breakaway: from rest, ramp the motor torque slowly in TORQUE mode until the joint moves; the
-   torque at that instant is the static friction f_s (averaged over several positions, since a
-   harmonic drive's friction ripples with position).
+1. Breakaway: from rest, ramp the motor torque slowly in TORQUE mode until the joint moves (the
+   measured position leaves rest by a few encoder counts); the torque of the last cycle at rest
+   is the static friction f_s (averaged over several positions, since a harmonic drive's friction
+   ripples with position).
 2. Velocity sweep: hold a series of constant velocities with a PI velocity loop in TORQUE mode
    (no load on the link); at steady state the motor torque equals the friction, eq. (2-3):
    F(v) = f_c + (f_s - f_c) exp(-(v / f_t)^2) + b v.
@@ -24,12 +30,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import yaml
 
 from mrr_joint_driver.friction import STRIBECK_EXPONENT, DirectionalFriction, FrictionParams
-from mrr_joint_driver.friction_experiment import DIRECTIONS, FrictionBench
+from mrr_joint_driver.friction_experiment import DIRECTIONS
 
 #: Default sweep speeds, rad/s (dense at low speed, where the Stribeck term lives).
 DEFAULT_SPEEDS: tuple[float, ...] = (
@@ -50,6 +57,12 @@ DEFAULT_SPEEDS: tuple[float, ...] = (
     0.7,
     1.0,
 )
+
+
+#: Proportional gain of the sweep's velocity loop, as a fraction of J / cycle (-). Through the
+#: firmware the loop closes on STATE velocity one cycle old and filtered (3 ms): 0.6 made the
+#: large module's fast sweep points oscillate (stick-slip, points dropped); 0.45 keeps margin.
+VELOCITY_LOOP_GAIN = 0.45
 
 
 class IdentificationError(RuntimeError):
@@ -81,87 +94,142 @@ class DirectionFit:
     ripple_cos: float = 0.0
 
 
-def _run_cycles(bench: FrictionBench, command: float, cycle_steps: int) -> None:
-    bench.torque_command = command
-    bench.external_torque = 0.0
-    for _ in range(cycle_steps):
-        bench.step()
+class TorqueBench(Protocol):
+    """What the identification needs: TORQUE-mode commands and the driver's view, per cycle."""
+
+    cycle_dt: float  # driver cycle, s
+    encoder_resolution: float  # rad per count (0 for a continuous position)
+
+    @property
+    def inertia(self) -> float:
+        """J_m + J_l, kg·m² (a design datum; it only sets the velocity-loop gain)."""
+        ...
+
+    @property
+    def rated_torque(self) -> float:
+        """Motor torque limit, N·m."""
+        ...
+
+    @property
+    def measured_position(self) -> float:
+        """Joint position the driver sees, rad."""
+        ...
+
+    @property
+    def measured_velocity(self) -> float:
+        """Joint velocity the driver sees, rad/s."""
+        ...
+
+    def torque_mode(self, torque: float) -> None:
+        """Command motor torque ``torque`` (N·m) in TORQUE mode."""
+        ...
+
+    def cycle(self) -> None:
+        """Run one driver cycle."""
+        ...
+
+
+def _still(bench: TorqueBench, before: float) -> bool:
+    """True if the measured position did not change by a count over the last cycle."""
+    return abs(bench.measured_position - before) < max(0.5 * bench.encoder_resolution, 1e-12)
+
+
+def _run_cycle(bench: TorqueBench, command: float) -> None:
+    bench.torque_mode(command)
+    bench.cycle()
 
 
 def measure_breakaway(
-    bench: FrictionBench,
+    bench: TorqueBench,
     direction: int,
     ramp_rate: float,
     max_torque: float,
-    driver_rate: float = 250.0,
+    *,
+    moved_counts: float = 3.0,
 ) -> tuple[float, float]:
     """Ramp the motor torque from rest until the joint moves.
 
+    Args:
+        bench: The joint.
+        direction: +1 or -1.
+        ramp_rate: Torque ramp rate, N·m/s.
+        max_torque: Give up above this torque, N·m.
+        moved_counts: Motion from rest, in encoder counts, that counts as "moved".
+
     Returns:
-        (|torque| at breakaway N·m, position rad).
+        (|torque| of the last cycle before the motion N·m, position rad).
 
     Raises:
         IdentificationError: if the joint does not move below ``max_torque``.
     """
-    cycle_steps = max(1, round(1.0 / (driver_rate * bench.dt)))
-    cycle_dt = cycle_steps * bench.dt
+    cycle_dt = bench.cycle_dt
     # Stop first (the joint sticks under zero torque once friction has braked it).
     for _ in range(int(2.0 / cycle_dt)):
-        if bench.velocity == 0.0:
+        before = bench.measured_position
+        _run_cycle(bench, 0.0)
+        if _still(bench, before) and bench.measured_velocity == 0.0:
             break
-        _run_cycles(bench, 0.0, cycle_steps)
+    for _ in range(3):  # let the velocity estimate settle at rest
+        _run_cycle(bench, 0.0)
+    rest = bench.measured_position
+    threshold = max(moved_counts * bench.encoder_resolution, 1e-12)
     torque = 0.0
     while torque < max_torque:
+        previous = torque
         torque += ramp_rate * cycle_dt
-        _run_cycles(bench, direction * torque, cycle_steps)
-        if bench.velocity != 0.0:
-            return torque, bench.position
+        _run_cycle(bench, direction * torque)
+        if abs(bench.measured_position - rest) > threshold:
+            return previous, rest
     raise IdentificationError(f"joint did not break away below {max_torque} N·m")
 
 
 def measure_sweep_point(
-    bench: FrictionBench,
+    bench: TorqueBench,
     velocity: float,
     *,
     settle_time: float,
     window_time: float,
     gains: tuple[float, float],
-    driver_rate: float = 250.0,
-) -> SweepPoint | None:
+    start_command: float = 0.0,
+) -> tuple[SweepPoint | None, float]:
     """Hold ``velocity`` (rad/s, signed) with a PI loop; return the steady-state mean point.
 
     Returns:
-        The point, or None if the joint stuck at any time in the averaging window (stick-slip
-        below the Stribeck region): such a window does not measure kinetic friction.
+        (the point, or None if the joint stuck at any time in the averaging window (stick-slip
+        below the Stribeck region: such a window does not measure kinetic friction); the last
+        torque command, N·m, to start the next point from).
     """
-    cycle_steps = max(1, round(1.0 / (driver_rate * bench.dt)))
-    cycle_dt = cycle_steps * bench.dt
+    cycle_dt = bench.cycle_dt
     kp, ki = gains
-    integral = bench.torque_command
+    integral = start_command
     torques: list[float] = []
     speeds: list[float] = []
     positions: list[float] = []
     stuck = False
     n_settle = round(settle_time / cycle_dt)
     n_window = round(window_time / cycle_dt)
+    command = start_command
     for k in range(n_settle + n_window):
-        error = velocity - bench.velocity
+        error = velocity - bench.measured_velocity
         integral += ki * error * cycle_dt
-        command = kp * error + integral
-        start_position = bench.position
-        _run_cycles(bench, command, cycle_steps)
+        command = max(-bench.rated_torque, min(bench.rated_torque, kp * error + integral))
+        start_position = bench.measured_position
+        _run_cycle(bench, command)
         if k >= n_settle:
-            torques.append(abs(bench.motor_torque))
-            positions.append(0.5 * (start_position + bench.position))
-            speeds.append((bench.position - start_position) / cycle_dt)
-            stuck = stuck or bench.velocity == 0.0
+            torques.append(abs(command))
+            positions.append(0.5 * (start_position + bench.measured_position))
+            speeds.append((bench.measured_position - start_position) / cycle_dt)
+            stuck = stuck or _still(bench, start_position)
     if not speeds or stuck:
-        return None  # no steady sliding (stick-slip at this speed): no friction point
-    return SweepPoint(
-        speed=abs(float(np.mean(speeds))),
-        friction=float(np.mean(torques)),
-        positions=positions,
-        torques=torques,
+        return None, command
+    return (
+        SweepPoint(
+            speed=abs(float(np.mean(speeds))),
+            friction=float(np.mean(torques)),
+            positions=positions,
+            torques=torques,
+        ),
+        command,
     )
 
 
@@ -269,26 +337,24 @@ class IdentificationResult:
 
 
 def identify_friction(
-    bench: FrictionBench,
+    bench: TorqueBench,
     *,
     speeds: tuple[float, ...] = DEFAULT_SPEEDS,
     breakaway_trials: int = 3,
     breakaway_ramp_rate: float = 4.0,
     settle_time: float = 0.6,
     window_time: float = 0.8,
-    driver_rate: float = 250.0,
     ripple_periods_per_rev: float = 0.0,
 ) -> IdentificationResult:
     """Identify the friction of the joint on ``bench`` (nothing else on the link).
 
     Args:
-        bench: The joint (emulated here; any object with the bench API).
+        bench: The joint (any object with the :class:`TorqueBench` API).
         speeds: Sweep speeds, rad/s (> 0), run in both directions.
         breakaway_trials: Breakaway ramps per direction, each after moving to a new position.
         breakaway_ramp_rate: Motor torque ramp rate for the breakaway, N·m/s.
         settle_time: Time to settle at each sweep speed, s.
         window_time: Averaging window at each sweep speed, s.
-        driver_rate: Cycle rate of the commands, Hz.
         ripple_periods_per_rev: Ripple periods per output revolution of the drive (a design
             datum of the harmonic drive); 0 to skip the ripple separation.
 
@@ -296,38 +362,37 @@ def identify_friction(
         IdentificationError: if the joint never moves or the data cannot be fitted.
     """
     inertia = bench.inertia
-    cycle_dt = max(1, round(1.0 / (driver_rate * bench.dt))) * bench.dt
-    # PI velocity loop: proportional gain well above the Stribeck slope, stable at this cycle.
-    kp = 0.6 * inertia / cycle_dt
+    cycle_dt = bench.cycle_dt
+    # PI velocity loop: proportional gain well above the Stribeck slope, stable at this cycle
+    # with the one-cycle delay of the STATE frames and the firmware's velocity filter.
+    kp = VELOCITY_LOOP_GAIN * inertia / cycle_dt
     gains = (kp, 3.0 * kp)  # integral time kp / ki = 0.33 s
-    max_torque = bench.spec.rated_torque
+    max_torque = bench.rated_torque
     fits: dict[str, DirectionFit] = {}
     for name in DIRECTIONS:
         sign = 1 if name == "positive" else -1
         breakaways = []
         for _ in range(breakaway_trials):
-            breakaways.append(
-                measure_breakaway(bench, sign, breakaway_ramp_rate, max_torque, driver_rate)
-            )
+            breakaways.append(measure_breakaway(bench, sign, breakaway_ramp_rate, max_torque))
             # Move on by a fraction of a revolution so the next ramp sees another position.
-            measure_sweep_point(
+            _, command = measure_sweep_point(
                 bench,
                 sign * 0.5,
                 settle_time=0.8,
                 window_time=0.1,
                 gains=gains,
-                driver_rate=driver_rate,
             )
-        bench.torque_command = 0.0
+            _run_cycle(bench, 0.0)
         points = []
+        command = 0.0
         for speed in sorted(speeds, reverse=True):  # from fast to slow: no breakaway each time
-            point = measure_sweep_point(
+            point, command = measure_sweep_point(
                 bench,
                 sign * speed,
                 settle_time=settle_time,
                 window_time=window_time,
                 gains=gains,
-                driver_rate=driver_rate,
+                start_command=command,
             )
             if point is not None:
                 points.append(point)

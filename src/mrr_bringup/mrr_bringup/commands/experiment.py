@@ -4,7 +4,9 @@
 torque that rotates the joint, with no compensation and with each passive-mode strategy
 (Tables 2-1 and 6-1). ``mrr experiment identify-friction`` identifies the module's friction by a
 velocity sweep, writes the params YAML the driver loads as its nominal model, and reruns the
-experiment with it. Both run the physics in-process (no ROS graph needed).
+experiment with it. Both run in-process (no ROS graph needed) on the driver's real path: the driver
+core at 250 Hz exchanging DBC-encoded frames with the emulated module firmware (1 kHz torque loop,
+sensor noise, encoder quantisation), which drives the joint plant with the truth friction.
 """
 
 from __future__ import annotations
@@ -170,9 +172,10 @@ def _identify(args: argparse.Namespace) -> int:
     from mrr_joint_driver.friction_experiment import (
         DIRECTIONS,
         MODULE_BENCH,
-        FrictionBench,
         ModuleBenchSpec,
         format_table,
+        module_bench,
+        nominal_model,
     )
     from mrr_joint_driver.friction_identification import (
         IdentificationError,
@@ -199,7 +202,9 @@ def _identify(args: argparse.Namespace) -> int:
     import numpy as np
 
     rng = np.random.default_rng([args.seed, 7]) if args.identification_noise > 0.0 else None
-    bench = FrictionBench(JointFriction(truth, rng=rng), spec, rng=rng)
+    # The driver holds its pre-identification (mismatched) nominal model; TORQUE mode ignores it.
+    prior = nominal_model(truth, 15.0, args.seed)
+    bench = module_bench(args.module, JointFriction(truth, rng=rng), prior, spec=spec, rng=rng)
     try:
         ident = identify_friction(bench, ripple_periods_per_rev=truth.ripple_periods_per_rev)
     except IdentificationError as exc:
