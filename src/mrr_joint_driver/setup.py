@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "joint_driver = mrr_joint_driver.joint_driver_node:main",
+            "joint_driver_container = mrr_joint_driver.driver_container:main",
         ],
     },
 )

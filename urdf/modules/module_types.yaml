@@ -37,8 +37,8 @@ dauj_wrist:
   velocity: 1.0           # rad/s, assumption
   lower_deg: -30.0        # pitch and yaw range (thesis 6.2)
   upper_deg: 30.0
-  motor_lower_deg: -90.0  # motor range, enough for +-30 deg pitch and yaw (assumption)
-  motor_upper_deg: 90.0
+  motor_lower_deg: -180.0 # motor range (assumption): motor zero is the straight wrist, and the
+  motor_upper_deg: 180.0  # +-30 deg pitch/yaw box needs more than +-90 deg of m1/m3 (4-11..4-16)
   mass: 1.2               # kg, spherical wrist (thesis 5.4.1)
   radius: 0.06            # m, assumption
   origin: [0.0, 0.0, 0.0]

@@ -1,5 +1,5 @@
-# The whole MRR graph for `./mrr bringup` (mrr_bringup.bringup): the sim, six joint drivers, the
-# wrist node, the supervisor and the recorder, each a process of its own. Params files are
+# The whole MRR graph for `./mrr bringup` (mrr_bringup.bringup): the sim, the six joint drivers
+# (one container process), the wrist node, the supervisor and the recorder. Params files are
 # relative to this file (installed: share/mrr_bringup/config/). Everything but the sim follows
 # the sim's /clock.
 # A user with full ROS runs the same with `ros2 run <package> <executable> --ros-args
@@ -9,56 +9,38 @@ processes:
     package: mrr_sim
     executable: sim
     params_files: [sim.yaml]
-  - name: waist
+    nice: -10          # the stand-in hardware: its firmware and physics must keep real time
+  # The six joint drivers in one process (composition, mrr_joint_driver.driver_container): still
+  # one node /mrr/<module> each, with the standalone driver's topics, services and parameters
+  # (same params file), but one CAN socket, one receive thread and one 250 Hz control thread on
+  # this 2-core host. One process per module instead: six entries with executable joint_driver,
+  # name <module>.
+  - name: joint_drivers
     package: mrr_joint_driver
-    executable: joint_driver
+    executable: joint_driver_container
     namespace: /mrr
+    nice: -8
     params_files: [joint_drivers.yaml]
-    parameters: {use_sim_time: true}
-  - name: shoulder
-    package: mrr_joint_driver
-    executable: joint_driver
-    namespace: /mrr
-    params_files: [joint_drivers.yaml]
-    parameters: {use_sim_time: true}
-  - name: elbow
-    package: mrr_joint_driver
-    executable: joint_driver
-    namespace: /mrr
-    params_files: [joint_drivers.yaml]
-    parameters: {use_sim_time: true}
-  - name: wrist_m1
-    package: mrr_joint_driver
-    executable: joint_driver
-    namespace: /mrr
-    params_files: [joint_drivers.yaml]
-    parameters: {use_sim_time: true}
-  - name: wrist_m3
-    package: mrr_joint_driver
-    executable: joint_driver
-    namespace: /mrr
-    params_files: [joint_drivers.yaml]
-    parameters: {use_sim_time: true}
-  - name: gripper_roll
-    package: mrr_joint_driver
-    executable: joint_driver
-    namespace: /mrr
-    params_files: [joint_drivers.yaml]
-    parameters: {use_sim_time: true}
+    parameters:
+      use_sim_time: true
+      modules: [waist, shoulder, elbow, wrist_m1, wrist_m3, gripper_roll]
   - name: wrist
     package: mrr_wrist
     executable: wrist
     namespace: /mrr
+    nice: -5
     params_files: [wrist.yaml]
     parameters: {use_sim_time: true, state_timeout: 0.25}
   - name: supervisor
     package: mrr_supervisor
     executable: supervisor
     namespace: /mrr
+    nice: -5
     params_files: [supervisor.yaml]
     parameters: {use_sim_time: true}
   - name: recorder
     package: mrr_bringup
     executable: recorder
+    nice: 5            # evaluation only: it yields to the control processes
     params_files: [recorder.yaml]
     parameters: {use_sim_time: true}

@@ -11,6 +11,7 @@
     position_max: 3.141592653589793
     control_rate: 250.0
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -23,6 +24,7 @@
     position_max: 2.0943951023931953
     control_rate: 250.0
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -35,6 +37,7 @@
     position_max: 2.0943951023931953
     control_rate: 250.0
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -43,10 +46,11 @@
     node_id: 4
     module_type: mrr2
     rated_torque: 40.0
-    position_min: -1.5707963267948966
-    position_max: 1.5707963267948966
+    position_min: -3.141592653589793
+    position_max: 3.141592653589793
     control_rate: 250.0
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -55,10 +59,11 @@
     node_id: 5
     module_type: mrr2
     rated_torque: 40.0
-    position_min: -1.5707963267948966
-    position_max: 1.5707963267948966
+    position_min: -3.141592653589793
+    position_max: 3.141592653589793
     control_rate: 250.0
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -71,6 +76,7 @@
     position_max: 3.141592653589793
     control_rate: 250.0
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model

@@ -4,6 +4,8 @@
   ros__parameters:
     assembly: thesis_arm
     real_time_factor: 1.0        # paced to the wall clock; the other nodes use /clock
+    pacing_max_lag: 0.05         # s: after a stall, slip sim time rather than burst ahead of the
+                                 # drivers (the firmware watchdogs count sim time)
     truth_rate: 100.0            # Hz, /sim/door, /sim/cart_pose, /sim/joint_states
     grasp_tolerance: 0.02        # m
     joint_friction: true         # truth friction in the drives (Tables 2-1, 6-1)

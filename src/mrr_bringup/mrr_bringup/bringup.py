@@ -12,6 +12,7 @@ parameters, and extra arguments::
         params_files: [joint_drivers.yaml]   # relative to the graph file's directory
         parameters: {node_id: 2}        # optional, passed as -p name:=value
         arguments: []                   # optional, before --ros-args
+        nice: -5                        # optional scheduling niceness (-20..19; < 0 needs root)
 
 Every executable is resolved before anything starts, so a typo fails fast. Output of every
 process is prefixed with its name. Ctrl-C (or SIGTERM) stops all processes cleanly; if one
@@ -53,6 +54,7 @@ class ProcessSpec:
     parameters: tuple[tuple[str, Any], ...] = ()
     arguments: tuple[str, ...] = ()
     remappings: tuple[tuple[str, str], ...] = ()
+    nice: int | None = None
 
     def command(self, executable_path: str) -> list[str]:
         """The argv that starts this process."""
@@ -99,13 +101,16 @@ def load_graph(path: Path) -> list[ProcessSpec]:
             raise GraphConfigError(f"{where} must be a mapping")
         unknown = set(entry) - {
             "name", "package", "executable", "namespace", "params_files", "parameters",
-            "arguments", "remappings",
+            "arguments", "remappings", "nice",
         }  # fmt: skip
         if unknown:
             raise GraphConfigError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}")
         for key in ("package", "executable"):
             if not isinstance(entry.get(key), str) or not entry[key]:
                 raise GraphConfigError(f"{where}: '{key}' must be a non-empty string")
+        nice = entry.get("nice")
+        if nice is not None and (not isinstance(nice, int) or not -20 <= nice <= 19):
+            raise GraphConfigError(f"{where}: 'nice' must be an integer -20..19, not {nice!r}")
         params_files = []
         for item in entry.get("params_files", []):
             file = (path.parent / item).resolve()
@@ -122,6 +127,7 @@ def load_graph(path: Path) -> list[ProcessSpec]:
                 parameters=tuple(dict(entry.get("parameters", {})).items()),
                 arguments=tuple(str(a) for a in entry.get("arguments", [])),
                 remappings=tuple(dict(entry.get("remappings", {})).items()),
+                nice=nice,
             )
         )
     names = [spec.name for spec in specs]
@@ -129,6 +135,24 @@ def load_graph(path: Path) -> list[ProcessSpec]:
     if duplicates:
         raise GraphConfigError(f"{path}: duplicate process names: {', '.join(duplicates)}")
     return specs
+
+
+def _set_nice(spec: ProcessSpec, pid: int) -> None:
+    """Apply the spec's niceness right after the start, before the node starts its threads.
+
+    Threads inherit it (Linux niceness is per thread, copied at creation). Without the
+    privilege for a negative value the process runs at the default priority, with a warning.
+    """
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, int(spec.nice or 0))
+    except PermissionError:
+        print(
+            f"[bringup] cannot set nice {spec.nice} for '{spec.name}' (needs privilege); "
+            "running it at the default priority",
+            file=sys.stderr,
+        )
+    except ProcessLookupError:
+        pass  # it already ended; first_exited() reports it
 
 
 @dataclass
@@ -178,6 +202,8 @@ class Graph:
                 start_new_session=True,  # our own Ctrl-C handling forwards SIGINT in order
                 env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0"),
             )
+            if spec.nice is not None:
+                _set_nice(spec, popen.pid)
             reader = threading.Thread(target=self._pump, args=(spec.name, popen), daemon=True)
             reader.start()
             self._running.append(_Running(spec, popen, reader))

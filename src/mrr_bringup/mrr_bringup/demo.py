@@ -271,8 +271,9 @@ class _Evaluator:
         # Health of every module as its driver reports it: (time healthy since, or None; text).
         self.health: dict[str, tuple[float | None, str]] = {}
         lost = ModuleState.STATUS_MODULE_LOST
+        self._health_subs = []
         for module in modules:
-            self.node.create_subscription(
+            sub = self.node.create_subscription(
                 ModuleState,
                 f"/mrr/{module}/state",
                 lambda m, name=module: self._on_health(
@@ -280,7 +281,8 @@ class _Evaluator:
                 ),
                 best_effort,
             )
-        self.node.create_subscription(
+            self._health_subs.append(sub)
+        sub = self.node.create_subscription(
             WristState,
             f"{wrist_node}/state",
             lambda m: self._on_health(
@@ -288,6 +290,7 @@ class _Evaluator:
             ),
             best_effort,
         )
+        self._health_subs.append(sub)
         latched = QoSProfile(
             depth=1,
             reliability=ReliabilityPolicy.RELIABLE,
@@ -349,6 +352,16 @@ class _Evaluator:
             if client.service_is_ready():
                 self._clearing[name] = client.call_async(Trigger.Request())
 
+    def stop_health_watch(self) -> None:
+        """Stop following the module states, before the goal (the result names a faulted module).
+
+        Seven 250 Hz topics cost this process about a third of a core of this host, which the
+        graph under test needs more.
+        """
+        subs, self._health_subs = self._health_subs, []
+        for sub in subs:
+            self.in_executor(lambda sub=sub: self.node.destroy_subscription(sub))
+
     def unhealthy(self) -> str:
         """The modules not (yet) healthy, with their reasons."""
         with self._lock:
@@ -363,6 +376,23 @@ class _Evaluator:
     def door_angle(self) -> float | None:
         with self._lock:
             return self.record.door[-1][1] if self.record.door else None
+
+    def in_executor(self, fn: Callable[[], Any]) -> Any:
+        """Run ``fn`` on the executor's thread; returns an rclpy Future of its result.
+
+        rclpy's ActionClient registers a pending goal or result request only after sending it;
+        called from another thread, a reply the spinning thread handles in between is dropped
+        ("Ignoring unexpected goal response") and the caller waits for nothing.
+        """
+        from rclpy.task import Future
+
+        out = Future()
+
+        def call() -> None:
+            out.set_result(fn())
+
+        self.executor.create_task(call)
+        return out
 
     def close(self) -> None:
         import rclpy
@@ -456,6 +486,7 @@ def run_case(
             )
         except DemoError as exc:
             raise DemoError(f"{exc}: {ev.unhealthy() or 'no module states'}") from None
+        ev.stop_health_watch()
         time.sleep(1.0)  # the recorder discovers topics every 0.2 s
         goal = ev.OpenDoor.Goal()
         knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height)
@@ -468,13 +499,25 @@ def run_case(
         goal.strategy = run.strategy
         goal.active_joint = run.active_joint
         goal.radius_estimate = float(run.radius_estimate)
-        sent = ev.action.send_goal_async(goal, feedback_callback=ev.on_feedback)
-        handle = _wait(lambda: sent.done() and sent.result(), 10.0, "goal acceptance", alive)
+        sending = ev.in_executor(
+            lambda: ev.action.send_goal_async(goal, feedback_callback=ev.on_feedback)
+        )
+
+        def accepted() -> Any:
+            sent = sending.result() if sending.done() else None
+            return sent is not None and sent.done() and sent.result()
+
+        handle = _wait(accepted, 10.0, "goal acceptance", alive)
         if not handle.accepted:
             raise DemoError(f"the supervisor rejected the goal of run '{run.name}'")
-        result_future = handle.get_result_async()
+        asking = ev.in_executor(handle.get_result_async)
+
+        def answered() -> Any:
+            result_future = asking.result() if asking.done() else None
+            return result_future is not None and result_future.done() and result_future.result()
+
         wrapped = _wait(
-            lambda: result_future.done() and result_future.result(),
+            answered,
             result_timeout,
             f"the result of run '{run.name}'",
             alive,

@@ -70,8 +70,17 @@ def default_bag_name() -> str:
 
 
 def _import_type(type_name: str) -> type:
+    """The Python class of ``package/namespace/Name``.
+
+    The hidden topics of an action carry types the action's module does not export by name:
+    ``pkg/action/OpenDoor_FeedbackMessage`` is ``pkg.action.OpenDoor.Impl.FeedbackMessage``.
+    """
     package, namespace, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+    module = importlib.import_module(f"{package}.{namespace}")
+    if namespace == "action" and not hasattr(module, name) and "_" in name:
+        action, member = name.split("_", 1)
+        return getattr(getattr(module, action).Impl, member)
+    return getattr(module, name)
 
 
 class RecorderNode(Node):

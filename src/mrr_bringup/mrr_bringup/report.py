@@ -438,12 +438,16 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
         fig, ax = plt.subplots(figsize=(9, 0.6 * len(modules) + 1.5))
         for row, module in enumerate(modules):
             t, m = data.module_mode[module].arrays()
-            ends = np.append(t[1:], t[-1])
-            for start, end, mode in zip(t, ends, m.astype(int), strict=True):
+            # one bar per run of equal modes (a bar per 250 Hz sample made matplotlib's
+            # autoscaling quadratic: minutes for one run)
+            modes = m.astype(int)
+            starts = np.flatnonzero(np.r_[True, modes[1:] != modes[:-1]])
+            ends = np.append(t[starts[1:]], t[-1])
+            for start, end, mode in zip(t[starts], ends, modes[starts], strict=True):
                 ax.broken_barh(
                     [(start, max(end - start, 1e-3))],
                     (row - 0.4, 0.8),
-                    color=MODE_COLOURS.get(mode, "black"),
+                    color=MODE_COLOURS.get(int(mode), "black"),
                 )
         ax.set_yticks(range(len(modules)), modules)
         ax.set_xlabel("time (s)")

@@ -12,8 +12,8 @@
     node_id: 1
     module_type: large
     rated_torque: 150.0
-    position_min: 0.000000000
-    position_max: 6.283185307
+    position_min: -3.141592654
+    position_max: 3.141592654
     control_rate: 250.0
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
@@ -78,8 +78,8 @@
     node_id: 4
     module_type: mrr2
     rated_torque: 40.0
-    position_min: -1.570796327
-    position_max: 1.570796327
+    position_min: -3.141592654
+    position_max: 3.141592654
     control_rate: 250.0
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
@@ -100,8 +100,8 @@
     node_id: 5
     module_type: mrr2
     rated_torque: 40.0
-    position_min: -1.570796327
-    position_max: 1.570796327
+    position_min: -3.141592654
+    position_max: 3.141592654
     control_rate: 250.0
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles

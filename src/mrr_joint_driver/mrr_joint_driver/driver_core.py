@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import enum
 import math
+import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -231,6 +232,41 @@ class _ModuleView:
     fresh_state: bool = False
 
 
+class BusMeter:
+    """Bus time of the frames seen on one bus, for the bus-load figure.
+
+    One per bus: a standalone driver owns one; the drivers hosted by one container process share
+    one, so every frame's stuffed bit length is computed once, not once per driver. Thread-safe
+    (the control thread adds, the executor thread reads).
+
+    Args:
+        bitrate: nominal bit rate, bit/s.
+    """
+
+    def __init__(self, bitrate: float) -> None:
+        self.bitrate = bitrate
+        self._bits: deque[tuple[float, int]] = deque()
+        self._sum = 0
+        self._lock = threading.Lock()
+
+    def add(self, now: float, arbitration_id: int, data: bytes) -> None:
+        """Count one base-format frame seen (or sent) at ``now``, s; invalid frames are ignored."""
+        try:
+            bits = frame_bits(arbitration_id, bytes(data[:8]))
+        except ValueError:
+            return
+        with self._lock:
+            self._bits.append((now, bits))
+            self._sum += bits
+
+    def load(self, now: float, window: float = 1.0) -> float:
+        """Fraction of bus time used by the frames of the last ``window`` s."""
+        with self._lock:
+            while self._bits and self._bits[0][0] < now - window:
+                self._sum -= self._bits.popleft()[1]
+            return self._sum / (self.bitrate * window)
+
+
 @dataclass
 class Backoff:
     """Exponential back-off for reopening the bus: initial, ×factor per failure, capped."""
@@ -261,6 +297,8 @@ class DriverCore:
         config: driver configuration.
         nominal_friction: the driver's nominal friction model for PASSIVE.
         compensator_factory: builds the PASSIVE compensator (tests may replace it).
+        bus_meter: bus-load accounting shared with the other drivers on the same bus (a
+            container); by default the core has its own.
     """
 
     def __init__(
@@ -268,6 +306,7 @@ class DriverCore:
         config: DriverConfig,
         nominal_friction: FrictionParams,
         compensator_factory: Callable[..., PassiveCompensator] = PassiveCompensator,
+        bus_meter: BusMeter | None = None,
     ) -> None:
         self.config = config
         self.counters = Counters()
@@ -292,8 +331,7 @@ class DriverCore:
         self._pending: dict[int, _Pending] = {}
         self._sent_at: list[float | None] = [None] * 256
         self.latencies: deque[float] = deque(maxlen=config.latency_window)
-        self._bits: deque[tuple[float, int]] = deque()
-        self._bits_sum = 0
+        self.bus_meter = bus_meter or BusMeter(config.bitrate)
         self._cycle_times: deque[float] = deque(maxlen=max(2, int(config.control_rate)))
         self._mode_before_homing = HostMode.OFF
         self._unanswered = 0
@@ -304,12 +342,14 @@ class DriverCore:
 
     # ------------------------------------------------------------------ receive path
     def _count_bits(self, now: float, arbitration_id: int, data: bytes) -> None:
-        try:
-            bits = frame_bits(arbitration_id, bytes(data[:8]))
-        except ValueError:
-            return
-        self._bits.append((now, bits))
-        self._bits_sum += bits
+        self.bus_meter.add(now, arbitration_id, data)
+
+    def note_foreign_frames(self, count: int) -> None:
+        """``count`` valid frames of other nodes were seen (a container counts them once).
+
+        Their bus time is accounted by the container in the shared :class:`BusMeter`.
+        """
+        self.counters.foreign_frames += count
 
     def on_frame(
         self,
@@ -777,9 +817,7 @@ class DriverCore:
 
     def bus_load(self, now: float, window: float = 1.0) -> float:
         """Fraction of bus time used by the frames seen in the last ``window`` s."""
-        while self._bits and self._bits[0][0] < now - window:
-            self._bits_sum -= self._bits.popleft()[1]
-        return self._bits_sum / (self.config.bitrate * window)
+        return self.bus_meter.load(now, window)
 
     def cycle_rate(self) -> float:
         """Achieved cycle rate over the last second of cycles, Hz."""

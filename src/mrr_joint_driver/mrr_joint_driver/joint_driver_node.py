@@ -14,7 +14,10 @@ import json
 import math
 import threading
 import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import rclpy
 import yaml
@@ -35,7 +38,7 @@ from rclpy.qos import (
 from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
-from mrr_joint_driver.bus_link import BusLink
+from mrr_joint_driver.bus_link import BusLink, Received
 from mrr_joint_driver.driver_core import DriverConfig, DriverCore
 from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.friction import FrictionParams
@@ -80,166 +83,228 @@ def _descriptor(
     return descriptor
 
 
-class JointDriverNode(Node):
-    """Driver node of one joint module."""
+@dataclass(frozen=True)
+class DriverSettings:
+    """Everything a driver node reads from its parameters.
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__("joint_driver", **kwargs)
-        name = self.get_name()
-        spec = MODULES.get(name)
-        p = self.declare_parameter
-        module = p("module", name, _descriptor("module name", read_only=True)).value
-        spec = MODULES.get(module, spec)
-        node_id = p(
-            "node_id",
-            spec.node_id if spec else 1,
-            _descriptor("CAN node id of the module", read_only=True, int_range=(1, 127)),
-        ).value
-        module_type = p(
-            "module_type",
-            spec.module_type if spec else "mrr2",
-            _descriptor("module class: large (150 N·m) or mrr2", read_only=True),
-        ).value
-        interface = p(
-            "can.interface",
-            "udp_multicast",
-            _descriptor(
-                "python-can interface (socketcan, virtual, udp_multicast, ...)", read_only=True
-            ),
-        ).value
-        channel = p(
-            "can.channel", "239.74.163.2", _descriptor("python-can channel", read_only=True)
-        ).value
-        bitrate = p(
-            "can.bitrate",
-            1_000_000,
-            _descriptor("nominal bit rate, bit/s", read_only=True, int_range=(10_000, 1_000_000)),
-        ).value
-        extra = p(
-            "can.extra_args",
-            "{}",
-            _descriptor("extra can.Bus keyword arguments as a JSON object", read_only=True),
-        ).value
-        port = p(
-            "can.port",
-            0,
-            _descriptor(
-                "udp_multicast port (0: python-can's default 43113)",
-                read_only=True,
-                int_range=(0, 65535),
-            ),
-        ).value
-        rating_default = spec.rated_torque if spec else MODULE_RATING.get(module_type, 40.0)
-        rated_torque = p(
-            "rated_torque",
-            rating_default,
-            _descriptor("rated output torque, N·m", float_range=(0.1, 327.0)),
-        ).value
-        position_min = p(
-            "position_min", spec.position_min if spec else -math.pi, _descriptor("lower limit, rad")
-        ).value
-        position_max = p(
-            "position_max", spec.position_max if spec else math.pi, _descriptor("upper limit, rad")
-        ).value
-        control_rate = p(
-            "control_rate",
-            250.0,
-            _descriptor("cycle rate, Hz", read_only=True, float_range=(1.0, 2000.0)),
-        ).value
-        module_timeout = p(
-            "module_timeout",
-            0.0,
-            _descriptor(
-                "no state for this long -> MODULE_LOST, s (0: 1.5 cycles)", float_range=(0.0, 10.0)
-            ),
-        ).value
-        module_timeout_cycles = p(
-            "module_timeout_cycles",
-            2,
-            _descriptor(
-                "consecutive cycles without a state frame -> MODULE_LOST", int_range=(1, 1000)
-            ),
-        ).value
-        module_watchdog_timeout = p(
-            "module_watchdog_timeout",
-            0.050,
-            _descriptor(
-                "module-side watchdog written to the module on connect, s",
-                float_range=(0.002, 10.0),
-            ),
-        ).value
-        module_hold_time = p(
-            "module_hold_time",
-            0.500,
-            _descriptor(
-                "module holds position this long after its watchdog trips, then brakes, s",
-                float_range=(0.0, 60.0),
-            ),
-        ).value
-        request_timeout = p(
-            "request_timeout",
-            0.5,
-            _descriptor("wait for the module's answer to a service, s", float_range=(0.01, 10.0)),
-        ).value
-        strategy = p(
-            "passive_strategy",
-            "model",
-            _descriptor(f"default PASSIVE strategy, one of {', '.join(STRATEGIES)}"),
-        ).value
-        latency_window = p(
-            "latency_window",
-            5000,
-            _descriptor(
-                "command-to-state latency samples kept for the percentiles in /diagnostics",
-                read_only=True,
-                int_range=(10, 1_000_000),
-            ),
-        ).value
-        friction_file = p(
-            "friction_file",
-            "",
-            _descriptor(
-                "YAML of the nominal friction model (FrictionParams.to_dict); '' = built-in"
-            ),
-        ).value
+    Attributes:
+        config: the core's configuration.
+        module_type: module class (``large`` or ``mrr2``).
+        nominal_friction: the driver's nominal friction model for PASSIVE.
+        bus_kwargs: ``can.Bus`` keyword arguments (hop_limit 0 enforced for udp_multicast).
+    """
 
-        self.config = DriverConfig(
-            module=module,
-            node_id=int(node_id),
-            rated_torque=float(rated_torque),
-            position_min=float(position_min),
-            position_max=float(position_max),
-            control_rate=float(control_rate),
-            module_timeout=float(module_timeout),
-            module_timeout_cycles=int(module_timeout_cycles),
-            request_timeout=float(request_timeout),
-            module_watchdog_timeout=float(module_watchdog_timeout),
-            module_hold_time=float(module_hold_time),
-            passive_strategy=str(strategy),
-            bitrate=float(bitrate),
-            latency_window=int(latency_window),
-        )
-        nominal = self._nominal_friction(str(module_type), str(friction_file))
-        self.core = DriverCore(self.config, nominal)
+    config: DriverConfig
+    module_type: str
+    nominal_friction: FrictionParams
+    bus_kwargs: dict[str, Any]
+
+
+def declare_driver_parameters(node: Node) -> DriverSettings:
+    """Declare every parameter of one joint driver on ``node`` and read them.
+
+    The one place the driver's parameters are declared: the standalone ``joint_driver`` and the
+    nodes hosted by ``joint_driver_container`` both call it. Defaults come from the module table
+    (``modules.MODULES``) looked up by the ``module`` parameter (default: the node's name).
+
+    Raises:
+        ConfigError: a parameter value is invalid (the message names it).
+    """
+    name = node.get_name()
+    spec = MODULES.get(name)
+    p = node.declare_parameter
+    module = p("module", name, _descriptor("module name", read_only=True)).value
+    spec = MODULES.get(module, spec)
+    node_id = p(
+        "node_id",
+        spec.node_id if spec else 1,
+        _descriptor("CAN node id of the module", read_only=True, int_range=(1, 127)),
+    ).value
+    module_type = p(
+        "module_type",
+        spec.module_type if spec else "mrr2",
+        _descriptor("module class: large (150 N·m) or mrr2", read_only=True),
+    ).value
+    interface = p(
+        "can.interface",
+        "udp_multicast",
+        _descriptor(
+            "python-can interface (socketcan, virtual, udp_multicast, ...)", read_only=True
+        ),
+    ).value
+    channel = p(
+        "can.channel", "239.74.163.2", _descriptor("python-can channel", read_only=True)
+    ).value
+    bitrate = p(
+        "can.bitrate",
+        1_000_000,
+        _descriptor("nominal bit rate, bit/s", read_only=True, int_range=(10_000, 1_000_000)),
+    ).value
+    extra = p(
+        "can.extra_args",
+        "{}",
+        _descriptor("extra can.Bus keyword arguments as a JSON object", read_only=True),
+    ).value
+    port = p(
+        "can.port",
+        0,
+        _descriptor(
+            "udp_multicast port (0: python-can's default 43113)",
+            read_only=True,
+            int_range=(0, 65535),
+        ),
+    ).value
+    rating_default = spec.rated_torque if spec else MODULE_RATING.get(module_type, 40.0)
+    rated_torque = p(
+        "rated_torque",
+        rating_default,
+        _descriptor("rated output torque, N·m", float_range=(0.1, 327.0)),
+    ).value
+    position_min = p(
+        "position_min", spec.position_min if spec else -math.pi, _descriptor("lower limit, rad")
+    ).value
+    position_max = p(
+        "position_max", spec.position_max if spec else math.pi, _descriptor("upper limit, rad")
+    ).value
+    control_rate = p(
+        "control_rate",
+        250.0,
+        _descriptor("cycle rate, Hz", read_only=True, float_range=(1.0, 2000.0)),
+    ).value
+    module_timeout = p(
+        "module_timeout",
+        0.0,
+        _descriptor(
+            "no state for this long -> MODULE_LOST, s (0: 1.5 cycles)", float_range=(0.0, 10.0)
+        ),
+    ).value
+    module_timeout_cycles = p(
+        "module_timeout_cycles",
+        2,
+        _descriptor("consecutive cycles without a state frame -> MODULE_LOST", int_range=(1, 1000)),
+    ).value
+    module_watchdog_timeout = p(
+        "module_watchdog_timeout",
+        0.050,
+        _descriptor(
+            "module-side watchdog written to the module on connect, s",
+            float_range=(0.002, 10.0),
+        ),
+    ).value
+    module_hold_time = p(
+        "module_hold_time",
+        0.500,
+        _descriptor(
+            "module holds position this long after its watchdog trips, then brakes, s",
+            float_range=(0.0, 60.0),
+        ),
+    ).value
+    request_timeout = p(
+        "request_timeout",
+        0.5,
+        _descriptor("wait for the module's answer to a service, s", float_range=(0.01, 10.0)),
+    ).value
+    strategy = p(
+        "passive_strategy",
+        "model",
+        _descriptor(f"default PASSIVE strategy, one of {', '.join(STRATEGIES)}"),
+    ).value
+    latency_window = p(
+        "latency_window",
+        5000,
+        _descriptor(
+            "command-to-state latency samples kept for the percentiles in /diagnostics",
+            read_only=True,
+            int_range=(10, 1_000_000),
+        ),
+    ).value
+    friction_file = p(
+        "friction_file",
+        "",
+        _descriptor("YAML of the nominal friction model (FrictionParams.to_dict); '' = built-in"),
+    ).value
+
+    config = DriverConfig(
+        module=module,
+        node_id=int(node_id),
+        rated_torque=float(rated_torque),
+        position_min=float(position_min),
+        position_max=float(position_max),
+        control_rate=float(control_rate),
+        module_timeout=float(module_timeout),
+        module_timeout_cycles=int(module_timeout_cycles),
+        request_timeout=float(request_timeout),
+        module_watchdog_timeout=float(module_watchdog_timeout),
+        module_hold_time=float(module_hold_time),
+        passive_strategy=str(strategy),
+        bitrate=float(bitrate),
+        latency_window=int(latency_window),
+    )
+    nominal = _nominal_friction(str(module_type), str(friction_file))
+    try:
+        extra_args = json.loads(extra) if extra else {}
+    except json.JSONDecodeError as exc:
+        raise ConfigError("can.extra_args", extra, f"a JSON object ({exc})") from exc
+    if not isinstance(extra_args, dict):
+        raise ConfigError("can.extra_args", extra, "a JSON object")
+    if interface == "udp_multicast" and int(extra_args.get("hop_limit", 0)) != 0:
+        raise ConfigError("can.extra_args", extra, 'hop_limit 0 for udp_multicast ("hop_limit": 0)')
+    bus_kwargs = {"interface": interface, "channel": channel, **extra_args}
+    if interface == "udp_multicast":
+        bus_kwargs["hop_limit"] = 0
+        if port:
+            bus_kwargs["port"] = int(port)
+    if interface not in ("virtual", "udp_multicast"):
+        bus_kwargs["bitrate"] = int(bitrate)
+    return DriverSettings(config, str(module_type), nominal, bus_kwargs)
+
+
+def _nominal_friction(module_type: str, friction_file: str) -> FrictionParams:
+    if friction_file:
         try:
-            extra_args = json.loads(extra) if extra else {}
-        except json.JSONDecodeError as exc:
-            raise ConfigError("can.extra_args", extra, f"a JSON object ({exc})") from exc
-        if not isinstance(extra_args, dict):
-            raise ConfigError("can.extra_args", extra, "a JSON object")
-        if interface == "udp_multicast" and int(extra_args.get("hop_limit", 0)) != 0:
+            data = yaml.safe_load(Path(friction_file).read_text(encoding="utf-8"))
+            return FrictionParams.from_dict(data)
+        except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
             raise ConfigError(
-                "can.extra_args", extra, 'hop_limit 0 for udp_multicast ("hop_limit": 0)'
-            )
-        bus_kwargs = {"interface": interface, "channel": channel, **extra_args}
-        if interface == "udp_multicast":
-            bus_kwargs["hop_limit"] = 0
-            if port:
-                bus_kwargs["port"] = int(port)
-        if interface not in ("virtual", "udp_multicast"):
-            bus_kwargs["bitrate"] = int(bitrate)
-        self.link = BusLink(bus_kwargs, self._on_bus_error, on_reopen=self.core.note_bus_reopened)
+                "friction_file", friction_file, f"a readable friction YAML ({exc})"
+            ) from exc
+    if module_type not in NOMINAL_FRICTION:
+        raise ConfigError("module_type", module_type, f"one of {sorted(NOMINAL_FRICTION)}")
+    return NOMINAL_FRICTION[module_type]
 
+
+class JointDriverNode(Node):
+    """Driver node of one joint module.
+
+    Standalone (``send`` not given) the node owns its python-can bus (:class:`BusLink`) and its
+    control thread. Hosted by a container (``send`` given) it owns neither: the container's
+    receive thread dispatches this module's frames to :meth:`step`, called from the container's
+    control thread at every deadline, and frames go out through ``send``.
+
+    Args:
+        node_name: default node name (overridden by ``-r __node:=...``).
+        send: the container's frame sender ``(arbitration_id, data) -> sent``; None: standalone.
+        **kwargs: passed to ``rclpy.node.Node`` (context, namespace, cli_args, ...).
+    """
+
+    def __init__(
+        self,
+        node_name: str = "joint_driver",
+        *,
+        send: Callable[[int, bytes], bool] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(node_name, **kwargs)
+        self.settings = declare_driver_parameters(self)
+        self.config = config = self.settings.config
+        self.core = DriverCore(config, self.settings.nominal_friction)
+        self.link: BusLink | None = None
+        if send is None:
+            self.link = BusLink(
+                self.settings.bus_kwargs, self.on_bus_error, on_reopen=self.core.note_bus_reopened
+            )
+            send = self.link.send
+        self._send = send
         self.state_pub = self.create_publisher(ModuleState, "~/state", STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.create_subscription(ModuleCommand, "~/command", self._on_command, COMMAND_QOS)
@@ -257,32 +322,26 @@ class JointDriverNode(Node):
         # Wakes the executor when the control thread completes a request future.
         self._wake = self.create_guard_condition(lambda: None)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.link.start()
         # The control cycle runs on its own thread with absolute deadlines rather than as an
         # rclpy timer: the Python executor costs several hundred µs per wake-up and adds jitter.
+        # Hosted by a container, the container's single control thread steps this node.
         self._stop = threading.Event()
-        self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
-        self._control.start()
+        self._control: threading.Thread | None = None
+        if self.link is not None:
+            self.link.start()
+            self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
+            self._control.start()
+        bus = self.settings.bus_kwargs
         self.get_logger().info(
-            f"driver for module '{module}' (node id {node_id}, {module_type}, "
-            f"{rated_torque:g} N·m) on {interface}:{channel} at {control_rate:g} Hz"
+            f"driver for module '{config.module}' (node id {config.node_id}, "
+            f"{self.settings.module_type}, {config.rated_torque:g} N·m) on "
+            f"{bus['interface']}:{bus['channel']} at {config.control_rate:g} Hz"
+            + ("" if self.link is not None else " (hosted by a container)")
         )
 
-    def _nominal_friction(self, module_type: str, friction_file: str) -> FrictionParams:
-        if friction_file:
-            try:
-                data = yaml.safe_load(Path(friction_file).read_text(encoding="utf-8"))
-                return FrictionParams.from_dict(data)
-            except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-                raise ConfigError(
-                    "friction_file", friction_file, f"a readable friction YAML ({exc})"
-                ) from exc
-        if module_type not in NOMINAL_FRICTION:
-            raise ConfigError("module_type", module_type, f"one of {sorted(NOMINAL_FRICTION)}")
-        return NOMINAL_FRICTION[module_type]
-
     # ------------------------------------------------------------------ callbacks
-    def _on_bus_error(self, message: str) -> None:
+    def on_bus_error(self, message: str) -> None:
+        """A python-can error on this driver's bus (from any thread); the bus is reopened."""
         self.core.note_bus_error(message)
         now = time.monotonic()
         if now - self._last_error_log > 1.0:  # the receive thread may report at a high rate
@@ -292,6 +351,8 @@ class JointDriverNode(Node):
     def _control_loop(self) -> None:
         period = self.config.period
         deadline = time.monotonic()
+        link = self.link
+        assert link is not None  # only started standalone
         while not self._stop.is_set() and self.context.ok():
             deadline += period
             delay = deadline - time.monotonic()
@@ -300,13 +361,17 @@ class JointDriverNode(Node):
                     return
             elif delay < -period:
                 deadline = time.monotonic()  # overran by more than a cycle: do not catch up
-            self._cycle()
+            self.step(link.drain())
 
-    def _cycle(self) -> None:
+    def step(self, received: Iterable[Received]) -> None:
+        """One control cycle: handle ``received`` (this module's frames), send, publish ~/state.
+
+        Called from the control thread only (the node's own, or its container's).
+        """
         core = self.core
         completed = []
         with self._lock:
-            for frame in self.link.drain():
+            for frame in received:
                 core.on_frame(
                     frame.arbitration_id,
                     frame.data,
@@ -322,7 +387,7 @@ class JointDriverNode(Node):
                     completed.append((self._waiting.pop(token), result))
             msg = self._state_msg()
         for arbitration_id, data in frames:
-            self.link.send(arbitration_id, data)
+            self._send(arbitration_id, data)
         self._publish(self.state_pub, msg)
         if completed:
             for future, result in completed:
@@ -387,7 +452,7 @@ class JointDriverNode(Node):
         if token is None:
             return False, message
         for arbitration_id, data in frames:
-            if not self.link.send(arbitration_id, data):
+            if not self._send(arbitration_id, data):
                 with self._lock:
                     self.core.poll_request(token, math.inf)  # discard
                 return False, f"bus error while sending the request: {self.core.bus_error}"
@@ -433,11 +498,12 @@ class JointDriverNode(Node):
         self._publish(self.diag_pub, array)
 
     def destroy_node(self) -> None:
-        """Stop the control thread and close the bus before the node goes."""
+        """Stop the control thread and close the bus (when standalone) before the node goes."""
         self._stop.set()
-        if self._control.is_alive():
+        if self._control is not None and self._control.is_alive():
             self._control.join(timeout=1.0)
-        self.link.close()
+        if self.link is not None:
+            self.link.close()
         super().destroy_node()
 
 

@@ -12,9 +12,12 @@ Module classes (thesis 2.2.2, 6.1, 5.4.1):
   the elbow sees about 13 N·m gravity + 17 N·m pull at full reach, and the rating must exceed
   the 19.6 N·m friction with room for compensation.
 
-Joint ranges (thesis 6.2): waist 0..360 deg, shoulder and elbow ±120 deg. The DAUJ wrist motors
-m1/m3 are given ±90 deg, enough for ±30 deg pitch and yaw through (4-11)..(4-16); the gripper
-roll ±180 deg.
+Joint ranges: the defaults of a standalone driver, equal to the description's
+(urdf/modules/module_types.yaml, urdf/assemblies/thesis_arm.yaml; the graph's params file is
+checked against it): waist 360 deg of travel (thesis 6.2) centred on the zero pose, ±180 deg;
+shoulder and elbow ±120 deg; the DAUJ wrist motors m1/m3 ±180 deg (motor zero is the straight
+wrist, and the ±30 deg pitch/yaw box needs more than ±90 deg through (4-11)..(4-16)); the
+gripper roll ±180 deg.
 """
 
 from __future__ import annotations
@@ -42,11 +45,11 @@ MODULE_RATING = {"large": 150.0, "mrr2": 40.0}
 MODULES: dict[str, ModuleSpec] = {
     spec.name: spec
     for spec in (
-        ModuleSpec("waist", 1, "large", 150.0, 0.0, 2.0 * math.pi),
+        ModuleSpec("waist", 1, "large", 150.0, -math.pi, math.pi),
         ModuleSpec("shoulder", 2, "large", 150.0, -math.radians(120), math.radians(120)),
         ModuleSpec("elbow", 3, "mrr2", 40.0, -math.radians(120), math.radians(120)),
-        ModuleSpec("wrist_m1", 4, "mrr2", 40.0, -math.radians(90), math.radians(90)),
-        ModuleSpec("wrist_m3", 5, "mrr2", 40.0, -math.radians(90), math.radians(90)),
+        ModuleSpec("wrist_m1", 4, "mrr2", 40.0, -math.pi, math.pi),
+        ModuleSpec("wrist_m3", 5, "mrr2", 40.0, -math.pi, math.pi),
         ModuleSpec("gripper_roll", 6, "mrr2", 40.0, -math.pi, math.pi),
     )
 }

@@ -219,16 +219,28 @@ class Pacer:
     Args:
         real_time_factor: sim seconds per wall second; 0 = as fast as possible.
         clock: wall clock, s (monotonic).
+        max_lag: behind by more than this (wall s), the pacer stops catching up and
+            resynchronises. Catching up runs sim time faster than the wall clock, which the
+            hosts (paced by the wall clock) cannot follow: a firmware watchdog counting sim time
+            sees their commands fall silent for as long as the burst lasts.
     """
 
-    #: Behind by more than this (wall s), the pacer stops catching up and resynchronises.
+    #: Default of ``max_lag``, s.
     MAX_LAG = 0.1
 
-    def __init__(self, real_time_factor: float, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        real_time_factor: float,
+        clock: Callable[[], float] = time.monotonic,
+        max_lag: float = MAX_LAG,
+    ):
         if real_time_factor < 0.0 or not math.isfinite(real_time_factor):
             raise ValueError(f"real_time_factor must be >= 0, got {real_time_factor}")
+        if not max_lag >= 0.0:
+            raise ValueError(f"max_lag must be >= 0 s, got {max_lag}")
         self.factor = real_time_factor
         self.clock = clock
+        self.max_lag = max_lag
         self._wall0 = clock()
         self._sim0 = 0.0
         self.resyncs = 0
@@ -244,7 +256,7 @@ class Pacer:
             return 0.0
         due = self._wall0 + (sim_time - self._sim0) / self.factor
         lag = self.clock() - due
-        if lag > self.MAX_LAG:
+        if lag > self.max_lag:
             self.resyncs += 1
             self.restart(sim_time)
             return 0.0

@@ -36,6 +36,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -180,6 +181,16 @@ class SimNode(Node):
                 "largest tool-to-knob distance for /sim/grasp, m", float_range=(0.001, 0.2)
             ),
         ).value
+        self.max_lag = p(
+            "pacing_max_lag",
+            0.1,
+            _descriptor(
+                "paced: behind the wall clock by more than this, s, resynchronise instead of "
+                "catching up (a burst of sim time the wall-clock hosts cannot follow)",
+                read_only=True,
+                float_range=(0.0, 10.0),
+            ),
+        ).value
         clock_rate = p(
             "clock_rate",
             250.0,
@@ -228,7 +239,7 @@ class SimNode(Node):
             self.world.close()
             raise SimConfigError(f"cannot open the CAN bus {bus_kwargs}: {exc}") from exc
         self.sim = ArmSim(self.world, self.bus, seed=int(seed), on_error=self._on_bus_error)
-        self.pacer = Pacer(float(self.rtf))
+        self.pacer = Pacer(float(self.rtf), max_lag=float(self.max_lag))
         self.lock = threading.Lock()
         self._stop = threading.Event()
         self._truth_every = max(1, round(1.0 / (truth_rate * params.time_step)))
@@ -269,8 +280,17 @@ class SimNode(Node):
             self._thread.join(timeout=2.0)
 
     def _run(self) -> None:
+        try:
+            self._physics_loop()
+        except RCLError:
+            # SIGINT shut the context down while the loop was publishing: stop quietly; an
+            # RCL error while the context is alive is real and propagates.
+            if self.context.ok():
+                raise
+
+    def _physics_loop(self) -> None:
         dt = self.world.params.time_step
-        while not self._stop.is_set():
+        while not self._stop.is_set() and self.context.ok():
             wait = self.pacer.wait_time(self.world.time + dt)
             if wait > 0.0:
                 # Answer host frames while waiting for the wall clock.
@@ -431,7 +451,7 @@ class SimNode(Node):
             if param.name == "real_time_factor":
                 value = float(param.value)
                 with self.lock:
-                    self.pacer = Pacer(value)
+                    self.pacer = Pacer(value, max_lag=float(self.max_lag))
                     self.pacer.restart(self.world.time)
                 self.rtf = value
             elif param.name == "door.friction_moment":

@@ -45,7 +45,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -914,7 +914,10 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = SupervisorNode()
-        executor = MultiThreadedExecutor(num_threads=3)
+        # One thread: every callback is short and the service calls are asynchronous, and on a
+        # 2-core host the multi-threaded executor's per-callback overhead (thread pool, futures)
+        # cost more CPU than the ~2000 state callbacks per second themselves.
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
