@@ -34,6 +34,8 @@ def _write(tmp_path: Path, text: str) -> Path:
         ),
         ("processes:\n  - {package: a, executable: b, params_files: [nope.yaml]}", "not found"),
         ("processes: [unclosed", "not valid YAML"),
+        ("processes:\n  - {package: a, executable: b, nice: 40}", "integer -20..19, not 40"),
+        ("processes:\n  - {package: a, executable: b, nice: low}", "integer -20..19, not 'low'"),
     ],
 )
 def test_malformed_graph_files_are_explained(tmp_path: Path, text: str, message: str) -> None:
@@ -89,6 +91,25 @@ def test_when_one_process_dies_the_rest_are_stopped_and_it_is_named(tmp_path: Pa
     assert "[bringup] process 'short' exited with code 1; stopped the rest" in text
     assert "[short] selftest server: no peer answered" in text
     assert (tmp_path / "short.log").read_text().startswith("selftest server")
+
+
+@pytest.mark.graph
+def test_a_process_runs_at_its_niceness(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    nicer = os.getpriority(os.PRIO_PROCESS, 0) + 3  # raising niceness needs no privilege
+    graph = Graph(
+        [replace(_peer("nice", 20), nice=min(19, nicer)), _peer("plain", 20)],
+        log_dir=tmp_path,
+        out=io.StringIO(),
+    )
+    try:
+        graph.start()
+        pids = {run.spec.name: run.popen.pid for run in graph._running}
+        assert os.getpriority(os.PRIO_PROCESS, pids["nice"]) == min(19, nicer)
+        assert os.getpriority(os.PRIO_PROCESS, pids["plain"]) == os.getpriority(os.PRIO_PROCESS, 0)
+    finally:
+        graph.stop()
 
 
 @pytest.mark.graph

@@ -124,6 +124,21 @@ def test_pacer_paces_and_free_runs():
     assert math.isfinite(pacer.wait_time(1.0))
 
 
+def test_pacer_catches_up_at_most_max_lag():
+    now = [0.0]
+    tight = Pacer(1.0, clock=lambda: now[0], max_lag=0.05)
+    now[0] += 0.04  # 40 ms behind: within max_lag, it runs the missed steps at once
+    assert tight.wait_time(0.001) == 0.0 and tight.resyncs == 0
+    now[0] += 0.02  # 60 ms behind: beyond it, sim time slips instead of bursting ahead
+    assert tight.wait_time(0.001) == 0.0 and tight.resyncs == 1
+    assert tight.wait_time(0.002) == pytest.approx(0.001)
+    loose = Pacer(1.0, clock=lambda: now[0])  # the default tolerates 100 ms
+    now[0] += 0.06
+    assert loose.wait_time(0.001) == 0.0 and loose.resyncs == 0
+    with pytest.raises(ValueError):
+        Pacer(1.0, max_lag=-0.1)
+
+
 def test_identity_wrist_mapping():
     """The documented alternative: motor k drives URDF joint k, angle for angle."""
     world = World(WorldParams(wrist="identity"))

@@ -158,15 +158,21 @@ class WristJointState:
     passive_strategy: str
 
 
-def combined_mode(m1: MotorSample, m3: MotorSample) -> tuple[int, str]:
+def combined_mode(
+    m1: MotorSample, m3: MotorSample, switching_to: int | None = None
+) -> tuple[int, str]:
     """Working mode of the wrist from its two motors.
 
     Args:
         m1: state of ``wrist_m1``.
         m3: state of ``wrist_m3``.
+        switching_to: the mode the wrist's own ``set_mode`` is switching the motors to, while
+            that call is in flight (the motors answer one after the other).
 
     Returns:
         (mode, message): FAULT if either motor is faulted; the motors' mode if they agree;
+        while switching, with one motor already in ``switching_to``, the other motor's mode
+        (the wrist's mode until both have switched; no commands are forwarded meanwhile);
         otherwise FAULT with a message naming both modes (a wrist with its motors in different
         modes cannot be commanded as two joints).
     """
@@ -176,6 +182,9 @@ def combined_mode(m1: MotorSample, m3: MotorSample) -> tuple[int, str]:
             return int(Mode.FAULT), f"{name} in FAULT: {reason}"
     if m1.mode == m3.mode:
         return int(m1.mode), ""
+    if switching_to is not None and switching_to in (m1.mode, m3.mode):
+        previous = m3.mode if m1.mode == switching_to else m1.mode
+        return int(previous), f"switching to {mode_name(switching_to)}"
     return int(Mode.FAULT), (
         f"motor modes disagree: {MOTOR_NAMES[0]} {mode_name(m1.mode)}, "
         f"{MOTOR_NAMES[1]} {mode_name(m3.mode)}"
@@ -190,6 +199,7 @@ def joint_state(
     reliable_condition: float = dauj.RELIABLE_CONDITION,
     torque_source: str = "torque_command",
     zero: tuple[float, float] = dauj.MOTOR_ZERO,
+    switching_to: int | None = None,
 ) -> WristJointState:
     """Compute the wrist's joint state from its motors' states.
 
@@ -203,6 +213,7 @@ def joint_state(
             apply, which its torque loop tracks) or "torque" (the module's own measured torque,
             for motor modules that do carry a sensor).
         zero: thesis motor angles at module angle zero, rad.
+        switching_to: mode of a ``set_mode`` in flight (see :func:`combined_mode`).
 
     Returns:
         The joint state, URDF order (yaw, pitch).
@@ -218,7 +229,7 @@ def joint_state(
         phi,
         reliable_condition=reliable_condition,
     )
-    mode, message = combined_mode(m1, m3)
+    mode, message = combined_mode(m1, m3, switching_to)
     fault_code = next(
         (m.fault_code for m in (m1, m3) if m.fault_code != FAULT_NONE),
         FAULT_NONE,

@@ -166,6 +166,7 @@ class WristNode(Node):
         self._command_mode: int | None = None
         self._command_reference: tuple[float, float] | None = None
         self._mode_change_busy = False
+        self._switching_to: int | None = None  # mode of the set_mode in flight
         self._spent_timers: list = []
         self._last_state: core.WristJointState | None = None
         self._counters = {"commands": 0, "rejected": 0, "cycles": 0, "stale_cycles": 0}
@@ -332,6 +333,7 @@ class WristNode(Node):
                 reliable_condition=self._reliable_condition,
                 torque_source=self._torque_source,
                 zero=self._zero,
+                switching_to=self._switching_to,
             )
         except (WristError, ValueError) as exc:
             msg.mode = int(core.Mode.FAULT)
@@ -455,6 +457,7 @@ class WristNode(Node):
             mode, strategy, (m1.mode, m3.mode), (m1.passive_strategy, m3.passive_strategy)
         )
         self._mode_change_busy = True
+        self._switching_to = int(mode)
         try:
             pending = [self._start_set_mode(i, mode, strategy) for i in range(2)]
             results = (await pending[0], await pending[1])
@@ -471,6 +474,7 @@ class WristNode(Node):
             )
         finally:
             self._mode_change_busy = False
+            self._switching_to = None
 
     def _answer(self, response: SetMode.Response, success: bool, message: str) -> SetMode.Response:
         response.success = success

@@ -106,6 +106,24 @@ def test_combined_mode() -> None:
     assert state.fault_code == 7 and state.mode == core.Mode.FAULT
 
 
+def test_combined_mode_while_the_wrist_switches_its_motors() -> None:
+    m1, m3 = _motors(0.2, 0.1, mode=core.Mode.POSITION)
+    torque = core.MotorSample(m3.position, 0, 0, 0, 0, core.Mode.TORQUE)
+    # m3 switched first: the wrist is still in POSITION until m1 follows, and not faulted
+    mode, message = core.combined_mode(m1, torque, switching_to=core.Mode.TORQUE)
+    assert mode == core.Mode.POSITION and "switching to TORQUE" in message
+    mode, _ = core.combined_mode(torque, m3, switching_to=core.Mode.TORQUE)
+    assert mode == core.Mode.POSITION
+    state = core.joint_state(m1, torque, PHI, switching_to=core.Mode.TORQUE)
+    assert state.mode == core.Mode.POSITION and state.fault_code == core.FAULT_NONE
+    # a disagreement that is not the switch in flight is still a fault
+    passive = core.MotorSample(m3.position, 0, 0, 0, 0, core.Mode.PASSIVE)
+    assert core.combined_mode(m1, passive, switching_to=core.Mode.TORQUE)[0] == core.Mode.FAULT
+    # a faulted motor wins over a switch
+    faulted = core.MotorSample(0.0, 0, 0, 0, 0, core.Mode.FAULT, fault_code=7, fault_message="x")
+    assert core.combined_mode(faulted, torque, switching_to=core.Mode.TORQUE)[0] == core.Mode.FAULT
+
+
 def test_nearest_motor_solution_avoids_needless_turns() -> None:
     rng = np.random.default_rng(13)
     for _ in range(100):
