@@ -216,7 +216,12 @@ def observer():
 
 
 def _common_args(port: int) -> list[str]:
-    return ["-r", "__ns:=/mrr", "-p", f"can.port:={port}", "-p", f"control_rate:={RATE}"]
+    # Loss detection is not what these tests are about: a start-up stall of a few tens of ms on
+    # a loaded 2-core host must not latch MODULE_LOST.
+    return [
+        "-r", "__ns:=/mrr", "-p", f"can.port:={port}", "-p", f"control_rate:={RATE}",
+        "-p", "module_timeout:=0.5",
+    ]  # fmt: skip
 
 
 @pytest.mark.graph

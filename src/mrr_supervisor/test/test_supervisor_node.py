@@ -186,6 +186,8 @@ class Harness:
             Parameter("task.force_ramp_time", value=0.0),
             # Generous on a shared 2-core host; the stale-state test stops a publisher outright.
             Parameter("task.stale_timeout", value=1.5),
+            # longer than the stale limit, so a silent module is reported as stale
+            Parameter("task.mode_switch_timeout", value=4.0),
             *(overrides or []),
         ]
         self.supervisor = SupervisorNode(context=self.context, parameter_overrides=params)
