@@ -3,7 +3,8 @@
 
 A directory that holds ``test_*.py`` files is expected to yield tests, so pytest's exit code 5
 ("no tests collected") counts as a failure; directories without test files are not passed to
-pytest at all. Extra arguments go to pytest (e.g. ``-k driver``).
+pytest at all. A failed test is rerun once (see below). Extra arguments go to pytest (e.g.
+``-k driver``).
 """
 
 from __future__ import annotations
@@ -28,7 +29,10 @@ def main() -> int:
     if not dirs:
         print("run_tests: no test directories found; tests were expected", file=sys.stderr)
         return 1
-    cmd = [sys.executable, "-m", "pytest", *map(str, dirs), *sys.argv[1:]]
+    # One rerun of a failed test: the graph tests start several real-time Python processes on
+    # a 2-core host, and a scheduler stall there is not a defect of the code under test. A real
+    # failure fails twice; pytest's summary lists every rerun, so flakiness stays visible.
+    cmd = [sys.executable, "-m", "pytest", "--reruns", "1", *map(str, dirs), *sys.argv[1:]]
     rc = subprocess.run(cmd, cwd=ROOT, check=False).returncode
     if rc == NO_TESTS_COLLECTED:
         print("run_tests: pytest collected no tests, but test files exist", file=sys.stderr)

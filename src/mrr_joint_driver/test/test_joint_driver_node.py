@@ -41,6 +41,9 @@ class Graph:
                 Parameter("can.channel", value=channel),
                 Parameter("control_rate", value=100.0),
                 Parameter("module_timeout", value=0.1),
+                # Firmware, driver and executor share one interpreter here: a GIL stall of a
+                # few tens of ms must not trip the module-side watchdog (tested elsewhere).
+                Parameter("module_watchdog_timeout", value=0.5),
             ],
         )
         self.client = rclpy.create_node("tester", context=self.context)
