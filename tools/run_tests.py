@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Run every test directory of the workspace in one pytest session.
+"""Run every test directory of the workspace, one pytest session per directory.
 
 A directory that holds ``test_*.py`` files is expected to yield tests, so pytest's exit code 5
 ("no tests collected") counts as a failure; directories without test files are not passed to
@@ -24,20 +24,34 @@ def test_dirs() -> list[Path]:
 
 
 def main() -> int:
-    """Run pytest over the test directories; returns its exit code (5 becomes 1)."""
+    """Run pytest on each test directory in its own process; returns 0 only if all pass.
+
+    One session per directory (as ``colcon test`` does per package) keeps the in-process ROS
+    tests of one package from sharing an interpreter, and its threads, with another's.
+    """
     dirs = test_dirs()
     if not dirs:
         print("run_tests: no test directories found; tests were expected", file=sys.stderr)
         return 1
-    # One rerun of a failed test: the graph tests start several real-time Python processes on
-    # a 2-core host, and a scheduler stall there is not a defect of the code under test. A real
-    # failure fails twice; pytest's summary lists every rerun, so flakiness stays visible.
-    cmd = [sys.executable, "-m", "pytest", "--reruns", "1", *map(str, dirs), *sys.argv[1:]]
-    rc = subprocess.run(cmd, cwd=ROOT, check=False).returncode
-    if rc == NO_TESTS_COLLECTED:
-        print("run_tests: pytest collected no tests, but test files exist", file=sys.stderr)
+    failed: list[str] = []
+    for directory in dirs:
+        rel = directory.relative_to(ROOT)
+        print(f"run_tests: {rel}", flush=True)
+        # One rerun of a failed test: the graph tests start several real-time Python processes
+        # on a 2-core host, and a scheduler stall there is not a defect of the code under test.
+        # A real failure fails twice; pytest's summary lists every rerun, so flakiness shows.
+        cmd = [sys.executable, "-m", "pytest", "--reruns", "1", str(directory), *sys.argv[1:]]
+        rc = subprocess.run(cmd, cwd=ROOT, check=False).returncode
+        if rc == NO_TESTS_COLLECTED:
+            print(f"run_tests: {rel}: pytest collected no tests, but test files exist",
+                  file=sys.stderr)  # fmt: skip
+        if rc != 0:
+            failed.append(f"{rel} (exit {rc})")
+    if failed:
+        print(f"run_tests: FAILED in {', '.join(failed)}", file=sys.stderr)
         return 1
-    return rc
+    print(f"run_tests: all {len(dirs)} test directories passed")
+    return 0
 
 
 if __name__ == "__main__":

@@ -164,11 +164,20 @@ def test_six_drivers_hold_the_app_b_pose_through_the_sim(process_group):
         observer.wait_for("sim joint truth", lambda: len(observer.truth) > 0)
         time.sleep(0.5)  # brakes released, loops settled
         start = len(observer.truth)
-        time.sleep(HOLD_SECONDS)
+
+        def stamp(message) -> float:
+            return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+
+        # Hold for HOLD_SECONDS of sim time (the sim may run a little slower than the wall
+        # clock on a loaded host; what is tested is the hold, not the pacing).
+        observer.wait_for("a new ground-truth sample", lambda: len(observer.truth) > start)
+        t0 = stamp(observer.truth[start])
+        deadline = time.monotonic() + 4 * HOLD_SECONDS
+        while stamp(observer.truth[-1]) - t0 < HOLD_SECONDS:
+            assert time.monotonic() < deadline, "sim time stopped advancing"
+            time.sleep(0.1)
         samples = observer.truth[start:]
         assert len(samples) > 50 * HOLD_SECONDS, "too few ground-truth samples"
-        span = samples[-1].header.stamp.sec - samples[0].header.stamp.sec
-        assert span >= HOLD_SECONDS - 1.5  # sim time advanced with the wall clock
         worst = {}
         for message in samples:
             for name, position in zip(message.name, message.position, strict=True):
