@@ -34,7 +34,7 @@ from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 
 from mrr_joint_driver.friction import FrictionParams
-from mrr_joint_driver.module_bench import BenchPhysics, ModuleBench
+from mrr_joint_driver.module_bench import BenchPhysics, ModuleBench, PlantReadout
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator, PassiveTuning
 
 #: "none" (no compensation: the joint in TORQUE mode with a zero command) and the strategies.
@@ -91,7 +91,7 @@ class ExperimentError(ValueError):
     """A friction experiment that cannot be run as asked (unknown module, bad argument)."""
 
 
-class FrictionBench:
+class FrictionBench(PlantReadout):
     """Idealised bench: the plant's 1 kHz physics plus a noisy torque sensor, no firmware.
 
     For unit tests of the compensator's law in isolation (the experiment itself runs on
@@ -130,31 +130,6 @@ class FrictionBench:
             external_torque=lambda _q, _t: self.external_torque,
         )
         self.plant.apply(0.0, brake_engaged=False)
-
-    @property
-    def time(self) -> float:
-        """Bench time, s."""
-        return self.plant.time
-
-    @property
-    def position(self) -> float:
-        """Joint position, rad."""
-        return self.plant.position
-
-    @property
-    def velocity(self) -> float:
-        """Joint velocity, rad/s (exactly 0.0 while stuck)."""
-        return self.plant.velocity
-
-    @property
-    def motor_torque(self) -> float:
-        """Motor torque applied in the last step, N·m."""
-        return self.plant.motor_torque
-
-    @property
-    def inertia(self) -> float:
-        """J_m + J_l, kg·m²."""
-        return self.plant.inertia
 
     def measured_torque(self) -> float:
         """Output torque sensor reading tau_s (with noise), N·m."""

@@ -74,7 +74,41 @@ class BenchPhysics:
     sensor_noise: float
 
 
-class ModuleBench:
+class PlantReadout:
+    """The bench's instrument: true quantities of ``self.plant`` (a JointPlant).
+
+    Shared by the benches; the driver never reads these, only the experimenter does.
+    """
+
+    plant: JointPlant
+
+    @property
+    def time(self) -> float:
+        """Bench time, s."""
+        return self.plant.time
+
+    @property
+    def position(self) -> float:
+        """True joint position, rad."""
+        return self.plant.position
+
+    @property
+    def velocity(self) -> float:
+        """True joint velocity, rad/s (exactly 0.0 while stuck)."""
+        return self.plant.velocity
+
+    @property
+    def motor_torque(self) -> float:
+        """Motor torque applied in the last plant step, N·m."""
+        return self.plant.motor_torque
+
+    @property
+    def inertia(self) -> float:
+        """J_m + J_l, kg·m²."""
+        return self.plant.inertia
+
+
+class ModuleBench(PlantReadout):
     """Driver core + emulated firmware + 1-DoF plant on one simulated clock.
 
     Args:
@@ -241,32 +275,6 @@ class ModuleBench:
                 )
             if stop is not None and stop(self):
                 return
-
-    # ------------------------------------------------------------------ the bench's instrument
-    @property
-    def time(self) -> float:
-        """Bench time, s."""
-        return self.plant.time
-
-    @property
-    def position(self) -> float:
-        """True joint position, rad (the bench's instrument)."""
-        return self.plant.position
-
-    @property
-    def velocity(self) -> float:
-        """True joint velocity, rad/s (exactly 0.0 while stuck)."""
-        return self.plant.velocity
-
-    @property
-    def motor_torque(self) -> float:
-        """Motor torque the firmware applied in the last step, N·m."""
-        return self.plant.motor_torque
-
-    @property
-    def inertia(self) -> float:
-        """J_m + J_l, kg·m²."""
-        return self.plant.inertia
 
     # ------------------------------------------------------------------ the driver's view
     @property
