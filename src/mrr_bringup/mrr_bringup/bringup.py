@@ -36,6 +36,7 @@ import yaml
 
 from mrr_bringup.ament_run import resolve_executable
 from mrr_bringup.exceptions import MrrError
+from mrr_bringup.process_group import stop_process_groups
 
 
 class GraphConfigError(MrrError):
@@ -230,16 +231,8 @@ class Graph:
 
     def stop(self) -> dict[str, int | None]:
         """SIGINT all (reverse start order), SIGKILL what is left after the timeout."""
-        for run in reversed(self._running):
-            if run.popen.poll() is None:
-                os.killpg(run.popen.pid, signal.SIGINT)
-        deadline = time.monotonic() + self.stop_timeout
+        stop_process_groups([run.popen for run in reversed(self._running)], self.stop_timeout)
         for run in self._running:
-            try:
-                run.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(run.popen.pid, signal.SIGKILL)
-                run.popen.wait()
             run.reader.join(timeout=2.0)
         return {run.spec.name: run.popen.returncode for run in self._running}
 

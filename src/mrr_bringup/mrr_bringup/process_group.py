@@ -16,6 +16,23 @@ from pathlib import Path
 from mrr_bringup.ament_run import resolve_executable
 
 
+def stop_process_groups(popens: list[subprocess.Popen], timeout: float) -> None:
+    """SIGINT each process's group (in the order given), SIGKILL what is left after ``timeout``.
+
+    The processes must have been started with ``start_new_session=True``.
+    """
+    for popen in popens:
+        if popen.poll() is None:
+            os.killpg(popen.pid, signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for popen in popens:
+        try:
+            popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.killpg(popen.pid, signal.SIGKILL)
+            popen.wait()
+
+
 @dataclass
 class ManagedProcess:
     """One started process and where its output goes."""
@@ -63,17 +80,7 @@ class ProcessGroup:
 
     def stop(self, timeout: float = 5.0) -> dict[str, int]:
         """SIGINT every process, SIGKILL what is left after ``timeout`` s; returns exit codes."""
-        for proc in self.processes:
-            if proc.alive():
-                os.killpg(proc.popen.pid, signal.SIGINT)
-        deadline = time.monotonic() + timeout
-        for proc in self.processes:
-            remaining = max(0.0, deadline - time.monotonic())
-            try:
-                proc.popen.wait(timeout=remaining)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.popen.pid, signal.SIGKILL)
-                proc.popen.wait()
+        stop_process_groups([proc.popen for proc in self.processes], timeout)
         return {proc.name: proc.popen.returncode for proc in self.processes}
 
     def __enter__(self) -> ProcessGroup:
