@@ -26,7 +26,7 @@ from mrr_supervisor.exceptions import ConfigError
 from mrr_supervisor.model import ArmModel
 from mrr_supervisor.supervisor_node import SupervisorNode, pose_matrix
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -194,7 +194,10 @@ class Harness:
         self.client_node = Node("client", context=self.context)
         self.action = ActionClient(self.client_node, OpenDoor, "/mrr/open_door")
         self.feedback: list[OpenDoor.Feedback] = []
-        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        # One thread, as the node's own main() spins it: the supervisor's state subscriptions
+        # share a mutually exclusive group with its control timer, and a multi-threaded
+        # executor can starve one of them behind the timer (ros2/rclcpp#2645 describes it).
+        self.executor = SingleThreadedExecutor(context=self.context)
         for n in (self.fake, self.supervisor, self.client_node):
             self.executor.add_node(n)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
