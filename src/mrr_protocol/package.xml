@@ -9,6 +9,8 @@
 
   <exec_depend>python3-cantools</exec_depend>
   <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-msgpack</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

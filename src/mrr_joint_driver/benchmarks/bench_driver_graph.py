@@ -11,15 +11,23 @@ periods after the previous one), CAN command-to-state latency p50/p99 (the drive
 frame to the module's STATUS echoing its sequence, as timestamped by the driver's receive
 thread), dropped/malformed frames; CPU per process from /proc; the bus load each driver
 computed from the frames it saw (exact stuffed bit lengths), next to the worst-case figure.
+
+Beside the drivers, for the same window, a bare reference loop runs in its own process: the
+drivers' own periodic loop (``realtime.run_periodic``, same rate, same real-time priority) with
+no work at all, counting late cycles by the same rule. Its late fraction is what the host
+itself imposes (on a virtual machine, a vCPU that the hypervisor deschedules for tens of ms);
+the drivers' figure above it is what the drivers add.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
 import random
+import subprocess
 import sys
 import tempfile
 import threading
@@ -30,6 +38,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from mrr_bringup.process_group import ProcessGroup
 from mrr_joint_driver.modules import MODULES
+from mrr_joint_driver.realtime import describe_scheduling, make_realtime, run_periodic
 from mrr_protocol.bus_timing import worst_case_frame_bits
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
@@ -76,8 +85,12 @@ class Monitor:
         for status in msg.status:
             if status.name.startswith("mrr/") and status.name.endswith(": joint driver"):
                 module = status.name[4:].split(":")[0]
+                values = {kv.key: kv.value for kv in status.values}
+                # when the driver read these counters (its clock, at publication)
+                stamp = msg.header.stamp
+                values["stamp_s"] = repr(stamp.sec + stamp.nanosec * 1e-9)
                 with self.lock:
-                    self.latest[module] = {kv.key: kv.value for kv in status.values}
+                    self.latest[module] = values
                     self.latest[module]["_received"] = str(time.monotonic())
 
     def snapshot(self) -> dict[str, dict[str, str]]:
@@ -136,6 +149,26 @@ def _wait_diagnostics(monitor: Monitor, modules: list[str], timeout: float) -> N
     )
 
 
+def reference_loop(rate: float, duration: float, priority: int) -> dict[str, object]:
+    """The drivers' periodic loop with nothing to do: the host's own late-cycle floor."""
+    problem = make_realtime(priority)
+    period = 1.0 / rate
+    starts: list[float] = []
+    stop = threading.Event()
+    threading.Timer(duration, stop.set).start()
+    run_periodic(period, lambda: starts.append(time.monotonic()), stop)
+    gaps = [b - a for a, b in itertools.pairwise(starts)]
+    late = sum(1 for gap in gaps if gap > 1.5 * period)
+    return {
+        "cycles": len(starts),
+        "cycle_rate_hz": (len(starts) - 1) / (starts[-1] - starts[0]) if len(starts) > 1 else 0.0,
+        "late_cycles": late,
+        "late_fraction": late / len(gaps) if gaps else None,
+        "longest_gap_ms": 1e3 * max(gaps, default=0.0),
+        "scheduling": describe_scheduling() if problem is None else problem,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; prints one JSON document."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -143,16 +176,32 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=250.0, help="driver cycle rate, Hz")
     parser.add_argument("--warmup", type=float, default=5.0, help="s before measuring")
     parser.add_argument("--port", type=int, default=0, help="udp_multicast port (0: random)")
-    parser.add_argument("--sim-nice", type=int, default=0, help="niceness of module_sim")
     parser.add_argument(
-        "--driver-nice", type=int, default=0, help="niceness of the drivers (negative: root)"
+        "--realtime-priority",
+        type=int,
+        default=50,
+        help="drivers' realtime_priority parameter (SCHED_FIFO of the control thread; 0: off)",
+    )
+    parser.add_argument(
+        "--sim-realtime-priority",
+        type=int,
+        default=60,
+        help="module_sim's --realtime-priority (above the drivers, as firmware is; 0: off)",
     )
     parser.add_argument(
         "--module-timeout-cycles",
         type=int,
-        default=2,
-        help="drivers' host watchdog (2 = the default; raise it on a loaded machine so that a "
-        "process stall does not fault the pair and stop the measurement)",
+        default=50,
+        help="drivers' host watchdog, cycles (the driver's default is 2, for a real-time host; "
+        "this benchmark's 50 outlasts the vCPU stalls of a virtual machine, see "
+        "host_reference_loop.longest_gap_ms, so that one stall does not fault a module and "
+        "change the load being measured)",
+    )
+    parser.add_argument(
+        "--module-watchdog-timeout",
+        type=float,
+        default=0.25,
+        help="module-side watchdog the drivers configure, s (driver default 0.05; see above)",
     )
     parser.add_argument(
         "--sim-set",
@@ -161,7 +210,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="module_sim firmware override, e.g. watchdog_timeout=0.2",
     )
+    parser.add_argument("--reference-loop", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.reference_loop:
+        print(json.dumps(reference_loop(args.rate, args.duration, args.realtime_priority)))
+        return 0
 
     modules = list(MODULES)
     port = args.port or random.randrange(20000, 50000)
@@ -170,8 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     monitor = None
     try:
         sim_args = ["--arm", "--port", str(port)]
-        if args.sim_nice:
-            sim_args += ["--nice", str(args.sim_nice)]
+        if args.sim_realtime_priority:
+            sim_args += ["--realtime-priority", str(args.sim_realtime_priority)]
         for item in args.sim_set:
             sim_args += ["--set", item]
         sim = group.start("mrr_sim", "module_sim", *sim_args, name="module_sim")
@@ -193,11 +246,12 @@ def main(argv: list[str] | None = None) -> int:
                 "latency_window:=1000000",
                 "-p",
                 f"module_timeout_cycles:={args.module_timeout_cycles}",
+                "-p",
+                f"module_watchdog_timeout:={args.module_watchdog_timeout}",
+                "-p",
+                f"realtime_priority:={args.realtime_priority}",
                 name=f"driver_{module}",
             )
-            if args.driver_nice:
-                # before the process starts its threads, which inherit the priority
-                os.setpriority(os.PRIO_PROCESS, drivers[module].popen.pid, args.driver_nice)
         monitor = Monitor(modules)
         _wait_diagnostics(monitor, modules, timeout=60.0)
         time.sleep(2.0)  # let the start-up of seven processes on two cores settle
@@ -232,6 +286,18 @@ def main(argv: list[str] | None = None) -> int:
         pids = {"module_sim": sim.popen.pid} | {
             f"driver_{m}": p.popen.pid for m, p in drivers.items()
         }
+        reference = subprocess.Popen(
+            [
+                sys.executable,
+                __file__,
+                "--reference-loop",
+                f"--rate={args.rate}",
+                f"--duration={args.duration}",
+                f"--realtime-priority={args.realtime_priority}",
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
         diag0 = monitor.snapshot()
         t0 = time.monotonic()
@@ -240,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         cpu1 = {name: cpu_seconds(pid) for name, pid in pids.items()}
         time.sleep(1.2)  # one more diagnostics period so the end snapshot covers the window
         diag1 = monitor.snapshot()
+        reference_out, _ = reference.communicate(timeout=30.0)
         stop.set()
         feeder.join(timeout=1.0)
         per_driver = {}
@@ -249,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
             late = int(b["late_cycles"]) - int(a["late_cycles"])
             per_driver[module] = {
                 "cycles": cycles,
-                "cycle_rate_hz": cycles / (elapsed + 1.2),
+                "cycle_rate_hz": cycles / (float(b["stamp_s"]) - float(a["stamp_s"])),
                 "late_cycles": late,
                 "late_fraction": late / cycles if cycles else None,
                 "latency_p50_ms": float(b["latency_p50_ms"]),
@@ -260,6 +327,7 @@ def main(argv: list[str] | None = None) -> int:
                 "module_faults": int(b["module_faults"]) - int(a["module_faults"]),
                 "bus_load": float(b["bus_load"]),
                 "mode": b["mode"],
+                "fault_message": b.get("fault_message", ""),
             }
         total_cycles = sum(d["cycles"] for d in per_driver.values())
         total_late = sum(d["late_cycles"] for d in per_driver.values())
@@ -270,8 +338,9 @@ def main(argv: list[str] | None = None) -> int:
             "rate_hz": args.rate,
             "settings": {
                 "module_timeout_cycles": args.module_timeout_cycles,
-                "sim_nice": args.sim_nice,
-                "driver_nice": args.driver_nice,
+                "module_watchdog_timeout_s": args.module_watchdog_timeout,
+                "driver_realtime_priority": args.realtime_priority,
+                "sim_realtime_priority": args.sim_realtime_priority,
                 "sim_set": args.sim_set,
             },
             "duration_s": elapsed,
@@ -286,6 +355,7 @@ def main(argv: list[str] | None = None) -> int:
             "bus_load_measured": sum(d["bus_load"] for d in per_driver.values()) / len(per_driver),
             "bus_load_worst_case": worst_case,
             "cpu_percent": {name: 100.0 * (cpu1[name] - cpu0[name]) / elapsed for name in pids},
+            "host_reference_loop": json.loads(reference_out),
             "set_mode_refused": refused,
             "per_driver": per_driver,
             "logs": str(log_dir),

@@ -1,49 +1,54 @@
-"""The python-can side of a driver: a receive thread that survives everything, and reopening.
+"""The python-can side of a driver: polled receive that survives everything, and reopening.
 
-The thread timestamps every frame (``time.monotonic``) and queues it; the control cycle drains
-the queue. Any python-can error or OS error on receive or send, and a bus-off error frame, is
-reported through ``on_error`` and the bus is closed and reopened with exponential back-off.
-No rclpy here: the node passes callbacks for reporting.
+There is no receive thread. The control cycle calls :meth:`BusLink.drain` once per cycle, which
+reads every frame the bus has queued without blocking (:class:`mrr_protocol.can_io.FrameReader`).
+On udp_multicast every socket receives every frame of the bus (thousands per second at 250 Hz);
+a receive thread woke, took the GIL and went back to sleep once per frame. The socket (or
+python-can's queue) buffers the frames of one cycle; the kernel or the interface stamps each
+frame on arrival, and :meth:`drain` converts that stamp to ``time.monotonic``, so latencies and
+the host-side watchdog still see when a frame arrived, not when it was read.
+
+Any python-can error or OS error on receive or send, and a bus-off error frame, is reported
+through ``on_error``; the bus is closed and reopened with exponential back-off, attempted from
+:meth:`drain` when the back-off delay has passed (never blocking the cycle). No rclpy here: the
+node passes callbacks for reporting.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import can
+from mrr_protocol.can_io import FrameReader, RawFrame
 
 from mrr_joint_driver.driver_core import Backoff
 
 #: SocketCAN error-frame class bit for bus-off (linux/can/error.h CAN_ERR_BUSOFF).
 CAN_ERR_BUSOFF = 0x40
 
+#: A frame stamp further than this from "now" (s) is not trusted; the read time is used.
+STAMP_TOLERANCE = 1.0
 
-@dataclass(frozen=True)
-class Received:
-    """One received frame with its monotonic receive time, s."""
 
-    arbitration_id: int
-    data: bytes
-    timestamp: float
-    is_extended_id: bool
-    is_error_frame: bool
+#: One received frame; ``timestamp`` is its arrival time on the ``time.monotonic`` clock, s.
+Received = RawFrame
 
 
 class BusLink:
-    """A python-can bus with a receive thread and automatic reopening.
+    """A python-can bus read by polling, with automatic reopening.
 
     Args:
         bus_kwargs: arguments for ``can.Bus`` (interface, channel, bitrate, extra args).
-        on_error: called with a message on every bus error (from either thread).
+        on_error: called with a message on every bus error.
         on_reopen: called after the bus was reopened following an error.
         bus_factory: creates the bus (tests inject failures); defaults to ``can.Bus``.
         backoff: reopening schedule.
-        recv_timeout: receive poll timeout, s (bounds shutdown latency).
+        max_frames: most frames read by one :meth:`drain` (bounds the cycle under a flood;
+            the rest stay queued for the next cycle).
     """
 
     def __init__(
@@ -54,26 +59,28 @@ class BusLink:
         on_reopen: Callable[[], None] | None = None,
         bus_factory: Callable[..., can.BusABC] | None = None,
         backoff: Backoff | None = None,
-        recv_timeout: float = 0.05,
+        max_frames: int = 5000,
     ) -> None:
         self._kwargs = dict(bus_kwargs)
         self._on_error = on_error
         self._on_reopen = on_reopen or (lambda: None)
         self._factory = bus_factory or can.Bus
         self._backoff = backoff or Backoff()
-        self._recv_timeout = recv_timeout
-        self._queue: deque[Received] = deque(maxlen=100_000)
+        self._max_frames = max_frames
+        # send() may be called from another thread than drain() (a service answering)
         self._lock = threading.Lock()
         self._bus: can.BusABC | None = None
+        self._reader: FrameReader | None = None
+        #: datagrams that were no python-can frame at all (udp_multicast), since the start
+        self.undecodable = 0
         self._failed_once = False
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="can-rx", daemon=True)
+        self._retry_at = 0.0
+        self._closed = False
         self.open_error: str | None = None
 
     def start(self) -> None:
-        """Open the bus (errors are reported and retried) and start the receive thread."""
+        """Open the bus; a failure is reported and retried by later :meth:`drain` calls."""
         self._open()
-        self._thread.start()
 
     def _open(self) -> bool:
         try:
@@ -82,9 +89,11 @@ class BusLink:
             self.open_error = f"cannot open bus {self._kwargs}: {exc}"
             self._on_error(self.open_error)
             self._failed_once = True
+            self._retry_at = time.monotonic() + self._backoff.next_delay()
             return False
         with self._lock:
             self._bus = bus
+            self._reader = FrameReader(bus)
         self.open_error = None
         self._backoff.reset()
         if self._failed_once:
@@ -94,43 +103,54 @@ class BusLink:
     def _fail(self, message: str) -> None:
         self._on_error(message)
         self._failed_once = True
+        self._retry_at = time.monotonic() + self._backoff.next_delay()
+        self._shutdown()
+
+    def _shutdown(self) -> None:
         with self._lock:
             bus, self._bus = self._bus, None
+            reader, self._reader = self._reader, None
+        if reader is not None:
+            self.undecodable += reader.undecodable
+            reader.close()
         if bus is not None:
             try:
                 bus.shutdown()
             except (can.CanError, OSError) as exc:
                 self._on_error(f"error while closing the bus: {exc}")
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            with self._lock:
-                bus = self._bus
-            if bus is None:
-                if self._stop.wait(self._backoff.next_delay()):
-                    return
+    def drain(self) -> list[Received]:
+        """Every frame received since the last call, oldest first; never blocks.
+
+        With the bus down, reopens it once the back-off delay has passed.
+        """
+        reader = self._reader
+        if reader is None:
+            if not self._closed and time.monotonic() >= self._retry_at:
                 self._open()
-                continue
-            try:
-                message = bus.recv(timeout=self._recv_timeout)
-            except (can.CanError, OSError, ValueError) as exc:
-                if not self._stop.is_set():
-                    self._fail(f"receive failed: {exc}")
-                continue
-            if message is None:
-                continue
-            now = time.monotonic()
-            self._queue.append(
-                Received(
-                    message.arbitration_id,
-                    bytes(message.data),
-                    now,
-                    message.is_extended_id,
-                    message.is_error_frame,
-                )
-            )
-            if message.is_error_frame and message.arbitration_id & CAN_ERR_BUSOFF:
+            return []
+        # frame stamps are epoch seconds (kernel, interface or python-can's own time.time())
+        offset = time.time() - time.monotonic()
+        try:
+            frames = reader.read(self._max_frames, offset)
+        except (can.CanError, OSError, ValueError) as exc:
+            self._fail(f"receive failed: {exc}")
+            return []
+        now = time.monotonic()
+        oldest = now - STAMP_TOLERANCE
+        for k, frame in enumerate(frames):
+            if not oldest <= frame.timestamp <= now:  # a clock step, or no stamp at all
+                frames[k] = dataclasses.replace(frame, timestamp=now)
+            if frame.is_error_frame and frame.arbitration_id & CAN_ERR_BUSOFF:
                 self._fail("bus-off reported by the controller")
+                return frames[: k + 1]
+        return frames
+
+    @property
+    def undecodable_total(self) -> int:
+        """Datagrams that were not python-can frames, over every bus opened so far."""
+        reader = self._reader
+        return self.undecodable + (reader.undecodable if reader is not None else 0)
 
     def send(self, arbitration_id: int, data: bytes) -> bool:
         """Send one base-format frame; False (and reported) if the bus is down or send fails."""
@@ -148,28 +168,12 @@ class BusLink:
             return False
         return True
 
-    def drain(self) -> list[Received]:
-        """All frames received since the last call, oldest first."""
-        out = []
-        queue = self._queue
-        while queue:
-            out.append(queue.popleft())
-        return out
-
     @property
     def is_open(self) -> bool:
         """Whether a bus is currently open."""
         return self._bus is not None
 
     def close(self) -> None:
-        """Stop the thread (bounded by the receive timeout) and shut the bus down."""
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=1.0)
-        with self._lock:
-            bus, self._bus = self._bus, None
-        if bus is not None:
-            try:
-                bus.shutdown()
-            except (can.CanError, OSError) as exc:
-                self._on_error(f"error while closing the bus: {exc}")
+        """Shut the bus down; no reopening after this."""
+        self._closed = True
+        self._shutdown()

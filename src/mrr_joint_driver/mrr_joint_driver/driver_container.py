@@ -25,9 +25,9 @@ hosted node reads its own settings from the same params file the standalone driv
 
 from __future__ import annotations
 
+import gc
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -41,12 +41,13 @@ from mrr_joint_driver.bus_link import BusLink, Received
 from mrr_joint_driver.driver_core import BusMeter
 from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.joint_driver_node import JointDriverNode
+from mrr_joint_driver.realtime import (
+    SWITCH_INTERVAL,
+    describe_scheduling,
+    make_realtime,
+    run_periodic,
+)
 from mrr_protocol import codec
-
-#: GIL switch interval of the container, s. Python's default (5 ms) lets a busy executor thread
-#: hold the GIL for longer than the 4 ms control period after the control thread's deadline
-#: passed; measured with six hosted nodes, the cycle rate fell to ~140 Hz at 250 Hz nominal.
-SWITCH_INTERVAL = 0.0005
 
 #: Remapping rules that name or place a node: the container's own, not its hosted nodes'.
 _NODE_REMAPS = ("__node:=", "__name:=", "__ns:=")
@@ -192,8 +193,10 @@ class DriverContainer:
         for node in self.nodes:
             node.core.bus_meter = self.meter
         self.period = first.config.period
+        self.realtime_priority = max(node.settings.realtime_priority for node in self.nodes)
         self.link = BusLink(first.bus_kwargs, self._on_bus_error, on_reopen=self._on_reopen)
         self._stop = threading.Event()
+        self._undecodable = 0
         self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
 
     def _check_shared(self, first: Any, node: JointDriverNode) -> None:
@@ -238,22 +241,22 @@ class DriverContainer:
             node.core.note_bus_reopened()
 
     def _control_loop(self) -> None:
-        deadline = time.monotonic()
-        period = self.period
-        context = self.container.context
-        while not self._stop.is_set() and context.ok():
-            deadline += period
-            delay = deadline - time.monotonic()
-            if delay > 0.0:
-                if self._stop.wait(delay):
-                    return
-            elif delay < -period:
-                deadline = time.monotonic()  # overran by more than a cycle: do not catch up
-            self.step()
+        problem = make_realtime(self.realtime_priority)
+        if problem is not None:
+            self.container.get_logger().warning(f"control thread: {problem}")
+        scheduling = describe_scheduling()
+        for node in self.nodes:
+            node.scheduling = scheduling
+        run_periodic(self.period, self.step, self._stop, self.container.context.ok)
 
     def step(self) -> None:
         """One cycle of every hosted driver, with the frames received since the last one."""
         frames = self.link.drain()
+        undecodable = self.link.undecodable_total
+        if undecodable != self._undecodable:
+            for node in self.nodes:
+                node.core.note_malformed(undecodable - self._undecodable)
+            self._undecodable = undecodable
         own, broadcast, foreign = split_frames(frames, list(self._by_id))
         meter = self.meter
         for frame in foreign:
@@ -308,6 +311,9 @@ def main(args: list[str] | None = None) -> None:
         for node in drivers.nodes:
             executor.add_node(node)
         drivers.start()
+        # What is built so far lives as long as the process: keep it out of the cyclic
+        # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
+        gc.freeze()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -21,7 +21,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from mrr_protocol.bus_timing import frame_bits
+from mrr_protocol.bus_timing import frame_bits_many
 from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result, WireMode
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
 
@@ -236,32 +236,47 @@ class BusMeter:
     """Bus time of the frames seen on one bus, for the bus-load figure.
 
     One per bus: a standalone driver owns one; the drivers hosted by one container process share
-    one, so every frame's stuffed bit length is computed once, not once per driver. Thread-safe
-    (the control thread adds, the executor thread reads).
+    one. :meth:`add` only queues the frame; the exact stuffed bit lengths are computed when the
+    load is read (once a second, for /diagnostics), for all queued frames at once
+    (:func:`~mrr_protocol.bus_timing.frame_bits_many`): counted one by one they were the
+    largest cost of a driver's receive path. Thread-safe (the control thread adds, the
+    executor thread reads).
 
     Args:
         bitrate: nominal bit rate, bit/s.
+        max_pending: frames queued before they are counted without waiting for a read.
     """
 
-    def __init__(self, bitrate: float) -> None:
+    def __init__(self, bitrate: float, max_pending: int = 20_000) -> None:
         self.bitrate = bitrate
+        self.max_pending = max_pending
+        self._pending: list[tuple[float, int, bytes]] = []
         self._bits: deque[tuple[float, int]] = deque()
         self._sum = 0
         self._lock = threading.Lock()
 
     def add(self, now: float, arbitration_id: int, data: bytes) -> None:
         """Count one base-format frame seen (or sent) at ``now``, s; invalid frames are ignored."""
-        try:
-            bits = frame_bits(arbitration_id, bytes(data[:8]))
-        except ValueError:
+        if not 0 <= arbitration_id <= 0x7FF or len(data) > 8:
             return
         with self._lock:
-            self._bits.append((now, bits))
-            self._sum += bits
+            self._pending.append((now, arbitration_id, data))
+            if len(self._pending) >= self.max_pending:
+                self._count_pending()
+
+    def _count_pending(self) -> None:
+        pending, self._pending = self._pending, []
+        if not pending:
+            return
+        stamps, ids, payloads = zip(*pending, strict=True)
+        bits = frame_bits_many(ids, payloads).tolist()
+        self._bits.extend(zip(stamps, bits, strict=True))
+        self._sum += sum(bits)
 
     def load(self, now: float, window: float = 1.0) -> float:
         """Fraction of bus time used by the frames of the last ``window`` s."""
         with self._lock:
+            self._count_pending()
             while self._bits and self._bits[0][0] < now - window:
                 self._sum -= self._bits.popleft()[1]
             return self._sum / (self.bitrate * window)
@@ -343,6 +358,10 @@ class DriverCore:
     # ------------------------------------------------------------------ receive path
     def _count_bits(self, now: float, arbitration_id: int, data: bytes) -> None:
         self.bus_meter.add(now, arbitration_id, data)
+
+    def note_malformed(self, count: int) -> None:
+        """``count`` datagrams arrived that were no CAN frame at all (counted as malformed)."""
+        self.counters.malformed_frames += count
 
     def note_foreign_frames(self, count: int) -> None:
         """``count`` valid frames of other nodes were seen (a container counts them once).

@@ -10,8 +10,10 @@ reopen with back-off). One node per module, named after it, in namespace ``/mrr`
 
 from __future__ import annotations
 
+import gc
 import json
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -44,6 +46,12 @@ from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.modules import MODULE_RATING, MODULES, NOMINAL_FRICTION
 from mrr_joint_driver.passive import STRATEGIES
+from mrr_joint_driver.realtime import (
+    SWITCH_INTERVAL,
+    describe_scheduling,
+    make_realtime,
+    run_periodic,
+)
 from mrr_msgs.msg import ModuleCommand, ModuleState
 from mrr_msgs.srv import SetMode
 
@@ -62,6 +70,8 @@ DIAGNOSTICS_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+#: At most one log line per this many seconds for refused commands (each is counted).
+REFUSAL_LOG_PERIOD = 2.0
 
 
 def _descriptor(
@@ -98,6 +108,7 @@ class DriverSettings:
     module_type: str
     nominal_friction: FrictionParams
     bus_kwargs: dict[str, Any]
+    realtime_priority: int = 0
 
 
 def declare_driver_parameters(node: Node) -> DriverSettings:
@@ -218,6 +229,15 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
             int_range=(10, 1_000_000),
         ),
     ).value
+    realtime_priority = p(
+        "realtime_priority",
+        0,
+        _descriptor(
+            "SCHED_FIFO priority of the control thread, 1..99 (0: normal scheduling)",
+            read_only=True,
+            int_range=(0, 99),
+        ),
+    ).value
     friction_file = p(
         "friction_file",
         "",
@@ -256,7 +276,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
             bus_kwargs["port"] = int(port)
     if interface not in ("virtual", "udp_multicast"):
         bus_kwargs["bitrate"] = int(bitrate)
-    return DriverSettings(config, str(module_type), nominal, bus_kwargs)
+    return DriverSettings(config, str(module_type), nominal, bus_kwargs, int(realtime_priority))
 
 
 def _nominal_friction(module_type: str, friction_file: str) -> FrictionParams:
@@ -317,6 +337,7 @@ class JointDriverNode(Node):
         self.create_service(SetBool, "~/set_brake", self._on_set_brake, callback_group=services)
         self._waiting: dict[int, Future] = {}
         self._last_error_log = 0.0
+        self._last_refusal_log = -math.inf
         # The core is shared by the control thread and the executor's callbacks.
         self._lock = threading.Lock()
         # Wakes the executor when the control thread completes a request future.
@@ -326,6 +347,9 @@ class JointDriverNode(Node):
         # rclpy timer: the Python executor costs several hundred µs per wake-up and adds jitter.
         # Hosted by a container, the container's single control thread steps this node.
         self._stop = threading.Event()
+        self._undecodable = 0
+        #: the control thread's scheduling, for /diagnostics (set when the thread starts)
+        self.scheduling = "not started"
         self._control: threading.Thread | None = None
         if self.link is not None:
             self.link.start()
@@ -349,19 +373,22 @@ class JointDriverNode(Node):
             self.get_logger().error(f"CAN bus error: {message}; reopening with back-off")
 
     def _control_loop(self) -> None:
-        period = self.config.period
-        deadline = time.monotonic()
+        problem = make_realtime(self.settings.realtime_priority)
+        if problem is not None:
+            self.get_logger().warning(f"control thread: {problem}")
+        self.scheduling = describe_scheduling()
+        run_periodic(self.config.period, self._standalone_cycle, self._stop, self.context.ok)
+
+    def _standalone_cycle(self) -> None:
         link = self.link
         assert link is not None  # only started standalone
-        while not self._stop.is_set() and self.context.ok():
-            deadline += period
-            delay = deadline - time.monotonic()
-            if delay > 0.0:
-                if self._stop.wait(delay):
-                    return
-            elif delay < -period:
-                deadline = time.monotonic()  # overran by more than a cycle: do not catch up
-            self.step(link.drain())
+        frames = link.drain()
+        undecodable = link.undecodable_total
+        if undecodable != self._undecodable:
+            with self._lock:
+                self.core.note_malformed(undecodable - self._undecodable)
+            self._undecodable = undecodable
+        self.step(frames)
 
     def step(self, received: Iterable[Received]) -> None:
         """One control cycle: handle ``received`` (this module's frames), send, publish ~/state.
@@ -430,7 +457,12 @@ class JointDriverNode(Node):
         with self._lock:
             accepted, reason = self.core.command(msg.setpoint, msg.feedforward_torque)
         if not accepted:
-            self.get_logger().warn(reason, throttle_duration_sec=2.0)
+            # Throttled here: rclpy's own throttle looks up the caller's source file on every
+            # call, about 1 ms each, which at a refused 250 Hz command stream is a core's tenth.
+            now = time.monotonic()
+            if now - self._last_refusal_log >= REFUSAL_LOG_PERIOD:
+                self._last_refusal_log = now
+                self.get_logger().warn(reason)
 
     def _on_set_mode(
         self, request: SetMode.Request, response: SetMode.Response
@@ -491,6 +523,7 @@ class JointDriverNode(Node):
         status.name = f"mrr/{self.config.module}: joint driver"
         status.hardware_id = f"can node {self.config.node_id}"
         status.message = summary
+        values["scheduling"] = self.scheduling
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
@@ -509,10 +542,14 @@ class JointDriverNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point ``joint_driver``."""
+    sys.setswitchinterval(SWITCH_INTERVAL)
     rclpy.init(args=args)
     node = None
     try:
         node = JointDriverNode()
+        # What is built so far lives as long as the process: keep it out of the cyclic
+        # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

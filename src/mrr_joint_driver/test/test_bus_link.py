@@ -1,4 +1,4 @@
-"""The receive thread survives python-can errors and reopens the bus with back-off."""
+"""The polled receive path survives python-can errors and reopens the bus with back-off."""
 
 from __future__ import annotations
 
@@ -22,6 +22,18 @@ def _wait(predicate, timeout=3.0):
             return True
         time.sleep(0.005)
     return False
+
+
+def _drain_until(link, predicate, timeout=3.0):
+    """Drain like the control cycle does until ``predicate(frames)``; returns those frames."""
+    frames = []
+
+    def poll():
+        frames.extend(link.drain())
+        return predicate(frames)
+
+    assert _wait(poll, timeout)
+    return frames
 
 
 class FlakyBus(VirtualBus):
@@ -60,14 +72,17 @@ def test_open_failures_are_reported_and_retried(channel):
     )
     link.start()
     try:
-        assert reopened.wait(2.0)
+        assert not link.is_open
+        _drain_until(link, lambda _: reopened.is_set())
         assert attempts["n"] == 3
         assert len(errors) == 2 and "no such device" in errors[0]
         peer = can.Bus(interface="virtual", channel=channel)
+        sent = time.monotonic()
         peer.send(can.Message(arbitration_id=0x181, data=bytes(8), is_extended_id=False))
-        assert _wait(lambda: bool(link._queue))
-        frames = link.drain()
+        frames = _drain_until(link, bool)
         assert frames[0].arbitration_id == 0x181
+        # the stamp is the arrival time on the monotonic clock, not the time of the drain
+        assert sent - 0.05 <= frames[0].timestamp <= time.monotonic()
         peer.shutdown()
     finally:
         link.close()
@@ -86,11 +101,11 @@ def test_receive_error_reopens_and_keeps_receiving(channel):
     link.start()
     peer = can.Bus(interface="virtual", channel=channel)
     try:
-        assert reopened.wait(2.0)
+        assert link.drain() == [] and not link.is_open
         assert "simulated controller error" in errors[0]
-        assert _wait(lambda: link.is_open)
+        _drain_until(link, lambda _: reopened.is_set() and link.is_open)
         peer.send(can.Message(arbitration_id=0x283, data=bytes(8), is_extended_id=False))
-        assert _wait(lambda: any(f.arbitration_id == 0x283 for f in list(link._queue)))
+        _drain_until(link, lambda frames: any(f.arbitration_id == 0x283 for f in frames))
         assert link.send(0x203, bytes(8))
         assert peer.recv(timeout=1.0).arbitration_id == 0x203
     finally:
@@ -110,9 +125,11 @@ def test_bus_off_error_frame_triggers_reopen(channel):
     peer = can.Bus(interface="virtual", channel=channel)
     try:
         peer.send(can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, data=bytes(8)))
-        assert reopened.wait(2.0)
+        frames = _drain_until(link, bool)
+        assert any(f.is_error_frame for f in frames)
         assert any("bus-off" in e for e in errors)
-        assert any(f.is_error_frame for f in link.drain())
+        assert not link.is_open
+        _drain_until(link, lambda _: reopened.is_set())
     finally:
         peer.shutdown()
         link.close()
@@ -127,7 +144,7 @@ def test_send_while_down_returns_false(channel):
     link = BusLink({"channel": channel}, errors.append, bus_factory=factory, backoff=Backoff(1.0))
     link.start()
     try:
-        assert not link.is_open
+        assert not link.is_open and link.drain() == []
         assert link.send(0x201, bytes(8)) is False
     finally:
         link.close()

@@ -9,6 +9,9 @@ bits the transmitter inserts one complementary bit.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
+
+import numpy as np
 
 #: Bits that are never stuffed: CRC delimiter, ACK slot, ACK delimiter, EOF (7).
 _UNSTUFFED_TAIL_BITS = 10
@@ -83,6 +86,53 @@ def stuff_bits(bits: str) -> int:
     return stuff
 
 
+# The stuffing rule as a state machine: the state is the value of the last bit on the wire and
+# the length of the run it ends (1..4; a fifth equal bit is followed by a stuff bit, which
+# starts a run of one of the other value), numbered value * 4 + length - 1; _START is the
+# state before the first bit. _STUFF_STEP[state * 256 + byte] = (next state, stuff bits) for
+# the eight bits of ``byte``, MSB first, so a frame is counted a byte at a time.
+_START = 8
+
+
+def _stuff_bit_step(state: int, bit: int) -> tuple[int, int]:
+    if state == _START or bit != state // 4:
+        return bit * 4, 0
+    length = state % 4 + 2
+    if length == 5:
+        return (1 - bit) * 4, 1  # the stuff bit, of the other value, starts the next run
+    return bit * 4 + length - 1, 0
+
+
+def _stuff_byte_step(state: int, byte: int) -> tuple[int, int]:
+    stuff = 0
+    for shift in range(7, -1, -1):
+        state, inserted = _stuff_bit_step(state, (byte >> shift) & 1)
+        stuff += inserted
+    return state, stuff
+
+
+_STUFF_STEP = tuple(
+    _stuff_byte_step(state, byte) for state in range(_START + 1) for byte in range(256)
+)
+
+
+def stuff_count(value: int, width: int) -> int:
+    """Stuff bits inserted into the ``width``-bit value ``value`` sent MSB first.
+
+    The same count as :func:`stuff_bits` of its binary text, a byte at a time.
+    """
+    state, stuff = _START, 0
+    head = width % 8
+    for shift in range(width - 1, width - head - 1, -1):
+        state, inserted = _stuff_bit_step(state, (value >> shift) & 1)
+        stuff += inserted
+    table = _STUFF_STEP
+    for shift in range(width - head - 8, -1, -8):
+        state, inserted = table[state * 256 + ((value >> shift) & 0xFF)]
+        stuff += inserted
+    return stuff
+
+
 def frame_bits(arbitration_id: int, data: bytes) -> int:
     """Exact length of one base-format data frame as transmitted, including stuff bits and IFS.
 
@@ -102,8 +152,7 @@ def frame_bits(arbitration_id: int, data: bytes) -> int:
     width = 19 + 8 * n
     value = (arbitration_id << 7 | n) << (8 * n) | int.from_bytes(data, "big")
     stuffed = value << 15 | crc15(value, width)
-    text = format(stuffed, f"0{width + 15}b")
-    return width + 15 + stuff_bits(text) + _UNSTUFFED_TAIL_BITS + INTERFRAME_BITS
+    return width + 15 + stuff_count(stuffed, width + 15) + _UNSTUFFED_TAIL_BITS + INTERFRAME_BITS
 
 
 def bus_load(bits: int, interval: float, bitrate: float = 1_000_000.0) -> float:
@@ -111,3 +160,82 @@ def bus_load(bits: int, interval: float, bitrate: float = 1_000_000.0) -> float:
     if interval <= 0.0:
         raise ValueError(f"interval {interval} s must be positive")
     return bits / (bitrate * interval)
+
+
+def frame_bits_many(arbitration_ids: Sequence[int], payloads: Sequence[bytes]) -> np.ndarray:
+    """:func:`frame_bits` of many frames at once (the same exact counts), vectorised.
+
+    A driver sees every frame of its bus, thousands per second; counting them one by one in
+    Python cost more than the rest of its receive path. Frames of equal length are counted
+    together: their bits form the rows of a matrix, and the byte-wise CRC-15 and the byte-wise
+    stuffing state machine (the tables of :func:`crc15` and :func:`stuff_count`) advance one
+    byte column at a time over all rows.
+
+    Raises:
+        ValueError: an id that is not 11-bit or a payload longer than 8 bytes.
+    """
+    count = len(arbitration_ids)
+    if len(payloads) != count:
+        raise ValueError(f"{count} ids but {len(payloads)} payloads")
+    out = np.zeros(count, dtype=np.int64)
+    if count == 0:
+        return out
+    ids = np.asarray(arbitration_ids, dtype=np.int64)
+    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=count)
+    if ids.min() < 0 or ids.max() > 0x7FF:
+        raise ValueError("arbitration ids must be 11-bit ids")
+    if lengths.max() > 8:
+        raise ValueError("classic CAN carries at most 8 data bytes")
+    for n in np.unique(lengths).tolist():
+        rows = np.flatnonzero(lengths == n)
+        # SOF(0) | id(11) | RTR IDE r0 (0) | DLC(4): 19 bits, MSB first; SOF is bit 18 (= 0)
+        header = (ids[rows] << 7) | n
+        bits = ((header[:, None] >> np.arange(18, -1, -1)) & 1).astype(np.uint8)
+        if n:
+            data = np.frombuffer(b"".join(payloads[i] for i in rows), dtype=np.uint8)
+            bits = np.concatenate([bits, np.unpackbits(data.reshape(len(rows), n), axis=1)], 1)
+        crc = _crc15_rows(bits)
+        crc_bits = ((crc[:, None] >> np.arange(14, -1, -1)) & 1).astype(np.uint8)
+        stuffable = np.concatenate([bits, crc_bits], axis=1)  # 34 + 8n bits
+        out[rows] = (
+            stuffable.shape[1]
+            + _stuff_count_rows(stuffable)
+            + _UNSTUFFED_TAIL_BITS
+            + INTERFRAME_BITS
+        )
+    return out
+
+
+_CRC15_TABLE_NP = np.array(_CRC15_TABLE, dtype=np.int64)
+_STUFF_NEXT_NP = np.array([step[0] for step in _STUFF_STEP], dtype=np.int64)
+_STUFF_COUNT_NP = np.array([step[1] for step in _STUFF_STEP], dtype=np.int64)
+_BIT_STEP = [_stuff_bit_step(state, bit) for state in range(_START + 1) for bit in (0, 1)]
+_BIT_NEXT_NP = np.array([step[0] for step in _BIT_STEP], dtype=np.int64)
+_BIT_COUNT_NP = np.array([step[1] for step in _BIT_STEP], dtype=np.int64)
+
+
+def _crc15_rows(bits: np.ndarray) -> np.ndarray:
+    """CRC-15/CAN of each row of a 0/1 matrix (MSB first): leading bits, then whole bytes."""
+    head = bits.shape[1] % 8
+    crc = np.zeros(bits.shape[0], dtype=np.int64)
+    for column in bits[:, :head].T.astype(np.int64):
+        crc = ((crc << 1) & 0x7FFF) ^ ((column ^ (crc >> 14)) * _CRC15_POLY)
+    for byte in np.packbits(bits[:, head:], axis=1).T.astype(np.int64):
+        crc = ((crc << 8) & 0x7FFF) ^ _CRC15_TABLE_NP[((crc >> 7) ^ byte) & 0xFF]
+    return crc
+
+
+def _stuff_count_rows(bits: np.ndarray) -> np.ndarray:
+    """Stuff bits of each row of a 0/1 matrix: :func:`stuff_count` on every row at once."""
+    head = bits.shape[1] % 8
+    state = np.full(bits.shape[0], _START, dtype=np.int64)
+    stuff = np.zeros(bits.shape[0], dtype=np.int64)
+    for column in bits[:, :head].T.astype(np.int64):
+        index = state * 2 + column
+        stuff += _BIT_COUNT_NP[index]
+        state = _BIT_NEXT_NP[index]
+    for byte in np.packbits(bits[:, head:], axis=1).T.astype(np.int64):
+        index = state * 256 + byte
+        stuff += _STUFF_COUNT_NP[index]
+        state = _STUFF_NEXT_NP[index]
+    return stuff

@@ -157,8 +157,48 @@ def dbc_text() -> str:
     return resources.files("mrr_protocol").joinpath(DBC_RESOURCE).read_text(encoding="utf-8")
 
 
+@cache
 def _message(frame: Frame) -> Message:
     return database().get_message_by_name(frame.value)
+
+
+@dataclass(frozen=True)
+class _EncodePlan:
+    """What :func:`encode` checks for one frame kind, prepared once from the DBC.
+
+    ``ranges`` is None for frames that cantools must check itself (multiplexed frames, value
+    tables); otherwise (name, lowest, highest) per signal, with cantools' own tolerance of a
+    millionth of the scale, checked here so that cantools can encode with ``strict=False``:
+    its strict check costs more than the encoding (the emulated firmware sends thousands of
+    frames a second).
+    """
+
+    known: frozenset[str]
+    ranges: tuple[tuple[str, float, float], ...] | None
+
+
+@cache
+def _encode_plan(frame: Frame) -> _EncodePlan:
+    message = _message(frame)
+    known = frozenset(signal.name for signal in message.signals)
+    simple = not message.is_multiplexed() and not any(
+        signal.conversion.choices for signal in message.signals
+    )
+    ranges = None
+    if simple:
+        ranges = tuple(
+            (
+                signal.name,
+                -math.inf
+                if signal.minimum is None
+                else signal.minimum - abs(signal.conversion.scale) * 1e-6,
+                math.inf
+                if signal.maximum is None
+                else signal.maximum + abs(signal.conversion.scale) * 1e-6,
+            )
+            for signal in message.signals
+        )
+    return _EncodePlan(known, ranges)
 
 
 @cache
@@ -257,12 +297,30 @@ def encode(frame: Frame, node_id: int, **signals: Any) -> tuple[int, bytes]:
     for name, value in values.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise EncodeFailed(frame.value, f"signal {name!r} is {value}")
-    known = {signal.name for signal in message.signals}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise EncodeFailed(frame.value, f"unknown signal(s) {unknown}; the DBC has {sorted(known)}")
+    plan = _encode_plan(frame)
+    if not plan.known.issuperset(values):
+        unknown = sorted(set(values) - plan.known)
+        raise EncodeFailed(
+            frame.value, f"unknown signal(s) {unknown}; the DBC has {sorted(plan.known)}"
+        )
+    if plan.ranges is not None:
+        missing = sorted(plan.known - set(values))
+        if missing:
+            raise EncodeFailed(frame.value, f"missing signal(s) {missing}")
+        for name, lowest, highest in plan.ranges:
+            value = values[name]
+            try:
+                inside = lowest <= value <= highest
+            except TypeError:
+                raise EncodeFailed(
+                    frame.value, f"signal {name!r} = {value!r} is no number"
+                ) from None
+            if not inside:
+                raise EncodeFailed(
+                    frame.value, f"signal {name!r} = {value} is outside the DBC range"
+                )
     try:
-        data = message.encode(values, scaling=True, padding=False, strict=True)
+        data = message.encode(values, scaling=True, padding=False, strict=plan.ranges is None)
     except (cantools.database.EncodeError, KeyError, ValueError, TypeError) as exc:
         raise EncodeFailed(frame.value, str(exc)) from exc
     return message.frame_id + node_id, bytes(data)
@@ -294,6 +352,7 @@ def decode(arbitration_id: int, data: bytes, is_extended_id: bool = False) -> De
     return Decoded(frame=frame, node_id=node_id, signals=signals)
 
 
+@cache
 def signal_range(frame: Frame, name: str) -> tuple[float, float]:
     """(minimum, maximum) physical value of a signal as the DBC declares it."""
     signal = _message(frame).get_signal_by_name(name)

@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import random
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mrr_protocol.bus_timing import bus_load, crc15, frame_bits, worst_case_frame_bits
+from mrr_protocol.bus_timing import (
+    bus_load,
+    crc15,
+    frame_bits,
+    frame_bits_many,
+    stuff_bits,
+    stuff_count,
+    worst_case_frame_bits,
+)
 
 
 def test_all_zero_frame_by_hand():
@@ -69,3 +79,25 @@ def test_fast_frame_bits_equal_the_bitwise_reference(arbitration_id, data):
 def test_crc15_of_a_known_message():
     # CRC-15/CAN check value: the CRC of ASCII "123456789" is 0x059E
     assert crc15(int.from_bytes(b"123456789", "big"), 72) == 0x059E
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.integers(min_value=0, max_value=(1 << 120) - 1), st.integers(min_value=1, max_value=120))
+def test_stuff_count_equals_the_run_based_count(value, width):
+    value &= (1 << width) - 1
+    assert stuff_count(value, width) == stuff_bits(format(value, f"0{width}b"))
+
+
+def test_many_frames_at_once_equal_one_by_one():
+    rng = random.Random(11)
+    ids = [rng.randrange(0x800) for _ in range(3000)] + [0, 0x7FF, 0x555]
+    payloads = [bytes(rng.randrange(256) for _ in range(rng.randrange(9))) for _ in range(3000)]
+    payloads += [b"", b"\xff" * 8, b"\x00" * 8]
+    assert frame_bits_many(ids, payloads).tolist() == [
+        frame_bits(i, p) for i, p in zip(ids, payloads, strict=True)
+    ]
+    assert frame_bits_many([], []).tolist() == []
+    with pytest.raises(ValueError):
+        frame_bits_many([0x800], [b""])
+    with pytest.raises(ValueError):
+        frame_bits_many([1], [bytes(9)])

@@ -17,6 +17,7 @@ hop limit is forced to 0 so no frame leaves the host).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -29,6 +30,8 @@ from typing import Any
 import can
 import numpy as np
 from mrr_joint_driver.modules import MODULES
+from mrr_joint_driver.realtime import SWITCH_INTERVAL, make_realtime
+from mrr_protocol.can_io import FrameReader, RawFrame
 
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
@@ -113,6 +116,7 @@ class ModuleSimulator:
         self.ticks = 0
         self.send_errors = 0
         self.rx_frames = 0
+        self.undecodable = 0
 
     def _flush(self, module: EmulatedModule) -> None:
         for arbitration_id, data in module.firmware.drain():
@@ -126,7 +130,7 @@ class ModuleSimulator:
                 if self.send_errors in (1, 10, 100) or self.send_errors % 1000 == 0:
                     print(f"module_sim: send failed ({self.send_errors}x): {exc}", file=sys.stderr)
 
-    def _dispatch(self, message: can.Message, now: float) -> None:
+    def _dispatch(self, message: RawFrame, now: float) -> None:
         self.rx_frames += 1
         if message.is_error_frame or message.is_extended_id:
             return
@@ -146,27 +150,39 @@ class ModuleSimulator:
         self.ticks += 1
 
     def run(self, duration: float = math.inf) -> None:
-        """Serve until stopped (signal) or ``duration`` s have passed."""
+        """Serve until stopped (signal) or ``duration`` s have passed.
+
+        Each firmware tick first reads every frame queued since the last one (the firmware's
+        command interpreter runs at its tick rate, as on the DSP), then steps every module.
+        Sleeping between ticks rather than waking for each frame keeps the cost per frame
+        low: on udp_multicast this process receives every frame of the bus, its own included.
+        """
+        reader = FrameReader(self.bus)
         start = time.monotonic()
         next_tick = start
-        while self.running and time.monotonic() - start < duration:
-            now = time.monotonic()
-            wait = next_tick - now
-            if wait > 0.0:
+        try:
+            while self.running and time.monotonic() - start < duration:
+                now = time.monotonic()
+                wait = next_tick - now
+                if wait > 0.0:
+                    time.sleep(wait)
+                    continue
                 try:
-                    message = self.bus.recv(timeout=wait)
+                    frames = reader.read()
                 except (can.CanError, OSError, ValueError) as exc:
                     print(f"module_sim: receive failed: {exc}", file=sys.stderr)
-                    time.sleep(min(wait, 0.01))
-                    continue
-                if message is not None:
-                    self._dispatch(message, time.monotonic())
-                continue
-            self.tick(now)
-            next_tick += self.period
-            if now - next_tick > 20 * self.period:  # far behind (machine busy): resynchronise
-                self.overruns += 1
-                next_tick = now + self.period
+                    frames = []
+                received = time.monotonic()
+                for frame in frames:
+                    self._dispatch(frame, received)
+                self.tick(now)
+                next_tick += self.period
+                if now - next_tick > 20 * self.period:  # far behind (machine busy): resync
+                    self.overruns += 1
+                    next_tick = now + self.period
+        finally:
+            self.undecodable += reader.undecodable
+            reader.close()
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -206,6 +222,14 @@ def _build_parser() -> argparse.ArgumentParser:
         default=0,
         help="niceness increment; negative (root) favours the emulator, which stands in for "
         "real-time firmware, on a loaded machine",
+    )
+    parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        metavar="1..99",
+        help="SCHED_FIFO priority of the serve loop (0: normal scheduling); the firmware it "
+        "stands in for is real-time, so give it one above the drivers'",
     )
     parser.add_argument("--duration", type=float, default=math.inf, help="stop after s")
     return parser
@@ -255,6 +279,10 @@ def main(argv: list[str] | None = None) -> int:
             os.nice(args.nice)
         except OSError as exc:
             print(f"module_sim: cannot change niceness by {args.nice}: {exc}", file=sys.stderr)
+    problem = make_realtime(args.realtime_priority)
+    if problem is not None:
+        print(f"module_sim: {problem}", file=sys.stderr)
+    sys.setswitchinterval(SWITCH_INTERVAL)
     try:
         bus = can.Bus(**bus_kwargs)
     except (can.CanError, OSError, ValueError) as exc:
@@ -262,6 +290,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         simulator = ModuleSimulator(bus, modules, args.rate)
+        # What is built so far lives as long as the process: keep it out of the cyclic
+        # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
+        gc.freeze()
     except ValueError as exc:
         print(f"module_sim: {exc}", file=sys.stderr)
         bus.shutdown()

@@ -1,0 +1,83 @@
+"""Real-time scheduling of a control thread (Linux SCHED_FIFO), where the host allows it.
+
+Every control loop here (a driver's cycle, the emulated firmware's tick) sleeps until an
+absolute deadline and then has a few hundred microseconds of work. Under the default scheduler
+a woken thread waits behind whatever else is running, and with a dozen busy processes on two
+cores that wait exceeded half a period for several per cent of cycles. A SCHED_FIFO thread
+runs as soon as its deadline passes. This is how ros2_control's controller manager and most
+robot drivers run their loops (``thread_priority``); like them, a host that refuses (no root,
+no ``CAP_SYS_NICE``, no rtprio limit) gets a clear message and the loop runs unprivileged.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+#: Python threads share one interpreter lock; a control thread that wakes while another thread
+#: of the process runs Python code waits for it to hand the lock over, by default after up to
+#: 5 ms, longer than a 4 ms period (measured: a six-driver container fell from 250 to ~140 Hz).
+#: Processes with a control loop ask for a hand-over every 0.5 ms.
+SWITCH_INTERVAL = 0.0005
+
+
+def make_realtime(priority: int) -> str | None:
+    """Move the calling thread to SCHED_FIFO at ``priority``; 0 leaves it as it is.
+
+    Returns:
+        None when done (or nothing asked), else why not, for the caller to report.
+    """
+    if priority == 0:
+        return None
+    if not 1 <= priority <= 99:
+        return f"real-time priority {priority} is outside 1..99"
+    if not hasattr(os, "sched_setscheduler"):
+        return "this platform has no SCHED_FIFO"
+    try:
+        # pid 0: the calling thread (Linux schedules threads, not processes)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        return (
+            f"cannot run at SCHED_FIFO {priority} ({exc.strerror}); running unprivileged. "
+            "Allow it with root, CAP_SYS_NICE or an rtprio limit (limits.conf)"
+        )
+    sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+    return None
+
+
+def describe_scheduling() -> str:
+    """The calling thread's policy and priority, e.g. ``SCHED_FIFO 50`` or ``SCHED_OTHER``."""
+    if not hasattr(os, "sched_getscheduler"):
+        return "unknown"
+    policy = os.sched_getscheduler(0)
+    names = {os.SCHED_FIFO: "SCHED_FIFO", os.SCHED_RR: "SCHED_RR", os.SCHED_OTHER: "SCHED_OTHER"}
+    name = names.get(policy, str(policy))
+    if policy in (os.SCHED_FIFO, os.SCHED_RR):
+        return f"{name} {os.sched_getparam(0).sched_priority}"
+    return name
+
+
+def run_periodic(
+    period: float,
+    step: Callable[[], None],
+    stop: threading.Event,
+    keep_going: Callable[[], bool] = lambda: True,
+) -> None:
+    """Call ``step`` every ``period`` s on absolute deadlines until ``stop`` is set.
+
+    A cycle that starts more than one period late is not caught up: the schedule restarts from
+    now (a burst of back-to-back cycles would only send stale commands faster).
+    """
+    deadline = time.monotonic()
+    while not stop.is_set() and keep_going():
+        deadline += period
+        delay = deadline - time.monotonic()
+        if delay > 0.0:
+            if stop.wait(delay):
+                return
+        elif delay < -period:
+            deadline = time.monotonic()
+        step()
