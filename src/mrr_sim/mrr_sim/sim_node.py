@@ -19,6 +19,7 @@ Run it with ``./mrr run mrr_sim sim`` (``ros2 run mrr_sim sim``) instead of ``mo
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import sys
@@ -517,6 +518,9 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = SimNode()
+        # What is built so far (PyBullet world, description, firmware models) lives as long
+        # as the process: keep it out of the cyclic collector's full passes.
+        gc.freeze()
         node.start()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
