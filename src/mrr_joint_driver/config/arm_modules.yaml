@@ -15,6 +15,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
+    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
@@ -37,6 +38,7 @@
     position_min: -2.094395102
     position_max: 2.094395102
     control_rate: 250.0
+    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
@@ -59,6 +61,7 @@
     position_min: -2.094395102
     position_max: 2.094395102
     control_rate: 250.0
+    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
@@ -81,6 +84,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
+    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
@@ -103,6 +107,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
+    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
@@ -125,6 +130,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
+    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
     module_timeout: 0.0          # 0: 1.5 control periods
     module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
