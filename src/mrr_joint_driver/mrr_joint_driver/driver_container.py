@@ -1,4 +1,4 @@
-"""Several joint-driver nodes in one process: one CAN bus, one receive thread, one control thread.
+"""Several joint-driver nodes in one process: one CAN bus, read by one control thread.
 
 Composition for small hosts. Every hosted module is still its own rclpy node ``/mrr/<module>``
 (a :class:`~mrr_joint_driver.joint_driver_node.JointDriverNode`) with exactly the topics,

@@ -1,8 +1,8 @@
 """ROS 2 node of one joint module: CAN <-> ~/state, ~/command, services, /diagnostics.
 
 Thin wiring around :class:`~mrr_joint_driver.driver_core.DriverCore` (mode machine, watchdog,
-clamping, counters) and :class:`~mrr_joint_driver.bus_link.BusLink` (python-can receive thread,
-reopen with back-off). One node per module, named after it, in namespace ``/mrr``::
+clamping, counters) and :class:`~mrr_joint_driver.bus_link.BusLink` (python-can bus read once
+per cycle, reopened with back-off). One node per module, named after it, in namespace ``/mrr``::
 
     ros2 run mrr_joint_driver joint_driver --ros-args -r __ns:=/mrr -r __node:=shoulder
         --params-file config/arm_modules.yaml  (one line)
@@ -298,8 +298,8 @@ class JointDriverNode(Node):
 
     Standalone (``send`` not given) the node owns its python-can bus (:class:`BusLink`) and its
     control thread. Hosted by a container (``send`` given) it owns neither: the container's
-    receive thread dispatches this module's frames to :meth:`step`, called from the container's
-    control thread at every deadline, and frames go out through ``send``.
+    control thread reads the bus at every deadline and passes this module's frames to
+    :meth:`step`, and frames go out through ``send``.
 
     Args:
         node_name: default node name (overridden by ``-r __node:=...``).
@@ -368,7 +368,7 @@ class JointDriverNode(Node):
         """A python-can error on this driver's bus (from any thread); the bus is reopened."""
         self.core.note_bus_error(message)
         now = time.monotonic()
-        if now - self._last_error_log > 1.0:  # the receive thread may report at a high rate
+        if now - self._last_error_log > 1.0:  # a failing bus may report every cycle
             self._last_error_log = now
             self.get_logger().error(f"CAN bus error: {message}; reopening with back-off")
 
