@@ -725,6 +725,18 @@ class DriverCore:
         cfg = self.config
         if self._unanswered >= cfg.module_timeout_cycles and not self._module_alive(now):
             age = now - (view.last_state or now)
+            if self.mode is HostMode.OFF and not self.bus_error:
+                # Motor off and brake on: nothing to stop and nothing for an operator to
+                # acknowledge. Report the loss and reconnect when frames return; a latched
+                # FAULT here needed a clear_fault whenever both processes started on a busy
+                # host, for a module that never moved.
+                self.connected = False
+                self.counters.module_lost += 1
+                self.fault_message = (
+                    f"module not answering: no state from node {cfg.node_id} for "
+                    f"{age * 1e3:.1f} ms (OFF, so no fault: reconnects when frames return)"
+                )
+                return
             self.host_fault = FaultCode.BUS_ERROR if self.bus_error else FaultCode.MODULE_LOST
             self.counters.module_lost += 1
             cause = f"; bus error: {self.bus_error}" if self.bus_error else ""

@@ -474,3 +474,23 @@ def test_module_rating_below_driver_rating_is_reported():
         assert "module rating 30 N·m is below" in bench.core.config_status
     finally:
         bench.close()
+
+
+def test_module_lost_while_off_reconnects_without_a_fault(bench):
+    bench.run(0.1)
+    assert bench.core.mode is HostMode.OFF and bench.core.connected
+    bench.module_running = False
+    bench.run(0.1)
+    state = bench.core.state()
+    assert state.status & STATUS_MODULE_LOST
+    assert state.mode == HostMode.OFF and state.fault_code == 0
+    assert "not answering" in state.fault_message
+    assert bench.core.counters.module_lost == 1
+    assert bench.core.set_mode(HostMode.POSITION)[0] is False  # refused while silent
+    level, _, _ = bench.core.diagnostics(bench.t)
+    assert level >= 1
+    bench.module_running = True
+    bench.run(0.1)
+    state = bench.core.state()
+    assert not state.status & STATUS_MODULE_LOST and state.fault_message == ""
+    assert bench.core.set_mode(HostMode.POSITION)[0]  # no clear_fault needed
