@@ -3,6 +3,7 @@
 Run inside the built environment::
 
     ./mrr exec -- python src/mrr_bringup/benchmarks/bench_graph.py --duration 30
+    ./mrr exec -- python src/mrr_bringup/benchmarks/bench_graph.py --only sim,joint_drivers,wrist
 
 Brings up ``config/graph.yaml`` as ``./mrr demo`` does for one run (the sim on the default door,
 the joint drivers, the wrist node, the supervisor and, unless ``--no-recorder``, the recorder),
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import tempfile
 import threading
@@ -94,6 +96,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=float, default=15.0, help="before measuring, s")
     parser.add_argument("--config", type=Path, default=None, help="graph YAML")
     parser.add_argument("--no-recorder", action="store_true", help="leave the recorder out")
+    parser.add_argument(
+        "--only",
+        default="",
+        metavar="NAMES",
+        help="comma-separated process names to bring up, e.g. sim,joint_drivers,wrist (the "
+        "driver graph of the sim's real-time-factor target); default: all",
+    )
     args = parser.parse_args(argv)
     os.environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID", "42")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -105,6 +114,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         if args.no_recorder:
             specs = [s for s in specs if s.executable != "recorder"]
+        if args.only:
+            wanted = {name.strip() for name in args.only.split(",") if name.strip()}
+            unknown = wanted - {s.name for s in specs}
+            if unknown:
+                print(json.dumps({"error": f"no process {sorted(unknown)} in {graph_file}"}))
+                return 2
+            specs = [s for s in specs if s.name in wanted]
         log = (Path(tmp) / "graph.log").open("w")
         graph = Graph(specs, log_dir=Path(tmp) / "logs", out=log)
         monitor = DiagnosticsLog()
@@ -143,6 +159,10 @@ def main(argv: list[str] | None = None) -> int:
             "rtf_samples": rtf,
             "rtf_min": min(rtf) if rtf else None,
             "rtf_mean": round(sum(rtf) / len(rtf), 3) if rtf else None,
+            "rtf_median": statistics.median(rtf) if rtf else None,
+            # samples within 1 % of real time; the others are seconds the host stalled in
+            # (the pacer does not catch up more than 0.1 s, see mrr_sim.pybullet_sim.Pacer)
+            "rtf_within_1pct": sum(abs(x - 1.0) <= 0.01 for x in rtf) / len(rtf) if rtf else None,
         }
         drivers = {}
         for name in names:
