@@ -65,19 +65,21 @@ def run_periodic(
     step: Callable[[], None],
     stop: threading.Event,
     keep_going: Callable[[], bool] = lambda: True,
+    clock: Callable[[], float] = time.monotonic,
 ) -> None:
     """Call ``step`` every ``period`` s on absolute deadlines until ``stop`` is set.
 
     A cycle that starts more than one period late is not caught up: the schedule restarts from
-    now (a burst of back-to-back cycles would only send stale commands faster).
+    now (a burst of back-to-back cycles would only send stale commands faster). ``clock`` is
+    the clock of the deadlines (``stop.wait`` sleeps on it; tests pass a fake pair).
     """
-    deadline = time.monotonic()
+    deadline = clock()
     while not stop.is_set() and keep_going():
         deadline += period
-        delay = deadline - time.monotonic()
+        delay = deadline - clock()
         if delay > 0.0:
             if stop.wait(delay):
                 return
         elif delay < -period:
-            deadline = time.monotonic()
+            deadline = clock()
         step()

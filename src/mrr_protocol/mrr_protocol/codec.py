@@ -167,22 +167,27 @@ class _EncodePlan:
     """What :func:`encode` checks for one frame kind, prepared once from the DBC.
 
     ``ranges`` is None for frames that cantools must check itself (multiplexed frames, value
-    tables); otherwise (name, lowest, highest) per signal, with cantools' own tolerance of a
-    millionth of the scale, checked here so that cantools can encode with ``strict=False``:
-    its strict check costs more than the encoding (the emulated firmware sends thousands of
-    frames a second).
+    tables on scaled signals); otherwise (name, lowest, highest, value-table numbers) per
+    signal, with cantools' own tolerance of a millionth of the scale, checked here so that
+    cantools can encode with ``strict=False``: its strict check costs more than the encoding
+    (the emulated firmware sends thousands of frames a second). As in cantools, a number of
+    the signal's value table passes whatever its range.
     """
 
     known: frozenset[str]
-    ranges: tuple[tuple[str, float, float], ...] | None
+    ranges: tuple[tuple[str, float, float, frozenset[int]], ...] | None
 
 
 @cache
 def _encode_plan(frame: Frame) -> _EncodePlan:
     message = _message(frame)
     known = frozenset(signal.name for signal in message.signals)
-    simple = not message.is_multiplexed() and not any(
-        signal.conversion.choices for signal in message.signals
+
+    def identity(signal: Any) -> bool:
+        return signal.conversion.scale == 1 and signal.conversion.offset == 0
+
+    simple = not message.is_multiplexed() and all(
+        identity(signal) or not signal.conversion.choices for signal in message.signals
     )
     ranges = None
     if simple:
@@ -195,6 +200,7 @@ def _encode_plan(frame: Frame) -> _EncodePlan:
                 math.inf
                 if signal.maximum is None
                 else signal.maximum + abs(signal.conversion.scale) * 1e-6,
+                frozenset(int(k) for k in (signal.conversion.choices or {})),
             )
             for signal in message.signals
         )
@@ -303,14 +309,18 @@ def encode(frame: Frame, node_id: int, **signals: Any) -> tuple[int, bytes]:
         raise EncodeFailed(
             frame.value, f"unknown signal(s) {unknown}; the DBC has {sorted(plan.known)}"
         )
+    strict = plan.ranges is None
     if plan.ranges is not None:
         missing = sorted(plan.known - set(values))
         if missing:
             raise EncodeFailed(frame.value, f"missing signal(s) {missing}")
-        for name, lowest, highest in plan.ranges:
+        for name, lowest, highest, table in plan.ranges:
             value = values[name]
+            if isinstance(value, str) and table:
+                strict = True  # a value-table name: cantools resolves and checks it
+                continue
             try:
-                inside = lowest <= value <= highest
+                inside = lowest <= value <= highest or value in table
             except TypeError:
                 raise EncodeFailed(
                     frame.value, f"signal {name!r} = {value!r} is no number"
@@ -320,7 +330,7 @@ def encode(frame: Frame, node_id: int, **signals: Any) -> tuple[int, bytes]:
                     frame.value, f"signal {name!r} = {value} is outside the DBC range"
                 )
     try:
-        data = message.encode(values, scaling=True, padding=False, strict=plan.ranges is None)
+        data = message.encode(values, scaling=True, padding=False, strict=strict)
     except (cantools.database.EncodeError, KeyError, ValueError, TypeError) as exc:
         raise EncodeFailed(frame.value, str(exc)) from exc
     return message.frame_id + node_id, bytes(data)
