@@ -4,8 +4,9 @@
   ros__parameters:
     assembly: thesis_arm
     real_time_factor: 1.0        # paced to the wall clock; the other nodes use /clock
-    pacing_max_lag: 0.05         # s: after a stall, slip sim time rather than burst ahead of the
-                                 # drivers (the firmware watchdogs count sim time)
+    pacing_max_lag: 1.0          # s: a stall up to this long is caught up, at most
+    pacing_catch_up: 1.25        #   1.25x real time (no burst: the firmware watchdogs count sim
+                                 #   time); a longer one is given up (sim time slips)
     truth_rate: 100.0            # Hz, /sim/door, /sim/cart_pose, /sim/joint_states
     grasp_tolerance: 0.02        # m
     joint_friction: true         # truth friction in the drives (Tables 2-1, 6-1)

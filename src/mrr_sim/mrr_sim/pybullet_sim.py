@@ -214,50 +214,75 @@ class ArmSim:
 
 
 class Pacer:
-    """Paces sim time to the wall clock by a real-time factor.
+    """Paces sim time to the wall clock by a real-time factor, catching up at a bounded rate.
+
+    After a stall (this process or the whole machine descheduled), sim time is behind the
+    wall clock. The pacer then runs the sim at most ``catch_up`` times the pace until it is
+    back on schedule, so that over any window longer than the recovery the factor is exact.
+    It never bursts: the hosts are paced by the wall clock, and a firmware watchdog counting
+    sim time would see their commands fall silent for as long as a burst lasted. At 1.25×
+    a host sending every 4 ms wall is seen every 5 ms of sim time.
 
     Args:
         real_time_factor: sim seconds per wall second; 0 = as fast as possible.
         clock: wall clock, s (monotonic).
-        max_lag: behind by more than this (wall s), the pacer stops catching up and
-            resynchronises. Catching up runs sim time faster than the wall clock, which the
-            hosts (paced by the wall clock) cannot follow: a firmware watchdog counting sim time
-            sees their commands fall silent for as long as the burst lasts.
+        max_lag: behind by more than this (wall s), the pacer gives the lag up and
+            resynchronises (a stall this long is an outage, not jitter).
+        catch_up: largest pace while behind, in multiples of ``real_time_factor`` (> 1).
     """
 
     #: Default of ``max_lag``, s.
-    MAX_LAG = 0.1
+    MAX_LAG = 1.0
+    #: Default of ``catch_up``.
+    CATCH_UP = 1.25
 
     def __init__(
         self,
         real_time_factor: float,
         clock: Callable[[], float] = time.monotonic,
         max_lag: float = MAX_LAG,
+        catch_up: float = CATCH_UP,
     ):
         if real_time_factor < 0.0 or not math.isfinite(real_time_factor):
             raise ValueError(f"real_time_factor must be >= 0, got {real_time_factor}")
         if not max_lag >= 0.0:
             raise ValueError(f"max_lag must be >= 0 s, got {max_lag}")
+        if not (catch_up > 1.0 and math.isfinite(catch_up)):
+            raise ValueError(f"catch_up must be > 1, got {catch_up}")
         self.factor = real_time_factor
         self.clock = clock
         self.max_lag = max_lag
-        self._wall0 = clock()
-        self._sim0 = 0.0
+        self.catch_up = catch_up
         self.resyncs = 0
+        self.restart(0.0)
 
     def restart(self, sim_time: float) -> None:
         """Pace from now on, starting at ``sim_time`` (after a reset or a factor change)."""
         self._wall0 = self.clock()
         self._sim0 = sim_time
+        self._last_sim = sim_time  # sim time of the last step let go
+        # while behind: (wall, sim) origin of the catch-up line of slope catch_up * factor
+        self._catch_up_from: tuple[float, float] | None = None
 
     def wait_time(self, sim_time: float) -> float:
-        """Wall seconds to wait before simulating past ``sim_time`` (0: go now)."""
+        """Wall seconds to wait before simulating up to ``sim_time`` (0: go now)."""
         if self.factor == 0.0:
             return 0.0
-        due = self._wall0 + (sim_time - self._sim0) / self.factor
-        lag = self.clock() - due
+        now = self.clock()
+        lag = now - (self._wall0 + (sim_time - self._sim0) / self.factor)
         if lag > self.max_lag:
             self.resyncs += 1
             self.restart(sim_time)
             return 0.0
-        return max(0.0, -lag)
+        if lag <= 0.0:  # on schedule: wait for the due time
+            self._catch_up_from = None
+            wait = -lag
+        else:  # behind: go, but along a line of catch_up times the pace from where it fell behind
+            pace = self.factor * self.catch_up
+            if self._catch_up_from is None:
+                self._catch_up_from = (now - (sim_time - self._last_sim) / pace, self._last_sim)
+            wall0, sim0 = self._catch_up_from
+            wait = max(0.0, wall0 + (sim_time - sim0) / pace - now)
+        if wait == 0.0:
+            self._last_sim = sim_time
+        return wait

@@ -184,12 +184,22 @@ class SimNode(Node):
         ).value
         self.max_lag = p(
             "pacing_max_lag",
-            0.1,
+            Pacer.MAX_LAG,
             _descriptor(
-                "paced: behind the wall clock by more than this, s, resynchronise instead of "
-                "catching up (a burst of sim time the wall-clock hosts cannot follow)",
+                "paced: behind the wall clock by more than this, s, give the lag up and "
+                "resynchronise (an outage, not jitter); less is caught up at pacing_catch_up",
                 read_only=True,
                 float_range=(0.0, 10.0),
+            ),
+        ).value
+        self.catch_up = p(
+            "pacing_catch_up",
+            Pacer.CATCH_UP,
+            _descriptor(
+                "paced and behind: largest pace while catching up, times real_time_factor "
+                "(never a burst the wall-clock hosts cannot follow)",
+                read_only=True,
+                float_range=(1.01, 4.0),
             ),
         ).value
         clock_rate = p(
@@ -240,7 +250,9 @@ class SimNode(Node):
             self.world.close()
             raise SimConfigError(f"cannot open the CAN bus {bus_kwargs}: {exc}") from exc
         self.sim = ArmSim(self.world, self.bus, seed=int(seed), on_error=self._on_bus_error)
-        self.pacer = Pacer(float(self.rtf), max_lag=float(self.max_lag))
+        self.pacer = Pacer(
+            float(self.rtf), max_lag=float(self.max_lag), catch_up=float(self.catch_up)
+        )
         self.lock = threading.Lock()
         self._stop = threading.Event()
         self._truth_every = max(1, round(1.0 / (truth_rate * params.time_step)))
@@ -452,7 +464,9 @@ class SimNode(Node):
             if param.name == "real_time_factor":
                 value = float(param.value)
                 with self.lock:
-                    self.pacer = Pacer(value, max_lag=float(self.max_lag))
+                    self.pacer = Pacer(
+                        value, max_lag=float(self.max_lag), catch_up=float(self.catch_up)
+                    )
                     self.pacer.restart(self.world.time)
                 self.rtf = value
             elif param.name == "door.friction_moment":

@@ -127,16 +127,46 @@ def test_pacer_paces_and_free_runs():
 def test_pacer_catches_up_at_most_max_lag():
     now = [0.0]
     tight = Pacer(1.0, clock=lambda: now[0], max_lag=0.05)
-    now[0] += 0.04  # 40 ms behind: within max_lag, it runs the missed steps at once
+    now[0] += 0.04  # 40 ms behind: within max_lag, it goes on and catches up (bounded pace)
     assert tight.wait_time(0.001) == 0.0 and tight.resyncs == 0
     now[0] += 0.02  # 60 ms behind: beyond it, sim time slips instead of bursting ahead
     assert tight.wait_time(0.001) == 0.0 and tight.resyncs == 1
     assert tight.wait_time(0.002) == pytest.approx(0.001)
-    loose = Pacer(1.0, clock=lambda: now[0])  # the default tolerates 100 ms
+    loose = Pacer(1.0, clock=lambda: now[0])  # the default tolerates 1 s
     now[0] += 0.06
     assert loose.wait_time(0.001) == 0.0 and loose.resyncs == 0
     with pytest.raises(ValueError):
         Pacer(1.0, max_lag=-0.1)
+    with pytest.raises(ValueError):
+        Pacer(1.0, catch_up=1.0)
+
+
+def test_pacer_recovers_a_stall_at_a_bounded_pace():
+    """After a 300 ms stall: no resync, never more than 1.25x, and back on the wall clock."""
+    now = [0.0]
+    pacer = Pacer(1.0, clock=lambda: now[0])
+    dt, step_cost = 0.001, 0.0002
+    sim, steps = 0.0, []  # (wall, sim) at each step
+    stalled = False
+    while now[0] < 3.0:
+        if not stalled and now[0] >= 0.5:
+            now[0] += 0.3  # the process was descheduled
+            stalled = True
+        wait = pacer.wait_time(sim + dt)
+        if wait > 0.0:
+            now[0] += wait
+            continue
+        sim += dt
+        steps.append((now[0], sim))
+        now[0] += step_cost
+    assert pacer.resyncs == 0
+    # over any 100 steps (0.1 s of sim time) the sim ran at most 1.25x the wall clock (one
+    # step of slack for where the window starts), and at about that while catching up
+    windows = list(zip(steps, steps[100:], strict=False))
+    assert all(s1 - s0 <= 1.25 * (w1 - w0) + dt for (w0, s0), (w1, s1) in windows)
+    assert max((s1 - s0) / (w1 - w0) for (w0, s0), (w1, s1) in windows) > 1.2
+    wall_end, sim_end = steps[-1]
+    assert sim_end == pytest.approx(wall_end, abs=2 * dt)  # the factor over the run is exact
 
 
 def test_identity_wrist_mapping():

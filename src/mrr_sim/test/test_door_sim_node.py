@@ -99,13 +99,14 @@ def test_clock_and_ground_truth_are_published(harness):
 
 
 def test_paced_to_real_time(harness):
-    # Behaviour, not speed: paced, the sim never runs ahead of the wall clock (free-running it
-    # does about 5x here) and keeps advancing. How close to 1x it gets on a loaded host is
-    # measured by benchmarks/sim_real_time_factor.py, not asserted by a timed test.
+    # Behaviour, not speed: paced, the sim keeps advancing and never runs faster than the
+    # pacer's catch-up pace (1.25x after a stall; free-running it does about 5x here). How
+    # close to 1x it stays on a loaded host is measured by the benchmarks
+    # (sim_real_time_factor.py, bench_graph.py), not asserted by a timed test.
     sim0, wall0 = harness.sim.world.time, time.monotonic()
     time.sleep(1.5)
     factor = (harness.sim.world.time - sim0) / (time.monotonic() - wall0)
-    assert 0.5 < factor <= 1.02
+    assert 0.5 < factor <= 1.25 + 0.01
 
 
 def test_grasp_release_and_refusal(harness):
