@@ -71,8 +71,9 @@ class BusLink:
         self._lock = threading.Lock()
         self._bus: can.BusABC | None = None
         self._reader: FrameReader | None = None
-        #: datagrams that were no python-can frame at all (udp_multicast), since the start
-        self.undecodable = 0
+        # datagrams that were no python-can frame at all (udp_multicast), from closed readers
+        self._undecodable_closed = 0
+        self._undecodable_taken = 0
         self._failed_once = False
         self._retry_at = 0.0
         self._closed = False
@@ -111,7 +112,7 @@ class BusLink:
             bus, self._bus = self._bus, None
             reader, self._reader = self._reader, None
         if reader is not None:
-            self.undecodable += reader.undecodable
+            self._undecodable_closed += reader.undecodable
             reader.close()
         if bus is not None:
             try:
@@ -146,11 +147,12 @@ class BusLink:
                 return frames[: k + 1]
         return frames
 
-    @property
-    def undecodable_total(self) -> int:
-        """Datagrams that were not python-can frames, over every bus opened so far."""
+    def take_undecodable(self) -> int:
+        """Datagrams that were no python-can frame at all, since the last call."""
         reader = self._reader
-        return self.undecodable + (reader.undecodable if reader is not None else 0)
+        total = self._undecodable_closed + (reader.undecodable if reader is not None else 0)
+        count, self._undecodable_taken = total - self._undecodable_taken, total
+        return count
 
     def send(self, arbitration_id: int, data: bytes) -> bool:
         """Send one base-format frame; False (and reported) if the bus is down or send fails."""

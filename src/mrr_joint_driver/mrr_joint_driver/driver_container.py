@@ -196,7 +196,6 @@ class DriverContainer:
         self.realtime_priority = max(node.settings.realtime_priority for node in self.nodes)
         self.link = BusLink(first.bus_kwargs, self._on_bus_error, on_reopen=self._on_reopen)
         self._stop = threading.Event()
-        self._undecodable = 0
         self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
 
     def _check_shared(self, first: Any, node: JointDriverNode) -> None:
@@ -252,11 +251,10 @@ class DriverContainer:
     def step(self) -> None:
         """One cycle of every hosted driver, with the frames received since the last one."""
         frames = self.link.drain()
-        undecodable = self.link.undecodable_total
-        if undecodable != self._undecodable:
+        undecodable = self.link.take_undecodable()
+        if undecodable:
             for node in self.nodes:
-                node.core.note_malformed(undecodable - self._undecodable)
-            self._undecodable = undecodable
+                node.core.note_malformed(undecodable)
         own, broadcast, foreign = split_frames(frames, list(self._by_id))
         meter = self.meter
         for frame in foreign:

@@ -347,7 +347,6 @@ class JointDriverNode(Node):
         # rclpy timer: the Python executor costs several hundred µs per wake-up and adds jitter.
         # Hosted by a container, the container's single control thread steps this node.
         self._stop = threading.Event()
-        self._undecodable = 0
         #: the control thread's scheduling, for /diagnostics (set when the thread starts)
         self.scheduling = "not started"
         self._control: threading.Thread | None = None
@@ -383,11 +382,10 @@ class JointDriverNode(Node):
         link = self.link
         assert link is not None  # only started standalone
         frames = link.drain()
-        undecodable = link.undecodable_total
-        if undecodable != self._undecodable:
+        undecodable = link.take_undecodable()
+        if undecodable:
             with self._lock:
-                self.core.note_malformed(undecodable - self._undecodable)
-            self._undecodable = undecodable
+                self.core.note_malformed(undecodable)
         self.step(frames)
 
     def step(self, received: Iterable[Received]) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import random
+import socket
 import threading
 import time
 
@@ -147,4 +149,29 @@ def test_send_while_down_returns_false(channel):
         assert not link.is_open and link.drain() == []
         assert link.send(0x201, bytes(8)) is False
     finally:
+        link.close()
+
+
+def test_datagrams_that_are_no_frame_are_counted_once_and_do_not_fail_the_bus():
+    port = random.Random().randrange(20000, 60000)
+    kwargs = {"interface": "udp_multicast", "channel": "239.74.163.2", "port": port, "hop_limit": 0}
+    errors = []
+    link = BusLink(kwargs, errors.append)
+    link.start()
+    peer = can.Bus(**kwargs)
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+    raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+    try:
+        raw.sendto(b"\xc1 not a frame", ("239.74.163.2", port))
+        raw.sendto(b"", ("239.74.163.2", port))
+        peer.send(can.Message(arbitration_id=0x181, data=bytes(8), is_extended_id=False))
+        frames = _drain_until(link, bool)
+        assert [f.arbitration_id for f in frames] == [0x181]
+        assert link.take_undecodable() == 2
+        assert link.take_undecodable() == 0
+        assert link.is_open and errors == []
+    finally:
+        raw.close()
+        peer.shutdown()
         link.close()
