@@ -25,18 +25,11 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_protocol.codec import Request
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-)
 from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
@@ -54,43 +47,16 @@ from mrr_joint_driver.realtime import (
 )
 from mrr_msgs.msg import ModuleCommand, ModuleState
 from mrr_msgs.srv import SetMode
+from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT
+from mrr_ros_common import descriptor as _descriptor
 
 #: High-rate state: latest value wins, never queue stale states.
-STATE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
+STATE_QOS = LATEST_BEST_EFFORT
 #: Setpoint stream: latest value wins. Best effort so that both reliable and best-effort
 #: publishers match (a reliable subscription would ignore best-effort publishers).
-COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+COMMAND_QOS = LATEST_BEST_EFFORT
 #: At most one log line per this many seconds for refused commands (each is counted).
 REFUSAL_LOG_PERIOD = 2.0
-
-
-def _descriptor(
-    description: str,
-    *,
-    read_only: bool = False,
-    float_range: tuple[float, float] | None = None,
-    int_range: tuple[int, int] | None = None,
-) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if float_range is not None:
-        descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)
-        ]
-    if int_range is not None:
-        descriptor.integer_range = [
-            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)
-        ]
-    return descriptor
 
 
 @dataclass(frozen=True)

@@ -32,58 +32,32 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from mrr_msgs.msg import DoorState
 from mrr_msgs.srv import SetCartPose, Snapshot
+from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE
+from mrr_ros_common import descriptor as _descriptor
 from mrr_sim.door import DoorParams
 from mrr_sim.pybullet_sim import ArmSim, Pacer
 from mrr_sim.sim_errors import GraspError, SimConfigError, SimError
 from mrr_sim.world import CartPose, World, WorldParams, png_bytes
 
 #: /clock: reliable keep-last(1), so both reliable and best-effort subscribers match.
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
-)
+CLOCK_QOS = LATEST_RELIABLE
 #: Ground-truth streams: latest value wins.
-TRUTH_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
+TRUTH_QOS = LATEST_BEST_EFFORT
 #: Cart velocity commands: latest wins, best effort so any publisher matches.
-COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+COMMAND_QOS = LATEST_BEST_EFFORT
 #: Longest a service waits for the physics loop to hand over the world, s.
 LOCK_TIMEOUT = 2.0
-
-
-def _descriptor(
-    description: str, *, read_only: bool = False, float_range: tuple[float, float] | None = None
-) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if float_range is not None:
-        descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)
-        ]
-    return descriptor
 
 
 def _stamp(seconds: float) -> Time:

@@ -41,13 +41,11 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -55,6 +53,8 @@ from std_srvs.srv import Trigger
 from mrr_msgs.action import OpenDoor
 from mrr_msgs.msg import ModuleCommand, ModuleState, WristCommand, WristState
 from mrr_msgs.srv import SetMode
+from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE, QUEUED_RELIABLE
+from mrr_ros_common import descriptor as _descriptor
 from mrr_supervisor.cart_motion import CartMotion
 from mrr_supervisor.cycle_stats import CycleMonitor
 from mrr_supervisor.door_task import (
@@ -77,54 +77,21 @@ from mrr_supervisor.exceptions import ConfigError, SupervisorError
 from mrr_supervisor.model import ArmModel
 
 #: Module and wrist states: best effort, newest only (matches any publisher).
-STATE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
+STATE_QOS = LATEST_BEST_EFFORT
 #: Commands to the joint drivers: best effort, newest only (their subscription is best effort).
-MODULE_COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
+MODULE_COMMAND_QOS = LATEST_BEST_EFFORT
 #: Commands to the wrist node: reliable, since its subscription is reliable.
-WRIST_COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
-)
+WRIST_COMMAND_QOS = QUEUED_RELIABLE
 #: /joint_states and the wrench command: reliable keep-last(1), so every subscriber matches.
-OUTPUT_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
-)
+OUTPUT_QOS = LATEST_RELIABLE
 #: Cart drive: best effort, newest only (the sim's subscription is best effort).
-CART_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-)
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CART_QOS = LATEST_BEST_EFFORT
 
 STATUS_MODULE_LOST = ModuleState.STATUS_MODULE_LOST
 #: Keep stepping a finished task this long so its final mode changes (hold) complete, s.
 SETTLE_AFTER_RESULT = 2.0
 #: After the cart stops, wait this long before pulling again (the passive arm settles), s.
 CART_SETTLE_TIME = 0.3
-
-
-def _descriptor(
-    description: str,
-    *,
-    read_only: bool = False,
-    float_range: tuple[float, float] | None = None,
-    int_range: tuple[int, int] | None = None,
-) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if float_range is not None:
-        d.floating_point_range = [
-            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)
-        ]
-    if int_range is not None:
-        d.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
-    return d
 
 
 def pose_matrix(

@@ -31,35 +31,22 @@ from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from mrr_msgs.msg import ModuleCommand, ModuleState, WristCommand, WristState
 from mrr_msgs.srv import SetMode
+from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE, QUEUED_RELIABLE
 from mrr_wrist import dauj
 from mrr_wrist import wrist_core as core
 from mrr_wrist.exceptions import UnsupportedMode, WristError
 
 #: Motor states: best effort, newest only. A best-effort subscription matches both reliable and
 #: best-effort publishers, whatever the drivers choose.
-MOTOR_STATE_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1
-)
+MOTOR_STATE_QOS = LATEST_BEST_EFFORT
 #: Our own state: reliable, newest only, so it reaches reliable and best-effort subscribers.
-WRIST_STATE_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1
-)
+WRIST_STATE_QOS = LATEST_RELIABLE
 #: Commands in and out: reliable, a short queue.
-COMMAND_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10
-)
-#: Diagnostics: reliable, volatile, as diagnostic aggregators expect.
-DIAGNOSTICS_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.VOLATILE,
-)
+COMMAND_QOS = QUEUED_RELIABLE
 
 
 def _sample(msg: ModuleState) -> core.MotorSample:

@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+package_name = "mrr_ros_common"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="MRR developers",
+    maintainer_email="mrr-dev@example.com",
+    description="QoS profiles and parameter descriptors shared by the MRR nodes.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": []},
+)
