@@ -16,12 +16,9 @@ import time
 
 import can
 import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from mrr_protocol.codec import Frame
 from mrr_protocol.exceptions import ProtocolError
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from mrr_ros_common.module_watch import ModuleWatch
 from std_srvs.srv import Trigger
 
 from mrr_msgs.msg import ModuleState
@@ -46,77 +43,12 @@ def _bus(port: int) -> can.BusABC:
     return can.Bus(interface="udp_multicast", channel=GROUP, port=port, hop_limit=0)
 
 
-class Observer:
-    """An rclpy node in its own context watching driver states and diagnostics."""
-
-    def __init__(self, modules: list[str]) -> None:
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("graph_observer", context=self.context)
-        self.states: dict[str, list[ModuleState]] = {m: [] for m in modules}
-        self.diagnostics: list[DiagnosticArray] = []
-        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        for module in modules:
-            self.node.create_subscription(
-                ModuleState, f"/mrr/{module}/state", self.states[module].append, qos
-            )
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 50)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stopping = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self.stopping and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
-                return
-
-    def wait_for(self, module, predicate, timeout=20.0) -> ModuleState:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            states = self.states[module]
-            if states and predicate(states[-1]):
-                return states[-1]
-            time.sleep(0.01)
-        raise AssertionError(f"{module}: condition not met; last state {self.states[module][-1:]}")
-
-    def call(self, srv_type, name, request, timeout=10.0):
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f"{name} not available"
-            future = client.call_async(request)
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            assert future.done(), f"{name} did not answer within {timeout} s"
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
-    def diagnostic_values(self, module: str) -> dict[str, str]:
-        for array in reversed(self.diagnostics):
-            for status in array.status:
-                if status.name == f"mrr/{module}: joint driver":
-                    return {kv.key: kv.value for kv in status.values}
-        raise AssertionError(f"no diagnostics from {module}")
-
-    def close(self) -> None:
-        self.stopping = True
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 @pytest.fixture
 def observer_factory():
     made = []
 
     def make(modules):
-        observer = Observer(modules)
+        observer = ModuleWatch(modules, name="graph_observer")
         made.append(observer)
         return observer
 

@@ -34,13 +34,12 @@ import threading
 import time
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from mrr_bringup.process_group import ProcessGroup
 from mrr_joint_driver.modules import MODULES
 from mrr_joint_driver.realtime import describe_scheduling, make_realtime, run_periodic
 from mrr_protocol.bus_timing import worst_case_frame_bits
-from rclpy.executors import SingleThreadedExecutor
+from mrr_ros_common.background import BackgroundNode
 from std_srvs.srv import Trigger
 
 from mrr_msgs.msg import ModuleCommand, ModuleState
@@ -55,31 +54,17 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
-class Monitor:
+class Monitor(BackgroundNode):
     """Collects the latest diagnostics of each driver; publishes commands."""
 
     def __init__(self, modules: list[str]) -> None:
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("bench_monitor", context=self.context)
+        super().__init__("bench_monitor")
         self.latest: dict[str, dict[str, str]] = {}
         self.lock = threading.Lock()
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         self.publishers = {
             m: self.node.create_publisher(ModuleCommand, f"/mrr/{m}/command", 10) for m in modules
         }
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stopping = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self.stopping and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
-                return
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -98,43 +83,16 @@ class Monitor:
         with self.lock:
             return {k: dict(v) for k, v in self.latest.items()}
 
-    def call(self, name: str, mode: int, timeout: float = 10.0) -> SetMode.Response:
-        """Call a SetMode service, waiting at most ``timeout`` s."""
-        client = self.node.create_client(SetMode, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise RuntimeError(f"{name} not available")
-            future = client.call_async(SetMode.Request(mode=mode))
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            if not future.done():
-                raise RuntimeError(f"{name} did not answer")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+    def set_mode(self, name: str, mode: int, timeout: float = 10.0) -> SetMode.Response:
+        """Call a SetMode service (raises TimeoutError if it does not answer)."""
+        return self.call(SetMode, name, SetMode.Request(mode=mode), timeout)
 
     def trigger(self, name: str, timeout: float = 10.0) -> Trigger.Response | None:
         """Call a Trigger service; None if it did not answer within ``timeout`` s."""
-        client = self.node.create_client(Trigger, name)
         try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                return None
-            future = client.call_async(Trigger.Request())
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            return future.result() if future.done() else None
-        finally:
-            self.node.destroy_client(client)
-
-    def close(self) -> None:
-        """Stop spinning and shut the context down."""
-        self.stopping = True
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+            return self.call(Trigger, name, Trigger.Request(), timeout)
+        except TimeoutError:
+            return None
 
 
 def _wait_diagnostics(monitor: Monitor, modules: list[str], timeout: float) -> None:
@@ -258,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         refused = {}
         for module in modules:
             for _attempt in range(5):
-                response = monitor.call(f"/mrr/{module}/set_mode", ModuleState.MODE_POSITION)
+                response = monitor.set_mode(f"/mrr/{module}/set_mode", ModuleState.MODE_POSITION)
                 if response.success:
                     refused.pop(module, None)
                     break
@@ -362,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         print(json.dumps(result, indent=2))
         return 0
-    except RuntimeError as exc:
+    except (RuntimeError, TimeoutError) as exc:
         print(
             json.dumps({"benchmark": "bench_driver_graph", "error": str(exc), "logs": str(log_dir)})
         )

@@ -9,20 +9,16 @@ from __future__ import annotations
 
 import os
 import random
-import threading
 import time
 
 import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from mrr_joint_driver.bus_link import Received
 from mrr_joint_driver.driver_container import hosted_node_args, split_frames
 from mrr_joint_driver.driver_core import BusMeter
 from mrr_protocol.bus_timing import frame_bits
 from mrr_protocol.codec import Frame
+from mrr_ros_common.module_watch import ModuleWatch
 from rcl_interfaces.srv import ListParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool
 
 from mrr_msgs.msg import ModuleState
@@ -130,53 +126,9 @@ def _port() -> int:
     return 20000 + (os.getpid() * 31 + random.randrange(30000)) % 30000
 
 
-class Observer:
+class Observer(ModuleWatch):
     def __init__(self, modules: list[str]) -> None:
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("container_observer", context=self.context)
-        self.states: dict[str, list[ModuleState]] = {m: [] for m in modules}
-        self.diagnostics: list[DiagnosticArray] = []
-        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        for module in modules:
-            self.node.create_subscription(
-                ModuleState, f"/mrr/{module}/state", self.states[module].append, qos
-            )
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 50)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stopping = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self.stopping and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
-                return
-
-    def wait_for(self, module, predicate, timeout=30.0) -> ModuleState:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            states = self.states[module]
-            if states and predicate(states[-1]):
-                return states[-1]
-            time.sleep(0.01)
-        raise AssertionError(f"{module}: condition not met; last state {self.states[module][-1:]}")
-
-    def call(self, srv_type, name, request, timeout=10.0):
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f"{name} not available"
-            future = client.call_async(request)
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            assert future.done(), f"{name} did not answer within {timeout} s"
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        super().__init__(modules, name="container_observer", timeout=30.0)
 
     def interface(self, module: str) -> dict[str, set[tuple[str, str]]]:
         """Publishers, subscriptions and services of /mrr/<module>, names relative to it."""
@@ -192,20 +144,6 @@ class Observer:
             "subscriptions": relative(node.get_subscriber_names_and_types_by_node(module, "/mrr")),
             "services": relative(node.get_service_names_and_types_by_node(module, "/mrr")),
         }
-
-    def diagnostic_values(self, module: str) -> dict[str, str]:
-        for array in reversed(self.diagnostics):
-            for status in array.status:
-                if status.name == f"mrr/{module}: joint driver":
-                    return {kv.key: kv.value for kv in status.values}
-        raise AssertionError(f"no diagnostics from {module}")
-
-    def close(self) -> None:
-        self.stopping = True
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import pytest
+from mrr_ros_common.background import BackgroundNode
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from std_srvs.srv import Trigger
 
 from mrr_ros_common import (
     DIAGNOSTICS_QOS,
@@ -43,3 +46,21 @@ def test_descriptor_ranges():
         1,
     )
     assert not i.read_only and not i.floating_point_range
+
+
+def test_background_node_calls_a_service_and_times_out_on_a_missing_one():
+    server, client = BackgroundNode("bg_server"), BackgroundNode("bg_client")
+    try:
+
+        def answer(request, response):
+            response.success, response.message = True, "pong"
+            return response
+
+        server.node.create_service(Trigger, "/bg_test/ping", answer)
+        response = client.call(Trigger, "/bg_test/ping", Trigger.Request(), timeout=10.0)
+        assert response.success and response.message == "pong"
+        with pytest.raises(TimeoutError, match="/bg_test/absent not available"):
+            client.call(Trigger, "/bg_test/absent", Trigger.Request(), timeout=0.2)
+    finally:
+        client.close()
+        server.close()

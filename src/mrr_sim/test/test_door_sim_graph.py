@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import os
 import random
-import threading
 import time
 
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from mrr_ros_common.background import BackgroundNode
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -30,13 +28,11 @@ HOLD_SECONDS = 10.0
 TOLERANCE = 1e-3  # rad
 
 
-class Observer:
+class Observer(BackgroundNode):
     """Watches the drivers' states and the sim's joint truth, calls services."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("sim_graph_observer", context=self.context)
+        super().__init__("sim_graph_observer")
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.states: dict[str, list[ModuleState]] = {m: [] for m in MODULES}
         for module in MODULES:
@@ -45,18 +41,6 @@ class Observer:
             )
         self.truth: list[JointState] = []
         self.node.create_subscription(JointState, "/sim/joint_states", self.truth.append, qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stopping = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self.stopping and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
-                return
 
     def wait_for(self, what: str, condition, timeout: float = 30.0) -> None:
         deadline = time.monotonic() + timeout
@@ -65,26 +49,6 @@ class Observer:
                 return
             time.sleep(0.02)
         raise AssertionError(f"timed out waiting for {what}")
-
-    def call(self, srv_type, name: str, request, timeout: float = 10.0):
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f"{name} not available"
-            future = client.call_async(request)
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            assert future.done(), f"{name} did not answer within {timeout} s"
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
-    def close(self) -> None:
-        self.stopping = True
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def _port() -> int:
