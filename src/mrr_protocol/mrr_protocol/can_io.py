@@ -4,8 +4,10 @@ A driver or the emulated firmware reads the bus once per cycle. ``bus.recv(timeo
 loop does that for any python-can interface, and :class:`FrameReader` uses it, except on
 ``udp_multicast``. There every process on the bus receives every frame (about 4500 per second
 with six modules at 250 Hz), and python-can's receive path (a ``select`` per frame, ancillary
-data parsing, ``Message`` validation) costs about 19 µs per frame, which on a 2-core machine
-was most of each driver's CPU. For that interface the reader reads the same socket directly,
+data parsing, ``Message`` validation) costs 12–13 µs per frame on a 2-core machine, against
+6–9 µs for reading the socket directly (``benchmarks/bench_receive_path.py``); at 4500 frames
+a second in each of seven processes that difference is a tenth of the machine. For that
+interface the reader therefore reads the same socket directly,
 non-blocking, and unpacks python-can's own datagram format (a msgpack map of the ``Message``
 fields, :func:`can.interfaces.udp_multicast.utils.pack_message`) with the kernel's
 ``SO_TIMESTAMPNS`` receive stamp. The test suite checks that both paths yield the same frames.
