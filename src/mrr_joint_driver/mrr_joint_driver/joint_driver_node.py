@@ -422,7 +422,7 @@ class JointDriverNode(Node):
             accepted, reason = self.core.command(msg.setpoint, msg.feedforward_torque)
         if not accepted:
             # Throttled here: rclpy's own throttle looks up the caller's source file on every
-            # call, about 1 ms each in a py-spy profile: a quarter of a core at 250 refusals a second.
+            # call, about 1 ms each in a py-spy profile: a quarter of a core at 250 refusals/s.
             now = time.monotonic()
             if now - self._last_refusal_log >= REFUSAL_LOG_PERIOD:
                 self._last_refusal_log = now
