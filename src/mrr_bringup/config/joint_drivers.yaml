@@ -10,6 +10,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
+    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -23,6 +24,7 @@
     position_min: -2.0943951023931953
     position_max: 2.0943951023931953
     control_rate: 250.0
+    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -36,6 +38,7 @@
     position_min: -2.0943951023931953
     position_max: 2.0943951023931953
     control_rate: 250.0
+    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -49,6 +52,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
+    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -62,6 +66,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
+    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -75,6 +80,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
+    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast

@@ -12,6 +12,16 @@ options below. SIGINT and SIGTERM finalise the bag.
 Message time: the publisher's send time (DDS source timestamp) when the middleware gives it,
 else the receive time; under ``use_sim_time`` the node's (sim) clock at reception. The send
 time is also written as the MCAP publish time.
+
+The hot path takes no executor wake per message. The recording subscriptions belong to a second
+node, ``<name>_tap``, that no executor spins; every ``drain_period`` (wall clock) a timer takes
+every queued message of every subscription (``take_message``, as the executor itself would)
+and writes them. rclpy's single-threaded executor costs a wait-set rebuild in Python for each
+message it dispatches; at the demo's ~2,500 messages a second that was most of the recorder's
+CPU. The subscriptions keep ``queue_depth`` messages (1000 by default: 4 s of a 250 Hz topic),
+so nothing is lost between two drains. Under ``use_sim_time`` a message's reception time in sim
+time is the sim clock at the drain minus the wall time it spent queued (exact at a real-time
+factor of 1, and within the drain period otherwise).
 """
 
 from __future__ import annotations
@@ -24,6 +34,7 @@ from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -126,6 +137,14 @@ class RecorderNode(Node):
             )
         )
         self._depth = int(param("queue_depth", 1000, "subscription history depth", read_only=True))
+        drain_period = float(
+            param(
+                "drain_period",
+                0.02,
+                "take and write queued messages this often (wall clock), s",
+                read_only=True,
+            )
+        )
         discovery_period = float(
             param("discovery_period", 0.2, "topic re-resolution period, s", read_only=True)
         )
@@ -149,6 +168,10 @@ class RecorderNode(Node):
         )
         self._subscribed: dict[str, tuple[str, list[QosProfile], str]] = {}
         self._raw_subs: dict[str, object] = {}
+        # The recording subscriptions live on a node no executor spins: _drain takes from them.
+        self._tap = rclpy.create_node(
+            f"{self.get_name()}_tap", namespace=self.get_namespace(), context=self.context
+        )
         self._ignored: set[str] = set()
         self._clock = self.get_clock()
         self._writer: BagWriter | None = None
@@ -161,6 +184,7 @@ class RecorderNode(Node):
         self.create_service(Trigger, "~/split", self._srv_split)
         self.create_timer(discovery_period, self._discover)
         self.create_timer(flush_period, self._flush)
+        self.create_timer(drain_period, self._drain, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if recording:
             self._start()
 
@@ -295,10 +319,23 @@ class RecorderNode(Node):
                 self._ignored.add(name)
                 continue
             self._subscribed[name] = (type_name, offers, type_hash)
-            self._raw_subs[name] = self.create_subscription(
+            self._raw_subs[name] = self._tap.create_subscription(
                 msg_type, name, functools.partial(self._on_message, name), qos, raw=True
             )
             self.get_logger().info(f"recording {name} [{type_name}] ({request.reliability})")
+
+    def _drain(self) -> None:
+        """Take every queued message of every recorded topic and write it (the hot path)."""
+        for sub in list(self._raw_subs.values()):
+            handle = sub.handle
+            callback = sub.callback
+            msg_type = sub.msg_type
+            while True:
+                with handle:
+                    taken = handle.take_message(msg_type, True)
+                if taken is None:
+                    break
+                callback(*taken)
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         writer = self._writer
@@ -307,7 +344,9 @@ class RecorderNode(Node):
             return
         send = info.get("source_timestamp") or 0
         if self._clock.ros_time_is_active:
-            stamp = self.get_clock().now().nanoseconds
+            received = info.get("received_timestamp") or time.time_ns()
+            queued = max(0, time.time_ns() - received)
+            stamp = self._clock.now().nanoseconds - queued
         else:
             received = info.get("received_timestamp") or time.time_ns()
             stamp = send if (send and self._use_send_time) else received
@@ -327,6 +366,7 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         """Finalise the open bag, then destroy the node."""
         self._stop()
+        self._tap.destroy_node()
         super().destroy_node()
 
 

@@ -32,6 +32,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
+from mrr_joint_driver.realtime import describe_scheduling, make_realtime
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
@@ -186,6 +187,16 @@ class SimNode(Node):
                 float_range=(10.0, 1000.0),
             ),
         ).value
+        self.realtime_priority = p(
+            "realtime_priority",
+            0,
+            _descriptor(
+                "SCHED_FIFO priority of the physics and firmware thread, 1..99 (0: normal "
+                "scheduling); a stand-in for the modules' own DSPs, which never wait for a host",
+                read_only=True,
+                int_range=(0, 99),
+            ),
+        ).value
         truth_rate = p(
             "truth_rate",
             100.0,
@@ -248,6 +259,8 @@ class SimNode(Node):
         self.create_service(Snapshot, "/sim/snapshot", self._on_snapshot)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
+        #: the physics thread's scheduling, for /diagnostics (set when the thread starts)
+        self.scheduling = "not started"
         self._thread = threading.Thread(target=self._run, name="sim-physics", daemon=True)
         modules = ", ".join(f"{m.name}={m.firmware.node_id}" for m in self.sim.modules)
         self.get_logger().info(
@@ -267,6 +280,10 @@ class SimNode(Node):
             self._thread.join(timeout=2.0)
 
     def _run(self) -> None:
+        problem = make_realtime(int(self.realtime_priority))
+        if problem is not None:
+            self.get_logger().warning(f"physics thread: {problem}")
+        self.scheduling = describe_scheduling()
         try:
             self._physics_loop()
         except RCLError:
@@ -478,6 +495,7 @@ class SimNode(Node):
             "pacer_resyncs": str(self.pacer.resyncs),
             "door_angle": f"{self.world.door.angle:.4f}",
             "grasped": str(self.world.grasped),
+            "scheduling": self.scheduling,
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])

@@ -41,10 +41,11 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
+from mrr_ros_common.executors import make_executor, spin
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -884,9 +885,9 @@ def main(args: list[str] | None = None) -> None:
         # One thread: every callback is short and the service calls are asynchronous, and on a
         # 2-core host the multi-threaded executor's per-callback overhead (thread pool, futures)
         # cost more CPU than the ~2000 state callbacks per second themselves.
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SupervisorError as exc:
