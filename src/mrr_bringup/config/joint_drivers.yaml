@@ -16,6 +16,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
+    torque_friction_assist: true # TORQUE: compensate the drive's friction (force strategy)
 /mrr/shoulder:
   ros__parameters:
     node_id: 2
@@ -30,6 +31,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
+    torque_friction_assist: true # TORQUE: compensate the drive's friction (force strategy)
 /mrr/elbow:
   ros__parameters:
     node_id: 3
@@ -44,6 +46,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
+    torque_friction_assist: true # TORQUE: compensate the drive's friction (force strategy)
 /mrr/wrist_m1:
   ros__parameters:
     node_id: 4
@@ -58,6 +61,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
+    torque_friction_assist: true # TORQUE: compensate the drive's friction (force strategy)
 /mrr/wrist_m3:
   ros__parameters:
     node_id: 5
@@ -72,6 +76,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
+    torque_friction_assist: true # TORQUE: compensate the drive's friction (force strategy)
 /mrr/gripper_roll:
   ros__parameters:
     node_id: 6
@@ -86,3 +91,4 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
+    torque_friction_assist: true # TORQUE: compensate the drive's friction (force strategy)

@@ -306,8 +306,20 @@ class _Evaluator:
         self.snapshot = self.node.create_client(Snapshot, "/sim/snapshot")
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stopping = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _spin(self) -> None:
+        # spin_once with a stop flag, not executor.spin(): shutting the executor down while
+        # spin() is inside a wait fails in rclpy (its guard condition is gone, AttributeError).
+        from rclpy.executors import ExternalShutdownException, ShutdownException
+
+        while not self._stopping and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (ExternalShutdownException, ShutdownException):
+                return
 
     def _on_door(self, msg) -> None:
         f = msg.knob_wrench.force
@@ -397,8 +409,9 @@ class _Evaluator:
     def close(self) -> None:
         import rclpy
 
-        self.executor.shutdown(timeout_sec=2.0)
+        self._stopping = True
         self._thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

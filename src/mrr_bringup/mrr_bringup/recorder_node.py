@@ -346,7 +346,7 @@ class RecorderNode(Node):
         if self._clock.ros_time_is_active:
             received = info.get("received_timestamp") or time.time_ns()
             queued = max(0, time.time_ns() - received)
-            stamp = self._clock.now().nanoseconds - queued
+            stamp = max(0, self._clock.now().nanoseconds - queued)
         else:
             received = info.get("received_timestamp") or time.time_ns()
             stamp = send if (send and self._use_send_time) else received

@@ -104,6 +104,10 @@ class DriverConfig:
         module_hold_time: how long the module holds position after its watchdog trips
             before braking, written on connect, s.
         passive_strategy: default PASSIVE strategy (one of ``passive.STRATEGIES``).
+        torque_friction_assist: in TORQUE, add the friction assist of
+            :meth:`~mrr_joint_driver.passive.PassiveCompensator.torque_mode_assist` to the
+            command (the module's TORQUE mode drives the motor current open loop, so without it
+            the harmonic drive's friction eats up to a Coulomb level of every command).
         bitrate: nominal bus bit rate for the bus-load figure, bit/s.
         latency_window: command-to-state latency samples kept for percentiles.
     """
@@ -120,6 +124,7 @@ class DriverConfig:
     module_watchdog_timeout: float = 0.050
     module_hold_time: float = 0.500
     passive_strategy: str = "model"
+    torque_friction_assist: bool = False
     bitrate: float = 1_000_000.0
     latency_window: int = 5000
 
@@ -783,7 +788,10 @@ class DriverCore:
             self.torque_command = view.motor_torque
         elif self.mode is HostMode.TORQUE:
             wire = WireMode.TORQUE
-            total = min(max(self.setpoint + self.feedforward, -rating), rating)
+            total = self.setpoint + self.feedforward
+            if self.config.torque_friction_assist:
+                total += self.passive.torque_mode_assist(view.velocity, total)
+            total = min(max(total, -rating), rating)
             signals = {"torque_setpoint": total - self.feedforward}
             self.torque_command = total
         elif self.mode is HostMode.PASSIVE:

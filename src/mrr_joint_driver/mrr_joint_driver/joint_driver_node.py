@@ -186,6 +186,15 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         "model",
         _descriptor(f"default PASSIVE strategy, one of {', '.join(STRATEGIES)}"),
     ).value
+    torque_friction_assist = p(
+        "torque_friction_assist",
+        False,
+        _descriptor(
+            "TORQUE mode: add the constant friction part (thesis 2.2.1, under-compensated) in "
+            "the direction of motion, or at rest of the command",
+            read_only=True,
+        ),
+    ).value
     latency_window = p(
         "latency_window",
         5000,
@@ -223,6 +232,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         module_watchdog_timeout=float(module_watchdog_timeout),
         module_hold_time=float(module_hold_time),
         passive_strategy=str(strategy),
+        torque_friction_assist=bool(torque_friction_assist),
         bitrate=float(bitrate),
         latency_window=int(latency_window),
     )

@@ -38,14 +38,14 @@ _channels = itertools.count()
 class Bench:
     """Driver core + firmware + plant on a shared virtual bus, simulated time."""
 
-    def __init__(self, rate=250.0, module_type="mrr2", friction=True, **fw_overrides):
+    def __init__(self, rate=250.0, module_type="mrr2", friction=True, driver=None, **fw_overrides):
         channel = f"test_driver_core_{next(_channels)}"
         self.host_bus = can.Bus(interface="virtual", channel=channel)
         self.module_bus = can.Bus(interface="virtual", channel=channel)
         self.spy_bus = can.Bus(interface="virtual", channel=channel)
         rating = 40.0 if module_type == "mrr2" else 150.0
         self.core = DriverCore(
-            DriverConfig("elbow", NODE, rating, -2.0, 2.0, control_rate=rate),
+            DriverConfig("elbow", NODE, rating, -2.0, 2.0, control_rate=rate, **(driver or {})),
             NOMINAL_FRICTION[module_type],
         )
         self.fw = ModuleFirmware(
@@ -274,6 +274,43 @@ def test_passive_runs_on_torque_mode_with_feedforward(bench):
     assert bench.core.passive.trend == 1
     assert abs(state.torque_command) <= 40.0
     assert state.torque_command > 5.0  # feed-forward plus a positive constant part (trend +1)
+
+
+def _torque_run(assist: bool, command: float, seconds: float = 1.0) -> tuple[float, float]:
+    """Position moved by a TORQUE ``command`` held for ``seconds`` (truth friction on)."""
+    bench = Bench(driver={"torque_friction_assist": assist})
+    try:
+        bench.run(0.05)
+        start = bench.plant.position
+        assert bench.core.set_mode(HostMode.TORQUE)[0]
+        bench.core.command(command, 0.0)
+        bench.run(seconds)
+        return bench.plant.position - start, bench.core.state().torque_command
+    finally:
+        bench.close()
+
+
+def test_torque_friction_assist_lets_a_command_below_breakaway_move_the_joint():
+    coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
+    command = 0.5 * coulomb  # below the drive's breakaway: friction alone holds the joint
+    moved_without, sent_without = _torque_run(False, command)
+    moved_with, sent_with = _torque_run(True, command)
+    assert abs(moved_without) < 1e-3
+    assert sent_without == pytest.approx(command)
+    assert moved_with > 0.05  # it moves, in the commanded direction
+    moved_back, _ = _torque_run(True, -command)
+    assert moved_back < -0.05
+
+
+def test_torque_friction_assist_never_moves_the_joint_by_itself():
+    moved, sent = _torque_run(True, 0.0)
+    assert abs(moved) < 1e-3
+    assert sent == pytest.approx(0.0)
+    # a command just above the deadband: the assist is under the breakaway torque, so the
+    # joint still holds (no runaway from the assist alone)
+    moved, sent = _torque_run(True, 0.6)
+    assert abs(moved) < 1e-3
+    assert sent > 0.6
 
 
 def test_module_lost_within_three_cycles_and_recovery(bench):

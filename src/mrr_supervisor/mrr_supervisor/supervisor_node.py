@@ -42,6 +42,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_ros_common.executors import make_executor, spin
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -521,6 +522,15 @@ class SupervisorNode(Node):
 
     # ------------------------------------------------------------------ the cycle
     def _cycle(self) -> None:
+        try:
+            self._control_cycle()
+        except RCLError:
+            # SIGINT shut the context down between the executor's wake and a publish: stop
+            # quietly. An RCL error while the context is alive is real and propagates.
+            if self.context.ok():
+                raise
+
+    def _control_cycle(self) -> None:
         start = time.monotonic()
         now = self._now()
         readings: dict[str, JointReading] = {}
