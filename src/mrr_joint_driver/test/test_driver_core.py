@@ -298,6 +298,7 @@ def test_torque_friction_assist_lets_a_command_below_breakaway_move_the_joint():
     assert abs(moved_without) < 1e-3
     assert sent_without == pytest.approx(command)
     assert moved_with > 0.05  # it moves, in the commanded direction
+    assert sent_with > command  # the command went out with the assist added
     moved_back, _ = _torque_run(True, -command)
     assert moved_back < -0.05
 
