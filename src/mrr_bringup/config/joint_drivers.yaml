@@ -10,7 +10,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
-    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
+    realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -25,7 +25,7 @@
     position_min: -2.0943951023931953
     position_max: 2.0943951023931953
     control_rate: 250.0
-    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
+    realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -40,7 +40,7 @@
     position_min: -2.0943951023931953
     position_max: 2.0943951023931953
     control_rate: 250.0
-    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
+    realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -55,7 +55,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
-    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
+    realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -70,7 +70,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
-    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
+    realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
@@ -85,7 +85,7 @@
     position_min: -3.141592653589793
     position_max: 3.141592653589793
     control_rate: 250.0
-    realtime_priority: 50        # SCHED_FIFO control thread, as ros2_control runs its loop
+    realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast

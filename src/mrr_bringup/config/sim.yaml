@@ -7,7 +7,7 @@
     pacing_max_lag: 1.0          # s: a stall up to this long is caught up, at most
     pacing_catch_up: 1.25        #   1.25x real time (no burst: the firmware watchdogs count sim
                                  #   time); a longer one is given up (sim time slips)
-    realtime_priority: 60        # SCHED_FIFO for the physics/firmware thread (the modules' DSPs)
+    realtime_priority: 0         # SCHED_FIFO for the physics/firmware thread; off, as the drivers
     truth_rate: 100.0            # Hz, /sim/door, /sim/cart_pose, /sim/joint_states
     grasp_tolerance: 0.02        # m
     joint_friction: true         # truth friction in the drives (Tables 2-1, 6-1)
