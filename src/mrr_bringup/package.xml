@@ -7,6 +7,7 @@
   <maintainer email="mrr-dev@example.com">MRR developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>mrr_ros_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>mrr_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

@@ -245,10 +245,9 @@ class _Evaluator:
     """An rclpy node of its own context: action client, /sim/door, /joint_states, services."""
 
     def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
-        import rclpy
         from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
+        from mrr_ros_common.background import BackgroundNode
         from rclpy.action import ActionClient
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_msgs.msg import String
@@ -259,9 +258,11 @@ class _Evaluator:
         from mrr_msgs.srv import Snapshot
 
         self.OpenDoor = OpenDoor
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("demo", context=self.context)
+        # Its own context, spun by a background thread until close().
+        self._background = BackgroundNode("demo")
+        self.context = self._background.context
+        self.node = self._background.node
+        self.executor = self._background.executor
         self.record = RunRecord()
         self._lock = threading.Lock()
         self.joint_states_seen = 0
@@ -304,22 +305,6 @@ class _Evaluator:
         self._clearing: dict[str, object] = {}
         self.action = ActionClient(self.node, OpenDoor, "/mrr/open_door")
         self.snapshot = self.node.create_client(Snapshot, "/sim/snapshot")
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stopping = False
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        # spin_once with a stop flag, not executor.spin(): shutting the executor down while
-        # spin() is inside a wait fails in rclpy (its guard condition is gone, AttributeError).
-        from rclpy.executors import ExternalShutdownException, ShutdownException
-
-        while not self._stopping and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except (ExternalShutdownException, ShutdownException):
-                return
 
     def _on_door(self, msg) -> None:
         f = msg.knob_wrench.force
@@ -407,13 +392,7 @@ class _Evaluator:
         return out
 
     def close(self) -> None:
-        import rclpy
-
-        self._stopping = True
-        self._thread.join(timeout=5.0)
-        self.executor.shutdown(timeout_sec=2.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self._background.close()
 
 
 def _wait(condition: Callable[[], object], timeout: float, what: str, alive: Callable[[], None]):
