@@ -13,15 +13,16 @@ Message time: the publisher's send time (DDS source timestamp) when the middlewa
 else the receive time; under ``use_sim_time`` the node's (sim) clock at reception. The send
 time is also written as the MCAP publish time.
 
-The hot path takes no executor wake per message. The recording subscriptions belong to a second
-node, ``<name>_tap``, that no executor spins; every ``drain_period`` (wall clock) a timer takes
-every queued message of every subscription (``take_message``, as the executor itself would)
-and writes them. rclpy's single-threaded executor costs a wait-set rebuild in Python for each
-message it dispatches; at the demo's ~2,500 messages a second that was most of the recorder's
-CPU. The subscriptions keep ``queue_depth`` messages (1000 by default: 4 s of a 250 Hz topic),
-so nothing is lost between two drains. Under ``use_sim_time`` a message's reception time in sim
-time is the sim clock at the drain minus the wall time it spent queued (exact at a real-time
-factor of 1, and within the drain period otherwise).
+The hot path takes no executor wake per message. The recording subscriptions are
+:class:`~mrr_ros_common.cycle_inputs.CycleInputs` (the executor leaves them out of its wait
+set); every ``drain_period`` (wall clock) a timer takes every queued message of every
+subscription (``take_message``, as the executor itself would) and writes them. rclpy's
+single-threaded executor costs a wait-set rebuild in Python for each message it dispatches;
+at the demo's ~2,500 messages a second that was most of the recorder's CPU. The subscriptions
+keep ``queue_depth`` messages (1000 by default: 4 s of a 250 Hz topic), so nothing is lost
+between two drains. Under ``use_sim_time`` a message's reception time in sim time is the sim
+clock at the drain minus the wall time it spent queued (exact at a real-time factor of 1, and
+within the drain period otherwise).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from mrr_ros_common.cycle_inputs import CycleInputs
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -168,10 +170,8 @@ class RecorderNode(Node):
         )
         self._subscribed: dict[str, tuple[str, list[QosProfile], str]] = {}
         self._raw_subs: dict[str, object] = {}
-        # The recording subscriptions live on a node no executor spins: _drain takes from them.
-        self._tap = rclpy.create_node(
-            f"{self.get_name()}_tap", namespace=self.get_namespace(), context=self.context
-        )
+        # The recording subscriptions are taken by _drain, not dispatched by the executor.
+        self._inputs = CycleInputs(self)
         self._ignored: set[str] = set()
         self._clock = self.get_clock()
         self._writer: BagWriter | None = None
@@ -319,23 +319,19 @@ class RecorderNode(Node):
                 self._ignored.add(name)
                 continue
             self._subscribed[name] = (type_name, offers, type_hash)
-            self._raw_subs[name] = self._tap.create_subscription(
-                msg_type, name, functools.partial(self._on_message, name), qos, raw=True
+            self._raw_subs[name] = self._inputs.subscribe(
+                msg_type,
+                name,
+                functools.partial(self._on_message, name),
+                qos,
+                raw=True,
+                with_info=True,
             )
             self.get_logger().info(f"recording {name} [{type_name}] ({request.reliability})")
 
     def _drain(self) -> None:
         """Take every queued message of every recorded topic and write it (the hot path)."""
-        for sub in list(self._raw_subs.values()):
-            handle = sub.handle
-            callback = sub.callback
-            msg_type = sub.msg_type
-            while True:
-                with handle:
-                    taken = handle.take_message(msg_type, True)
-                if taken is None:
-                    break
-                callback(*taken)
+        self._inputs.take()
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         writer = self._writer
@@ -366,7 +362,7 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         """Finalise the open bag, then destroy the node."""
         self._stop()
-        self._tap.destroy_node()
+        self._inputs.destroy()
         super().destroy_node()
 
 

@@ -25,6 +25,7 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_protocol.codec import Request
+from mrr_ros_common.cycle_inputs import CycleInputs
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
@@ -303,7 +304,10 @@ class JointDriverNode(Node):
         self._send = send
         self.state_pub = self.create_publisher(ModuleState, "~/state", STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(ModuleCommand, "~/command", self._on_command, COMMAND_QOS)
+        # Commands are taken by the control cycle (step), not dispatched by the executor: at
+        # 250 Hz per driver the executor's per-message wake cost more than the command itself.
+        self._inputs = CycleInputs(self)
+        self._inputs.subscribe(ModuleCommand, "~/command", self._on_command, COMMAND_QOS)
         # The request services await the module's answer (completed by the control thread):
         # a reentrant group, so one waiting request never holds up other callbacks.
         services = ReentrantCallbackGroup()
@@ -369,6 +373,7 @@ class JointDriverNode(Node):
 
         Called from the control thread only (the node's own, or its container's).
         """
+        self._inputs.take()  # the commands that arrived since the last cycle, in order
         core = self.core
         completed = []
         with self._lock:
@@ -511,6 +516,7 @@ class JointDriverNode(Node):
             self._control.join(timeout=1.0)
         if self.link is not None:
             self.link.close()
+        self._inputs.destroy()
         super().destroy_node()
 
 

@@ -14,7 +14,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 @pytest.mark.parametrize(
     ("value", "kind"),
-    [(None, "events"), ("single", "single"), ("EVENTS", "events"), ("x", "events")],
+    [(None, "single"), ("single", "single"), ("EVENTS", "events"), ("x", "single")],
 )
 def test_executor_kind_from_the_environment(monkeypatch, value, kind):
     if value is None:

@@ -25,6 +25,7 @@ from collections.abc import Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mrr_ros_common.cycle_inputs import CycleInputs
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.client import Client
@@ -170,13 +171,16 @@ class WristNode(Node):
             self.create_client(SetMode, f"{node}/set_mode", callback_group=self._client_group)
             for node in self._motor_nodes
         ]
+        # The motor states and the joint command are taken at the start of each cycle, not
+        # dispatched by the executor: three 250 Hz topics woke it 750 times a second.
+        self._inputs = CycleInputs(self)
         for index, node in enumerate(self._motor_nodes):
-            self.create_subscription(
+            self._inputs.subscribe(
                 ModuleState, f"{node}/state", self._make_state_callback(index), MOTOR_STATE_QOS
             )
         self._state_pub = self.create_publisher(WristState, "~/state", WRIST_STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(WristCommand, "~/command", self._on_command, COMMAND_QOS)
+        self._inputs.subscribe(WristCommand, "~/command", self._on_command, COMMAND_QOS)
         self.create_service(
             SetMode, "~/set_mode", self._on_set_mode, callback_group=self._service_group
         )
@@ -292,6 +296,7 @@ class WristNode(Node):
     # ------------------------------------------------------------------ cycle
 
     def _on_cycle(self) -> None:
+        self._inputs.take()  # motor states, then the joint command, in arrival order per topic
         self._counters["cycles"] += 1
         if not self._mode_change_busy:
             while self._spent_timers:
