@@ -41,6 +41,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
+from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import make_executor, spin
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -179,6 +180,19 @@ class _ActiveGoal:
     cancel_seen: bool = False
 
 
+def _received_monotonic(info: dict) -> float:
+    """When the middleware received a message (its ``received_timestamp``), on time.monotonic().
+
+    The states are taken at the start of a control cycle: the reception time, not the take
+    time, is what the state-to-command latency starts from.
+    """
+    stamp = info.get("received_timestamp") or 0
+    now = time.monotonic()
+    if not stamp:
+        return now
+    return now - max(0.0, time.time() - stamp * 1e-9)
+
+
 class SupervisorNode(Node):
     """ROS wiring of the door task (see the module docstring)."""
 
@@ -258,28 +272,31 @@ class SupervisorNode(Node):
         self._action_group = ReentrantCallbackGroup()
         self._module_pubs: dict[str, rclpy.publisher.Publisher] = {}
         self._mode_clients: dict[str, rclpy.client.Client] = {}
+        # The joints' states are taken at the start of each control cycle, not dispatched by
+        # the executor: six 250 Hz topics woke it 1,500 times a second.
+        self._inputs = CycleInputs(self)
         for e in self.endpoints:
             if e.kind is EndpointKind.MODULE:
                 self._module_pubs[e.node] = self.create_publisher(
                     ModuleCommand, e.topic("command"), MODULE_COMMAND_QOS
                 )
-                self.create_subscription(
+                self._inputs.subscribe(
                     ModuleState,
                     e.topic("state"),
                     self._module_state_callback(e),
                     STATE_QOS,
-                    callback_group=self._control_group,
+                    with_info=True,
                 )
             else:
                 self._module_pubs[e.node] = self.create_publisher(
                     WristCommand, e.topic("command"), WRIST_COMMAND_QOS
                 )
-                self.create_subscription(
+                self._inputs.subscribe(
                     WristState,
                     e.topic("state"),
                     self._wrist_state_callback(e),
                     STATE_QOS,
-                    callback_group=self._control_group,
+                    with_info=True,
                 )
             self._mode_clients[e.node] = self.create_client(
                 SetMode, e.topic("set_mode"), callback_group=self._client_group
@@ -445,7 +462,7 @@ class SupervisorNode(Node):
     def _module_state_callback(self, e: Endpoint) -> Callable[[ModuleState], None]:
         joint = e.joints[0]
 
-        def callback(msg: ModuleState) -> None:
+        def callback(msg: ModuleState, info: dict) -> None:
             self._store(
                 e,
                 {
@@ -461,12 +478,13 @@ class SupervisorNode(Node):
                     )
                 },
                 str(msg.module) if msg.fault_code else "",
+                info,
             )
 
         return callback
 
     def _wrist_state_callback(self, e: Endpoint) -> Callable[[WristState], None]:
-        def callback(msg: WristState) -> None:
+        def callback(msg: WristState, info: dict) -> None:
             names = list(msg.joint_names) or list(e.joints)
             faulted = next((m.module for m in msg.motors if m.fault_code), "")
             now = self._now()
@@ -493,7 +511,7 @@ class SupervisorNode(Node):
                     module_lost=bool(msg.status & STATUS_MODULE_LOST),
                 )
             self._store(
-                e, readings, faulted or (e.node.rsplit("/", 1)[-1] if msg.fault_code else "")
+                e, readings, faulted or (e.node.rsplit("/", 1)[-1] if msg.fault_code else ""), info
             )
 
         return callback
@@ -505,10 +523,12 @@ class SupervisorNode(Node):
         except ValueError:
             return JointMode.FAULT
 
-    def _store(self, e: Endpoint, readings: dict[str, JointReading], faulted: str) -> None:
+    def _store(
+        self, e: Endpoint, readings: dict[str, JointReading], faulted: str, info: dict
+    ) -> None:
         state = self._ep[e.node]
         state.readings.update(readings)
-        state.received_mono = time.monotonic()
+        state.received_mono = _received_monotonic(info)
         state.modules_faulted = faulted
         if (
             state.await_mode is not None
@@ -532,6 +552,7 @@ class SupervisorNode(Node):
 
     def _control_cycle(self) -> None:
         start = time.monotonic()
+        self._inputs.take()
         now = self._now()
         readings: dict[str, JointReading] = {}
         for state in self._ep.values():
