@@ -247,6 +247,7 @@ class _Evaluator:
     def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
         from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
         from mrr_ros_common.background import BackgroundNode
+        from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
         from rclpy.action import ActionClient
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
@@ -267,14 +268,20 @@ class _Evaluator:
         self._lock = threading.Lock()
         self.joint_states_seen = 0
         best_effort = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(DoorState, "/sim/door", self._on_door, best_effort)
-        self.node.create_subscription(JointState, "/joint_states", self._on_joints, best_effort)
+        # Everything it follows is taken every 50 ms (depth 50 holds 200 ms of a 250 Hz topic)
+        # rather than dispatched message by message: this process shares the graph's 2 cores.
+        self._inputs = CycleInputs(self.node)
+        self._received = received_monotonic
+        self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort, with_info=True)
+        self._inputs.subscribe(
+            JointState, "/joint_states", self._on_joints, best_effort, with_info=True
+        )
         # Health of every module as its driver reports it: (time healthy since, or None; text).
         self.health: dict[str, tuple[float | None, str]] = {}
         lost = ModuleState.STATUS_MODULE_LOST
         self._health_subs = []
         for module in modules:
-            sub = self.node.create_subscription(
+            sub = self._inputs.subscribe(
                 ModuleState,
                 f"/mrr/{module}/state",
                 lambda m, name=module: self._on_health(
@@ -283,7 +290,7 @@ class _Evaluator:
                 best_effort,
             )
             self._health_subs.append(sub)
-        sub = self.node.create_subscription(
+        sub = self._inputs.subscribe(
             WristState,
             f"{wrist_node}/state",
             lambda m: self._on_health(
@@ -298,6 +305,7 @@ class _Evaluator:
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
         self._description = self.node.create_publisher(String, "/robot_description", latched)
+        self.node.create_timer(0.05, self._inputs.take)
         self._description.publish(String(data=urdf))
         self.clear_fault = {
             m: self.node.create_client(Trigger, f"/mrr/{m}/clear_fault") for m in modules
@@ -306,18 +314,20 @@ class _Evaluator:
         self.action = ActionClient(self.node, OpenDoor, "/mrr/open_door")
         self.snapshot = self.node.create_client(Snapshot, "/sim/snapshot")
 
-    def _on_door(self, msg) -> None:
+    def _on_door(self, msg, info: dict) -> None:
         f = msg.knob_wrench.force
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        received = self._received(info)
         with self._lock:
-            self.record.door.append((t, msg.angle, f.x, f.y, f.z, time.monotonic()))
+            self.record.door.append((t, msg.angle, f.x, f.y, f.z, received))
 
-    def _on_joints(self, msg) -> None:
+    def _on_joints(self, msg, info: dict) -> None:
+        received = self._received(info)
         with self._lock:
             self.joint_states_seen += 1
             if len(msg.name) == 6:
                 self.record.joint_names = list(msg.name)
-                self.record.efforts.append((time.monotonic(), list(msg.effort)))
+                self.record.efforts.append((received, list(msg.effort)))
 
     def _on_health(self, name: str, healthy: bool, message: str) -> None:
         with self._lock:
@@ -357,7 +367,7 @@ class _Evaluator:
         """
         subs, self._health_subs = self._health_subs, []
         for sub in subs:
-            self.in_executor(lambda sub=sub: self.node.destroy_subscription(sub))
+            self.in_executor(lambda sub=sub: self._inputs.unsubscribe(sub))
 
     def unhealthy(self) -> str:
         """The modules not (yet) healthy, with their reasons."""

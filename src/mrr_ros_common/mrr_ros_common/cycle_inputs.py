@@ -17,12 +17,26 @@ does not consult callback groups this way).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+
+
+def received_monotonic(info: dict) -> float:
+    """When the middleware received a message (its ``received_timestamp``), on time.monotonic().
+
+    For callbacks subscribed ``with_info``: a message taken at the start of a cycle was
+    received earlier, and latencies and ages start from the reception. Without a stamp, now.
+    """
+    stamp = info.get("received_timestamp") or 0
+    now = time.monotonic()
+    if not stamp:
+        return now
+    return now - max(0.0, time.time() - stamp * 1e-9)
 
 
 class _TakenByTheCycle(CallbackGroup):

@@ -41,7 +41,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
-from mrr_ros_common.cycle_inputs import CycleInputs
+from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import make_executor, spin
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -178,19 +178,6 @@ class _ActiveGoal:
     cart_stopped_at: float | None = None
     last_feedback: float = -math.inf
     cancel_seen: bool = False
-
-
-def _received_monotonic(info: dict) -> float:
-    """When the middleware received a message (its ``received_timestamp``), on time.monotonic().
-
-    The states are taken at the start of a control cycle: the reception time, not the take
-    time, is what the state-to-command latency starts from.
-    """
-    stamp = info.get("received_timestamp") or 0
-    now = time.monotonic()
-    if not stamp:
-        return now
-    return now - max(0.0, time.time() - stamp * 1e-9)
 
 
 class SupervisorNode(Node):
@@ -528,7 +515,7 @@ class SupervisorNode(Node):
     ) -> None:
         state = self._ep[e.node]
         state.readings.update(readings)
-        state.received_mono = _received_monotonic(info)
+        state.received_mono = received_monotonic(info)
         state.modules_faulted = faulted
         if (
             state.await_mode is not None
