@@ -52,6 +52,32 @@ class RawFrame:
     is_error_frame: bool
 
 
+#: Receive buffer asked for on a udp_multicast bus socket, bytes (the kernel caps it at
+#: net.core.rmem_max). Every socket of the group also receives every frame sent on it, about
+#: 4,500 a second for six modules at 250 Hz; the 212,992-byte default holds a few hundred
+#: datagrams, i.e. under 0.1 s of traffic, and a reader stalled longer than that lost frames
+#: (the kernel's RcvbufErrors counter rose by 780 during one `make demo`).
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+
+
+def enlarge_receive_buffer(bus: can.BusABC, size: int = RECEIVE_BUFFER_BYTES) -> int | None:
+    """Ask for a ``size``-byte receive buffer on ``bus``'s udp_multicast socket.
+
+    Returns:
+        The buffer the kernel granted, bytes (it reports twice what it books for data), or None
+        when ``bus`` is not a udp_multicast bus (the other interfaces queue in python-can or
+        the driver).
+    """
+    multicast = getattr(bus, "_multicast", None)
+    if UdpMulticastBus is None or not isinstance(bus, UdpMulticastBus) or not multicast:
+        return None
+    sock = getattr(multicast, "_socket", None)
+    if not isinstance(sock, socket.socket):
+        return None
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(size))
+    return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+
+
 class FrameReader:
     """Non-blocking reader of everything a python-can bus has queued.
 
@@ -69,6 +95,7 @@ class FrameReader:
         if UdpMulticastBus is not None and isinstance(bus, UdpMulticastBus) and multicast:
             original = getattr(multicast, "_socket", None)
             if isinstance(original, socket.socket):
+                enlarge_receive_buffer(bus)
                 # A second handle on the same socket, in non-blocking mode: python-can's own
                 # handle keeps its send timeout, and reads here never wait.
                 self._sock = socket.socket(

@@ -8,7 +8,7 @@ import time
 
 import can
 import pytest
-from mrr_protocol.can_io import FrameReader
+from mrr_protocol.can_io import FrameReader, enlarge_receive_buffer
 
 GROUP = "239.74.163.2"
 
@@ -133,4 +133,29 @@ def test_closing_the_reader_leaves_the_bus_open(port):
         assert message is not None and message.arbitration_id == 0x123
     finally:
         sender.shutdown()
+        bus.shutdown()
+
+
+def test_an_enlarged_receive_buffer_holds_a_burst_sent_while_nobody_reads(port):
+    receiver, sender = _udp(port), _udp(port)
+    try:
+        granted = enlarge_receive_buffer(receiver)
+        assert granted is not None and granted > 212_992  # above the kernel's default
+        reader = FrameReader(receiver)
+        burst = _frames(11, 2000)  # about 0.4 s of the demo bus; the default holds ~300
+        for frame in burst:
+            sender.send(frame)
+        got = _read_until(reader, len(burst))
+        assert [_key(f) for f in got] == [_key(f) for f in burst]
+        reader.close()
+    finally:
+        receiver.shutdown()
+        sender.shutdown()
+
+
+def test_receive_buffer_only_applies_to_udp_multicast():
+    bus = can.Bus(interface="virtual", channel="test_can_io_rcvbuf")
+    try:
+        assert enlarge_receive_buffer(bus) is None
+    finally:
         bus.shutdown()

@@ -33,6 +33,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from mrr_joint_driver.realtime import describe_scheduling, make_realtime
+from mrr_protocol.can_io import enlarge_receive_buffer
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
@@ -231,6 +232,7 @@ class SimNode(Node):
         self.world = World(params, gui=bool(gui))
         try:
             self.bus = can.Bus(**bus_kwargs)
+            enlarge_receive_buffer(self.bus)
         except (can.CanError, OSError, ValueError) as exc:
             self.world.close()
             raise SimConfigError(f"cannot open the CAN bus {bus_kwargs}: {exc}") from exc
