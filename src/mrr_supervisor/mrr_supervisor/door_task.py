@@ -26,8 +26,11 @@ theta = atan2(M10 - M01, M00 + M11) (exact for a pure Rz and the least-squares t
 otherwise), which needs the tool pose only. The tool's y axis (the gripper axis) stays along
 the door normal, so the force strategy's pull along -y is always perpendicular to the leaf,
 the direction that opens it with the least force (5.3.2). The measurement needs the cart
-still; during REPOSITION the estimate is held and re-referenced when pulling resumes. The
-direction in which the door turns (the hinge side) is latched from the first degree of motion.
+still, or the cart's own motion: after REPOSITION the reference orientation is turned by the
+cart's yaw (the base's odometry, :meth:`DoorAngleEstimator.rebase`), so a door that moved while
+the cart did is still counted (in the sim it turned about 10 deg per repositioning, and without
+this the estimate fell that far behind the truth each time and the pull overshot the target).
+The direction in which the door turns (the hinge side) is latched from the first degree of motion.
 
 The node feeds :meth:`DoorTask.step` with the latest module states every cycle and gets back
 the commands for every joint, the service requests to issue (each exactly once), feedback and,
@@ -191,6 +194,20 @@ class DoorAngleEstimator:
         self._offset = self.angle if angle is None else float(angle)
         self.angle = self._offset
         self._raw = 0.0
+
+    def rebase(self, base_yaw: float) -> None:
+        """Re-express the reference after the base (cart) turned by ``base_yaw`` rad.
+
+        R_ref <- Rz(base_yaw)^T R_ref, the reference in the new base frame. A world-fixed
+        orientation R_w reads B^T R_w from base B; after the base turns by Rz(psi) it reads
+        Rz(psi)^T B^T R_w. The next :meth:`update` then measures the door's rotation since the
+        reference, including any during the cart's move.
+        """
+        if self._R_ref is None:
+            raise ConfigError("the door angle estimator has no reference orientation yet")
+        c, s = math.cos(base_yaw), math.sin(base_yaw)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        self._R_ref = Rz.T @ self._R_ref
 
     def update(self, R_tool: ArrayLike) -> float:
         """New estimate from the current tool orientation in ``mrr_base``, rad (>= 0 opens)."""
@@ -472,6 +489,7 @@ class DoorTask:
         self._requests: list[Request] = []
         self._pending_modes: dict[str, tuple[JointMode, float]] = {}
         self._pending_service: tuple[str, float] | None = None
+        self._cart_move: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the requested move
         self._service_reply: tuple[str, bool, str] | None = None
         self._result: TaskResult | None = None
         self._hold: FloatArray | None = None
@@ -909,7 +927,9 @@ class DoorTask:
         if not confirmed:
             return
         assert self._grasp_tool is not None
-        dx, dy, dyaw = cart_move_to_restore(self._grasp_tool, sample.tool_pose)
+        if self._pending_service is None:  # the move is computed once, when it is requested
+            self._cart_move = cart_move_to_restore(self._grasp_tool, sample.tool_pose)
+        dx, dy, dyaw = self._cart_move
         reply = self._service(
             "cart", CartMoveRequest(dx, dy, dyaw, self.config.cart_speed), self.config.cart_timeout
         )
@@ -919,6 +939,9 @@ class DoorTask:
         if not ok:
             self.abort(f"repositioning failed: {message}")
             return
+        # The cart turned by dyaw (its odometry): count what the door turned meanwhile.
+        self.estimator.rebase(dyaw)
+        self.estimator.update(sample.tool_pose[:3, :3])
         self._goto(Stage.PULL)
 
     def _release(self, sample: KinematicsSample, qdot: FloatArray, confirmed: bool) -> None:

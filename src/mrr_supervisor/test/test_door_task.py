@@ -298,6 +298,19 @@ def test_door_angle_is_held_across_a_re_reference() -> None:
     assert estimator.update(rz(-0.2 - 0.1 - 0.05)) == pytest.approx(0.25)
 
 
+def test_door_angle_counts_a_door_that_moves_while_the_cart_turns() -> None:
+    estimator = DoorAngleEstimator(opening_sign=-1)
+    estimator.reference(np.eye(3), 0.0)
+    assert estimator.update(rz(-0.2)) == pytest.approx(0.2)
+    # The cart turns by 0.1 rad and the door by 0.1 more meanwhile: the tool, seen from the
+    # turned base, reads Rz(-(0.1 + 0.3)).
+    estimator.rebase(0.1)
+    assert estimator.update(rz(-0.4)) == pytest.approx(0.3)
+    # and without the door moving, the cart's turn alone changes nothing
+    estimator.rebase(-0.05)
+    assert estimator.update(rz(-0.35)) == pytest.approx(0.3)
+
+
 @settings(max_examples=40, deadline=None)
 @given(x=st.floats(-1, 1), y=st.floats(-1, 1), yaw=st.floats(-1, 1), door=st.floats(0, 0.6))
 def test_cart_move_restores_the_grasp_posture(x: float, y: float, yaw: float, door: float) -> None:
