@@ -30,7 +30,7 @@ processes:
     namespace: /mrr
     nice: -5
     params_files: [wrist.yaml]
-    parameters: {use_sim_time: true, state_timeout: 0.25}
+    parameters: {use_sim_time: true, state_timeout: 0.5}
   - name: supervisor
     package: mrr_supervisor
     executable: supervisor

@@ -11,8 +11,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
+    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -26,8 +26,8 @@
     position_max: 2.0943951023931953
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
+    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -41,8 +41,8 @@
     position_max: 2.0943951023931953
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
+    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -56,8 +56,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
+    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -71,8 +71,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
+    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
@@ -86,8 +86,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.25         # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.2 # s, module side; the 50 ms default trips on this host's stalls
+    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
+    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model

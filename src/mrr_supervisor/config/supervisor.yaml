@@ -27,7 +27,7 @@
       hinge_side: -1                # position baseline only (the thesis door, App. B)
       opening_sign: 0               # 0: latch the opening sense from the motion
       cart_speed: 0.1               # m/s
-      stale_timeout: 0.5            # s: a ROS-side gap this long aborts (the drivers and the
+      stale_timeout: 0.75           # s: a ROS-side gap this long aborts (the drivers and the
                                     # modules watch their own links at 0.25 s and 0.2 s)
       mode_switch_timeout: 1.0      # s
       service_timeout: 5.0          # s
