@@ -790,7 +790,9 @@ class DriverCore:
             wire = WireMode.TORQUE
             total = self.setpoint + self.feedforward
             if self.config.torque_friction_assist:
-                total += self.passive.torque_mode_assist(view.velocity, total)
+                # At rest the setpoint, not the feed-forward, says where the host pushes: the
+                # feed-forward balances gravity (the supervisor's g(q)) and moves nothing.
+                total += self.passive.torque_mode_assist(view.velocity, self.setpoint)
             total = min(max(total, -rating), rating)
             signals = {"torque_setpoint": total - self.feedforward}
             self.torque_command = total

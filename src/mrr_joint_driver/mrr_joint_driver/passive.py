@@ -340,7 +340,8 @@ class PassiveCompensator:
 
         Args:
             velocity: joint velocity, rad/s.
-            torque_command: the torque the host commands (setpoint + feed-forward), N·m.
+            torque_command: the torque the host asks for beyond its feed-forward (the
+                TORQUE setpoint; the feed-forward balances gravity), N·m.
 
         Returns:
             Torque to add to the command, N·m.

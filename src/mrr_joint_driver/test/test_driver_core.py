@@ -276,14 +276,16 @@ def test_passive_runs_on_torque_mode_with_feedforward(bench):
     assert state.torque_command > 5.0  # feed-forward plus a positive constant part (trend +1)
 
 
-def _torque_run(assist: bool, command: float, seconds: float = 1.0) -> tuple[float, float]:
+def _torque_run(
+    assist: bool, command: float, seconds: float = 1.0, feedforward: float = 0.0
+) -> tuple[float, float]:
     """Position moved by a TORQUE ``command`` held for ``seconds`` (truth friction on)."""
     bench = Bench(driver={"torque_friction_assist": assist})
     try:
         bench.run(0.05)
         start = bench.plant.position
         assert bench.core.set_mode(HostMode.TORQUE)[0]
-        bench.core.command(command, 0.0)
+        bench.core.command(command, feedforward)
         bench.run(seconds)
         return bench.plant.position - start, bench.core.state().torque_command
     finally:
@@ -301,6 +303,14 @@ def test_torque_friction_assist_lets_a_command_below_breakaway_move_the_joint():
     assert sent_with > command  # the command went out with the assist added
     moved_back, _ = _torque_run(True, -command)
     assert moved_back < -0.05
+
+
+def test_torque_friction_assist_follows_the_setpoint_not_the_feedforward():
+    coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
+    # A feed-forward alone (the supervisor's gravity share) gets no assist: it pushes nowhere.
+    moved, sent = _torque_run(True, 0.0, feedforward=0.5 * coulomb)
+    assert sent == pytest.approx(0.5 * coulomb)
+    assert abs(moved) < 1e-3
 
 
 def test_torque_friction_assist_never_moves_the_joint_by_itself():
