@@ -142,10 +142,15 @@ def load(bag: Path, progress: bool = True) -> BagData:
                     _progress(done, total)
                 if topic == "/joint_states":
                     names = list(msg.name)
-                    if not data.joint_names:
+                    if len(msg.position) != len(names):
+                        continue
+                    if names != data.joint_names:
+                        if not set(names) > set(data.joint_names):
+                            continue  # a partial or other joint set: keep the fuller layout
+                        # A fuller layout than the first ones (the supervisor names a joint
+                        # only once its state has come in): start over with it.
                         data.joint_names = names
-                    if names != data.joint_names or len(msg.position) != len(names):
-                        continue  # a partial/other joint set: keep the first layout
+                        data.joints = Series()
                     data.joints.t.append(t)
                     data.joints.v.append(list(msg.position))
                 elif state:

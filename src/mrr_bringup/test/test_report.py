@@ -18,8 +18,12 @@ from mrr_msgs.msg import DoorState, ModuleState
 JOINTS = ["waist", "shoulder", "elbow"]
 
 
-def _door_bag(bag: Path, with_door: bool = True) -> None:
-    """A 4 s door opening: waist sweeps, shoulder/elbow passive; 50 Hz."""
+def _door_bag(bag: Path, with_door: bool = True, partial_start: bool = False) -> None:
+    """A 4 s door opening: waist sweeps, shoulder/elbow passive; 50 Hz.
+
+    ``partial_start``: the first /joint_states name only two joints, as the supervisor's do
+    before every module's state has come in.
+    """
     t0 = 1_800_000_000_000_000_000
     with BagWriter(bag) as w:
         w.add_topic("/joint_states", "sensor_msgs/msg/JointState", [QosProfile()])
@@ -34,7 +38,11 @@ def _door_bag(bag: Path, with_door: bool = True) -> None:
             t = i / 50
             stamp = t0 + int(t * 1e9)
             q = [0.3 * t / 4, math.radians(63) - 0.1 * t / 4, math.radians(-45) + 0.2 * t / 4]
-            w.write("/joint_states", serialize_message(JointState(name=JOINTS, position=q)), stamp)
+            if partial_start and i < 5:
+                js = JointState(name=JOINTS[:2], position=q[:2])
+            else:
+                js = JointState(name=JOINTS, position=q)
+            w.write("/joint_states", serialize_message(js), stamp)
             for k, j in enumerate(JOINTS):
                 mode = ModuleState.MODE_POSITION if (k == 0 or t < 1) else ModuleState.MODE_PASSIVE
                 s = ModuleState(module=j, mode=mode, position=q[k], torque=5.0 * k + t)
@@ -59,6 +67,12 @@ def test_every_plot_is_made_from_a_full_bag(tmp_path: Path, capsys) -> None:
     assert all(p.path.name in index for p in plots)
     assert "eq. (3-39)" in index  # no URDF in this bag: the thesis forms, and it says so
     assert "reading bag" in capsys.readouterr().err  # the progress bar
+
+
+def test_a_partial_first_joint_state_does_not_decide_the_layout(tmp_path: Path) -> None:
+    _door_bag(tmp_path / "partial", partial_start=True)
+    plots = build_report(tmp_path / "partial", tmp_path / "out", False)
+    assert [p.skipped for p in plots] == [""] * 6
 
 
 def test_missing_topics_are_skipped_with_the_reason(tmp_path: Path) -> None:
