@@ -104,10 +104,10 @@ class DriverConfig:
         module_hold_time: how long the module holds position after its watchdog trips
             before braking, written on connect, s.
         passive_strategy: default PASSIVE strategy (one of ``passive.STRATEGIES``).
-        torque_friction_assist: in TORQUE, add the friction assist of
-            :meth:`~mrr_joint_driver.passive.PassiveCompensator.torque_mode_assist` to the
-            command (the module's TORQUE mode drives the motor current open loop, so without it
-            the harmonic drive's friction eats up to a Coulomb level of every command).
+        torque_friction_assist: in TORQUE, run the wanted torque (setpoint + feed-forward)
+            through the PASSIVE compensator as its feed-forward, with the PASSIVE strategy: the
+            module's TORQUE mode drives the motor current open loop, so without it the harmonic
+            drive's friction eats up to a static friction level of every command.
         bitrate: nominal bus bit rate for the bus-load figure, bit/s.
         latency_window: command-to-state latency samples kept for percentiles.
     """
@@ -647,6 +647,8 @@ class DriverCore:
         elif wanted is HostMode.TORQUE:
             # start from the torque being applied: setpoint + feedforward = motor torque
             self.setpoint = view.motor_torque - self.feedforward
+            if self.config.torque_friction_assist:
+                self.passive.reset(view.position, view.velocity, view.torque, view.motor_torque)
         elif wanted is HostMode.PASSIVE and self.mode is not HostMode.PASSIVE:
             self.passive.reset(view.position, view.velocity, view.torque, view.motor_torque)
         previous = self.mode
@@ -790,9 +792,10 @@ class DriverCore:
             wire = WireMode.TORQUE
             total = self.setpoint + self.feedforward
             if self.config.torque_friction_assist:
-                # At rest the setpoint, not the feed-forward, says where the host pushes: the
-                # feed-forward balances gravity (the supervisor's g(q)) and moves nothing.
-                total += self.passive.torque_mode_assist(view.velocity, self.setpoint)
+                # The PASSIVE compensator with the wanted torque as its feed-forward: the
+                # friction compensation of PASSIVE (its strategy, its no-runaway margins) under
+                # an active torque command.
+                total = self.passive.update(view.position, view.velocity, view.torque, total, dt)
             total = min(max(total, -rating), rating)
             signals = {"torque_setpoint": total - self.feedforward}
             self.torque_command = total

@@ -191,8 +191,8 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         "torque_friction_assist",
         False,
         _descriptor(
-            "TORQUE mode: add the constant friction part (thesis 2.2.1, under-compensated) in "
-            "the direction of motion, or at rest of the command",
+            "TORQUE mode: compensate the drive's friction with the PASSIVE compensator "
+            "(passive_strategy), the wanted torque as its feed-forward",
             read_only=True,
         ),
     ).value

@@ -72,7 +72,6 @@ class PassiveTuning:
         virtual_damping: ``torque_feedback``: back-drive torque per speed kept while moving,
             N·m·s/rad; None for half the mean nominal viscous coefficient.
         max_velocity: Speed guard: compensation fades to zero between this and twice it, rad/s.
-        assist_deadband: TORQUE-mode assist: at rest, commands up to this get none, N·m.
         entry_blend_time: Bumpless entry: blend from the measured torque to the law, s.
     """
 
@@ -91,7 +90,6 @@ class PassiveTuning:
     feedback_integral_limit: float = 0.3
     virtual_damping: float | None = None
     max_velocity: float = 2.0
-    assist_deadband: float = 0.5
     entry_blend_time: float = 0.1
 
     @classmethod
@@ -325,38 +323,6 @@ class PassiveCompensator:
             command = max(-self.max_torque, min(self.max_torque, command))
         self._last_command = command
         return command
-
-    def torque_mode_assist(self, velocity: float, torque_command: float) -> float:
-        """Friction assist for the module's TORQUE mode: thesis 2.2.1 applied to active torque.
-
-        The constant friction part f_m (``trend_fraction`` of the nominal Coulomb level, the
-        same under-compensation that keeps PASSIVE from running away, eqs. (2-4), (2-5)) in
-        the direction the joint moves; at rest, in the direction the commanded torque pushes
-        (the motion trend is the commanded one, as the thesis predicts it "by kinematics
-        analysis" for the door). At rest, a command of at most ``assist_deadband`` gets no
-        assist, so a zero (or noisy near-zero) command never chatters. f_m stays below the true
-        breakaway torque, so the assist alone never starts the joint. The speed guard of PASSIVE
-        applies.
-
-        Args:
-            velocity: joint velocity, rad/s.
-            torque_command: the torque the host asks for beyond its feed-forward (the
-                TORQUE setpoint; the feed-forward balances gravity), N·m.
-
-        Returns:
-            Torque to add to the command, N·m.
-        """
-        t = self.tuning
-        speed = abs(velocity)
-        if speed >= t.rest_velocity:
-            direction = _sign(velocity)
-        elif abs(torque_command) > t.assist_deadband:
-            direction = _sign(torque_command)
-        else:
-            return 0.0
-        f_m = t.trend_fraction * self.nominal.direction(direction).coulomb
-        guard = 1.0 - _smoothstep((speed - t.max_velocity) / t.max_velocity)
-        return direction * guard * f_m
 
     # -- strategies ----------------------------------------------------------------------------
     def _trend_law(self) -> float:

@@ -305,23 +305,22 @@ def test_torque_friction_assist_lets_a_command_below_breakaway_move_the_joint():
     assert moved_back < -0.05
 
 
-def test_torque_friction_assist_follows_the_setpoint_not_the_feedforward():
+def test_torque_friction_assist_treats_setpoint_and_feedforward_alike():
     coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
-    # A feed-forward alone (the supervisor's gravity share) gets no assist: it pushes nowhere.
+    # The wanted torque is setpoint + feed-forward: a feed-forward alone moves the joint too
+    # (on the arm the feed-forward balances gravity, and the link sees only what is left).
     moved, sent = _torque_run(True, 0.0, feedforward=0.5 * coulomb)
-    assert sent == pytest.approx(0.5 * coulomb)
-    assert abs(moved) < 1e-3
+    assert moved > 0.05
+    assert sent > 0.5 * coulomb
 
 
 def test_torque_friction_assist_never_moves_the_joint_by_itself():
     moved, sent = _torque_run(True, 0.0)
     assert abs(moved) < 1e-3
-    assert sent == pytest.approx(0.0)
-    # a command just above the deadband: the assist is under the breakaway torque, so the
-    # joint still holds (no runaway from the assist alone)
-    moved, sent = _torque_run(True, 0.6)
-    assert abs(moved) < 1e-3
-    assert sent > 0.6
+    assert abs(sent) < 1.0  # at most the compensator's answer to the sensor's noise
+    # A small command is obeyed as on a friction-free joint (torque control), in its sense.
+    moved, _ = _torque_run(True, 1.0)
+    assert moved > 1e-3
 
 
 def test_module_lost_within_three_cycles_and_recovery(bench):
