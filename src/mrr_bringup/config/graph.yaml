@@ -4,6 +4,10 @@
 # the sim's /clock.
 # A user with full ROS runs the same with `ros2 run <package> <executable> --ros-args
 # -r __node:=<name> -r __ns:=<namespace> --params-file <file> -p use_sim_time:=true`.
+# Control rate: the drivers (joint_drivers.yaml), the wrist and the supervisor run at 125 Hz here.
+# At 250 Hz the whole graph needs about 180 % of a 2-core host idle and more during a task; the
+# six-driver container then missed 200-500 ms at a time and the module watchdogs stopped the arm
+# (see the README). The modules' firmware still runs at 1 kHz.
 processes:
   - name: sim
     package: mrr_sim
@@ -30,14 +34,14 @@ processes:
     namespace: /mrr
     nice: -5
     params_files: [wrist.yaml]
-    parameters: {use_sim_time: true, state_timeout: 0.5}
+    parameters: {use_sim_time: true, state_timeout: 0.5, rate: 125.0}
   - name: supervisor
     package: mrr_supervisor
     executable: supervisor
     namespace: /mrr
     nice: -5
     params_files: [supervisor.yaml]
-    parameters: {use_sim_time: true}
+    parameters: {use_sim_time: true, control_rate: 125.0}
   - name: recorder
     package: mrr_bringup
     executable: recorder
