@@ -155,14 +155,21 @@ def load(bag: Path, progress: bool = True) -> BagData:
                     data.joints.v.append(list(msg.position))
                 elif state:
                     module = state.group(1)
+                    s = data.module_mode.setdefault(module, Series())
+                    s.t.append(t)
+                    s.v.append(msg.mode)
+                    # A module state has one torque and position; the wrist's state has one
+                    # per joint (WristState.joint_names): a series per joint, named after it.
+                    names = list(getattr(msg, "joint_names", []) or [])
                     for store, value in (
                         (data.module_torque, msg.torque),
-                        (data.module_mode, msg.mode),
                         (data.module_position, msg.position),
                     ):
-                        s = store.setdefault(module, Series())
-                        s.t.append(t)
-                        s.v.append(value)
+                        values = list(value) if names else [value]
+                        for key, v in zip(names or [module], values, strict=False):
+                            s = store.setdefault(key, Series())
+                            s.t.append(t)
+                            s.v.append(v)
                 elif topic == "/sim/door":
                     data.door_angle.t.append(t)
                     data.door_angle.v.append(msg.angle)
