@@ -26,11 +26,10 @@ import threading
 import time
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from mrr_bringup.bringup import Graph
 from mrr_bringup.demo import RunSpec, _can_port, cart_placement, default_graph, graph_for_run
-from rclpy.executors import SingleThreadedExecutor
+from mrr_ros_common.background import BackgroundNode
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -45,21 +44,12 @@ class DiagnosticsLog:
     """Every /diagnostics status received, by name, with its receive time."""
 
     def __init__(self) -> None:
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("bench_graph_monitor", context=self.context)
+        self._background = BackgroundNode("bench_graph_monitor")
         self.samples: dict[str, list[tuple[float, dict[str, str]]]] = {}
         self.lock = threading.Lock()
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stopping = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self.stopping and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.1)
+        self._background.node.create_subscription(
+            DiagnosticArray, "/diagnostics", self._on_diag, 50
+        )
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -75,11 +65,7 @@ class DiagnosticsLog:
 
     def close(self) -> None:
         """Stop spinning and shut the monitor's context down."""
-        self.stopping = True
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self._background.close()
 
 
 def _float(values: dict[str, str], key: str) -> float:
