@@ -16,7 +16,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
-    torque_friction_assist: true # TORQUE: PASSIVE's friction compensation (force strategy)
+    torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/shoulder:
   ros__parameters:
     node_id: 2
@@ -31,7 +31,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
-    torque_friction_assist: true # TORQUE: PASSIVE's friction compensation (force strategy)
+    torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/elbow:
   ros__parameters:
     node_id: 3
@@ -46,7 +46,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
-    torque_friction_assist: true # TORQUE: PASSIVE's friction compensation (force strategy)
+    torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/wrist_m1:
   ros__parameters:
     node_id: 4
@@ -61,7 +61,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
-    torque_friction_assist: true # TORQUE: PASSIVE's friction compensation (force strategy)
+    torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/wrist_m3:
   ros__parameters:
     node_id: 5
@@ -76,7 +76,7 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
-    torque_friction_assist: true # TORQUE: PASSIVE's friction compensation (force strategy)
+    torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/gripper_roll:
   ros__parameters:
     node_id: 6
@@ -91,4 +91,4 @@
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: model
-    torque_friction_assist: true # TORQUE: PASSIVE's friction compensation (force strategy)
+    torque_loop: true            # TORQUE: the module tracks the command with its torque sensor

@@ -108,6 +108,10 @@ class DriverConfig:
             through the PASSIVE compensator as its feed-forward, with the PASSIVE strategy: the
             module's TORQUE mode drives the motor current open loop, so without it the harmonic
             drive's friction eats up to a static friction level of every command.
+        torque_loop: in TORQUE, ask the module to close its torque loop on the output torque
+            sensor (COMMAND.torque_loop, PROTOCOL.md): the output torque, not the motor current,
+            then follows the command, friction included. Excludes ``torque_friction_assist``
+            (the friction would be compensated twice). PASSIVE never uses it.
         bitrate: nominal bus bit rate for the bus-load figure, bit/s.
         latency_window: command-to-state latency samples kept for percentiles.
     """
@@ -125,6 +129,7 @@ class DriverConfig:
     module_hold_time: float = 0.500
     passive_strategy: str = "model"
     torque_friction_assist: bool = False
+    torque_loop: bool = False
     bitrate: float = 1_000_000.0
     latency_window: int = 5000
 
@@ -155,6 +160,13 @@ class DriverConfig:
             raise ConfigError("module_hold_time", self.module_hold_time, "0..60 s")
         if self.passive_strategy not in STRATEGIES:
             raise ConfigError("passive_strategy", self.passive_strategy, f"one of {STRATEGIES}")
+        if self.torque_loop and self.torque_friction_assist:
+            raise ConfigError(
+                "torque_friction_assist",
+                True,
+                "false when torque_loop is true (the module's torque loop already takes up "
+                "the friction)",
+            )
 
     @property
     def period(self) -> float:
@@ -797,7 +809,10 @@ class DriverCore:
                 # an active torque command.
                 total = self.passive.update(view.position, view.velocity, view.torque, total, dt)
             total = min(max(total, -rating), rating)
-            signals = {"torque_setpoint": total - self.feedforward}
+            signals = {
+                "torque_setpoint": total - self.feedforward,
+                "torque_loop": int(self.config.torque_loop),
+            }
             self.torque_command = total
         elif self.mode is HostMode.PASSIVE:
             wire = WireMode.TORQUE
@@ -805,7 +820,7 @@ class DriverCore:
                 view.position, view.velocity, view.torque, self.feedforward, dt
             )
             total = min(max(torque, -rating), rating)
-            signals = {"torque_setpoint": total}
+            signals = {"torque_setpoint": total, "torque_loop": 0}
             self.torque_command = total
         elif self.mode is HostMode.OFF and view.firmware_mode in (
             WireMode.POSITION,
@@ -902,6 +917,7 @@ class DriverCore:
             "latency_p99_ms": f"{p99 * 1e3:.3f}",
             "bus_error": self.bus_error or "",
             "module_config": self.config_status,
+            "torque_loop": "output torque sensor" if self.config.torque_loop else "open loop",
         }
         values.update({name: str(value) for name, value in vars(c).items()})
         if self.mode is HostMode.FAULT or self.bus_error:

@@ -196,6 +196,15 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
             read_only=True,
         ),
     ).value
+    torque_loop = p(
+        "torque_loop",
+        False,
+        _descriptor(
+            "TORQUE mode: the module tracks the command with its output torque sensor "
+            "(COMMAND.torque_loop); excludes torque_friction_assist",
+            read_only=True,
+        ),
+    ).value
     latency_window = p(
         "latency_window",
         5000,
@@ -234,6 +243,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         module_hold_time=float(module_hold_time),
         passive_strategy=str(strategy),
         torque_friction_assist=bool(torque_friction_assist),
+        torque_loop=bool(torque_loop),
         bitrate=float(bitrate),
         latency_window=int(latency_window),
     )

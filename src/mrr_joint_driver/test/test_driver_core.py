@@ -277,10 +277,14 @@ def test_passive_runs_on_torque_mode_with_feedforward(bench):
 
 
 def _torque_run(
-    assist: bool, command: float, seconds: float = 1.0, feedforward: float = 0.0
+    assist: bool,
+    command: float,
+    seconds: float = 1.0,
+    feedforward: float = 0.0,
+    torque_loop: bool = False,
 ) -> tuple[float, float]:
     """Position moved by a TORQUE ``command`` held for ``seconds`` (truth friction on)."""
-    bench = Bench(driver={"torque_friction_assist": assist})
+    bench = Bench(driver={"torque_friction_assist": assist, "torque_loop": torque_loop})
     try:
         bench.run(0.05)
         start = bench.plant.position
@@ -321,6 +325,45 @@ def test_torque_friction_assist_never_moves_the_joint_by_itself():
     # A small command is obeyed as on a friction-free joint (torque control), in its sense.
     moved, _ = _torque_run(True, 1.0)
     assert moved > 1e-3
+
+
+def test_torque_loop_moves_the_joint_below_breakaway_and_only_in_torque_frames():
+    coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
+    command = 0.5 * coulomb  # open loop, friction alone holds the joint
+    moved, sent = _torque_run(False, command, torque_loop=True)
+    assert moved > 0.05  # the module's torque loop drove the friction on top of it
+    assert sent == pytest.approx(command)  # the host sent the command as it is
+    moved_back, _ = _torque_run(False, -command, torque_loop=True)
+    assert moved_back < -0.05
+    still, _ = _torque_run(False, 0.0, torque_loop=True)
+    assert abs(still) < 1e-3  # zero wanted torque: the loop holds the output torque at zero
+
+
+def test_torque_loop_flag_is_sent_in_torque_and_never_in_passive():
+    bench = Bench(driver={"torque_loop": True})
+    try:
+        bench.run(0.05)
+        flags = {}
+        for mode in (HostMode.TORQUE, HostMode.PASSIVE):
+            assert bench.core.set_mode(mode)[0]
+            bench.spy()
+            bench.run(0.02)
+            commands = [
+                codec.decode(m.arbitration_id, bytes(m.data))
+                for m in bench.spy()
+                if codec.split_id(m.arbitration_id)[0] is Frame.COMMAND
+            ]
+            assert commands
+            flags[mode] = {c.signals["torque_loop"] for c in commands}
+        assert flags == {HostMode.TORQUE: {1}, HostMode.PASSIVE: {0}}
+        assert bench.core.diagnostics(bench.t)[2]["torque_loop"] == "output torque sensor"
+    finally:
+        bench.close()
+
+
+def test_torque_loop_and_friction_assist_exclude_each_other():
+    with pytest.raises(ConfigError, match="torque_friction_assist"):
+        DriverConfig("elbow", 3, 40.0, -2.0, 2.0, torque_loop=True, torque_friction_assist=True)
 
 
 def test_module_lost_within_three_cycles_and_recovery(bench):

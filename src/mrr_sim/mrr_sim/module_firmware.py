@@ -110,6 +110,7 @@ class FirmwareConfig:
     velocity_limit: float = 1.5
     acceleration_limit: float = 6.0
     torque_rate_limit: float = 3000.0  # N·m/s, slew of the torque-mode reference
+    torque_loop_gain: float = 50.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
     watchdog_timeout: float = 0.050
     hold_time: float = 0.500
     state_period: float = 0.0  # 0: reply to every host frame
@@ -235,6 +236,8 @@ class ModuleFirmware:
         self._ref_velocity = 0.0
         self._integral = 0.0
         self._torque_ref = 0.0
+        self.torque_loop = False  # COMMAND.torque_loop: track the output torque sensor
+        self._torque_integral = 0.0  # x of the torque-sensor loop, N·m
         self.motor_torque = 0.0
         self._homing_phase = _HomingPhase.SEEK_EDGE
         self._last_reported_status: tuple[int, int, int] | None = None
@@ -373,6 +376,12 @@ class ModuleFirmware:
         return self._pid()
 
     def _torque_loop(self) -> float:
+        """TORQUE: the rate-limited reference, open loop or tracked by the torque sensor.
+
+        With ``torque_loop`` the motor torque is reference + x with dx/dt = k_t (reference -
+        tau_s), |x| <= the rating (PROTOCOL.md, COMMAND): the integral takes up the drive
+        friction and the rotor's inertial torque, so the output torque follows the reference.
+        """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
         if abs(wanted) > cfg.rated_torque:
@@ -380,7 +389,13 @@ class ModuleFirmware:
             self.flags |= FLAG_SETPOINT_CLAMPED
         max_step = cfg.torque_rate_limit * cfg.control_period
         self._torque_ref += max(-max_step, min(max_step, wanted - self._torque_ref))
-        return self._torque_ref
+        if not self.torque_loop:
+            return self._torque_ref
+        x = self._torque_integral
+        x += cfg.torque_loop_gain * cfg.control_period * (self._torque_ref - self.torque)
+        limit = cfg.rated_torque
+        self._torque_integral = max(-limit, min(limit, x))
+        return self._torque_ref + self._torque_integral
 
     def _homing_loop(self) -> float:
         cfg = self.config
@@ -475,6 +490,8 @@ class ModuleFirmware:
             self.flags &= ~FLAG_BRAKE_ENGAGED
         elif mode is FirmwareMode.TORQUE:
             self._torque_ref = self.motor_torque
+            self._torque_integral = 0.0
+            self.torque_loop = False
             self.flags &= ~FLAG_BRAKE_ENGAGED
         elif mode is FirmwareMode.HOMING:
             self._ref_position = self.position
@@ -543,6 +560,16 @@ class ModuleFirmware:
             self.position_target = float(signals["position_setpoint"])
         elif wanted is FirmwareMode.TORQUE:
             self.torque_setpoint = float(signals["torque_setpoint"])
+            loop = bool(signals.get("torque_loop", 0))
+            if loop != self.torque_loop:
+                # Bumpless both ways: switching the loop on keeps the motor torque (x starts at
+                # the present motor torque minus the reference), off drops x into the reference.
+                if loop:
+                    self._torque_integral = self.motor_torque - self._torque_ref
+                else:
+                    self._torque_ref = self.motor_torque
+                    self._torque_integral = 0.0
+                self.torque_loop = loop
 
     def _respond(
         self,

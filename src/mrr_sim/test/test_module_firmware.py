@@ -44,13 +44,14 @@ class Rig:
         self.fw.receive(arbitration_id, data, self.t)
         self._collect()
 
-    def command(self, mode, setpoint=0.0, feedforward=0.0):
+    def command(self, mode, setpoint=0.0, feedforward=0.0, torque_loop=0):
         self.seq = (self.seq + 1) & 0xFF
         signals = {"mode": int(mode), "sequence": self.seq, "feedforward_torque": feedforward}
         if mode == FirmwareMode.POSITION:
             signals["position_setpoint"] = setpoint
         elif mode == FirmwareMode.TORQUE:
             signals["torque_setpoint"] = setpoint
+            signals["torque_loop"] = torque_loop
         self.send(Frame.COMMAND, **signals)
 
     def request(self, request, argument=0):
@@ -154,6 +155,57 @@ def test_torque_sensor_reads_minus_external_torque_when_stuck():
     torques = [s["torque"] for _, s in rig.of(Frame.STATE)[-200:]]
     assert np.mean(torques) == pytest.approx(-8.0, abs=0.02)
     assert np.std(torques) == pytest.approx(rig.fw.config.torque_noise, rel=0.25)
+
+
+def test_torque_loop_makes_the_output_torque_follow_the_command_through_friction():
+    """COMMAND.torque_loop = 1: the output torque sensor, not the motor current, meets the
+    command while the joint moves; open loop the drive friction comes off it."""
+    friction = JointFriction(module_friction("mrr2"))
+    results = {}
+    for loop in (0, 1):
+        rig = Rig(friction=friction)
+        # The load on the output: -20 N·m of a (viscous) environment per rad/s, so the joint
+        # settles at a speed where the output torque balances it (inside its range).
+        plant = rig.plant
+        plant.external_torque = lambda position, time, plant=plant: -20.0 * plant.velocity
+        rig.step(0.8, host=lambda r=rig, on=loop: r.command(FirmwareMode.TORQUE, 25.0, 0.0, on))
+        torques = [s["torque"] for _, s in rig.of(Frame.STATE)[-200:]]
+        results[loop] = (float(np.mean(torques)), rig.plant.velocity, rig.fw.motor_torque)
+    open_torque, open_speed, open_motor = results[0]
+    closed_torque, closed_speed, closed_motor = results[1]
+    assert open_motor == pytest.approx(25.0, abs=0.05)  # open loop: the current, not the output
+    assert open_torque < 25.0 - 5.0  # the kinetic friction (> 5 N·m) came off it
+    # the loop meets it at the output (within the lag of its integral behind the position-
+    # dependent friction ripple at 1.2 rad/s, about 0.5 N·m here)
+    assert closed_torque == pytest.approx(25.0, abs=1.0)
+    assert closed_motor > 25.0 + 5.0  # by driving the friction on top
+    assert closed_speed == pytest.approx(25.0 / 20.0, rel=0.05)  # and the load sees all of it
+    assert open_speed < closed_speed
+
+
+def test_torque_loop_switches_on_and_off_bumplessly():
+    friction = JointFriction(module_friction("mrr2"))
+    rig = Rig(friction=friction)
+    rig.plant.external_torque = lambda position, time: -20.0 * rig.plant.velocity
+    rig.step(0.3, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0))
+    before = rig.fw.motor_torque
+    rig.step(0.001, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0, 0.0, 1))
+    assert rig.fw.torque_loop
+    step = rig.fw.config.torque_loop_gain * DT * 25.0  # at most one cycle of the integral
+    assert abs(rig.fw.motor_torque - before) <= step
+    rig.step(0.3, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0, 0.0, 1))
+    looped = rig.fw.motor_torque
+    assert looped > before + 3.0  # the loop took up the friction
+    rig.step(0.001, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0, 0.0, 0))
+    assert not rig.fw.torque_loop
+    # switching it off keeps the torque, too: the reference starts there and slews back to
+    # the open-loop command at the module's torque rate limit
+    slew = rig.fw.config.torque_rate_limit * DT
+    assert abs(rig.fw.motor_torque - looped) <= slew + 1e-9
+    # and a fresh TORQUE entry starts open loop (OFF brakes, then TORQUE again)
+    rig.step(0.01, host=lambda: rig.command(FirmwareMode.OFF))
+    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    assert not rig.fw.torque_loop
 
 
 def test_encoder_is_quantised():

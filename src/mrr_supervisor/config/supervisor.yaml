@@ -19,8 +19,9 @@
       force_ramp_time: 0.5          # s
       damping_time_constant: 0.5    # s: D_ii = M_ii(q_grasp) / 0.5 s (force_control.py)
       torque_limit_fraction: 1.0    # of each module's rated torque
-      reposition_angle_deg: 15.0    # thesis 5.3.1: reposition at 15..20 deg
-      limit_margin_deg: 2.0
+      reposition_angle_deg: 12.0    # thesis 5.3.1 says 15..20 deg; here the wrist yaw (+-30 deg)
+                                    # turns by about twice the door angle, so 12
+      limit_margin_deg: 5.0         # or when a joint comes this close to a limit
       reposition_min_remaining_deg: 5.0
       multimode_joint_speed: 0.05   # rad/s, the ACTIVE joint
       position_door_rate_deg: 3.0   # deg/s, position baseline
