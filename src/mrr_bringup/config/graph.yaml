@@ -34,7 +34,7 @@ processes:
     namespace: /mrr
     nice: -5
     params_files: [wrist.yaml]
-    parameters: {use_sim_time: true, state_timeout: 0.5, rate: 125.0}
+    parameters: {use_sim_time: true, state_timeout: 0.5, rate: 125.0, motor_passive_strategy: torque_loop}
   - name: supervisor
     package: mrr_supervisor
     executable: supervisor

@@ -15,7 +15,7 @@
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
-    passive_strategy: model
+    passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
     torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/shoulder:
   ros__parameters:
@@ -30,7 +30,7 @@
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
-    passive_strategy: model
+    passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
     torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/elbow:
   ros__parameters:
@@ -45,7 +45,7 @@
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
-    passive_strategy: model
+    passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
     torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/wrist_m1:
   ros__parameters:
@@ -60,7 +60,7 @@
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
-    passive_strategy: model
+    passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
     torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/wrist_m3:
   ros__parameters:
@@ -75,7 +75,7 @@
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
-    passive_strategy: model
+    passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
     torque_loop: true            # TORQUE: the module tracks the command with its torque sensor
 /mrr/gripper_roll:
   ros__parameters:
@@ -90,5 +90,5 @@
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
     can.interface: udp_multicast
     can.channel: 239.74.163.2
-    passive_strategy: model
+    passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
     torque_loop: true            # TORQUE: the module tracks the command with its torque sensor

@@ -13,10 +13,16 @@ constraint). The supervisor itself never sees either.
 Evaluation of a run, from ``/sim/door`` (the knob wrench is what the gripper applies to the
 knob, in ``tool``; the pull is along -y of ``tool``):
 
-* ``mean_knob_force_along_pull_n``: mean of -f_y over steady pulling, i.e. the samples of the
-  ``pull`` stage from ``STEADY_AFTER`` s after each (re-)entry of the stage on;
+* steady pulling: the samples of each ``pull`` stage from ``STEADY_AFTER`` s after the door
+  began to move in it (its true speed above ``MOVING_SPEED_DEG``) to the end of the stage; the
+  breakaway of a door at rest, while its friction holds it, is not steady pulling;
+* ``mean_knob_force_along_pull_n``: mean of -f_y over steady pulling;
+* ``mean_commanded_force_n``: mean of the commanded pull (``/mrr/supervisor/wrench_command``,
+  -f_y) over the same samples; with the supervisor's ``task.pull_speed`` it is below the goal's
+  ``pull_force_n``, the most it may pull with. ``along_pull_error_pct`` compares the two means;
 * ``peak_internal_force_n``: the largest |(f_x, f_z)| (the knob force orthogonal to the pull
-  axis) over the same samples;
+  axis) over the same samples, and ``internal_force_p95_n`` its 95th percentile;
+  ``internal_force_pct`` is the peak in percent of the mean commanded force;
 * ``door_angle_deg``: the final true door angle; ``success`` needs the action to succeed and the
   true angle to be within ``ANGLE_TOLERANCE_DEG`` of the target.
 
@@ -40,8 +46,17 @@ import numpy as np
 from mrr_bringup.bringup import Graph, ProcessSpec, load_graph
 from mrr_bringup.exceptions import MrrError
 
-#: Samples of the pull stage this long after it (re-)starts count as steady pulling, s.
+#: Samples of the pull stage this long after the door began to move in it are steady, s.
 STEADY_AFTER = 1.0
+#: The door counts as moving above this true speed, deg/s.
+MOVING_SPEED_DEG = 1.0
+#: Design Theta1_0 of the cart placement (App. B's elbowink2.m uses 63 deg with Theta2_0 =
+#: -45 deg), deg. With 63 deg the reach leaves the wrist pitch at 6.6 deg, where the DAUJ's
+#: J2 J1 has condition number 8 (it is singular at the straight wrist, DIGEST erratum 4): the
+#: wrist's yaw then reflects to its motors 17 times smaller, and their friction and sensor
+#: noise 17 times larger. 52 deg stands the cart 2.5 cm farther and bends the wrist 15 deg
+#: (condition number 3.3).
+PLACEMENT_THETA1_DEG = 63.0
 #: The true door angle may fall this short of the target for a run to count as reaching it, deg.
 ANGLE_TOLERANCE_DEG = 1.0
 #: Time allowed for the graph to come up (executables, discovery, first module states), s.
@@ -105,7 +120,7 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
 
     params = DoorParams(knob_radius=door.knob_radius, friction_moment=door.friction_moment)
     arm = mrr_description.get_assembly(assembly)
-    placement = app_b_placement(arm, params)
+    placement = app_b_placement(arm, params, math.radians(PLACEMENT_THETA1_DEG))
     c = float(
         np.linalg.norm(
             np.array(arm.frame_positions["tool"]) - np.array(arm.frame_positions["wrist_center"])
@@ -154,6 +169,9 @@ def graph_for_run(
         if spec.package == "mrr_sim" and spec.executable == "sim":
             extra += [
                 ("door.knob_radius", float(run.door.knob_radius)),
+                # the knob sits 0.1 m in from the free edge at least (the sim's 0.9 m door
+                # holds knobs up to 0.8 m; the sweep's 1.0 m door is 1.1 m wide)
+                ("door.width", max(0.9, float(run.door.knob_radius) + 0.1)),
                 ("door.friction_moment", float(run.door.friction_moment)),
                 ("cart.x", float(cart[0])),
                 ("cart.y", float(cart[1])),
@@ -190,21 +208,43 @@ def _sim_param(graph_file: Path, name: str, default: float) -> float:
 class RunRecord:
     """What the evaluator saw during one run."""
 
-    door: list[tuple[float, float, float, float, float, float]] = field(default_factory=list)
-    # (sim time s, angle rad, fx, fy, fz, wall time) of /sim/door
+    door: list[tuple[float, ...]] = field(default_factory=list)
+    # (sim time s, angle rad, fx, fy, fz, wall time, velocity rad/s) of /sim/door
+    commands: list[tuple[float, float]] = field(default_factory=list)
+    # (wall time, commanded pull along -y of tool N) of /mrr/supervisor/wrench_command
     stage_changes: list[tuple[float, str]] = field(default_factory=list)  # (wall time, stage)
     efforts: list[tuple[float, list[float]]] = field(default_factory=list)  # (wall, tau)
     joint_names: list[str] = field(default_factory=list)
 
 
-def steady_mask(wall: np.ndarray, stage_changes: Sequence[tuple[float, str]]) -> np.ndarray:
-    """Which sample times fall in steady pulling (pull stage, ``STEADY_AFTER`` s after entry)."""
+def steady_mask(
+    wall: np.ndarray,
+    stage_changes: Sequence[tuple[float, str]],
+    door_wall: np.ndarray | None = None,
+    door_speed: np.ndarray | None = None,
+) -> np.ndarray:
+    """Which sample times fall in steady pulling (see the module docstring).
+
+    Args:
+        wall: the samples' wall times, s.
+        stage_changes: (wall time, stage) of the task.
+        door_wall: wall times of the door's speed samples, s (None: steady from the stage's
+            entry on, as when no door speed is known).
+        door_speed: the door's true speed at ``door_wall``, rad/s.
+    """
     mask = np.zeros(len(wall), dtype=bool)
+    moving_speed = math.radians(MOVING_SPEED_DEG)
     for k, (t0, stage) in enumerate(stage_changes):
         if stage != "pull":
             continue
         t1 = stage_changes[k + 1][0] if k + 1 < len(stage_changes) else math.inf
-        mask |= (wall >= t0 + STEADY_AFTER) & (wall < t1)
+        start = t0
+        if door_wall is not None and door_speed is not None:
+            moving = (door_wall >= t0) & (door_wall < t1) & (np.abs(door_speed) > moving_speed)
+            if not moving.any():
+                continue  # the door never moved in this pull: nothing steady in it
+            start = float(door_wall[moving][0])
+        mask |= (wall >= start + STEADY_AFTER) & (wall < t1)
     return mask
 
 
@@ -218,19 +258,29 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
     if not record.door:
         return out
     d = np.array(record.door)
-    mask = steady_mask(d[:, 5], record.stage_changes)
+    door_wall, door_speed = d[:, 5], d[:, 6]
+    mask = steady_mask(door_wall, record.stage_changes, door_wall, door_speed)
     out["steady_samples"] = int(mask.sum())
     if mask.any():
         along = -d[mask, 3]
         internal = np.hypot(d[mask, 2], d[mask, 4])
+        commanded = float("nan")  # multimode and position command no force
+        if record.commands:
+            c = np.array(record.commands)
+            mean = float(np.interp(door_wall[mask], c[:, 0], c[:, 1]).mean())
+            if mean > 0.0:
+                commanded = mean
+        out["mean_commanded_force_n"] = commanded
         out["mean_knob_force_along_pull_n"] = float(along.mean())
         out["peak_internal_force_n"] = float(internal.max())
-        out["along_pull_error_pct"] = float(100.0 * (along.mean() - pull_force) / pull_force)
-        out["internal_force_pct"] = float(100.0 * internal.max() / pull_force)
+        out["internal_force_p95_n"] = float(np.percentile(internal, 95))
+        if commanded > 0.0:
+            out["along_pull_error_pct"] = float(100.0 * (along.mean() - commanded) / commanded)
+            out["internal_force_pct"] = float(100.0 * internal.max() / commanded)
     if record.efforts:
         wall = np.array([w for w, _ in record.efforts])
         tau = np.array([e for _, e in record.efforts])
-        m = steady_mask(wall, record.stage_changes)
+        m = steady_mask(wall, record.stage_changes, door_wall, door_speed)
         if m.any():
             out["torque_fluctuation_nm"] = {
                 name: float(np.ptp(tau[m, i])) for i, name in enumerate(record.joint_names)
@@ -245,7 +295,10 @@ class _Evaluator:
     """An rclpy node of its own context: action client, /sim/door, /joint_states, services."""
 
     def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
-        from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
+        from geometry_msgs.msg import (
+            PoseStamped,  # noqa: F401 - the goal's field type
+            WrenchStamped,
+        )
         from mrr_ros_common.background import BackgroundNode
         from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
         from rclpy.action import ActionClient
@@ -275,6 +328,13 @@ class _Evaluator:
         self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort, with_info=True)
         self._inputs.subscribe(
             JointState, "/joint_states", self._on_joints, best_effort, with_info=True
+        )
+        self._inputs.subscribe(
+            WrenchStamped,
+            "/mrr/supervisor/wrench_command",
+            self._on_wrench_command,
+            best_effort,
+            with_info=True,
         )
         # Health of every module as its driver reports it: (time healthy since, or None; text).
         self.health: dict[str, tuple[float | None, str]] = {}
@@ -319,7 +379,12 @@ class _Evaluator:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         received = self._received(info)
         with self._lock:
-            self.record.door.append((t, msg.angle, f.x, f.y, f.z, received))
+            self.record.door.append((t, msg.angle, f.x, f.y, f.z, received, msg.velocity))
+
+    def _on_wrench_command(self, msg, info: dict) -> None:
+        received = self._received(info)
+        with self._lock:
+            self.record.commands.append((received, -msg.wrench.force.y))
 
     def _on_joints(self, msg, info: dict) -> None:
         received = self._received(info)
@@ -536,6 +601,7 @@ def run_case(
         with ev._lock:
             record = RunRecord(
                 list(ev.record.door),
+                list(ev.record.commands),
                 list(ev.record.stage_changes),
                 list(ev.record.efforts),
                 list(ev.record.joint_names),
@@ -560,8 +626,10 @@ def run_case(
         "duration_s": round(float(result.duration), 2),
         "bag": str(bag_dir),
         "pull_force_n": run.pull_force,
+        "mean_commanded_force_n": _round(figures.get("mean_commanded_force_n")),
         "mean_knob_force_along_pull_n": _round(figures["mean_knob_force_along_pull_n"]),
         "peak_internal_force_n": _round(figures["peak_internal_force_n"]),
+        "internal_force_p95_n": _round(figures.get("internal_force_p95_n")),
         "control_rate_hz": round(float(result.control_rate_hz), 1),
         "late_cycles": int(result.late_cycles),
         "cycles": int(result.cycles),
@@ -601,8 +669,10 @@ SUMMARY_FIELDS = (
     "duration_s",
     "bag",
     "pull_force_n",
+    "mean_commanded_force_n",
     "mean_knob_force_along_pull_n",
     "peak_internal_force_n",
+    "internal_force_p95_n",
     "control_rate_hz",
     "late_cycles",
     "latency_p50_ms",
@@ -703,7 +773,8 @@ def _one_line(e: dict[str, Any]) -> str:
     return (
         f"{e['strategy']}: door {e['door_angle_deg']} deg ({verdict} {e['target_deg']} deg) in "
         f"{e['duration_s']} s; knob force along the pull {e['mean_knob_force_along_pull_n']} N "
-        f"(commanded {e['pull_force_n']} N), peak internal {e['peak_internal_force_n']} N; "
+        f"(commanded {e.get('mean_commanded_force_n')} N of at most {e['pull_force_n']} N), "
+        f"internal peak/p95 {e['peak_internal_force_n']}/{e.get('internal_force_p95_n')} N; "
         f"{e['control_rate_hz']} Hz, {e['late_cycles']} late cycles, latency p50/p99 "
         f"{e['latency_p50_ms']}/{e['latency_p99_ms']} ms"
         + ("" if e["success"] else f"; {e.get('message', '')}")

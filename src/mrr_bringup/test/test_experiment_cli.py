@@ -32,7 +32,7 @@ def test_friction_experiment_json_and_its_dependence_on_seed_and_mismatch(tmp_pa
     base = _friction(tmp_path, "--seed", "1", "--mismatch", "15")
     assert base["module"] == "mrr2" and base["seed"] == 1 and base["mismatch_pct"] == 15.0
     keys = {(r["strategy"], r["direction"]) for r in base["results"]}
-    strategies = ("none", "trend", "model", "torque_feedback")
+    strategies = ("none", "trend", "model", "torque_feedback", "torque_loop")
     assert keys == {(s, d) for s in strategies for d in ("positive", "negative")}
     assert all(r["torque_nm"] > 0 for r in base["results"])
     assert _torques(_friction(tmp_path, "--seed", "2", "--mismatch", "15")) != _torques(base)

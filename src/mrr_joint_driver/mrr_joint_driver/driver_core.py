@@ -30,6 +30,13 @@ from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator
 from mrr_protocol import codec
 
+#: PASSIVE on the module's own torque loop (``torque_loop``): the output torque sensor, not a
+#: friction model, takes up the drive friction; the host sends gravity feed-forward minus a
+#: small virtual damping (the compensator's ``virtual_damping``), so a released joint stops.
+LOOP_STRATEGY = "torque_loop"
+#: Every PASSIVE strategy a driver offers: the host compensator's and the module loop's.
+DRIVER_STRATEGIES: tuple[str, ...] = (*STRATEGIES, LOOP_STRATEGY)
+
 
 class HostMode(enum.IntEnum):
     """Working modes as the host sees them (= ``ModuleState.MODE_*``)."""
@@ -103,7 +110,8 @@ class DriverConfig:
         module_watchdog_timeout: module-side watchdog written to the module on connect, s.
         module_hold_time: how long the module holds position after its watchdog trips
             before braking, written on connect, s.
-        passive_strategy: default PASSIVE strategy (one of ``passive.STRATEGIES``).
+        passive_strategy: default PASSIVE strategy (one of :data:`DRIVER_STRATEGIES`;
+            ``torque_loop`` needs ``torque_loop``).
         torque_friction_assist: in TORQUE, run the wanted torque (setpoint + feed-forward)
             through the PASSIVE compensator as its feed-forward, with the PASSIVE strategy: the
             module's TORQUE mode drives the motor current open loop, so without it the harmonic
@@ -111,7 +119,8 @@ class DriverConfig:
         torque_loop: in TORQUE, ask the module to close its torque loop on the output torque
             sensor (COMMAND.torque_loop, PROTOCOL.md): the output torque, not the motor current,
             then follows the command, friction included. Excludes ``torque_friction_assist``
-            (the friction would be compensated twice). PASSIVE never uses it.
+            (the friction would be compensated twice). PASSIVE uses it only with the
+            ``torque_loop`` strategy.
         bitrate: nominal bus bit rate for the bus-load figure, bit/s.
         latency_window: command-to-state latency samples kept for percentiles.
     """
@@ -158,8 +167,14 @@ class DriverConfig:
             )
         if not 0.0 <= self.module_hold_time <= 60.0:
             raise ConfigError("module_hold_time", self.module_hold_time, "0..60 s")
-        if self.passive_strategy not in STRATEGIES:
-            raise ConfigError("passive_strategy", self.passive_strategy, f"one of {STRATEGIES}")
+        if self.passive_strategy not in DRIVER_STRATEGIES:
+            raise ConfigError(
+                "passive_strategy", self.passive_strategy, f"one of {DRIVER_STRATEGIES}"
+            )
+        if self.passive_strategy == LOOP_STRATEGY and not self.torque_loop:
+            raise ConfigError(
+                "passive_strategy", LOOP_STRATEGY, "a host strategy unless torque_loop is true"
+            )
         if self.torque_loop and self.torque_friction_assist:
             raise ConfigError(
                 "torque_friction_assist",
@@ -347,8 +362,10 @@ class DriverCore:
         self.setpoint = 0.0
         self.feedforward = 0.0
         self.torque_command = 0.0
+        self._passive_loop = config.passive_strategy == LOOP_STRATEGY
+        host_strategy = "model" if self._passive_loop else config.passive_strategy
         self.passive = compensator_factory(
-            nominal_friction, strategy=config.passive_strategy, max_torque=config.rated_torque
+            nominal_friction, strategy=host_strategy, max_torque=config.rated_torque
         )
         self.connected = False
         self.host_fault = FaultCode.NONE
@@ -643,11 +660,19 @@ class DriverCore:
                 f"cannot switch from {self.mode.name} to {wanted.name}: "
                 f"{REFUSAL_REASON.get(self.mode, 'not allowed')}"
             )
-        if strategy:
+        if strategy == LOOP_STRATEGY:
+            if not self.config.torque_loop:
+                return False, (
+                    f"passive strategy '{LOOP_STRATEGY}' needs the module's torque loop "
+                    "(driver parameter torque_loop); available: " + ", ".join(STRATEGIES)
+                )
+            self._passive_loop = True
+        elif strategy:
             try:
                 self.passive.set_strategy(strategy)
             except DriverError as exc:
                 return False, str(exc)
+            self._passive_loop = False
         if trend:
             try:
                 self.passive.set_trend(int(trend))
@@ -666,8 +691,13 @@ class DriverCore:
         previous = self.mode
         self.mode = wanted
         self.clamped = False
-        extra = f" (strategy {self.passive.strategy})" if wanted is HostMode.PASSIVE else ""
+        extra = f" (strategy {self.passive_strategy})" if wanted is HostMode.PASSIVE else ""
         return True, f"{previous.name} -> {wanted.name}{extra}"
+
+    @property
+    def passive_strategy(self) -> str:
+        """The PASSIVE strategy in effect (one of :data:`DRIVER_STRATEGIES`)."""
+        return LOOP_STRATEGY if self._passive_loop else self.passive.strategy
 
     def _new_request(self, request: Request, now: float) -> int:
         self._token = (self._token + 1) & 0xFF
@@ -812,15 +842,20 @@ class DriverCore:
             signals = {
                 "torque_setpoint": total - self.feedforward,
                 "torque_loop": int(self.config.torque_loop),
+                "rest_leak": 0,
             }
             self.torque_command = total
         elif self.mode is HostMode.PASSIVE:
             wire = WireMode.TORQUE
-            torque = self.passive.update(
-                view.position, view.velocity, view.torque, self.feedforward, dt
-            )
+            if self._passive_loop:
+                torque = self.feedforward - self.passive.virtual_damping * view.velocity
+            else:
+                torque = self.passive.update(
+                    view.position, view.velocity, view.torque, self.feedforward, dt
+                )
             total = min(max(torque, -rating), rating)
-            signals = {"torque_setpoint": total, "torque_loop": 0}
+            loop = int(self._passive_loop)
+            signals = {"torque_setpoint": total, "torque_loop": loop, "rest_leak": loop}
             self.torque_command = total
         elif self.mode is HostMode.OFF and view.firmware_mode in (
             WireMode.POSITION,
@@ -871,7 +906,7 @@ class DriverCore:
             status=status,
             fault_code=fault_code,
             fault_message=self.fault_message,
-            passive_strategy=self.passive.strategy if self.mode is HostMode.PASSIVE else "",
+            passive_strategy=self.passive_strategy if self.mode is HostMode.PASSIVE else "",
         )
 
     def bus_load(self, now: float, window: float = 1.0) -> float:

@@ -33,12 +33,13 @@ import numpy as np
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 
+from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.module_bench import BenchPhysics, ModuleBench, PlantReadout
-from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator, PassiveTuning
+from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
 
 #: "none" (no compensation: the joint in TORQUE mode with a zero command) and the strategies.
-EXPERIMENT_STRATEGIES: tuple[str, ...] = ("none", *STRATEGIES)
+EXPERIMENT_STRATEGIES: tuple[str, ...] = ("none", *DRIVER_STRATEGIES)
 DIRECTIONS: tuple[str, ...] = ("positive", "negative")
 
 #: The thesis's measured values (typed in, reference only): external torque to rotate, N·m.
@@ -373,6 +374,7 @@ def module_bench(
     position: float = 0.0,
     tuning: PassiveTuning | None = None,
     driver_rate: float = 250.0,
+    torque_loop: bool = False,
 ) -> ModuleBench:
     """A :class:`ModuleBench` (driver core + firmware + plant) of module type ``module``.
 
@@ -385,6 +387,7 @@ def module_bench(
         position: Start position, rad.
         tuning: Tuning of the driver's passive compensator.
         driver_rate: Driver cycle rate, Hz.
+        torque_loop: the driver's ``torque_loop`` (the module's torque-sensor loop).
     """
     return ModuleBench(
         bench_physics(module, spec or MODULE_BENCH[module]),
@@ -394,6 +397,7 @@ def module_bench(
         rng=rng,
         position=position,
         driver_rate=driver_rate,
+        torque_loop=torque_loop,
     )
 
 
@@ -494,6 +498,7 @@ def run_experiment(config: ExperimentConfig) -> ExperimentResult:
                     position=start,
                     tuning=config.tuning,
                     driver_rate=config.driver_rate,
+                    torque_loop=strategy == LOOP_STRATEGY,
                 )
                 torque, at_detection, rest_motion = breakaway_ramp(
                     bench,

@@ -35,11 +35,10 @@ from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
 from mrr_joint_driver.bus_link import BusLink, Received
-from mrr_joint_driver.driver_core import DriverConfig, DriverCore
+from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, DriverConfig, DriverCore
 from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.modules import MODULE_RATING, MODULES, NOMINAL_FRICTION
-from mrr_joint_driver.passive import STRATEGIES
 from mrr_joint_driver.realtime import (
     SWITCH_INTERVAL,
     describe_scheduling,
@@ -185,7 +184,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
     strategy = p(
         "passive_strategy",
         "model",
-        _descriptor(f"default PASSIVE strategy, one of {', '.join(STRATEGIES)}"),
+        _descriptor(f"default PASSIVE strategy, one of {', '.join(DRIVER_STRATEGIES)}"),
     ).value
     torque_friction_assist = p(
         "torque_friction_assist",

@@ -134,6 +134,7 @@ class ModuleBench(PlantReadout):
         rng: np.random.Generator | None = None,
         position: float = 0.0,
         driver_rate: float = 250.0,
+        torque_loop: bool = False,
     ) -> None:
         if physics.module_type not in MODULE_TYPES:
             raise BenchError(
@@ -172,6 +173,7 @@ class ModuleBench(PlantReadout):
                 position_min=-BENCH_TRAVEL,
                 position_max=BENCH_TRAVEL,
                 control_rate=driver_rate,
+                torque_loop=torque_loop,
             ),
             nominal,
             compensator_factory=factory,
@@ -235,7 +237,7 @@ class ModuleBench(PlantReadout):
         """Host PASSIVE mode with ``strategy``, motion ``trend`` and gravity ``feedforward``."""
         if self.core.mode is not HostMode.PASSIVE:
             self._switch(HostMode.PASSIVE, strategy, trend)
-        else:
+        elif strategy != self.core.passive_strategy:
             self.core.passive.set_strategy(strategy)
             if trend:
                 self.core.passive.set_trend(trend)

@@ -344,8 +344,13 @@ def test_torque_loop_flag_is_sent_in_torque_and_never_in_passive():
     try:
         bench.run(0.05)
         flags = {}
-        for mode in (HostMode.TORQUE, HostMode.PASSIVE):
-            assert bench.core.set_mode(mode)[0]
+        for mode, strategy in (
+            (HostMode.TORQUE, ""),
+            (HostMode.PASSIVE, "model"),
+            (HostMode.TORQUE, ""),
+            (HostMode.PASSIVE, "torque_loop"),
+        ):
+            assert bench.core.set_mode(mode, strategy)[0]
             bench.spy()
             bench.run(0.02)
             commands = [
@@ -354,8 +359,17 @@ def test_torque_loop_flag_is_sent_in_torque_and_never_in_passive():
                 if codec.split_id(m.arbitration_id)[0] is Frame.COMMAND
             ]
             assert commands
-            flags[mode] = {c.signals["torque_loop"] for c in commands}
-        assert flags == {HostMode.TORQUE: {1}, HostMode.PASSIVE: {0}}
+            flags[mode, strategy] = {
+                (c.signals["torque_loop"], c.signals["rest_leak"]) for c in commands
+            }
+        # TORQUE: the loop without the rest leak; PASSIVE: the host's model, or the loop with
+        # the leak (a released joint comes to rest)
+        assert flags == {
+            (HostMode.TORQUE, ""): {(1, 0)},
+            (HostMode.PASSIVE, "model"): {(0, 0)},
+            (HostMode.PASSIVE, "torque_loop"): {(1, 1)},
+        }
+        assert bench.core.state().passive_strategy == "torque_loop"
         assert bench.core.diagnostics(bench.t)[2]["torque_loop"] == "output torque sensor"
     finally:
         bench.close()
@@ -364,6 +378,14 @@ def test_torque_loop_flag_is_sent_in_torque_and_never_in_passive():
 def test_torque_loop_and_friction_assist_exclude_each_other():
     with pytest.raises(ConfigError, match="torque_friction_assist"):
         DriverConfig("elbow", 3, 40.0, -2.0, 2.0, torque_loop=True, torque_friction_assist=True)
+    with pytest.raises(ConfigError, match="passive_strategy"):
+        DriverConfig("elbow", 3, 40.0, -2.0, 2.0, passive_strategy="torque_loop")
+
+
+def test_passive_torque_loop_is_refused_without_the_module_loop(bench):
+    bench.run(0.05)
+    ok, message = bench.core.set_mode(HostMode.PASSIVE, "torque_loop")
+    assert not ok and "torque_loop" in message and bench.core.mode is not HostMode.PASSIVE
 
 
 def test_module_lost_within_three_cycles_and_recovery(bench):

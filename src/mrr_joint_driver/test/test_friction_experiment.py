@@ -19,7 +19,7 @@ def test_json_shape(large_seed1):
     keys = {(r["strategy"], r["direction"]) for r in doc["results"]}
     assert keys == {
         (s, d)
-        for s in ("none", "trend", "model", "torque_feedback")
+        for s in ("none", "trend", "model", "torque_feedback", "torque_loop")
         for d in ("positive", "negative")
     }
     for r in doc["results"]:
@@ -36,6 +36,7 @@ def test_uncompensated_matches_thesis_and_feedback_target(module):
         reference = THESIS_REFERENCE[module]["none"][direction]
         assert result.mean_torque("none", direction) == pytest.approx(reference, rel=0.03)
         assert result.reduction_pct("torque_feedback", direction) >= 95.0
+        assert result.reduction_pct("torque_loop", direction) >= 95.0
         for strategy in ("trend", "model"):
             assert 0.0 < result.reduction_pct(strategy, direction) < 100.0
 

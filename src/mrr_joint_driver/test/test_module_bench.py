@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from mrr_joint_driver.driver_core import HostMode
+from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY, HostMode
 from mrr_joint_driver.friction_experiment import (
     MODULE_BENCH,
     ExperimentConfig,
@@ -13,7 +13,7 @@ from mrr_joint_driver.friction_experiment import (
     run_experiment,
 )
 from mrr_joint_driver.friction_identification import identify_friction
-from mrr_joint_driver.passive import STRATEGIES, PassiveTuning
+from mrr_joint_driver.passive import PassiveTuning
 from mrr_sim.joint_friction import MODULE_FRICTION, JointFriction
 from mrr_sim.module_firmware import FirmwareMode
 
@@ -22,10 +22,15 @@ STOP_TIME = 4.0  # s
 COAST_BOUND = 0.5  # rad
 
 
-def bench(module, nominal, seed, position=0.4):
+def bench(module, nominal, seed, position=0.4, torque_loop=False):
     rng = np.random.default_rng(seed)
     return module_bench(
-        module, JointFriction(MODULE_FRICTION[module], rng=rng), nominal, rng=rng, position=position
+        module,
+        JointFriction(MODULE_FRICTION[module], rng=rng),
+        nominal,
+        rng=rng,
+        position=position,
+        torque_loop=torque_loop,
     )
 
 
@@ -48,12 +53,13 @@ def test_passive_runs_on_the_firmware_torque_mode_through_frames():
 
 
 @pytest.mark.parametrize("module", ["large", "mrr2"])
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", DRIVER_STRATEGIES)
 @pytest.mark.parametrize("direction", [1, -1])
 def test_no_runaway_and_come_to_rest_through_the_firmware(module, strategy, direction):
     truth = MODULE_FRICTION[module]
     # Every parameter 15 % high: the nominal model that would run away with wrong margins.
-    b = bench(module, truth.scaled(15.0), seed=30 + direction)
+    loop = strategy == LOOP_STRATEGY  # the module's torque loop: no friction model at all
+    b = bench(module, truth.scaled(15.0), seed=30 + direction, torque_loop=loop)
     b.passive_mode(strategy, trend=direction)
     start = b.position
     b.run(1.5)
@@ -98,6 +104,8 @@ def test_identification_through_the_firmware_round_trip(module):
         assert experiment.reduction_pct("trend", direction) >= 79.0
         assert experiment.reduction_pct("model", direction) >= 85.0
         assert experiment.reduction_pct("torque_feedback", direction) >= 95.0
+        # the module's torque loop needs no model, and does as well as the best host one
+        assert experiment.reduction_pct(LOOP_STRATEGY, direction) >= 95.0
 
 
 def test_experiment_json_names_the_physics_path():

@@ -188,6 +188,7 @@ def test_command_round_trip(mode, sequence, setpoint, feedforward):
     elif mode == 2:
         signals["torque_setpoint"] = setpoint
         signals["torque_loop"] = sequence & 1
+        signals["rest_leak"] = (sequence >> 1) & 1
     arbitration_id, data = codec.encode(Frame.COMMAND, 3, **signals)
     out = codec.decode(arbitration_id, data).signals
     assert out["mode"] == mode

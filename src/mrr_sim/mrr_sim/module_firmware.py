@@ -110,7 +110,9 @@ class FirmwareConfig:
     velocity_limit: float = 1.5
     acceleration_limit: float = 6.0
     torque_rate_limit: float = 3000.0  # N·m/s, slew of the torque-mode reference
-    torque_loop_gain: float = 50.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
+    torque_loop_gain: float = 300.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
+    torque_loop_leak_time: float = 0.3  # s: at rest the loop's integral decays with this
+    torque_loop_rest_velocity: float = 1e-3  # rad/s: below this the joint counts as at rest
     watchdog_timeout: float = 0.050
     hold_time: float = 0.500
     state_period: float = 0.0  # 0: reply to every host frame
@@ -237,6 +239,7 @@ class ModuleFirmware:
         self._integral = 0.0
         self._torque_ref = 0.0
         self.torque_loop = False  # COMMAND.torque_loop: track the output torque sensor
+        self.rest_leak = False  # COMMAND.rest_leak: the loop's integral decays at rest
         self._torque_integral = 0.0  # x of the torque-sensor loop, N·m
         self.motor_torque = 0.0
         self._homing_phase = _HomingPhase.SEEK_EDGE
@@ -393,6 +396,13 @@ class ModuleFirmware:
             return self._torque_ref
         x = self._torque_integral
         x += cfg.torque_loop_gain * cfg.control_period * (self._torque_ref - self.torque)
+        if self.rest_leak and abs(self.velocity) < cfg.torque_loop_rest_velocity:
+            # At rest the stuck drive holds whatever x pushes below its breakaway, and the
+            # sensor cannot tell: x would keep the kinetic friction of the last motion pressed
+            # into the drive, and noise on top of it creeps the joint (PASSIVE, released). The
+            # leak lets x go; a persistent push e still breaks the joint away once about
+            # gain * leak * e exceeds the drive's static friction.
+            x -= x * cfg.control_period / cfg.torque_loop_leak_time
         limit = cfg.rated_torque
         self._torque_integral = max(-limit, min(limit, x))
         return self._torque_ref + self._torque_integral
@@ -561,6 +571,7 @@ class ModuleFirmware:
         elif wanted is FirmwareMode.TORQUE:
             self.torque_setpoint = float(signals["torque_setpoint"])
             loop = bool(signals.get("torque_loop", 0))
+            self.rest_leak = loop and bool(signals.get("rest_leak", 0))
             if loop != self.torque_loop:
                 # Bumpless both ways: switching the loop on keeps the motor torque (x starts at
                 # the present motor torque minus the reference), off drops x into the reference.

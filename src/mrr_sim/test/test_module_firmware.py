@@ -52,6 +52,7 @@ class Rig:
         elif mode == FirmwareMode.TORQUE:
             signals["torque_setpoint"] = setpoint
             signals["torque_loop"] = torque_loop
+            signals["rest_leak"] = 0
         self.send(Frame.COMMAND, **signals)
 
     def request(self, request, argument=0):

@@ -10,15 +10,18 @@ Outputs ``results/sweep/sweep.json`` (every run's figures) and ``results/sweep/s
 tables), and prints the JSON.
 
 Pull force. The slow-opening force is F = M_f / r (5.2); the sweep's hardest door, r = 0.6 m
-with M_f = 24 N·m, needs 40 N before the hinge's viscous term and the arm's joint damping, so
-the default 30 N of the goal cannot open it. The sweep uses one uniform pull of 45 N (12.5 %
-above 40 N) for every run, so that the commanded force is the same everywhere and the criterion
-"knob force along the pull within 15 % of the commanded force" is judged against one value.
+with M_f = 24 N·m, needs 40 N before the hinge's viscous term, so the default 30 N of the goal
+cannot open it. Every goal of the sweep gives 45 N (12.5 % above 40 N) as the most the arm may
+pull with; the supervisor (``task.pull_speed``, the same in every run) pulls with the least
+force up to it that keeps the knob moving at its pull speed, so the commanded force of a run is
+what its door needs, found online (it knows neither r nor M_f).
 
 Criteria (issue 7): the door reaches the target in all 18 runs; in steady pulling the mean
-knob force along the pull is within 15 % of the commanded force and the peak orthogonal
-(internal) force under 20 % of it. The ``position`` baseline tracks the arc of a radius 10 %
-too long (r_est = 1.1 r) and reports its peak internal force beside them.
+knob force along the pull is within 15 % of the mean commanded force and the peak orthogonal
+(internal) force under 20 % of it (``mrr_bringup.demo`` defines steady pulling). Multimode
+commands no force (its ACTIVE joint runs at a set speed), so for it the table gives the forces
+and no verdict. The ``position`` baseline tracks the arc of a radius 10 % too long
+(r_est = 1.1 r) and reports its peak internal force beside them.
 """
 
 from __future__ import annotations
@@ -81,20 +84,28 @@ def placement_runs() -> list[RunSpec]:
     ]
 
 
-def _ok(e: dict) -> tuple[bool, bool]:
+def _ok(e: dict) -> tuple[bool | None, bool | None]:
+    """(along the pull within 15 %, internal peak under 20 %) of the mean commanded force."""
     along, internal = e.get("mean_knob_force_along_pull_n"), e.get("peak_internal_force_n")
-    f = e.get("pull_force_n") or 0.0
+    f = e.get("mean_commanded_force_n") or 0.0
+    if f <= 0.0:
+        return None, None  # no force commanded (multimode, position)
     within = along is not None and abs(along - f) <= 0.15 * f
     low = internal is not None and internal < 0.20 * f
     return within, low
 
 
+def _verdict(value: bool | None) -> str:
+    return "n/a" if value is None else ("yes" if value else "no")
+
+
 def table(entries: list[dict]) -> str:
     """The markdown table of the runs."""
     lines = [
-        "| run | strategy | r m | M_f N·m | door deg | reached | F cmd N | F along N | "
-        "internal peak N | rate Hz | late | latency p50/p99 ms | within 15 % | internal < 20 % |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| run | strategy | r m | M_f N·m | door deg | reached | F max N | F cmd N | F along N | "
+        "internal peak / p95 N | rate Hz | late | latency p50/p99 ms | within 15 % | "
+        "internal < 20 % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in entries:
         within, low = _ok(e)
@@ -102,10 +113,11 @@ def table(entries: list[dict]) -> str:
             f"| {e['name']} | {e['strategy']} | {e.get('door_radius_m')} | "
             f"{e.get('pivot_friction_nm')} | {e.get('door_angle_deg')} | "
             f"{'yes' if e.get('success') else 'NO'} | {e.get('pull_force_n')} | "
-            f"{e.get('mean_knob_force_along_pull_n')} | {e.get('peak_internal_force_n')} | "
+            f"{e.get('mean_commanded_force_n')} | {e.get('mean_knob_force_along_pull_n')} | "
+            f"{e.get('peak_internal_force_n')} / {e.get('internal_force_p95_n')} | "
             f"{e.get('control_rate_hz')} | {e.get('late_cycles')} | "
             f"{e.get('latency_p50_ms')}/{e.get('latency_p99_ms')} | "
-            f"{'yes' if within else 'no'} | {'yes' if low else 'no'} |"
+            f"{_verdict(within)} | {_verdict(low)} |"
         )
     return "\n".join(lines)
 
@@ -163,10 +175,12 @@ def main(argv: list[str] | None = None) -> int:
     if "sweep" in results:
         md += ["## Sweep", "", table(results["sweep"]), ""]
         runs18 = [e for e in results["sweep"] if e["strategy"] != "position"]
+        judged = [e for e in runs18 if _ok(e)[0] is not None]
         md.append(
             f"Reached the target: {sum(bool(e.get('success')) for e in runs18)}/{len(runs18)}; "
-            f"force within 15 %: {sum(_ok(e)[0] for e in runs18)}/{len(runs18)}; "
-            f"internal < 20 %: {sum(_ok(e)[1] for e in runs18)}/{len(runs18)}."
+            f"of the {len(judged)} runs that command a force: within 15 % "
+            f"{sum(bool(_ok(e)[0]) for e in judged)}, internal < 20 % "
+            f"{sum(bool(_ok(e)[1]) for e in judged)}."
         )
     if "placement" in results:
         md += ["", "## Initial placement (force, r = 0.8 m, M_f = 18 N·m)", ""]

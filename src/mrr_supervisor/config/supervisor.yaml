@@ -17,6 +17,10 @@
       grasp_tolerance: 0.01         # m
       settle_timeout: 3.0           # s
       force_ramp_time: 0.5          # s
+      pull_speed: 0.08              # m/s: force strategy pulls with the least force up to the
+                                    # goal's that keeps the knob moving this fast (0: constant)
+      pull_speed_ki: 300.0          # N/(m/s)/s, its integral gain
+      pull_speed_kp: 160.0          # N/(m/s), its proportional gain
       damping_time_constant: 0.5    # s: D_ii = M_ii(q_grasp) / 0.5 s (force_control.py)
       torque_limit_fraction: 1.0    # of each module's rated torque
       reposition_angle_deg: 12.0    # thesis 5.3.1 says 15..20 deg; here the wrist yaw (+-30 deg)

@@ -53,9 +53,11 @@ from mrr_supervisor.force_control import (
     DEFAULT_DAMPING_TIME_CONSTANT,
     PULL_AXIS_TOOL,
     ForceController,
+    PullForceRegulator,
     default_damping,
     door_pull_wrench,
     estimate_tool_wrench,
+    pull_speed,
 )
 from mrr_supervisor.ik import IkOptions, offset_along_tool, plan_joint_path, solve_ik
 from mrr_supervisor.model import ArmModel, FloatArray, KinematicsSample
@@ -283,7 +285,13 @@ class DoorTaskConfig:
         grasp_tolerance: largest tool-to-knob distance at which the grasp is requested, m.
         settle_timeout: time allowed after the approach trajectory to come within
             ``grasp_tolerance``, s.
-        force_ramp_time: time over which the pull force rises from 0, s.
+        force_ramp_time: time over which the pull force rises from 0, s (constant pull).
+        pull_speed: force strategy: 0 pulls with the goal's force (5.1), ramped in over
+            ``force_ramp_time``; > 0 pulls with the least force up to the goal's that keeps the
+            knob moving at this speed along the pull, m/s
+            (:class:`~mrr_supervisor.force_control.PullForceRegulator`).
+        pull_speed_ki: integral gain of that regulator, N/(m/s)/s.
+        pull_speed_kp: proportional gain of that regulator, N/(m/s).
         damping: joint damping for the force law, N·m·s/rad per joint name; missing joints
             get M_ii(q_grasp) / ``damping_time_constant``.
         damping_time_constant: see :func:`mrr_supervisor.force_control.default_damping`, s.
@@ -313,6 +321,9 @@ class DoorTaskConfig:
     grasp_tolerance: float = 0.01
     settle_timeout: float = 3.0
     force_ramp_time: float = 0.5
+    pull_speed: float = 0.0
+    pull_speed_ki: float = 300.0
+    pull_speed_kp: float = 160.0
     damping: Mapping[str, float] = field(default_factory=dict)
     damping_time_constant: float = DEFAULT_DAMPING_TIME_CONSTANT
     torque_limit_fraction: float = 1.0
@@ -502,6 +513,8 @@ class DoorTask:
         self._grasp_tool: FloatArray | None = None
         self._last_reposition_angle = 0.0
         self._controller: ForceController | None = None
+        self._regulator: PullForceRegulator | None = None
+        self._last_pull_cycle: float | None = None
         self._next_reposition = self.config.reposition_angle
         self._progress = (0.0, 0.0)
         self._multimode_sign = 0.0
@@ -533,6 +546,8 @@ class DoorTask:
             raise ConfigError(f"hinge_side must be +1 or -1, got {c.hinge_side}")
         if not 0.0 < c.torque_limit_fraction <= 1.0:
             raise ConfigError("torque_limit_fraction must be in (0, 1]")
+        if not (math.isfinite(c.pull_speed) and c.pull_speed >= 0.0):
+            raise ConfigError(f"pull_speed must be >= 0 m/s, got {c.pull_speed}")
         if c.reposition_angle <= 0.0 or c.stale_timeout <= 0.0:
             raise ConfigError("reposition_angle and stale_timeout must be > 0")
 
@@ -803,6 +818,7 @@ class DoorTask:
         """Set up the pull once the modes are in (called at the first confirmed cycle)."""
         self.estimator.reference(sample.tool_pose[:3, :3])
         self._progress = (self.estimator.angle, self._now)
+        self._last_pull_cycle = None
         strategy = self.goal.strategy
         if strategy is Strategy.FORCE and self._controller is None:
             assert self._grasp_q is not None
@@ -814,6 +830,15 @@ class DoorTask:
                 damping,
                 self.model.effort_limits * self.config.torque_limit_fraction,
             )
+            if self.config.pull_speed > 0.0:
+                self._regulator = PullForceRegulator(
+                    self.config.pull_speed,
+                    self.goal.pull_force,
+                    self.config.pull_speed_ki,
+                    self.config.pull_speed_kp,
+                )
+        elif strategy is Strategy.FORCE and self._regulator is not None:
+            self._regulator.restart()
         elif strategy is Strategy.MULTIMODE:
             # The joint motion that pulls the tool straight back (-y_tool) without turning it.
             twist = np.zeros(6)
@@ -850,8 +875,15 @@ class DoorTask:
         t = self._now - self._modes_confirmed_at
         if goal.strategy is Strategy.FORCE:
             assert self._controller is not None
-            ramp = min(1.0, t / c.force_ramp_time) if c.force_ramp_time > 0 else 1.0
-            wrench = door_pull_wrench(goal.pull_force * ramp)
+            if self._regulator is not None:
+                last = self._last_pull_cycle
+                dt = 0.0 if last is None else self._now - last
+                force = self._regulator.update(pull_speed(sample, qdot), dt)
+            else:
+                ramp = min(1.0, t / c.force_ramp_time) if c.force_ramp_time > 0 else 1.0
+                force = goal.pull_force * ramp
+            self._last_pull_cycle = self._now
+            wrench = door_pull_wrench(force)
             terms = self._controller.compute(sample.q, qdot, wrench, sample)
             self._task_torque = terms.tau - terms.gravity
             self._wrench_command = wrench * terms.task_scale

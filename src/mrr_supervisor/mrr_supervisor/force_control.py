@@ -249,3 +249,63 @@ def estimate_tool_wrench(
     if tau.shape[0] != sample.gravity.shape[0]:
         raise DimensionError("tau_measured", sample.gravity.shape[0], tau.shape[0])
     return np.linalg.pinv(sample.body_jacobian.T, rcond=rcond) @ (tau - sample.gravity)
+
+
+def pull_speed(sample: KinematicsSample, qdot: ArrayLike) -> float:
+    """Speed of the tool along the pull axis, m/s: PULL_AXIS_TOOL . (J_b q_dot)[:3].
+
+    With the knob grasped this is the knob's speed on its arc, r rho_dot; it needs no door
+    parameter.
+    """
+    v = sample.body_jacobian @ np.asarray(qdot, dtype=float).reshape(-1)
+    return float(PULL_AXIS_TOOL @ v[:3])
+
+
+@dataclass
+class PullForceRegulator:
+    """Pull magnitude F for (5.1) that keeps the knob moving at ``speed``, up to ``max_force``.
+
+    A constant F above the door's need M_f / r (5.2) accelerates the door for as long as it is
+    pulled (5.1), and the arm's damping then takes up the excess: the knob never sees the
+    commanded force in steady pulling. Like a person who "tries a force to let the door move"
+    (thesis 5.1), this finds the need online: a PI law on the measured pull speed v,
+
+        F_i <- F_i + k_i (v_ref - v) dt,   F = clamp(F_i + k_p (v_ref - v), 0, max_force),
+
+    with F_i clamped to [0, max_force] (no wind-up). In steady pulling F settles at what the
+    door needs at v_ref, which is (5.2) plus its viscous part, without knowing r or M_f; a
+    door that needs more than ``max_force`` stalls at ``max_force``. The direction stays the
+    tool's pull axis: only the magnitude of F_b adapts.
+
+    Attributes:
+        speed: wanted knob speed along the pull, m/s (> 0).
+        max_force: largest pull, N (the goal's pull force).
+        k_i: integral gain, N/(m/s)/s.
+        k_p: proportional gain, N/(m/s): with the door and arm mass m along the pull the
+            loop's damping ratio is k_p / (2 sqrt(k_i m)).
+        integral: F_i, N; carried over to the next pull (the door's need is known by then).
+    """
+
+    speed: float
+    max_force: float
+    k_i: float = 300.0
+    k_p: float = 160.0
+    integral: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "max_force", "k_i", "k_p"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ConfigError(f"pull regulator {name} must be > 0, got {value}")
+
+    def update(self, measured_speed: float, dt: float) -> float:
+        """One cycle: the measured pull speed (m/s) and the cycle time (s) -> F, N."""
+        if not np.isfinite(measured_speed) or dt <= 0.0:
+            return float(np.clip(self.integral, 0.0, self.max_force))
+        error = self.speed - measured_speed
+        self.integral = float(np.clip(self.integral + self.k_i * error * dt, 0.0, self.max_force))
+        return float(np.clip(self.integral + self.k_p * error, 0.0, self.max_force))
+
+    def restart(self, fraction: float = 0.8) -> None:
+        """Before a new pull: start from ``fraction`` of the force the last pull settled at."""
+        self.integral *= fraction

@@ -377,6 +377,20 @@ class SupervisorNode(Node):
             force_ramp_time=num(
                 "force_ramp_time", d.force_ramp_time, "pull force ramp, s", 0.0, 10.0
             ),
+            pull_speed=num(
+                "pull_speed",
+                d.pull_speed,
+                "force strategy: 0 pulls with the goal's force; > 0 with the least force up "
+                "to it that keeps the knob moving at this speed, m/s",
+                0.0,
+                0.5,
+            ),
+            pull_speed_ki=num(
+                "pull_speed_ki", d.pull_speed_ki, "pull-speed regulator, N/(m/s)/s", 1e-3, 1e4
+            ),
+            pull_speed_kp=num(
+                "pull_speed_kp", d.pull_speed_kp, "pull-speed regulator, N/(m/s)", 1e-3, 1e4
+            ),
             damping=damping,
             damping_time_constant=num(
                 "damping_time_constant",

@@ -11,9 +11,11 @@ from mrr_supervisor.exceptions import ConfigError, DimensionError
 from mrr_supervisor.force_control import (
     WRENCH_ORDER,
     ForceController,
+    PullForceRegulator,
     default_damping,
     door_pull_wrench,
     estimate_tool_wrench,
+    pull_speed,
 )
 from mrr_supervisor.model import ArmModel
 
@@ -157,3 +159,50 @@ def test_default_damping_and_bad_configuration(arm: ArmModel) -> None:
         ForceController(arm, damping=1.0, torque_limits=[1.0, 2.0])
     with pytest.raises(ConfigError, match="pull force"):
         door_pull_wrench(-3.0)
+
+
+def _door_on_regulator(
+    need: float, max_force: float, seconds: float = 20.0, dt: float = 0.008
+) -> tuple[PullForceRegulator, float, float]:
+    """A door seen at the knob: mass 10 kg, Coulomb friction ``need`` N with stiction (it stays
+    shut until the pull exceeds it), viscous 5 N/(m/s). Returns the regulator, the knob speed
+    and the last force after ``seconds`` of the regulator pulling at 125 Hz."""
+    regulator = PullForceRegulator(speed=0.08, max_force=max_force)
+    v, force, mass, viscous = 0.0, 0.0, 10.0, 5.0
+    for _ in range(round(seconds / dt)):
+        force = regulator.update(v, dt)
+        assert 0.0 <= force <= max_force
+        if v == 0.0 and force <= need:
+            continue  # stuck
+        v = max(0.0, v + (force - need - viscous * v) / mass * dt)
+    return regulator, v, force
+
+
+def test_pull_regulator_finds_the_force_the_door_needs_at_the_pull_speed():
+    # eq. (5.2): a slow pull needs F = M_f / r; here 22.5 N (18 N·m at 0.8 m) + viscous
+    regulator, v, force = _door_on_regulator(need=22.5, max_force=45.0)
+    assert v == pytest.approx(0.08, rel=0.05)
+    assert force == pytest.approx(22.5 + 5.0 * 0.08, rel=0.03)
+    # the next pull starts below what the last one settled at, not from zero
+    settled = regulator.integral
+    regulator.restart()
+    assert regulator.integral == pytest.approx(0.8 * settled)
+
+
+def test_pull_regulator_never_exceeds_the_goal_force_and_stalls_there():
+    _, v, force = _door_on_regulator(need=50.0, max_force=45.0)
+    assert v == 0.0 and force == pytest.approx(45.0)
+
+
+@pytest.mark.parametrize("field", ["speed", "max_force", "k_i", "k_p"])
+def test_pull_regulator_rejects_bad_settings(field):
+    settings = {"speed": 0.08, "max_force": 30.0, field: 0.0}
+    with pytest.raises(ConfigError, match=field):
+        PullForceRegulator(**settings)
+
+
+def test_pull_speed_is_the_tool_speed_along_minus_y(arm):
+    sample = arm.evaluate(configurations(arm, 1, seed=4)[0])
+    twist = [0.0, -0.05, 0.0, 0.0, 0.0, 0.0]  # 5 cm/s toward the wrist centre, no turn
+    qdot = np.linalg.lstsq(sample.body_jacobian, twist, rcond=None)[0]
+    assert pull_speed(sample, qdot) == pytest.approx(0.05, abs=1e-9)

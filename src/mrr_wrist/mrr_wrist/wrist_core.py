@@ -31,6 +31,8 @@ JOINT_NAMES: Final[tuple[str, str]] = ("wrist_yaw", "wrist_pitch")
 MOTOR_NAMES: Final[tuple[str, str]] = ("wrist_m1", "wrist_m3")
 #: The only passive-mode strategy the wrist supports: model-based friction compensation.
 WRIST_PASSIVE_STRATEGY: Final[str] = "model"
+#: PASSIVE strategies the wrist can ask of its motors (``motor_passive_strategy``).
+MOTOR_PASSIVE_STRATEGIES: Final[tuple[str, ...]] = ("model", "torque_loop")
 #: Where the motor torque used by the (4-30) estimate comes from (see :func:`joint_state`).
 TORQUE_SOURCES: Final[tuple[str, str]] = ("torque_command", "torque")
 
@@ -200,6 +202,7 @@ def joint_state(
     torque_source: str = "torque_command",
     zero: tuple[float, float] = dauj.MOTOR_ZERO,
     switching_to: int | None = None,
+    passive_strategy: str = WRIST_PASSIVE_STRATEGY,
 ) -> WristJointState:
     """Compute the wrist's joint state from its motors' states.
 
@@ -214,6 +217,7 @@ def joint_state(
             for motor modules that do carry a sensor).
         zero: thesis motor angles at module angle zero, rad.
         switching_to: mode of a ``set_mode`` in flight (see :func:`combined_mode`).
+        passive_strategy: the motors' PASSIVE strategy, reported in PASSIVE.
 
     Returns:
         The joint state, URDF order (yaw, pitch).
@@ -244,7 +248,7 @@ def joint_state(
         status=int(m1.status) | int(m3.status),
         fault_code=int(fault_code),
         fault_message=message,
-        passive_strategy=WRIST_PASSIVE_STRATEGY if mode == Mode.PASSIVE else "",
+        passive_strategy=passive_strategy if mode == Mode.PASSIVE else "",
     )
 
 
@@ -424,7 +428,12 @@ def held_setpoint(
 # --------------------------------------------------------------------------------------------
 
 
-def validate_mode_request(mode: int, passive_strategy: str, motion_trend: int) -> tuple[Mode, str]:
+def validate_mode_request(
+    mode: int,
+    passive_strategy: str,
+    motion_trend: int,
+    motor_strategy: str = WRIST_PASSIVE_STRATEGY,
+) -> tuple[Mode, str]:
     """Check a wrist ``set_mode`` request and return (mode, strategy for the motors).
 
     Args:
@@ -432,9 +441,13 @@ def validate_mode_request(mode: int, passive_strategy: str, motion_trend: int) -
         passive_strategy: requested strategy; only "" or "model" for the wrist.
         motion_trend: requested motion trend; must be 0 (the wrist's compensation is
             model-based and needs no trend).
+        motor_strategy: the PASSIVE strategy the motors run: "model" (the drivers' friction
+            model) or "torque_loop" (the motor modules' own torque loops, when their drivers
+            have ``torque_loop``). Either needs no trend per motor.
 
     Returns:
-        The mode and the strategy to send to both motors ("model" in PASSIVE, else "").
+        The mode and the strategy to send to both motors (``motor_strategy`` in PASSIVE,
+        else "").
 
     Raises:
         UnsupportedMode: unknown or non-settable mode, or a strategy the wrist cannot run.
@@ -448,12 +461,12 @@ def validate_mode_request(mode: int, passive_strategy: str, motion_trend: int) -
         raise UnsupportedMode(mode, f"unknown or not settable; settable modes: {settable}")
     if requested != Mode.PASSIVE:
         return requested, ""
-    if passive_strategy not in ("", WRIST_PASSIVE_STRATEGY):
+    if passive_strategy not in ("", motor_strategy):
         raise UnsupportedMode(
             mode,
-            f"passive strategy '{passive_strategy}' is not available on the wrist: it has no "
-            "torque sensor and its motion trend is not defined per motor, so only model-based "
-            f"friction compensation ('{WRIST_PASSIVE_STRATEGY}') is used",
+            f"passive strategy '{passive_strategy}' is not available on the wrist: its motion "
+            "trend is not defined per motor and it has no joint torque sensor, so its motors "
+            f"run '{motor_strategy}' (wrist parameter motor_passive_strategy)",
         )
     if motion_trend != 0:
         raise UnsupportedMode(
@@ -461,7 +474,7 @@ def validate_mode_request(mode: int, passive_strategy: str, motion_trend: int) -
             f"motion_trend {motion_trend} given, but the wrist's model-based compensation "
             "takes no trend",
         )
-    return requested, WRIST_PASSIVE_STRATEGY
+    return requested, motor_strategy
 
 
 @dataclass(frozen=True)

@@ -117,6 +117,25 @@ class WristNode(Node):
                 )
             ),
         ).value
+        self._motor_strategy = str(
+            self.declare_parameter(
+                "motor_passive_strategy",
+                core.WRIST_PASSIVE_STRATEGY,
+                ParameterDescriptor(
+                    description=(
+                        "PASSIVE strategy of the two motors: 'model' (their drivers' friction "
+                        "model) or 'torque_loop' (the motor modules' torque loops; their "
+                        "drivers need torque_loop)"
+                    ),
+                    read_only=True,
+                ),
+            ).value
+        )
+        if self._motor_strategy not in core.MOTOR_PASSIVE_STRATEGIES:
+            raise WristError(
+                f"motor_passive_strategy '{self._motor_strategy}' is not one of "
+                f"{', '.join(core.MOTOR_PASSIVE_STRATEGIES)}"
+            )
         motor_nodes = self.declare_parameter(
             "motor_nodes",
             [f"/mrr/{name}" for name in core.MOTOR_NAMES],
@@ -326,6 +345,7 @@ class WristNode(Node):
                 torque_source=self._torque_source,
                 zero=self._zero,
                 switching_to=self._switching_to,
+                passive_strategy=self._motor_strategy,
             )
         except (WristError, ValueError) as exc:
             msg.mode = int(core.Mode.FAULT)
@@ -435,7 +455,10 @@ class WristNode(Node):
     ) -> SetMode.Response:
         try:
             mode, strategy = core.validate_mode_request(
-                int(request.mode), str(request.passive_strategy), int(request.motion_trend)
+                int(request.mode),
+                str(request.passive_strategy),
+                int(request.motion_trend),
+                self._motor_strategy,
             )
         except UnsupportedMode as exc:
             return self._answer(response, False, str(exc))

@@ -203,8 +203,14 @@ def test_validate_mode_request() -> None:
         core.validate_mode_request(4, "", 0)
     with pytest.raises(UnsupportedMode, match="settable modes"):
         core.validate_mode_request(17, "", 0)
-    with pytest.raises(UnsupportedMode, match="no torque sensor"):
+    with pytest.raises(UnsupportedMode, match="no joint torque sensor"):
         core.validate_mode_request(3, "torque_feedback", 0)
+    # motors on their modules' torque loops: that strategy (or the default) and no other
+    loop = "torque_loop"
+    assert core.validate_mode_request(3, "", 0, loop) == (core.Mode.PASSIVE, loop)
+    assert core.validate_mode_request(3, loop, 0, loop) == (core.Mode.PASSIVE, loop)
+    with pytest.raises(UnsupportedMode, match="motor_passive_strategy"):
+        core.validate_mode_request(3, "model", 0, loop)
     with pytest.raises(UnsupportedMode, match="trend"):
         core.validate_mode_request(3, "", -1)
 

@@ -218,7 +218,7 @@ def test_passive_uses_model_compensation_only(harness) -> None:
     h = harness()
     h.wait_state(lambda s: s.mode == ModuleState.MODE_POSITION)
     refused = h.set_mode(ModuleState.MODE_PASSIVE, "torque_feedback")
-    assert not refused.success and "no torque sensor" in refused.message
+    assert not refused.success and "no joint torque sensor" in refused.message
     assert h.m1.mode_requests == []
     accepted = h.set_mode(ModuleState.MODE_PASSIVE)
     assert accepted.success, accepted.message

@@ -1,0 +1,56 @@
+"""The demo's evaluation of a run (mrr_bringup.demo.evaluate): steady pulling and its figures."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mrr_bringup.demo import MOVING_SPEED_DEG, STEADY_AFTER, RunRecord, evaluate, steady_mask
+
+
+def _record(along: float, internal: float, commanded: float | None) -> RunRecord:
+    """A pull stage from wall time 10 s to 20 s; the door rests until 12 s, then turns at
+    5 deg/s. While it rests its friction holds it and the knob sees 80 N sideways (the
+    breakaway, not steady pulling); then `along` N along the pull and `internal` N sideways."""
+    record = RunRecord()
+    record.stage_changes = [(0.0, "approach"), (10.0, "pull"), (20.0, "reposition")]
+    for wall in np.arange(9.0, 21.0, 0.01):
+        moving = 12.0 <= wall < 20.0
+        speed = math.radians(5.0) if moving else 0.0
+        fx = internal if moving else 80.0
+        fy = -along if moving else -5.0
+        record.door.append((wall, 0.0, fx, fy, 0.0, wall, speed))
+    if commanded is not None:
+        record.commands = [(w, commanded) for w in np.arange(9.0, 21.0, 0.008)]
+    return record
+
+
+def test_steady_pulling_starts_after_the_door_moves_not_at_the_stage_entry():
+    wall = np.arange(9.0, 21.0, 0.01)
+    speed = np.where((wall >= 12.0) & (wall < 20.0), math.radians(5.0), 0.0)
+    mask = steady_mask(wall, [(10.0, "pull"), (20.0, "reposition")], wall, speed)
+    assert wall[mask].min() == pytest.approx(12.0 + STEADY_AFTER, abs=0.025)  # 10 ms samples
+    assert wall[mask].max() < 20.0
+    # a pull in which the door never moves has no steady part
+    still = steady_mask(wall, [(10.0, "pull")], wall, np.zeros_like(wall))
+    assert not still.any()
+    assert MOVING_SPEED_DEG < 5.0
+
+
+def test_figures_are_judged_against_the_commanded_force():
+    figures = evaluate(_record(along=21.0, internal=3.0, commanded=22.0), pull_force=30.0)
+    assert figures["mean_commanded_force_n"] == pytest.approx(22.0)
+    assert figures["mean_knob_force_along_pull_n"] == pytest.approx(21.0)
+    assert figures["along_pull_error_pct"] == pytest.approx(100.0 * (21.0 - 22.0) / 22.0)
+    # the 80 N of the breakaway are not in it
+    assert figures["peak_internal_force_n"] == pytest.approx(3.0)
+    assert figures["internal_force_p95_n"] == pytest.approx(3.0)
+    assert figures["internal_force_pct"] == pytest.approx(100.0 * 3.0 / 22.0)
+
+
+def test_a_run_that_commands_no_force_has_no_verdict_against_it():
+    figures = evaluate(_record(along=25.0, internal=4.0, commanded=None), pull_force=30.0)
+    assert math.isnan(figures["mean_commanded_force_n"])
+    assert "along_pull_error_pct" not in figures
+    assert figures["mean_knob_force_along_pull_n"] == pytest.approx(25.0)
