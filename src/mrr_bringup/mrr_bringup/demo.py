@@ -50,12 +50,10 @@ from mrr_bringup.exceptions import MrrError
 STEADY_AFTER = 1.0
 #: The door counts as moving above this true speed, deg/s.
 MOVING_SPEED_DEG = 1.0
-#: Design Theta1_0 of the cart placement (App. B's elbowink2.m uses 63 deg with Theta2_0 =
-#: -45 deg), deg. With 63 deg the reach leaves the wrist pitch at 6.6 deg, where the DAUJ's
-#: J2 J1 has condition number 8 (it is singular at the straight wrist, DIGEST erratum 4): the
-#: wrist's yaw then reflects to its motors 17 times smaller, and their friction and sensor
-#: noise 17 times larger. 52 deg stands the cart 2.5 cm farther and bends the wrist 15 deg
-#: (condition number 3.3).
+#: Design Theta1_0 of the cart placement (App. B's elbowink2.m: 63 deg with Theta2_0 = -45
+#: deg), deg. It leaves the wrist pitch at 6.6 deg, where the DAUJ's J2 J1 has condition number
+#: 8 (singular at the straight wrist, DIGEST erratum 4). 52 deg (pitch 15 deg, condition 3.3)
+#: was tried: the force run's internal knob force did not improve (p95 32 N against 22-52 N).
 PLACEMENT_THETA1_DEG = 63.0
 #: The true door angle may fall this short of the target for a run to count as reaching it, deg.
 ANGLE_TOLERANCE_DEG = 1.0
