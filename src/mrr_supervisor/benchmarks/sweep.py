@@ -39,7 +39,13 @@ STRATEGIES = ("force", "multimode")
 PULL_FORCE = 45.0  # N, see the module docstring
 TARGET_DEG = 30.0
 RADIUS_ERROR = 0.10
-PLACEMENTS = (0.0, 30.0, -30.0)  # waist start angle, deg (thesis 5.4.2)
+#: Waist start angles, deg: thesis 5.4.2's 0, +30 and -30, and +-20. The tool faces the door,
+#: so the wrist yaw starts at minus the waist angle: at +-30 deg it sits on the DAUJ's +-30 deg
+#: limit (thesis 6.2) and no pre-grasp pose is reachable, so +-20 deg is run beside them.
+PLACEMENTS = (0.0, 30.0, -30.0, 20.0, -20.0)
+#: The MRR joints whose torque fluctuation the thesis compares (5.4.2); the wrist joints' torques
+#: are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (DIGEST erratum 4).
+PLACEMENT_JOINTS = ("waist", "shoulder", "elbow")
 
 
 def sweep_runs() -> list[RunSpec]:
@@ -123,18 +129,23 @@ def table(entries: list[dict]) -> str:
 
 
 def placement_table(entries: list[dict]) -> str:
-    """Torque fluctuation (peak-to-peak in steady pulling) per joint and placement."""
-    joints = sorted({j for e in entries for j in (e.get("torque_fluctuation_nm") or {})})
+    """Torque fluctuation (peak-to-peak and std in steady pulling) of the MRR joints."""
+    joints = PLACEMENT_JOINTS
     head = "| waist start deg | reached | " + " | ".join(f"{j} p-p N·m" for j in joints)
-    lines = [head + " | sum of std N·m |", "|---" * (len(joints) + 3) + "|"]
+    lines = [
+        head + " | sum of std N·m | message |",
+        "|---" * (len(joints) + 4) + "|",
+    ]
     for e in entries:
         fl = e.get("torque_fluctuation_nm") or {}
         sd = e.get("torque_std_nm") or {}
-        total = sum(v for v in sd.values() if v is not None) if sd else None
+        values = [sd.get(j) for j in joints]
+        total = sum(values) if sd and None not in values else None
+        message = "" if e.get("success") else str(e.get("message", ""))[:90]
         lines.append(
             f"| {e.get('waist_start_deg')} | {'yes' if e.get('success') else 'NO'} | "
             + " | ".join(str(fl.get(j)) for j in joints)
-            + f" | {None if total is None else round(total, 3)} |"
+            + f" | {None if total is None else round(total, 3)} | {message} |"
         )
     return "\n".join(lines)
 
