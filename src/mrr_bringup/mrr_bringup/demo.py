@@ -174,6 +174,7 @@ def graph_for_run(
                 ("cart.x", float(cart[0])),
                 ("cart.y", float(cart[1])),
                 ("cart.yaw", float(cart[2])),
+                ("arm.waist_start", math.radians(run.door.waist_start_deg)),
                 # single-quoted: -p values are YAML, and a bare {...} would be a mapping
                 ("can.extra_args", "'" + json.dumps({"hop_limit": 0, "port": can_port}) + "'"),
             ]

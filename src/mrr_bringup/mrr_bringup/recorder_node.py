@@ -35,6 +35,7 @@ from pathlib import Path
 
 import rclpy
 from mrr_ros_common.cycle_inputs import CycleInputs
+from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -376,7 +377,8 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     try:
-        rclpy.spin(node)
+        with quiet_shutdown():
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -33,6 +33,7 @@ from typing import Any
 
 import rclpy
 from mrr_protocol.exceptions import UnknownFrameId
+from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -312,7 +313,8 @@ def main(args: list[str] | None = None) -> None:
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
         gc.freeze()
-        executor.spin()
+        with quiet_shutdown():
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except DriverError as exc:

@@ -26,6 +26,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_protocol.codec import Request
 from mrr_ros_common.cycle_inputs import CycleInputs
+from mrr_ros_common.executors import quiet_shutdown
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
@@ -539,7 +540,8 @@ def main(args: list[str] | None = None) -> None:
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
         gc.freeze()
-        rclpy.spin(node)
+        with quiet_shutdown():
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except DriverError as exc:

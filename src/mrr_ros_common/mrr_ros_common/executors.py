@@ -25,10 +25,18 @@ Timers on sim time, services, clients awaited in coroutines and action servers d
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+#: What rclpy raises when the executor or a callback already under way touches a context that
+#: a signal shut down meanwhile ("publisher's context is invalid", "failed to initialize wait
+#: set: ... rcl_shutdown() was called").
+RCLError = _rclpy.RCLError
 
 #: Environment variable choosing the executor: ``single`` (default) or ``events``.
 EXECUTOR_ENV = "MRR_EXECUTOR"
@@ -62,3 +70,20 @@ def spin(executor: Executor, context: Context | None = None, period: float = 0.1
     context = context or rclpy.get_default_context()
     while context.ok():
         executor.spin_once(timeout_sec=period)
+
+
+@contextmanager
+def quiet_shutdown(context: Context | None = None) -> Iterator[None]:
+    """Around a node's spin: Ctrl-C and a shutdown from outside end it without a traceback.
+
+    That covers the race where SIGINT shuts the context down while a timer callback publishes
+    or the executor builds its wait set (an ``RCLError`` then, with the context no longer ok);
+    an ``RCLError`` while the context is still fine is a real error and propagates.
+    """
+    try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if (context or rclpy.get_default_context()).ok():
+            raise

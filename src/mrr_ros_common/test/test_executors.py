@@ -43,3 +43,23 @@ def test_spin_runs_a_timer_and_returns_on_shutdown(kind):
     node.destroy_node()
     assert elapsed < 2.0  # it stopped on shutdown (the events executor's own spin() does not)
     assert len(fired) >= 25  # a 250 Hz timer ran (nominally 125 times in 0.5 s)
+
+
+def test_quiet_shutdown_swallows_the_shutdown_race_and_nothing_else():
+    from mrr_ros_common.executors import RCLError, quiet_shutdown
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        with pytest.raises(RCLError):  # the context is fine: a real error propagates
+            with quiet_shutdown(context):
+                raise RCLError("publisher's context is invalid")
+        with pytest.raises(ValueError):
+            with quiet_shutdown(context):
+                raise ValueError("not ours")
+        with quiet_shutdown(context):
+            raise KeyboardInterrupt
+    finally:
+        rclpy.try_shutdown(context=context)
+    with quiet_shutdown(context):  # shut down under it: the race ends quietly
+        raise RCLError("failed to initialize wait set: rcl_shutdown() was called")

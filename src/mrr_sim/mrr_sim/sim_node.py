@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from mrr_joint_driver.realtime import describe_scheduling, make_realtime
 from mrr_protocol.can_io import enlarge_receive_buffer
+from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
@@ -206,11 +207,26 @@ class SimNode(Node):
             ),
         ).value
 
+        waist_start = p(
+            "arm.waist_start",
+            0.0,
+            _descriptor(
+                "initial waist angle, rad: the App. B pose turned by it, with the wrist yaw "
+                "turned back so the gripper still faces the door (thesis 5.4.2); give the cart "
+                "pose that goes with it",
+                read_only=True,
+                float_range=(-math.pi / 2, math.pi / 2),
+            ),
+        ).value
         cart = None if any(math.isnan(v) for v in cart_xyz) else CartPose(*cart_xyz)
+        joints = None
+        if waist_start:
+            joints = {"waist": float(waist_start), "wrist_yaw": -float(waist_start)}
         params = WorldParams(
             assembly=str(assembly),
             door=door,
             cart=cart,
+            joints=joints,
             grasp_tolerance=float(self.grasp_tolerance),
             joint_friction=bool(joint_friction),
             wrist=str(wrist),
@@ -530,7 +546,8 @@ def main(args: list[str] | None = None) -> None:
         # as the process: keep it out of the cyclic collector's full passes.
         gc.freeze()
         node.start()
-        rclpy.spin(node)
+        with quiet_shutdown():
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SimError as exc:

@@ -165,3 +165,27 @@ def test_friction_moment_parameter_is_range_checked(harness):
     refused = harness.sim.set_parameters([Parameter("door.friction_moment", value=45.0)])
     assert not refused[0].successful
     assert harness.sim.world.door.friction_moment == pytest.approx(12.0)
+
+
+def test_waist_start_turns_the_initial_pose_and_keeps_the_gripper_facing_the_door():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        sim = SimNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("can.interface", value="virtual"),
+                Parameter("can.channel", value=f"mrr_sim_node_test_{next(_channels)}"),
+                Parameter("arm.waist_start", value=0.3),
+            ],
+        )
+        try:
+            q = sim.world.joint_positions()
+            assert q["waist"] == pytest.approx(0.3, abs=1e-6)
+            assert q["wrist_yaw"] == pytest.approx(-0.3, abs=1e-3)
+            _, R = sim.world.tool_pose()
+            assert R[:, 1] @ [-1.0, 0.0, 0.0] > 0.999  # the gripper axis still points at it
+        finally:
+            sim.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -42,7 +42,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
-from mrr_ros_common.executors import make_executor, spin
+from mrr_ros_common.executors import make_executor, quiet_shutdown, spin
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
@@ -919,7 +919,8 @@ def main(args: list[str] | None = None) -> None:
         # cost more CPU than the ~2000 state callbacks per second themselves.
         executor = make_executor()
         executor.add_node(node)
-        spin(executor)
+        with quiet_shutdown():
+            spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SupervisorError as exc:

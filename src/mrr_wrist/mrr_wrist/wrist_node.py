@@ -26,6 +26,7 @@ from collections.abc import Callable
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_ros_common.cycle_inputs import CycleInputs
+from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.client import Client
@@ -549,7 +550,8 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = WristNode()
-        rclpy.spin(node)
+        with quiet_shutdown():
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except WristError as exc:
