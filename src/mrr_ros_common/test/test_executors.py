@@ -51,12 +51,11 @@ def test_quiet_shutdown_swallows_the_shutdown_race_and_nothing_else():
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        with pytest.raises(RCLError):  # the context is fine: a real error propagates
-            with quiet_shutdown(context):
-                raise RCLError("publisher's context is invalid")
-        with pytest.raises(ValueError):
-            with quiet_shutdown(context):
-                raise ValueError("not ours")
+        # the context is fine: a real error propagates
+        with pytest.raises(RCLError), quiet_shutdown(context):
+            raise RCLError("publisher's context is invalid")
+        with pytest.raises(ValueError), quiet_shutdown(context):
+            raise ValueError("not ours")
         with quiet_shutdown(context):
             raise KeyboardInterrupt
     finally:
