@@ -41,8 +41,8 @@ TARGET_DEG = 30.0
 RADIUS_ERROR = 0.10
 #: Waist start angles, deg: thesis 5.4.2's 0, +30 and -30, and +-20. The tool faces the door,
 #: so the wrist yaw starts at minus the waist angle: at +-30 deg it sits on the DAUJ's +-30 deg
-#: limit (thesis 6.2) and no pre-grasp pose is reachable, so +-20 deg is run beside them.
-PLACEMENTS = (0.0, 30.0, -30.0, 20.0, -20.0)
+#: limit (thesis 6.2) and no pre-grasp pose is reachable, so +-15 deg is run beside them.
+PLACEMENTS = (0.0, 30.0, -30.0, 15.0, -15.0)
 #: The MRR joints whose torque fluctuation the thesis compares (5.4.2); the wrist joints' torques
 #: are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (DIGEST erratum 4).
 PLACEMENT_JOINTS = ("waist", "shoulder", "elbow")
