@@ -136,7 +136,8 @@ class FirmwareConfig:
     home_switch_position: float = 0.0
     home_position: float = 0.0  # joint coordinate assigned at the homing switch edge
     homing_velocity: float = 0.2
-    over_torque_factor: float = 1.6  # FAULT_OVER_TORQUE above this times the rating
+    over_torque_factor: float = 1.6  # FAULT_OVER_TORQUE above this times the rating ...
+    over_torque_time: float = 0.005  # ... for this long, s (a one-sample transient does not)
 
 
 #: Per module type: rating, motor constant and loop tuning. The large module is the thesis's
@@ -241,6 +242,7 @@ class ModuleFirmware:
         self.torque_loop = False  # COMMAND.torque_loop: track the output torque sensor
         self.rest_leak = False  # COMMAND.rest_leak: the loop's integral decays at rest
         self._torque_integral = 0.0  # x of the torque-sensor loop, N·m
+        self._over_torque_since: float | None = None  # when |tau_s| went above the limit
         self.motor_torque = 0.0
         self._homing_phase = _HomingPhase.SEEK_EDGE
         self._last_reported_status: tuple[int, int, int] | None = None
@@ -462,7 +464,16 @@ class ModuleFirmware:
             if not hard_min <= self._truth_position <= hard_max:
                 self._raise_fault(FaultCode.HARD_LIMIT, round(self.position * 1e6))
             elif abs(self.torque) > cfg.over_torque_factor * cfg.rated_torque:
-                self._raise_fault(FaultCode.OVER_TORQUE, round(self.torque * 100))
+                # The sensor reads tau_m - tau_f - J_m qdd: an impact's acceleration spike
+                # shows in it for a cycle or two; an overload persists.
+                if self._over_torque_since is None:
+                    self._over_torque_since = now
+                if now - self._over_torque_since >= cfg.over_torque_time - 1e-9:
+                    self._raise_fault(FaultCode.OVER_TORQUE, round(self.torque * 100))
+            else:
+                self._over_torque_since = None
+        else:
+            self._over_torque_since = None
 
     def _trip_watchdog(self, silence: float) -> None:
         """Host silent: hold the measured position, brake after ``hold_time``, report why."""

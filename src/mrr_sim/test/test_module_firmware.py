@@ -10,7 +10,7 @@ import pytest
 from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result
 from mrr_protocol.exceptions import ProtocolError
 from mrr_sim.joint_friction import JointFriction, module_friction
-from mrr_sim.joint_plant import JointPlant
+from mrr_sim.joint_plant import JointMeasurement, JointPlant
 from mrr_sim.module_firmware import (
     COMMAND_TRANSITIONS,
     FirmwareMode,
@@ -207,6 +207,25 @@ def test_torque_loop_switches_on_and_off_bumplessly():
     rig.step(0.01, host=lambda: rig.command(FirmwareMode.OFF))
     rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
     assert not rig.fw.torque_loop
+
+
+def test_over_torque_needs_a_persistent_overload_not_a_one_cycle_spike():
+    rig = Rig()
+    rig.step(0.02, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    limit = rig.fw.config.over_torque_factor * rig.fw.config.rated_torque
+
+    def sense(output_torque: float, cycles: int) -> None:
+        # the truth the firmware senses, cycle by cycle (the sensor noise rides on it)
+        for _ in range(cycles):
+            rig.command(FirmwareMode.TORQUE, 0.0)
+            rig.fw.control(rig.t, JointMeasurement(0.0, 0.0, output_torque))
+            rig.t += DT
+
+    sense(1.5 * limit, 2)  # an impact: two cycles of an acceleration spike in the reading
+    sense(0.0, 20)
+    assert rig.fw.mode is FirmwareMode.TORQUE and rig.fw.fault_code == FaultCode.NONE
+    sense(1.5 * limit, 10)  # the same reading, sustained: an overload
+    assert rig.fw.mode is FirmwareMode.FAULT and rig.fw.fault_code == FaultCode.OVER_TORQUE
 
 
 def test_encoder_is_quantised():
