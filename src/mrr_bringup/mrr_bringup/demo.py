@@ -772,8 +772,12 @@ def _one_line(e: dict[str, Any]) -> str:
     return (
         f"{e['strategy']}: door {e['door_angle_deg']} deg ({verdict} {e['target_deg']} deg) in "
         f"{e['duration_s']} s; knob force along the pull {e['mean_knob_force_along_pull_n']} N "
-        f"(commanded {e.get('mean_commanded_force_n')} N of at most {e['pull_force_n']} N), "
-        f"internal peak/p95 {e['peak_internal_force_n']}/{e.get('internal_force_p95_n')} N; "
+        + (
+            f"(commanded {e['mean_commanded_force_n']} N of at most {e['pull_force_n']} N), "
+            if e.get("mean_commanded_force_n") is not None
+            else "(no force commanded), "
+        )
+        + f"internal peak/p95 {e['peak_internal_force_n']}/{e.get('internal_force_p95_n')} N; "
         f"{e['control_rate_hz']} Hz, {e['late_cycles']} late cycles, latency p50/p99 "
         f"{e['latency_p50_ms']}/{e['latency_p99_ms']} ms"
         + ("" if e["success"] else f"; {e.get('message', '')}")
