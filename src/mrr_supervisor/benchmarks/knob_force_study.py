@@ -153,9 +153,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stop-deg", type=float, default=12.0, help="door angle to stop at")
     parser.add_argument("--seconds", type=float, default=15.0, help="longest pull, s")
     args = parser.parse_args(argv)
-    print(
-        json.dumps(run(args.wrist, args.pull, args.speed, args.rate, args.stop_deg, args.seconds))
+    figures = run(
+        args.wrist,
+        pull=args.pull,
+        speed=args.speed,
+        rate=args.rate,
+        stop_deg=args.stop_deg,
+        seconds=args.seconds,
     )
+    print(json.dumps(figures))
     return 0
 
 
