@@ -75,8 +75,11 @@ class KinematicDoorPlant:
         friction: float = 18.0,
         hinge_side: int = -1,
         mode_delay: float = 0.04,
+        report_velocity: bool = False,
     ) -> None:
         self.model = model
+        self.report_velocity = report_velocity  # joint rates from the last step (else 0)
+        self._q_before: np.ndarray | None = None
         self.task = task
         self.radius = radius
         self.friction = friction
@@ -107,10 +110,14 @@ class KinematicDoorPlant:
 
     def readings(self, now: float) -> dict[str, JointReading]:
         out = {}
+        rates = np.zeros(len(self.q))
+        if self.report_velocity and self._q_before is not None:
+            rates = (self.q - self._q_before) / DT
+        self._q_before = self.q.copy()
         for i, name in enumerate(self.model.joint_names):
             out[name] = JointReading(
                 position=float(self.q[i]),
-                velocity=0.0,
+                velocity=float(rates[i]),
                 torque=0.0,
                 mode=self.modes[name],
                 stamp=self.frozen_stamps.get(name, now),
@@ -379,6 +386,39 @@ def test_force_strategy_commands_the_pull_wrench_and_gravity(arm: ArmModel) -> N
         now += DT
     assert task.result is not None and task.result.success
     assert checked > 5
+
+
+def test_force_strategy_with_pull_speed_pulls_with_what_the_door_needs(arm: ArmModel) -> None:
+    """task.pull_speed: the pull settles where the door moves the knob at that speed, far
+    below the goal's 40 N. The plant's door turns at 0.05 rad/s per N·m above its 18 N·m, so
+    0.05 m/s at the 0.8 m knob takes 24.06 N at the knob; the command carries the joint
+    damping's share on top (the plant now reports joint rates, so D q_dot is in the law)."""
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    # The kinematic plant has no mass: the door's speed follows the pull at once, so the
+    # graph's gains (tuned against the door's and the arm's inertia) would ring at 50 Hz here.
+    config = DoorTaskConfig(pull_speed=0.05, pull_speed_kp=5.0, pull_speed_ki=50.0)
+    task = DoorTask(arm, goal, config)
+    plant = KinematicDoorPlant(arm, task, report_velocity=True)
+    trace: list[tuple[float, float, float]] = []  # (time, pull N, door rad) while pulling
+    ends: list[tuple[float, float]] = []  # (pull N, knob speed m/s over its last 0.5 s)
+    now = 0.0
+    while now < 120.0 and task.result is None:
+        out = task.step(now, plant.readings(now))
+        plant.apply(now, out)
+        if out.feedback.stage is Stage.PULL:
+            trace.append((now, -float(out.feedback.wrench_command[1]), plant.door))
+        elif trace and trace[-1][1] > 0.0:
+            last = [row for row in trace if row[0] >= trace[-1][0] - 0.5]
+            speed = 0.8 * (last[-1][2] - last[0][2]) / (last[-1][0] - last[0][0])
+            ends.append((trace[-1][1], speed))
+            trace.append((now, 0.0, plant.door))
+        now += DT
+    assert task.result is not None and task.result.success, task.result
+    assert max(row[1] for row in trace) <= 40.0 + 1e-9
+    assert len(ends) >= 2  # a pull, a repositioning, another pull
+    for settled, speed in ends[:-1]:  # the last pull ends at the target, maybe unsettled
+        assert speed == pytest.approx(0.05, rel=0.1)  # the knob at the pull speed
+        assert 24.06 <= settled <= 1.1 * 24.06  # what the door needs, plus the damping's share
 
 
 def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:
