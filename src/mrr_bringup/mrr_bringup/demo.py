@@ -219,16 +219,15 @@ class RunRecord:
 def steady_mask(
     wall: np.ndarray,
     stage_changes: Sequence[tuple[float, str]],
-    door_wall: np.ndarray | None = None,
-    door_speed: np.ndarray | None = None,
+    door_wall: np.ndarray,
+    door_speed: np.ndarray,
 ) -> np.ndarray:
     """Which sample times fall in steady pulling (see the module docstring).
 
     Args:
         wall: the samples' wall times, s.
         stage_changes: (wall time, stage) of the task.
-        door_wall: wall times of the door's speed samples, s (None: steady from the stage's
-            entry on, as when no door speed is known).
+        door_wall: wall times of the door's speed samples, s.
         door_speed: the door's true speed at ``door_wall``, rad/s.
     """
     mask = np.zeros(len(wall), dtype=bool)
@@ -237,13 +236,10 @@ def steady_mask(
         if stage != "pull":
             continue
         t1 = stage_changes[k + 1][0] if k + 1 < len(stage_changes) else math.inf
-        start = t0
-        if door_wall is not None and door_speed is not None:
-            moving = (door_wall >= t0) & (door_wall < t1) & (np.abs(door_speed) > moving_speed)
-            if not moving.any():
-                continue  # the door never moved in this pull: nothing steady in it
-            start = float(door_wall[moving][0])
-        mask |= (wall >= start + STEADY_AFTER) & (wall < t1)
+        moving = (door_wall >= t0) & (door_wall < t1) & (np.abs(door_speed) > moving_speed)
+        if not moving.any():
+            continue  # the door never moved in this pull: nothing steady in it
+        mask |= (wall >= float(door_wall[moving][0]) + STEADY_AFTER) & (wall < t1)
     return mask
 
 

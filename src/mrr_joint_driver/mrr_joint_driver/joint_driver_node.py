@@ -26,8 +26,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_protocol.codec import Request
 from mrr_ros_common.cycle_inputs import CycleInputs
-from mrr_ros_common.executors import quiet_shutdown
-from rclpy._rclpy_pybind11 import RCLError
+from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -413,11 +412,8 @@ class JointDriverNode(Node):
     def _publish(self, publisher: Publisher, msg: object) -> None:
         # A SIGINT shuts the context down while the control thread may be publishing: that
         # last publish fails harmlessly; any other publish error is real and propagates.
-        try:
+        with ignore_shutdown_race(self.context):
             publisher.publish(msg)
-        except RCLError:
-            if self.context.ok():
-                raise
 
     def _state_msg(self) -> ModuleState:
         snapshot = self.core.state()

@@ -235,12 +235,9 @@ class ModuleBench(PlantReadout):
 
     def passive_mode(self, strategy: str, trend: int = 0, feedforward: float = 0.0) -> None:
         """Host PASSIVE mode with ``strategy``, motion ``trend`` and gravity ``feedforward``."""
-        if self.core.mode is not HostMode.PASSIVE:
-            self._switch(HostMode.PASSIVE, strategy, trend)
-        elif strategy != self.core.passive_strategy:
-            self.core.passive.set_strategy(strategy)
-            if trend:
-                self.core.passive.set_trend(trend)
+        # PASSIVE -> PASSIVE changes only the strategy (and trend), bumplessly, as a
+        # ~/set_mode call does: the core knows every strategy, the module loop's too.
+        self._switch(HostMode.PASSIVE, strategy, trend)
         ok, message = self.core.command(0.0, feedforward)
         if not ok:
             raise BenchError(f"feed-forward refused: {message}")

@@ -73,17 +73,29 @@ def spin(executor: Executor, context: Context | None = None, period: float = 0.1
 
 
 @contextmanager
-def quiet_shutdown(context: Context | None = None) -> Iterator[None]:
-    """Around a node's spin: Ctrl-C and a shutdown from outside end it without a traceback.
+def ignore_shutdown_race(context: Context | None = None) -> Iterator[None]:
+    """Around work that publishes: SIGINT shutting ``context`` down meanwhile ends it quietly.
 
-    That covers the race where SIGINT shuts the context down while a timer callback publishes
-    or the executor builds its wait set (an ``RCLError`` then, with the context no longer ok);
-    an ``RCLError`` while the context is still fine is a real error and propagates.
+    The work is a callback or a control thread's cycle. That race shows as an ``RCLError``
+    with the context no longer ok; an ``RCLError`` while the context is still fine is a real
+    error and propagates.
     """
     try:
         yield
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     except RCLError:
         if (context or rclpy.get_default_context()).ok():
             raise
+
+
+@contextmanager
+def quiet_shutdown(context: Context | None = None) -> Iterator[None]:
+    """Around a node's spin: Ctrl-C and a shutdown from outside end it without a traceback.
+
+    It also covers the race where SIGINT shuts the context down while a timer callback
+    publishes or the executor builds its wait set (:func:`ignore_shutdown_race`).
+    """
+    try:
+        with ignore_shutdown_race(context):
+            yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass

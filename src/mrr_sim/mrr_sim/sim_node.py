@@ -34,9 +34,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from mrr_joint_driver.realtime import describe_scheduling, make_realtime
 from mrr_protocol.can_io import enlarge_receive_buffer
-from mrr_ros_common.executors import quiet_shutdown
+from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rcl_interfaces.msg import SetParametersResult
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -302,13 +301,9 @@ class SimNode(Node):
         if problem is not None:
             self.get_logger().warning(f"physics thread: {problem}")
         self.scheduling = describe_scheduling()
-        try:
+        # SIGINT may shut the context down while the loop is publishing
+        with ignore_shutdown_race(self.context):
             self._physics_loop()
-        except RCLError:
-            # SIGINT shut the context down while the loop was publishing: stop quietly; an
-            # RCL error while the context is alive is real and propagates.
-            if self.context.ok():
-                raise
 
     def _physics_loop(self) -> None:
         dt = self.world.params.time_step

@@ -42,8 +42,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
-from mrr_ros_common.executors import make_executor, quiet_shutdown, spin
-from rclpy._rclpy_pybind11 import RCLError
+from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -543,13 +542,9 @@ class SupervisorNode(Node):
 
     # ------------------------------------------------------------------ the cycle
     def _cycle(self) -> None:
-        try:
+        # SIGINT may shut the context down between the executor's wake and a publish
+        with ignore_shutdown_race(self.context):
             self._control_cycle()
-        except RCLError:
-            # SIGINT shut the context down between the executor's wake and a publish: stop
-            # quietly. An RCL error while the context is alive is real and propagates.
-            if self.context.ok():
-                raise
 
     def _control_cycle(self) -> None:
         start = time.monotonic()

@@ -66,6 +66,9 @@ def arm(thesis_urdf: str) -> ArmModel:
 class KinematicDoorPlant:
     """Kinematic stand-in for sim + drivers (see the module docstring)."""
 
+    #: The door's rate per N·m of pull moment above its friction, rad/s.
+    RATE_PER_NM = 0.05
+
     def __init__(
         self,
         model: ArmModel,
@@ -189,7 +192,7 @@ class KinematicDoorPlant:
             tau = np.array([commands[n].setpoint + commands[n].feedforward for n in names])
             wrench = estimate_tool_wrench(self.model.evaluate(self.q), tau)
             pull = -wrench[1]
-            rate = 0.05 * max(0.0, pull * self.radius - self.friction)  # rad/s per N·m
+            rate = self.RATE_PER_NM * max(0.0, pull * self.radius - self.friction)
             previous = self.door
             self.door += rate * DT
             self.follow_door(previous)
@@ -416,9 +419,11 @@ def test_force_strategy_with_pull_speed_pulls_with_what_the_door_needs(arm: ArmM
     assert task.result is not None and task.result.success, task.result
     assert max(row[1] for row in trace) <= 40.0 + 1e-9
     assert len(ends) >= 2  # a pull, a repositioning, another pull
+    # what the plant's door needs at 0.05 m/s of the knob: 24.06 N
+    need = (plant.friction + 0.05 / (plant.radius * plant.RATE_PER_NM)) / plant.radius
     for settled, speed in ends[:-1]:  # the last pull ends at the target, maybe unsettled
         assert speed == pytest.approx(0.05, rel=0.1)  # the knob at the pull speed
-        assert 24.06 <= settled <= 1.1 * 24.06  # what the door needs, plus the damping's share
+        assert need <= settled <= 1.1 * need  # what the door needs, plus the damping's share
 
 
 def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:
