@@ -113,6 +113,7 @@ class FirmwareConfig:
     torque_loop_gain: float = 300.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
     torque_loop_leak_time: float = 0.3  # s: at rest the loop's integral decays with this
     torque_loop_rest_velocity: float = 1e-3  # rad/s: below this the joint counts as at rest
+    rotor_inertia: float = 0.05  # kg·m², output side: the torque loop leaves it to the joint
     watchdog_timeout: float = 0.050
     hold_time: float = 0.500
     state_period: float = 0.0  # 0: reply to every host frame
@@ -152,6 +153,7 @@ MODULE_TYPES: dict[str, dict[str, float]] = {
         "velocity_limit": 1.0,
         "acceleration_limit": 4.0,
         "torque_noise": 0.1,
+        "rotor_inertia": 0.20,
     },
     "mrr2": {
         "rated_torque": 40.0,
@@ -162,6 +164,7 @@ MODULE_TYPES: dict[str, dict[str, float]] = {
         "velocity_limit": 1.5,
         "acceleration_limit": 6.0,
         "torque_noise": 0.05,
+        "rotor_inertia": 0.05,
     },
 }
 
@@ -249,6 +252,7 @@ class ModuleFirmware:
         # sensed values (updated by control())
         self.position = 0.0
         self.velocity = 0.0
+        self.acceleration = 0.0  # rad/s², difference of the filtered velocity
         self.torque = 0.0
         self.current = 0.0
         self._last_encoder: float | None = None
@@ -279,7 +283,9 @@ class ModuleFirmware:
             raw_velocity = (encoder - self._last_encoder) / dt
         self._last_encoder = encoder
         alpha = dt / (cfg.velocity_filter_time + dt)
+        last_velocity = self.velocity
         self.velocity += alpha * (raw_velocity - self.velocity)
+        self.acceleration = (self.velocity - last_velocity) / dt
         self.position = encoder
         self.torque = truth.output_torque + cfg.torque_noise * self._noise()
         self.current = self.motor_torque / cfg.torque_per_amp + cfg.current_noise * self._noise()
@@ -384,8 +390,12 @@ class ModuleFirmware:
         """TORQUE: the rate-limited reference, open loop or tracked by the torque sensor.
 
         With ``torque_loop`` the motor torque is reference + x with dx/dt = k_t (reference -
-        tau_s), |x| <= the rating (PROTOCOL.md, COMMAND): the integral takes up the drive
-        friction and the rotor's inertial torque, so the output torque follows the reference.
+        tau_s - J_r qdd), |x| <= the rating (PROTOCOL.md, COMMAND). Since tau_s = tau_m -
+        tau_f - J_r qdd, that is dx/dt = k_t (tau_f - x): x observes the drive friction, and
+        the output torque follows the reference with the rotor's inertia left to the joint.
+        Leaving the inertia matters: a loop that also cancels J_r qdd leaves nothing but the
+        sensor's compliance between the motor and its load, and against a compliant
+        transmission (the DAUJ wrist) it rang and stick-slipped.
         """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
@@ -397,7 +407,8 @@ class ModuleFirmware:
         if not self.torque_loop:
             return self._torque_ref
         x = self._torque_integral
-        x += cfg.torque_loop_gain * cfg.control_period * (self._torque_ref - self.torque)
+        inertial = cfg.rotor_inertia * self.acceleration
+        x += cfg.torque_loop_gain * cfg.control_period * (self._torque_ref - self.torque - inertial)
         if self.rest_leak and abs(self.velocity) < cfg.torque_loop_rest_velocity:
             # At rest the stuck drive holds whatever x pushes below its breakaway, and the
             # sensor cannot tell: x would keep the kinetic friction of the last motion pressed

@@ -37,7 +37,8 @@ from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.module_firmware import ModuleFirmware, firmware_config
 
-#: Plant inertias per module class: (J_m reflected motor inertia, J_l link + load), kg·m².
+#: Plant inertias per module class: (J_m reflected motor inertia, J_l link + load), kg·m². The
+#: firmware knows its own J_m (``FirmwareConfig.rotor_inertia``, the same numbers).
 PLANT_INERTIA = {"large": (0.20, 1.5), "mrr2": (0.05, 0.3)}
 
 

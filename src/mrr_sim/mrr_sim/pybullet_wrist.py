@@ -8,11 +8,27 @@ output follows them through the DAUJ kinematics of :mod:`mrr_wrist.dauj`:
     module angles q -> motor angles theta = q + MOTOR_ZERO -> (pitch, yaw) by (4-11)..(4-15)
     -> (wrist_yaw, wrist_pitch) URDF joints (``dauj_to_arm_joints``)
 
-and PyBullet holds the two URDF joints on that output with a stiff position motor (the
-mechanism). The torque that motor needs is the load of the arm on the wrist (gravity, the
-grasp, inertia); it goes back to the motors by the principle of virtual work, eq. (4-28),
-[tau1, tau3] = J1^T J2^T [tau_pitch, tau_yaw], which stays finite at the straight wrist where
-(4-30) is singular (DIGEST erratum 4). The load is applied one physics step late (1 ms).
+The mechanism between them is a stiff, damped transmission (the gear train of the DAUJ is not
+rigid either): in the URDF joints' coordinates it applies
+
+    tau_c = K (f(theta) - q_w) + B (J2 J1 theta_dot - q_w_dot)
+
+to the two URDF joints and, by the principle of virtual work (4-28), [tau1, tau3] =
+-J1^T J2^T tau_c to the motors. (4-28) stays finite at the straight wrist where (4-30) is
+singular (DIGEST erratum 4); there the motors' common rotation, which does not move the output,
+meets no spring, as in the real mechanism.
+
+Why a compliant transmission and not a rigid one: both sides are integrated one step at a time,
+each under the coupling torque of the start of the step. The rigid coupling this replaced (the
+output held on f(theta) by a stiff PyBullet position motor, the motors loaded one step late by
+what it applied) is unstable when the motors are lighter than the arm they carry through the
+grasp, as they were while the modules' torque loop cancelled their rotor inertia: without
+friction the motors ran away at 13 Hz, with it they stick-slipped in turn and put 12-15 N of
+internal force on the knob (``mrr_supervisor/benchmarks/knob_force_study.py``). A spring couples
+by position, which is stable for any inertia ratio while sqrt(K / J) dt stays well below 2 on
+each side. Against a spring the torque loop must leave the rotor inertia to the joint (as
+``mrr_sim.module_firmware`` now does): cancelling it leaves an integral torque loop on a lightly
+damped spring-mass, J s^3 + B s^2 + K s + k K = 0, stable only while B > J k.
 
 The simpler documented alternative, ``WorldParams(wrist="identity")``, lets motor k drive URDF
 joint k (wrist_m1 -> wrist_yaw, wrist_m3 -> wrist_pitch) angle for angle and torque for torque.
@@ -31,8 +47,12 @@ from mrr_sim.module_sim_node import PLANT_INERTIA
 from mrr_sim.sim_errors import SimConfigError
 from mrr_wrist import dauj
 
-#: Force limit of the position motor that makes the URDF wrist joints follow the DAUJ, N·m.
-MECHANISM_TORQUE = 2000.0
+#: Stiffness of the DAUJ transmission in the URDF joints' coordinates, N·m/rad (a small harmonic
+#: drive and its gear train: 1e3..1e4). With the wrist links' 4-5e-3 kg·m² about their axes,
+#: sqrt(K / J) dt = 0.7 at the sim's 1 ms step.
+TRANSMISSION_STIFFNESS = 2000.0
+#: Damping of the transmission, N·m·s/rad (about 0.1-0.2 of critical on the wrist links).
+TRANSMISSION_DAMPING = 0.5
 #: Hard stops of the motors beyond the module's position limits, rad.
 HARD_STOP_MARGIN = math.radians(8.0)
 #: Inertia of the wrist mechanism seen by each motor in the 1-DoF model, kg·m² (the arm's
@@ -82,7 +102,7 @@ class DaujWrist:
             )
             for _ in range(2)
         ]
-        self.load = np.zeros(2)  # torques the mechanism motor applied to (yaw, pitch), N·m
+        self.load = np.zeros(2)  # transmission torque on (wrist_yaw, wrist_pitch), N·m
 
     # ------------------------------------------------------------------ kinematics
     def joints_from_modules(self, q1: float, q3: float) -> tuple[float, float]:
@@ -124,30 +144,28 @@ class DaujWrist:
         self.load = np.zeros(2)
 
     def before_physics(self, dt: float) -> None:
-        """Integrate the motors under the last reflected load; drive the URDF joints."""
+        """Apply the transmission torque to both sides and integrate the motors over ``dt``."""
         theta1, theta3 = dauj.module_to_motor_angles(*(m.position for m in self.motors))
+        targets = np.array(self.joints_from_modules(*(m.position for m in self.motors)))
+        rates = np.array(self._joint_rates())
+        states = pb.getJointStates(self.body, self.indices, physicsClientId=self.client)
+        positions = np.array([s[0] for s in states])
+        velocities = np.array([s[1] for s in states])
+        self.load = TRANSMISSION_STIFFNESS * (targets - positions) + TRANSMISSION_DAMPING * (
+            rates - velocities
+        )
         pitch_load, yaw_load = dauj.arm_joints_to_dauj(float(self.load[0]), float(self.load[1]))
-        # The mechanism motor applied `load` to hold the links: the motors must supply it, so
-        # the environment loads them with the opposite, mapped by (4-28).
+        # The transmission pushes the links with `load`; the motors feel the reaction, mapped
+        # by virtual work (4-28).
         tau1, tau3 = dauj.motor_torques(theta1, theta3, pitch_load, yaw_load, self.phi)
         self.motors[0].external_torque = -tau1
         self.motors[1].external_torque = -tau3
         for motor in self.motors:
             motor.step(dt)
-        targets = self.joints_from_modules(*(m.position for m in self.motors))
-        rates = self._joint_rates()
         pb.setJointMotorControlArray(
             self.body,
             self.indices,
-            pb.POSITION_CONTROL,
-            targetPositions=list(targets),
-            targetVelocities=list(rates),
-            forces=[MECHANISM_TORQUE, MECHANISM_TORQUE],
-            positionGains=[0.8, 0.8],
-            velocityGains=[1.0, 1.0],
+            pb.TORQUE_CONTROL,
+            forces=[float(self.load[0]), float(self.load[1])],
             physicsClientId=self.client,
         )
-
-    def after_physics(self, applied: tuple[float, float]) -> None:
-        """Record the torques the mechanism motor applied to (wrist_yaw, wrist_pitch), N·m."""
-        self.load = np.array(applied, dtype=float)

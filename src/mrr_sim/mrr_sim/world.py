@@ -553,11 +553,6 @@ class World:
             self.steps += 1
             self.time = self.steps * self.params.time_step
             self._read_joints()
-            if self.wrist is not None:
-                # What the mechanism's position motor applied is the load on the motors.
-                self.wrist.after_physics(
-                    tuple(-self.plants[j].friction_torque for j in self._dauj_joints)
-                )
 
     # ------------------------------------------------------------------ cart
     def cart_pose(self) -> CartPose:

@@ -98,11 +98,14 @@ def test_position_mode_over_can_holds_the_app_b_pose(rig):
 def test_without_commands_the_brakes_hold_and_nothing_moves(rig):
     _, sim = rig
     start = sim.world.joint_positions()
-    for _ in range(500):
+    for step in range(600):
         sim.receive()
         sim.step()
+        if step == 99:  # the DAUJ transmission has taken up the wrist's weight (~1e-4 rad)
+            settled = sim.world.joint_positions()
     q = sim.world.joint_positions()
-    assert max(abs(q[n] - start[n]) for n in q) < 1e-4
+    assert max(abs(q[n] - start[n]) for n in q) < 3e-4
+    assert max(abs(q[n] - settled[n]) for n in q) < 1e-6
     assert all(m.firmware.mode.name == "OFF" for m in sim.modules)
 
 

@@ -132,7 +132,8 @@ def test_reset_keeps_the_clock_monotonic(harness):
     response = harness.call(Trigger, "/sim/reset", Trigger.Request())
     assert response.success
     assert harness.sim.world.time >= before
-    assert harness.sim.world.knob_distance() < 1e-6  # back at the App. B placement
+    # back at the App. B placement, up to the DAUJ transmission's sag (~1e-4 rad x 0.2 m)
+    assert harness.sim.world.knob_distance() < 5e-5
     assert all(m.firmware.mode.name == "OFF" for m in harness.sim.sim.modules)
 
 

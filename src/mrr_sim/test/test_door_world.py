@@ -100,9 +100,13 @@ def test_gravity_torques_from_the_urdf_hold_the_arm(frictionless):
 
 def test_the_brake_holds(world):
     start = world.joint_positions()
-    world.step(500)  # brakes engaged by default (firmware OFF)
-    drift = max(abs(world.joint_positions()[n] - start[n]) for n in world.joint_names)
-    assert drift < 1e-4
+    world.step(100)  # brakes engaged by default (firmware OFF)
+    settled = world.joint_positions()
+    world.step(500)
+    q = world.joint_positions()
+    # The wrist links sag once by the DAUJ transmission's give (gravity / K, about 1e-4 rad).
+    assert max(abs(q[n] - start[n]) for n in world.joint_names) < 3e-4
+    assert max(abs(q[n] - settled[n]) for n in world.joint_names) < 1e-6
 
 
 def test_drive_friction_has_stiction(world):
@@ -243,8 +247,9 @@ def test_dauj_wrist_follows_its_motors(world):
     pitch, yaw = dauj.forward(theta1, theta3, dauj.DEFAULT_PHI)
     q = world.joint_positions()
     assert abs(m1.position) + abs(m3.position) > 0.01  # they did move
-    assert q["wrist_pitch"] == pytest.approx(dauj.PITCH_SIGN * pitch, abs=1e-4)
-    assert q["wrist_yaw"] == pytest.approx(dauj.YAW_SIGN * yaw, abs=1e-4)
+    # ... up to the transmission's give under the wrist's weight (gravity / K, ~1e-4 rad)
+    assert q["wrist_pitch"] == pytest.approx(dauj.PITCH_SIGN * pitch, abs=5e-4)
+    assert q["wrist_yaw"] == pytest.approx(dauj.YAW_SIGN * yaw, abs=5e-4)
 
 
 def test_dauj_motors_carry_the_wrist_load_by_eq_4_28(world):

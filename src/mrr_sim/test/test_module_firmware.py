@@ -184,6 +184,19 @@ def test_torque_loop_makes_the_output_torque_follow_the_command_through_friction
     assert open_speed < closed_speed
 
 
+def test_torque_loop_leaves_the_rotor_inertia_to_the_joint():
+    """The loop observes the friction, tau_f = tau_m - tau_s - J_r qdd; it does not cancel the
+    rotor's inertia (which made it ring against the DAUJ's compliant transmission)."""
+    rig = Rig(friction=None)  # frictionless drive, no load: 0.05 rotor + 0.3 link, kg*m^2
+    rig.step(0.002, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0, 0.0, 1))
+    v0 = rig.plant.velocity
+    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, 3.5, 0.0, 1))
+    acceleration = (rig.plant.velocity - v0) / 0.2
+    # the whole inertia: 3.5 / 0.35 = 10 rad/s^2 (a loop cancelling J_r would reach 11.7)
+    assert acceleration == pytest.approx(3.5 / 0.35, rel=0.03)
+    assert abs(rig.fw.motor_torque - 3.5) < 0.2  # with no friction to take up, x stays ~0
+
+
 def test_torque_loop_switches_on_and_off_bumplessly():
     friction = JointFriction(module_friction("mrr2"))
     rig = Rig(friction=friction)
