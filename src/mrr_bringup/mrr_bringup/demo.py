@@ -14,8 +14,10 @@ Evaluation of a run, from ``/sim/door`` (the knob wrench is what the gripper app
 knob, in ``tool``; the pull is along -y of ``tool``):
 
 * steady pulling: the samples of each ``pull`` stage from ``STEADY_AFTER`` s after the door
-  began to move in it (its true speed above ``MOVING_SPEED_DEG``) to the end of the stage; the
-  breakaway of a door at rest, while its friction holds it, is not steady pulling;
+  began to move in it (its true speed above ``MOVING_SPEED_DEG``) once its joints were in the
+  pull's working modes (the action feedback's ``joint_modes`` stopped changing), to the end of
+  the stage. Neither the breakaway of a door at rest, while its friction holds it, nor the mode
+  switch into the pull (the joints do not switch at the same instant), is steady pulling;
 * ``mean_knob_force_along_pull_n``: mean of -f_y over steady pulling;
 * ``mean_commanded_force_n``: mean of the commanded pull (``/mrr/supervisor/wrench_command``,
   -f_y) over the same samples; with the supervisor's ``task.pull_speed`` it is below the goal's
@@ -212,6 +214,8 @@ class RunRecord:
     commands: list[tuple[float, float]] = field(default_factory=list)
     # (wall time, commanded pull along -y of tool N) of /mrr/supervisor/wrench_command
     stage_changes: list[tuple[float, str]] = field(default_factory=list)  # (wall time, stage)
+    # (wall time, joint modes) of the action feedback, each time the modes change
+    mode_changes: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
     efforts: list[tuple[float, list[float]]] = field(default_factory=list)  # (wall, tau)
     joint_names: list[str] = field(default_factory=list)
 
@@ -221,6 +225,7 @@ def steady_mask(
     stage_changes: Sequence[tuple[float, str]],
     door_wall: np.ndarray,
     door_speed: np.ndarray,
+    mode_changes: Sequence[tuple[float, tuple[int, ...]]],
 ) -> np.ndarray:
     """Which sample times fall in steady pulling (see the module docstring).
 
@@ -229,6 +234,7 @@ def steady_mask(
         stage_changes: (wall time, stage) of the task.
         door_wall: wall times of the door's speed samples, s.
         door_speed: the door's true speed at ``door_wall``, rad/s.
+        mode_changes: (wall time, joint modes) each time the joint modes changed.
     """
     mask = np.zeros(len(wall), dtype=bool)
     moving_speed = math.radians(MOVING_SPEED_DEG)
@@ -236,7 +242,10 @@ def steady_mask(
         if stage != "pull":
             continue
         t1 = stage_changes[k + 1][0] if k + 1 < len(stage_changes) else math.inf
-        moving = (door_wall >= t0) & (door_wall < t1) & (np.abs(door_speed) > moving_speed)
+        # the pull is engaged when its joints took the modes it ends with
+        switched = [w for w, _ in mode_changes if t0 <= w < t1]
+        engaged = max(switched, default=t0)
+        moving = (door_wall >= engaged) & (door_wall < t1) & (np.abs(door_speed) > moving_speed)
         if not moving.any():
             continue  # the door never moved in this pull: nothing steady in it
         mask |= (wall >= float(door_wall[moving][0]) + STEADY_AFTER) & (wall < t1)
@@ -254,7 +263,7 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
         return out
     d = np.array(record.door)
     door_wall, door_speed = d[:, 5], d[:, 6]
-    mask = steady_mask(door_wall, record.stage_changes, door_wall, door_speed)
+    mask = steady_mask(door_wall, record.stage_changes, door_wall, door_speed, record.mode_changes)
     out["steady_samples"] = int(mask.sum())
     if mask.any():
         along = -d[mask, 3]
@@ -275,7 +284,7 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
     if record.efforts:
         wall = np.array([w for w, _ in record.efforts])
         tau = np.array([e for _, e in record.efforts])
-        m = steady_mask(wall, record.stage_changes, door_wall, door_speed)
+        m = steady_mask(wall, record.stage_changes, door_wall, door_speed, record.mode_changes)
         if m.any():
             out["torque_fluctuation_nm"] = {
                 name: float(np.ptp(tau[m, i])) for i, name in enumerate(record.joint_names)
@@ -436,9 +445,13 @@ class _Evaluator:
 
     def on_feedback(self, msg) -> None:
         stage = msg.feedback.stage
+        modes = tuple(int(m) for m in msg.feedback.joint_modes)
+        now = time.monotonic()
         with self._lock:
             if not self.record.stage_changes or self.record.stage_changes[-1][1] != stage:
-                self.record.stage_changes.append((time.monotonic(), stage))
+                self.record.stage_changes.append((now, stage))
+            if not self.record.mode_changes or self.record.mode_changes[-1][1] != modes:
+                self.record.mode_changes.append((now, modes))
 
     def door_angle(self) -> float | None:
         with self._lock:
@@ -598,6 +611,7 @@ def run_case(
                 list(ev.record.door),
                 list(ev.record.commands),
                 list(ev.record.stage_changes),
+                list(ev.record.mode_changes),
                 list(ev.record.efforts),
                 list(ev.record.joint_names),
             )

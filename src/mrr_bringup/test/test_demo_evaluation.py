@@ -29,13 +29,35 @@ def _record(along: float, internal: float, commanded: float | None) -> RunRecord
 def test_steady_pulling_starts_after_the_door_moves_not_at_the_stage_entry():
     wall = np.arange(9.0, 21.0, 0.01)
     speed = np.where((wall >= 12.0) & (wall < 20.0), math.radians(5.0), 0.0)
-    mask = steady_mask(wall, [(10.0, "pull"), (20.0, "reposition")], wall, speed)
+    stages = [(10.0, "pull"), (20.0, "reposition")]
+    mask = steady_mask(wall, stages, wall, speed, [])
     assert wall[mask].min() == pytest.approx(12.0 + STEADY_AFTER, abs=0.025)  # 10 ms samples
     assert wall[mask].max() < 20.0
     # a pull in which the door never moves has no steady part
-    still = steady_mask(wall, [(10.0, "pull")], wall, np.zeros_like(wall))
+    still = steady_mask(wall, [(10.0, "pull")], wall, np.zeros_like(wall), [])
     assert not still.any()
     assert MOVING_SPEED_DEG < 5.0
+
+
+def test_steady_pulling_starts_after_the_joints_are_in_the_pulls_modes():
+    """The door still turns from the repositioning when the pull stage begins (it moves from
+    9 s on): steady pulling waits for the mode switch into the pull (the last joint reports
+    TORQUE at 10.6 s), not for the stage entry at 10 s."""
+    wall = np.arange(9.0, 21.0, 0.01)
+    speed = np.where(wall < 20.0, math.radians(5.0), 0.0)
+    passive, torque = 3, 2
+    modes = [
+        (8.0, (passive,) * 3),  # the repositioning
+        (10.2, (torque, passive, passive)),
+        (10.6, (torque,) * 3),
+        (20.1, (passive,) * 3),  # the next stage's switch is not this pull's
+    ]
+    mask = steady_mask(wall, [(10.0, "pull"), (20.0, "reposition")], wall, speed, modes)
+    assert wall[mask].min() == pytest.approx(10.6 + STEADY_AFTER, abs=0.025)
+    assert wall[mask].max() < 20.0
+    # without any mode change inside the pull, the stage entry counts
+    same = steady_mask(wall, [(10.0, "pull"), (20.0, "reposition")], wall, speed, modes[:1])
+    assert wall[same].min() == pytest.approx(10.0 + STEADY_AFTER, abs=0.025)
 
 
 def test_figures_are_judged_against_the_commanded_force():

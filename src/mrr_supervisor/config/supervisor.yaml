@@ -10,7 +10,7 @@
     release_service: /sim/release
     cart_velocity_topic: /sim/cart_velocity  # stands in for the mobile base's drive
     cart_yaw_rate: 0.2              # rad/s
-    feedback_rate: 10.0             # Hz
+    feedback_rate: 10.0             # Hz, and at once on a stage or joint mode change
     task:
       pre_grasp_standoff: 0.10      # m, back from the knob along the gripper axis
       approach_speed_fraction: 0.3  # of the URDF velocity limits

@@ -176,6 +176,7 @@ class _ActiveGoal:
     cart: CartMotion | None = None
     cart_stopped_at: float | None = None
     last_feedback: float = -math.inf
+    last_feedback_key: tuple | None = None  # (stage, joint modes) of the last feedback sent
     cancel_seen: bool = False
 
 
@@ -231,7 +232,10 @@ class SupervisorNode(Node):
             p(
                 "feedback_rate",
                 10.0,
-                _descriptor("action feedback rate, Hz", float_range=(0.1, 250.0)),
+                _descriptor(
+                    "action feedback rate, Hz; a stage or joint mode change is sent at once",
+                    float_range=(0.1, 250.0),
+                ),
             ).value
         )
         self.task_config = self._declare_task_config()
@@ -577,8 +581,14 @@ class SupervisorNode(Node):
                 self._dispatch(active, out, now)
                 latency = self._send_commands(out)
                 self._publish_wrench(out)
-                if now - active.last_feedback >= self.feedback_period:
+                # at the feedback rate, and at once when the stage or a joint's mode changes
+                key = (out.feedback.stage, tuple(out.feedback.joint_modes))
+                if (
+                    now - active.last_feedback >= self.feedback_period
+                    or key != active.last_feedback_key
+                ):
                     active.last_feedback = now
+                    active.last_feedback_key = key
                     self._publish_feedback(active, out)
             self._drive_cart(active, now)
             result = active.task.result

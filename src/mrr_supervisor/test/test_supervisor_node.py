@@ -9,6 +9,7 @@ law computed here independently (finite-difference Jacobian and potential-energy
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 import time
@@ -188,6 +189,8 @@ class Harness:
             Parameter("task.stale_timeout", value=1.5),
             # longer than the stale limit, so a silent module is reported as stale
             Parameter("task.mode_switch_timeout", value=4.0),
+            # one periodic feedback per 10 s: what the client sees is what changed
+            Parameter("feedback_rate", value=0.1),
             *(overrides or []),
         ]
         self.supervisor = SupervisorNode(context=self.context, parameter_overrides=params)
@@ -391,6 +394,17 @@ def test_force_pull_sends_the_force_law(harness: Harness) -> None:
         "all joints in TORQUE",
     )
     time.sleep(0.3)
+    # Feedback comes at once on every stage and joint mode change, not only at its rate.
+    torque = [ModuleState.MODE_TORQUE] * len(h.joints)
+    wait_for(lambda: list(h.feedback[-1].joint_modes) == torque, 5, "feedback of the switch")
+    stages = [f.stage for f in h.feedback]
+    assert [s for k, s in enumerate(stages) if k == 0 or s != stages[k - 1]] == [
+        "approach",
+        "grasp",
+        "pull",
+    ]
+    keys = [(f.stage, tuple(f.joint_modes)) for f in h.feedback]
+    assert all(a != b for a, b in itertools.pairwise(keys))  # each one is news
     model = h.supervisor.model
     q = h.q()
     F = np.array([0.0, -30.0, 0.0, 0.0, 0.0, 0.0])  # pull toward the wrist, -y of tool
