@@ -51,8 +51,9 @@ from mrr_wrist import dauj
 #: drive and its gear train: 1e3..1e4). With the wrist links' 4-5e-3 kg·m² about their axes,
 #: sqrt(K / J) dt = 0.7 at the sim's 1 ms step.
 TRANSMISSION_STIFFNESS = 2000.0
-#: Damping of the transmission, N·m·s/rad (about 0.1-0.2 of critical on the wrist links).
-TRANSMISSION_DAMPING = 0.5
+#: Damping of the transmission, N·m·s/rad: about 0.2 of critical on the wrist links with the
+#: gripper roll's rotor (0.05 kg·m²) outboard; B dt / J stays below 2 on the lightest side.
+TRANSMISSION_DAMPING = 6.0
 #: Hard stops of the motors beyond the module's position limits, rad.
 HARD_STOP_MARGIN = math.radians(8.0)
 #: Inertia of the wrist mechanism seen by each motor in the 1-DoF model, kg·m² (the arm's

@@ -13,7 +13,10 @@ acts as a velocity motor with target 0 whose force limit is the friction level: 
 Coulomb friction with stiction, solved implicitly with the rest of the dynamics. An engaged
 brake locks the joint with a stiff position motor. The drive's reflected rotor inertia J_m (the
 plant contract's, ``mrr_sim.module_sim_node.PLANT_INERTIA``) is added to the driven link about
-the joint axis, since PyBullet has no joint armature; the URDF keeps the masses of 5.4.1.
+the joint axis, since PyBullet has no joint armature; the URDF keeps the masses of 5.4.1. To
+keep the link's tensor physical (PyBullet ignores one that is not), one transverse moment rises
+with it: up to J_m across the axis of a light link, which a real rotor geared 1:100 has about
+10^4 times less of (the price of having no armature).
 """
 
 from __future__ import annotations
@@ -410,23 +413,34 @@ class World:
         return None
 
     def _add_rotor_inertia(self, index: int, rotor: float) -> None:
-        """Add J_m to the driven link's inertia about the joint axis (a principal axis)."""
+        """Add J_m to the driven link's inertia about the joint axis (a principal axis).
+
+        PyBullet gives the joint axis in the link's frame, which is its inertial frame. It also
+        drops, without a word, an inertia tensor that is not physical (one principal moment
+        above the sum of the other two) and then runs the link on a tiny default inertia: that
+        is what J_m alone on the axis of a light link gives (the gripper roll's 0.2 kg hand
+        took 4000 rad/s^2 from 1 N·m and stick-slipped at 1 kHz). So the smaller transverse
+        moment is raised just enough to keep the tensor physical; a rotor does carry some
+        inertia across its axis, if less (documented in the module docstring).
+        """
         if rotor <= 0.0:
             return
         c = self.client
         info = pb.getDynamicsInfo(self.arm, index, physicsClientId=c)
-        axis = np.array(pb.getJointInfo(self.arm, index, physicsClientId=c)[13])
-        R = np.array(pb.getMatrixFromQuaternion(info[4])).reshape(3, 3)  # inertial frame
-        local = R.T @ axis
+        local = np.array(pb.getJointInfo(self.arm, index, physicsClientId=c)[13])
         principal = int(np.argmax(np.abs(local)))
         if abs(local[principal]) < 0.999:
             raise SimConfigError(
                 f"joint {index}: its axis is not a principal axis of the link inertia; "
                 "cannot add the rotor inertia"
             )
-        inertia = list(info[2])
+        inertia = np.array(info[2], dtype=float)
         inertia[principal] += rotor
-        pb.changeDynamics(self.arm, index, localInertiaDiagonal=inertia, physicsClientId=c)
+        a, b = (k for k in range(3) if k != principal)
+        deficit = inertia[principal] - inertia[a] - inertia[b]
+        if deficit > 0.0:
+            inertia[a if inertia[a] <= inertia[b] else b] += deficit
+        pb.changeDynamics(self.arm, index, localInertiaDiagonal=inertia.tolist(), physicsClientId=c)
 
     def _disable_gripper_door_contacts(self) -> None:
         """The grasp is a constraint: the hand must not also collide with the door panel."""

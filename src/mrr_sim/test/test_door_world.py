@@ -98,6 +98,27 @@ def test_gravity_torques_from_the_urdf_hold_the_arm(frictionless):
     assert drift < 2e-3
 
 
+def test_the_rotor_inertia_takes_effect_about_the_joint_axis():
+    """PyBullet ignores an unphysical link inertia without a word; J_m on the axis of the
+    0.2 kg hand alone was one, and the gripper roll then took 4000 rad/s^2 from 1 N*m (and
+    stick-slipped into over-torque faults). With the rotor the roll's inertia is J_m + the
+    hand's, about 0.05 kg*m^2."""
+    w = World(WorldParams(joint_friction=False, wrist="identity"))
+    roll = w.plants["gripper_roll"]
+    info = pb.getDynamicsInfo(w.arm, roll.index, physicsClientId=w.client)
+    moments = sorted(info[2])
+    assert moments[2] <= moments[0] + moments[1] + 1e-12  # a physical tensor
+    velocities = []
+    for _ in range(11):
+        for name, plant in w.plants.items():
+            plant.apply(1.0 if name == "gripper_roll" else 0.0, name != "gripper_roll")
+        w.step()
+        velocities.append(roll.velocity)
+    acceleration = (velocities[-1] - velocities[0]) / (10 * w.params.time_step)
+    assert acceleration == pytest.approx(1.0 / (roll.rotor_inertia + 2.6e-4), rel=0.1)
+    w.close()
+
+
 def test_the_brake_holds(world):
     start = world.joint_positions()
     world.step(100)  # brakes engaged by default (firmware OFF)
