@@ -57,6 +57,14 @@ MOVING_SPEED_DEG = 1.0
 #: 8 (singular at the straight wrist, DIGEST erratum 4). 52 deg (pitch 15 deg, condition 3.3)
 #: was tried: the force run's internal knob force did not improve (p95 32 N against 22-52 N).
 PLACEMENT_THETA1_DEG = 63.0
+#: Default initial placement (thesis 5.4.2 Phi_0), deg: the best of the placement study
+#: (``mrr_supervisor/benchmarks/sweep.py --only placement``). The gripper faces the door, so the
+#: wrist yaw starts at minus the waist angle, here +25 deg, and turns toward 0 as the door opens:
+#: the DAUJ stays clear of its straight-wrist singularity (erratum 4), where its Jacobian
+#: (condition number up to 9) magnifies the motors' residual friction and inertia into the
+#: wrist torques. From 0 deg the pull crosses it and the internal knob force is 30-55 % of the
+#: pull; at -30 deg (the thesis's) the wrist would start on its +30 deg limit (6.2).
+WAIST_START_DEG = -25.0
 #: The true door angle may fall this short of the target for a run to count as reaching it, deg.
 ANGLE_TOLERANCE_DEG = 1.0
 #: Time allowed for the graph to come up (executables, discovery, first module states), s.
@@ -75,12 +83,13 @@ class DoorCase:
         knob_radius: r, hinge to knob, m.
         friction_moment: M_f, pivot friction moment, N·m.
         waist_start_deg: thesis 5.4.2 initial placement: the cart stands so that the arm meets
-            the handle point with this waist angle (elbowink3.m: Phi_0), deg.
+            the handle point with this waist angle (elbowink3.m: Phi_0), deg. Default
+            :data:`WAIST_START_DEG`.
     """
 
     knob_radius: float = 0.8
     friction_moment: float = 18.0
-    waist_start_deg: float = 0.0
+    waist_start_deg: float = WAIST_START_DEG
 
 
 @dataclass(frozen=True)

@@ -39,10 +39,11 @@ STRATEGIES = ("force", "multimode")
 PULL_FORCE = 45.0  # N, see the module docstring
 TARGET_DEG = 30.0
 RADIUS_ERROR = 0.10
-#: Waist start angles, deg: thesis 5.4.2's 0, +30 and -30, and +-20. The tool faces the door,
-#: so the wrist yaw starts at minus the waist angle: at +-30 deg it sits on the DAUJ's +-30 deg
-#: limit (thesis 6.2) and no pre-grasp pose is reachable, so +-15 deg is run beside them.
-PLACEMENTS = (0.0, 30.0, -30.0, 15.0, -15.0)
+#: Waist start angles, deg: thesis 5.4.2's 0, +30 and -30, and +-15, +-25. The tool faces the
+#: door, so the wrist yaw starts at minus the waist angle: at +-30 deg it sits on the DAUJ's
+#: +-30 deg limit (thesis 6.2) and no pre-grasp pose is reachable, so +-25 deg is run beside
+#: them (and the sweep's runs use -25 deg, ``mrr_bringup.demo.WAIST_START_DEG``).
+PLACEMENTS = (0.0, 30.0, -30.0, 15.0, -15.0, 25.0, -25.0)
 #: The MRR joints whose torque fluctuation the thesis compares (5.4.2); the wrist joints' torques
 #: are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (DIGEST erratum 4).
 PLACEMENT_JOINTS = ("waist", "shoulder", "elbow")
@@ -77,7 +78,7 @@ def sweep_runs() -> list[RunSpec]:
 
 
 def placement_runs() -> list[RunSpec]:
-    """Thesis 5.4.2: the force strategy from waist start angles 0, +30 and -30 deg."""
+    """Thesis 5.4.2: the force strategy from the waist start angles of :data:`PLACEMENTS`."""
     return [
         RunSpec(
             f"placement_waist{w:+.0f}",
@@ -129,12 +130,16 @@ def table(entries: list[dict]) -> str:
 
 
 def placement_table(entries: list[dict]) -> str:
-    """Torque fluctuation (peak-to-peak and std in steady pulling) of the MRR joints."""
+    """The placement table: torque fluctuation and internal knob force in steady pulling.
+
+    Torque fluctuation: peak-to-peak and std of the MRR joints; the internal force beside the
+    commanded pull.
+    """
     joints = PLACEMENT_JOINTS
     head = "| waist start deg | reached | " + " | ".join(f"{j} p-p N·m" for j in joints)
     lines = [
-        head + " | sum of std N·m | message |",
-        "|---" * (len(joints) + 4) + "|",
+        head + " | sum of std N·m | F cmd N | internal peak / p95 N | internal peak % | message |",
+        "|---" * (len(joints) + 7) + "|",
     ]
     for e in entries:
         fl = e.get("torque_fluctuation_nm") or {}
@@ -145,7 +150,10 @@ def placement_table(entries: list[dict]) -> str:
         lines.append(
             f"| {e.get('waist_start_deg')} | {'yes' if e.get('success') else 'NO'} | "
             + " | ".join(str(fl.get(j)) for j in joints)
-            + f" | {None if total is None else round(total, 3)} | {message} |"
+            + f" | {None if total is None else round(total, 3)}"
+            + f" | {e.get('mean_commanded_force_n')}"
+            + f" | {e.get('peak_internal_force_n')} / {e.get('internal_force_p95_n')}"
+            + f" | {e.get('internal_force_pct')} | {message} |"
         )
     return "\n".join(lines)
 

@@ -12,7 +12,7 @@
     cart_yaw_rate: 0.2              # rad/s
     feedback_rate: 10.0             # Hz, and at once on a stage or joint mode change
     task:
-      pre_grasp_standoff: 0.10      # m, back from the knob along the gripper axis
+      pre_grasp_standoff: 0.05      # m, back from the knob along the gripper axis
       approach_speed_fraction: 0.3  # of the URDF velocity limits
       grasp_tolerance: 0.01         # m
       settle_timeout: 3.0           # s
