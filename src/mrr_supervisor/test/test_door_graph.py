@@ -10,6 +10,7 @@ i.e. that sim -> CAN -> drivers -> wrist -> supervisor is wired.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -19,7 +20,14 @@ import pytest
 import rclpy
 import yaml
 from mrr_bringup.bringup import Graph
-from mrr_bringup.demo import RunSpec, cart_placement, graph_for_run, knob_pose_in_base
+from mrr_bringup.demo import (
+    WAIST_START_DEG,
+    DoorCase,
+    RunSpec,
+    cart_placement,
+    graph_for_run,
+    knob_pose_in_base,
+)
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -57,20 +65,29 @@ def test_bringup_copies_of_package_params_agree() -> None:
 
 
 def test_knob_pose_is_reachable_and_normal_to_the_door() -> None:
-    """The perception stand-in: App. B placement puts the knob where the arm starts."""
+    """The perception stand-in: App. B placement puts the knob where the arm starts, for the
+    default placement (waist WAIST_START_DEG) and the thesis's waist 0 alike."""
     from mrr_sim.door import DoorParams
     from mrr_sim.world import app_b_placement
     from mrr_supervisor.model import ArmModel
 
     arm = mrr_description.get_assembly("thesis_arm")
-    run = RunSpec("t", "force")
-    cart = cart_placement(run.door)
-    knob = knob_pose_in_base(cart, run.door.knob_radius, 1.01)
     model = ArmModel(arm.urdf())
-    q0 = app_b_placement(arm, DoorParams()).joints
-    tool = model.tool_pose([q0[n] for n in model.joint_names])
-    assert knob[:3, 3] == pytest.approx(tool[:3, 3], abs=1e-6)
-    assert knob[:3, 1] == pytest.approx(tool[:3, 1], abs=1e-6)  # gripper axis into the door
+    for door in (RunSpec("t", "force").door, DoorCase(waist_start_deg=0.0)):
+        cart = cart_placement(door)
+        knob = knob_pose_in_base(cart, door.knob_radius, 1.01)
+        # the sim's start (sim_node arm.waist_start): App. B, waist turned, wrist yaw back
+        q0 = dict(app_b_placement(arm, DoorParams()).joints)
+        q0["waist"] = math.radians(door.waist_start_deg)
+        q0["wrist_yaw"] = -math.radians(door.waist_start_deg)
+        tool = model.tool_pose([q0[n] for n in model.joint_names])
+        # Exact at waist 0; turned, the start is 2 mm and 0.6 deg off (the wrist yaw axis
+        # tilts with the wrist pitch), and the approach's IK takes the gripper the rest.
+        exact = door.waist_start_deg == 0.0
+        assert knob[:3, 3] == pytest.approx(tool[:3, 3], abs=1e-6 if exact else 3e-3), door
+        # the gripper axis into the door
+        assert knob[:3, 1] == pytest.approx(tool[:3, 1], abs=1e-6 if exact else 0.02), door
+    assert RunSpec("t", "force").door.waist_start_deg == WAIST_START_DEG
 
 
 def test_graph_comes_up_and_joint_states_aggregate_every_joint(tmp_path: Path) -> None:
