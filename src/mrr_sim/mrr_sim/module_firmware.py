@@ -110,7 +110,7 @@ class FirmwareConfig:
     velocity_limit: float = 1.5
     acceleration_limit: float = 6.0
     torque_rate_limit: float = 3000.0  # N·m/s, slew of the torque-mode reference
-    torque_loop_gain: float = 300.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
+    torque_loop_gain: float = 600.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
     torque_loop_leak_time: float = 0.3  # s: at rest the loop's integral decays with this
     torque_loop_rest_velocity: float = 1e-3  # rad/s: below this the joint counts as at rest
     rotor_inertia: float = 0.05  # kg·m², output side: the torque loop leaves it to the joint

@@ -10,10 +10,12 @@ torque-sensor loop on, one cycle late. The wrist's share goes through ``mrr_wris
 ``--stop-deg`` (the demo graph repositions at 12 deg).
 
     ./mrr exec -- python src/mrr_supervisor/benchmarks/knob_force_study.py [--wrist identity]
+        [--waist-start-deg DEG]
 
 ``--wrist identity`` replaces the DAUJ by the sim's simple wrist (motor k drives wrist joint
-k one to one), to tell what the DAUJ adds. Steady pulling is as in ``mrr_bringup.demo``: from
-1 s after the door began to move.
+k one to one), to tell what the DAUJ adds. ``--waist-start-deg`` places the cart as the demo
+does (thesis 5.4.2; default the demo's ``WAIST_START_DEG``, -25 deg; 0 is the thesis's App. B).
+Steady pulling is as in ``mrr_bringup.demo``: from 1 s after the door began to move.
 """
 
 from __future__ import annotations
@@ -24,10 +26,11 @@ import math
 import sys
 
 import numpy as np
+from mrr_bringup.demo import WAIST_START_DEG, DoorCase, cart_placement
 from mrr_sim.door import DoorParams
 from mrr_sim.module_firmware import FirmwareMode
 from mrr_sim.pybullet_sim import ArmSim
-from mrr_sim.world import World, WorldParams
+from mrr_sim.world import CartPose, World, WorldParams
 from mrr_supervisor.force_control import (
     ForceController,
     PullForceRegulator,
@@ -60,10 +63,24 @@ def _wrist_state(sensed: dict[str, tuple[float, float]], dauj: bool):
 
 
 def run(
-    wrist: str, *, pull: float, speed: float, rate: float, stop_deg: float, seconds: float
+    wrist: str,
+    *,
+    pull: float,
+    speed: float,
+    rate: float,
+    stop_deg: float,
+    seconds: float,
+    waist_start_deg: float = WAIST_START_DEG,
 ) -> dict[str, object]:
     """One pull; returns the figures of its steady part."""
-    world = World(WorldParams(door=DoorParams(), wrist=wrist))
+    door = DoorParams()
+    case = DoorCase(door.knob_radius, door.friction_moment, waist_start_deg)
+    phi0 = math.radians(waist_start_deg)
+    # the sim's start for this placement (sim_node's arm.waist_start)
+    start = {"waist": phi0, "wrist_yaw": -phi0} if waist_start_deg else None
+    world = World(
+        WorldParams(door=door, wrist=wrist, cart=CartPose(*cart_placement(case)), joints=start)
+    )
     sim = ArmSim(world, None, overrides={"watchdog_timeout": 1e9})
     model = ArmModel(world.assembly.urdf())
     names = model.joint_names
@@ -130,6 +147,7 @@ def run(
     commanded = float(steady[:, 6].mean())
     return {
         "wrist": wrist,
+        "waist_start_deg": waist_start_deg,
         "rate_hz": rate,
         "pull_speed_m_s": speed,
         "door_deg": round(math.degrees(a[-1, 1]), 2),
@@ -152,6 +170,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=125.0, help="host cycle, Hz")
     parser.add_argument("--stop-deg", type=float, default=12.0, help="door angle to stop at")
     parser.add_argument("--seconds", type=float, default=15.0, help="longest pull, s")
+    parser.add_argument(
+        "--waist-start-deg", type=float, default=WAIST_START_DEG, help="cart placement, deg"
+    )
     args = parser.parse_args(argv)
     figures = run(
         args.wrist,
@@ -160,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         rate=args.rate,
         stop_deg=args.stop_deg,
         seconds=args.seconds,
+        waist_start_deg=args.waist_start_deg,
     )
     print(json.dumps(figures))
     return 0
