@@ -37,6 +37,7 @@ joint k (wrist_m1 -> wrist_yaw, wrist_m3 -> wrist_pitch) angle for angle and tor
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pybullet as pb
@@ -144,16 +145,21 @@ class DaujWrist:
             motor.apply(0.0, True)
         self.load = np.zeros(2)
 
-    def before_physics(self, dt: float) -> None:
-        """Apply the transmission torque to both sides and integrate the motors over ``dt``."""
+    def before_physics(
+        self, dt: float, positions: Sequence[float], velocities: Sequence[float]
+    ) -> None:
+        """Apply the transmission torque to both sides and integrate the motors over ``dt``.
+
+        Args:
+            dt: the physics step, s.
+            positions: (wrist_yaw, wrist_pitch) now, rad (the world has just read them).
+            velocities: their rates, rad/s.
+        """
         theta1, theta3 = dauj.module_to_motor_angles(*(m.position for m in self.motors))
         targets = np.array(self.joints_from_modules(*(m.position for m in self.motors)))
         rates = np.array(self._joint_rates())
-        states = pb.getJointStates(self.body, self.indices, physicsClientId=self.client)
-        positions = np.array([s[0] for s in states])
-        velocities = np.array([s[1] for s in states])
-        self.load = TRANSMISSION_STIFFNESS * (targets - positions) + TRANSMISSION_DAMPING * (
-            rates - velocities
+        self.load = TRANSMISSION_STIFFNESS * (targets - np.asarray(positions)) + (
+            TRANSMISSION_DAMPING * (rates - np.asarray(velocities))
         )
         pitch_load, yaw_load = dauj.arm_joints_to_dauj(float(self.load[0]), float(self.load[1]))
         # The transmission pushes the links with `load`; the motors feel the reaction, mapped

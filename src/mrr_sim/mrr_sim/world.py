@@ -341,6 +341,7 @@ class World:
             self.plants[name] = BulletJointPlant(self, name, index, friction, rotor)
             self._add_rotor_inertia(index, rotor)
         self._torque_plants = [p for n, p in self.plants.items() if n not in self._dauj_joints]
+        self._wrist_plants = [self.plants[j] for j in self._dauj_joints]  # (yaw, pitch)
         # Disable PyBullet's default joint motors: the drives are torque-controlled.
         pb.setJointMotorControlArray(
             self.arm,
@@ -560,7 +561,11 @@ class World:
             for p, tau in zip(plants, torques, strict=True):
                 p._last_motor_torque = tau
             if self.wrist is not None:
-                self.wrist.before_physics(self.params.time_step)
+                self.wrist.before_physics(
+                    self.params.time_step,
+                    [w.position for w in self._wrist_plants],
+                    [w.velocity for w in self._wrist_plants],
+                )
             if self.cart_velocity != (0.0, 0.0, 0.0):
                 self._drive_cart(self.params.time_step)
             pb.stepSimulation(physicsClientId=c)

@@ -283,7 +283,10 @@ def test_dauj_motors_carry_the_wrist_load_by_eq_4_28(world):
     theta1, theta3 = dauj.module_to_motor_angles(*(m.position for m in wrist.motors))
     pitch_g, yaw_g = dauj.arm_joints_to_dauj(gravity["wrist_yaw"], gravity["wrist_pitch"])
     tau1, tau3 = dauj.motor_torques(theta1, theta3, pitch_g, yaw_g, dauj.DEFAULT_PHI)
-    wrist.before_physics(world.params.time_step)
+    joints = [world.plants[j] for j in ("wrist_yaw", "wrist_pitch")]
+    wrist.before_physics(
+        world.params.time_step, [p.position for p in joints], [p.velocity for p in joints]
+    )
     assert -wrist.motors[0].external_torque == pytest.approx(tau1, abs=0.05 + 0.05 * abs(tau1))
     assert -wrist.motors[1].external_torque == pytest.approx(tau3, abs=0.05 + 0.05 * abs(tau3))
     assert abs(tau1) + abs(tau3) > 0.05  # a real load, not zero against zero
