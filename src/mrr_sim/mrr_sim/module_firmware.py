@@ -393,9 +393,10 @@ class ModuleFirmware:
         tau_s - J_r qdd), |x| <= the rating (PROTOCOL.md, COMMAND). Since tau_s = tau_m -
         tau_f - J_r qdd, that is dx/dt = k_t (tau_f - x): x observes the drive friction, and
         the output torque follows the reference with the rotor's inertia left to the joint.
-        Leaving the inertia matters: a loop that also cancels J_r qdd leaves nothing but the
-        sensor's compliance between the motor and its load, and against a compliant
-        transmission (the DAUJ wrist) it rang and stick-slipped.
+        Leaving the inertia matters: a loop that also cancels J_r qdd is an integral loop
+        around the rotor and whatever compliance follows it (J s^3 + B s^2 + K s + k K = 0,
+        stable only while the damping B exceeds J k); against the DAUJ wrist's transmission
+        it rang and stick-slipped.
         """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
