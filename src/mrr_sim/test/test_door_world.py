@@ -36,15 +36,19 @@ def frictionless():
 _MODELS: dict[str, pin.Model] = {}
 
 
-def _gravity_torques(world: World) -> dict[str, float]:
-    """g(q) from Pinocchio on the same URDF, computed independently of PyBullet."""
+def _model(world: World) -> tuple[pin.Model, np.ndarray]:
+    """Pinocchio on the world's URDF (independent of PyBullet), and the world's q in it."""
     name = world.params.assembly
     if name not in _MODELS:
         _MODELS[name] = pin.buildModelFromXML(mrr_description.load(name))
     model = _MODELS[name]
-    data = model.createData()
-    q = np.array([world.joint_positions()[n] for n in list(model.names)[1:]])
-    g = pin.computeGeneralizedGravity(model, data, q)
+    return model, np.array([world.joint_positions()[n] for n in list(model.names)[1:]])
+
+
+def _gravity_torques(world: World) -> dict[str, float]:
+    """g(q) from Pinocchio on the same URDF, computed independently of PyBullet."""
+    model, q = _model(world)
+    g = pin.computeGeneralizedGravity(model, model.createData(), q)
     return dict(zip(list(model.names)[1:], g, strict=True))
 
 
@@ -115,7 +119,11 @@ def test_the_rotor_inertia_takes_effect_about_the_joint_axis():
         w.step()
         velocities.append(roll.velocity)
     acceleration = (velocities[-1] - velocities[0]) / (10 * w.params.time_step)
-    assert acceleration == pytest.approx(1.0 / (roll.rotor_inertia + 2.6e-4), rel=0.1)
+    # the hand's own inertia about the roll axis, from the URDF by Pinocchio's CRBA
+    model, q = _model(w)
+    hand = pin.crba(model, model.createData(), q)[-1, -1]
+    assert list(model.names)[-1] == "gripper_roll"
+    assert acceleration == pytest.approx(1.0 / (roll.rotor_inertia + hand), rel=0.1)
     w.close()
 
 
