@@ -5,8 +5,8 @@
 # A user with full ROS runs the same with `ros2 run <package> <executable> --ros-args
 # -r __node:=<name> -r __ns:=<namespace> --params-file <file> -p use_sim_time:=true`.
 # Control rate: the drivers (joint_drivers.yaml), the wrist and the supervisor run at 125 Hz here.
-# At 250 Hz the whole graph needs about 180 % of a 2-core host idle and more during a task; the
-# six-driver container then missed 200-500 ms at a time and the module watchdogs stopped the arm
+# Idle at the door this graph takes about 143 % of a 2-core host at 125 Hz; at 250 Hz it needs
+# more than the two cores with the recorder, and the supervisor made 189-226 Hz during a task
 # (see the README). The modules' firmware still runs at 1 kHz.
 processes:
   - name: sim

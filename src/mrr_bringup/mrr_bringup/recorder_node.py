@@ -34,6 +34,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -377,7 +378,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     try:
-        with quiet_shutdown():
+        with quiet_shutdown(), clock_followed(node):
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

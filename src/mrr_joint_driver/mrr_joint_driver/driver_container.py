@@ -11,8 +11,9 @@ services, parameters and diagnostics of the standalone ``joint_driver``; what is
   once, in the shared :class:`~mrr_joint_driver.driver_core.BusMeter`);
 - one control thread that steps every hosted driver at each deadline: 250 Hz costs one wake-up,
   not six;
-- one /clock subscription (with ``use_sim_time``): the hosted nodes' clocks follow the
-  container's.
+- one /clock subscription (with ``use_sim_time``), on a thread of its own: the container's
+  and the hosted nodes' clocks follow it (:class:`~mrr_ros_common.clock_follower.ClockFollower`),
+  and the executor never wakes for /clock.
 
 The container node itself (default name ``joint_drivers``) has one parameter, ``modules``; each
 hosted node reads its own settings from the same params file the standalone drivers use
@@ -33,6 +34,7 @@ from typing import Any
 
 import rclpy
 from mrr_protocol.exceptions import UnknownFrameId
+from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -127,23 +129,6 @@ def split_frames(
     return own, broadcast, foreign
 
 
-def _share_clock(container: Node, node: Node) -> None:
-    """Let ``node``'s clock follow the container's /clock subscription instead of its own.
-
-    With ``use_sim_time`` every rclpy node subscribes to /clock and handles every message in
-    Python; six hosted nodes would do that six times over. rclpy (Jazzy) has no public API to
-    share a time source, so this uses ``Node._time_source``; on an rclpy without it, each node
-    keeps its own subscription (correct, only dearer). The node's ``use_sim_time`` parameter
-    keeps its value; the container's decides for all.
-    """
-    own = getattr(node, "_time_source", None)
-    shared = getattr(container, "_time_source", None)
-    if own is None or shared is None or not hasattr(shared, "attach_clock"):
-        return
-    own.detach_node()
-    shared.attach_clock(node.get_clock())
-
-
 class DriverContainer:
     """Hosts one :class:`JointDriverNode` per module on a shared bus and control thread.
 
@@ -187,8 +172,6 @@ class DriverContainer:
         except DriverError:
             self._destroy_nodes()
             raise
-        for node in self.nodes:
-            _share_clock(container, node)
         self._by_id = {node.config.node_id: node for node in self.nodes}
         self.meter = BusMeter(first.config.bitrate)
         for node in self.nodes:
@@ -313,7 +296,7 @@ def main(args: list[str] | None = None) -> None:
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
         gc.freeze()
-        with quiet_shutdown():
+        with quiet_shutdown(), clock_followed(container_node, *drivers.nodes):
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -41,6 +41,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
+from mrr_ros_common.clock_follower import ClockFollower, clock_followed
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -49,6 +50,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
+from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -310,7 +312,11 @@ class SupervisorNode(Node):
             cancel_callback=self._on_cancel,
             callback_group=self._action_group,
         )
-        self.create_timer(1.0 / self.rate, self._cycle, callback_group=self._control_group)
+        self._cycle_timer: Timer | None = self.create_timer(
+            1.0 / self.rate, self._cycle, callback_group=self._control_group
+        )
+        # wakes the executor when the cycle, on another thread, ends a goal
+        self._wake = self.create_guard_condition(lambda: None)
         self.create_timer(1.0, self._publish_diagnostics, callback_group=self._control_group)
         nodes = ", ".join(f"{e.node} ({'/'.join(e.joints)})" for e in self.endpoints)
         self.get_logger().info(
@@ -545,9 +551,20 @@ class SupervisorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ the cycle
+    def run_cycle_on(self, follower: ClockFollower) -> None:
+        """Run the cycle on ``follower``'s thread instead of as a timer of this node's executor.
+
+        The executor then wakes only for services, action traffic and the diagnostics timer;
+        everything the cycle shares with those callbacks is under ``self._lock``.
+        """
+        if self._cycle_timer is not None:
+            self.destroy_timer(self._cycle_timer)
+            self._cycle_timer = None
+            follower.set_cycle(1.0 / self.rate, self._cycle)
+
     def _cycle(self) -> None:
-        # SIGINT may shut the context down between the executor's wake and a publish
-        with ignore_shutdown_race(self.context):
+        # SIGINT may shut the context down between the wake and a publish
+        with self._lock, ignore_shutdown_race(self.context):
             self._control_cycle()
 
     def _control_cycle(self) -> None:
@@ -598,6 +615,7 @@ class SupervisorNode(Node):
                 self._stop_cart(active)
                 self._last_summary = self.monitor.summary().as_dict()
                 active.done.set_result(result)
+                self._wake.trigger()  # the executor resumes _execute now, not at its next wake
             elapsed = time.monotonic() - start
             self.monitor.record(latency, elapsed)
             self._lifetime.record(latency, elapsed)
@@ -802,9 +820,9 @@ class SupervisorNode(Node):
         active.handle.publish_feedback(msg)
 
     def _publish_diagnostics(self) -> None:
-        s = self._lifetime.summary().as_dict()
         status = DiagnosticStatus()
         with self._lock:
+            s = self._lifetime.summary().as_dict()
             active = self._active
             stage = active.task.stage.value if active is not None else "idle"
         status.level = DiagnosticStatus.OK
@@ -924,7 +942,7 @@ def main(args: list[str] | None = None) -> None:
         # cost more CPU than the ~2000 state callbacks per second themselves.
         executor = make_executor()
         executor.add_node(node)
-        with quiet_shutdown():
+        with quiet_shutdown(), clock_followed(node, cycle_of=node):
             spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

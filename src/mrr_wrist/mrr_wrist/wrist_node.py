@@ -20,13 +20,15 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections.abc import Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mrr_ros_common.clock_follower import ClockFollower, clock_followed
 from mrr_ros_common.cycle_inputs import CycleInputs
-from mrr_ros_common.executors import quiet_shutdown
+from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.client import Client
@@ -34,6 +36,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
+from rclpy.timer import Timer
 
 from mrr_msgs.msg import ModuleCommand, ModuleState, WristCommand, WristState
 from mrr_msgs.srv import SetMode
@@ -176,6 +179,10 @@ class WristNode(Node):
         self._mode_change_busy = False
         self._switching_to: int | None = None  # mode of the set_mode in flight
         self._spent_timers: list = []
+        # The cycle may run on a ClockFollower's thread (main() puts it there) beside the
+        # executor's service and parameter callbacks: what both touch is taken under this lock.
+        self._lock = threading.RLock()
+        self._follower: ClockFollower | None = None
         self._last_state: core.WristJointState | None = None
         self._counters = {"commands": 0, "rejected": 0, "cycles": 0, "stale_cycles": 0}
         self._last_rejection = ""
@@ -204,7 +211,7 @@ class WristNode(Node):
         self.create_service(
             SetMode, "~/set_mode", self._on_set_mode, callback_group=self._service_group
         )
-        self._cycle_timer = self.create_timer(1.0 / rate, self._on_cycle)
+        self._cycle_timer: Timer | None = self.create_timer(1.0 / rate, self._on_cycle)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"DAUJ wrist on {self._motor_nodes[0]} and {self._motor_nodes[1]}, "
@@ -247,7 +254,10 @@ class WristNode(Node):
             elif param.name == "torque_source":
                 self._torque_source = str(param.value)
             elif param.name == "rate":
-                self._cycle_timer.timer_period_ns = int(1e9 / float(param.value))
+                if self._follower is not None:
+                    self._follower.period = 1.0 / float(param.value)
+                elif self._cycle_timer is not None:
+                    self._cycle_timer.timer_period_ns = int(1e9 / float(param.value))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
@@ -315,12 +325,23 @@ class WristNode(Node):
 
     # ------------------------------------------------------------------ cycle
 
+    def run_cycle_on(self, follower: ClockFollower) -> None:
+        """Run the cycle on ``follower``'s thread instead of as a timer of this node's executor."""
+        if self._cycle_timer is not None:
+            period = self._cycle_timer.timer_period_ns * 1e-9
+            self.destroy_timer(self._cycle_timer)
+            self._cycle_timer = None
+            self._follower = follower
+            follower.set_cycle(period, self._on_cycle)
+
     def _on_cycle(self) -> None:
+        # SIGINT may shut the context down between the wake and a publish
+        with self._lock, ignore_shutdown_race(self.context):
+            self._cycle()
+
+    def _cycle(self) -> None:
         self._inputs.take()  # motor states, then the joint command, in arrival order per topic
         self._counters["cycles"] += 1
-        if not self._mode_change_busy:
-            while self._spent_timers:
-                self.destroy_timer(self._spent_timers.pop())
         msg = WristState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.joint_names = list(core.JOINT_NAMES)
@@ -446,7 +467,7 @@ class WristNode(Node):
             result.set_result(core.MotorModeResult(outcome, str(response.message)))
 
         timer = self.create_timer(timeout, on_timeout, callback_group=self._client_group)
-        # Destroyed in the next cycle, never from inside its own callback.
+        # Destroyed when the mode change ends, never from inside its own callback.
         self._spent_timers.append(timer)
         call.add_done_callback(on_done)
         return result
@@ -463,23 +484,25 @@ class WristNode(Node):
             )
         except UnsupportedMode as exc:
             return self._answer(response, False, str(exc))
-        if self._mode_change_busy:
-            return self._answer(response, False, "another wrist mode change is in progress")
-        samples = self._fresh_samples()
-        if isinstance(samples, str):
-            return self._answer(response, False, f"wrist mode unchanged: {samples}")
-        m1, m3 = samples
-        change = core.ModeChange(
-            mode, strategy, (m1.mode, m3.mode), (m1.passive_strategy, m3.passive_strategy)
-        )
-        self._mode_change_busy = True
-        self._switching_to = int(mode)
+        with self._lock:  # never held across an await
+            if self._mode_change_busy:
+                return self._answer(response, False, "another wrist mode change is in progress")
+            samples = self._fresh_samples()
+            if isinstance(samples, str):
+                return self._answer(response, False, f"wrist mode unchanged: {samples}")
+            m1, m3 = samples
+            change = core.ModeChange(
+                mode, strategy, (m1.mode, m3.mode), (m1.passive_strategy, m3.passive_strategy)
+            )
+            self._mode_change_busy = True
+            self._switching_to = int(mode)
         try:
             pending = [self._start_set_mode(i, mode, strategy) for i in range(2)]
             results = (await pending[0], await pending[1])
             outcome = change.conclude(results)
             if outcome.success:
-                self._command = None
+                with self._lock:
+                    self._command = None
                 return self._answer(response, True, outcome.message)
             back = {
                 i: self._start_set_mode(i, *change.rollback_request(i)) for i in outcome.rollback
@@ -489,8 +512,13 @@ class WristNode(Node):
                 response, False, change.describe_rollback(outcome, rollback_results)
             )
         finally:
-            self._mode_change_busy = False
-            self._switching_to = None
+            with self._lock:
+                self._mode_change_busy = False
+                self._switching_to = None
+            # the calls' timeout timers: all answered or timed out by now, and this is not
+            # one of their own callbacks
+            while self._spent_timers:
+                self.destroy_timer(self._spent_timers.pop())
 
     def _answer(self, response: SetMode.Response, success: bool, message: str) -> SetMode.Response:
         response.success = success
@@ -505,6 +533,11 @@ class WristNode(Node):
     # ------------------------------------------------------------------ diagnostics
 
     def _publish_diagnostics(self) -> None:
+        with self._lock:
+            array = self._diagnostics()
+        self._diag_pub.publish(array)
+
+    def _diagnostics(self) -> DiagnosticArray:
         status = DiagnosticStatus()
         status.name = f"{self.get_fully_qualified_name()}: DAUJ wrist"
         status.hardware_id = ",".join(self._motor_nodes)
@@ -541,7 +574,7 @@ class WristNode(Node):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
-        self._diag_pub.publish(array)
+        return array
 
 
 def main(args: list[str] | None = None) -> None:
@@ -550,7 +583,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = WristNode()
-        with quiet_shutdown():
+        with quiet_shutdown(), clock_followed(node, cycle_of=node):
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
