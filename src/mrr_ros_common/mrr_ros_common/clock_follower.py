@@ -11,9 +11,11 @@ itself, so its executor woke for every /clock message as well as for the cycle t
 :class:`ClockFollower` moves both off the executor:
 
 * **/clock**: one helper node per process (``<name>_clock``: no parameter services, no rosout,
-  a wait set of one subscription) follows /clock, spun by its own executor on a daemon thread.
-  The clocks of the followed nodes are attached to its ``TimeSource``; they keep ROS time active
-  and their ``use_sim_time`` parameter. Timers those nodes keep on ROS time still fire on the
+  in no executor) holds the /clock subscription; a daemon thread waits on that subscription
+  alone (an rcl wait set of one subscription and one guard condition, as rclpy's executors
+  build theirs, through ``rclpy_implementation``) and takes what comes. The clocks of the
+  followed nodes are attached to a ``TimeSource`` fed from there; they keep ROS time active and
+  their ``use_sim_time`` parameter. Timers those nodes keep on ROS time still fire on the
   clock's updates (rclpy's clock jump callbacks).
 * **the cycle** (:meth:`set_cycle`): on sim time the cycle runs on the same thread, right
   after the /clock message that reaches its deadline, so sim-time pacing is kept and a cycle
@@ -29,8 +31,10 @@ Moving a node's clock uses ``Node._time_source`` (rclpy has no public way to giv
 clock another time source); on an rclpy without it, the node keeps its own subscription
 (correct, only dearer).
 
-Measured with ``benchmarks/bench_graph.py`` (the demo graph idling at the door, 125 Hz): the
-six-driver container took 36 % of a core with the clocks followed here, 53 % without.
+Measured with ``benchmarks/bench_graph.py`` (the demo graph idling at the door, 125 Hz), the
+whole graph took 183 % of the two cores before, 143 % with the helper spun by an executor of
+its own, 127 % with this wait; at 250 Hz 185 % before, 154 % now (the drivers at 239-242 Hz,
+the supervisor at 245 Hz).
 """
 
 from __future__ import annotations
@@ -41,9 +45,12 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Protocol
 
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from rclpy.time import Time
 from rclpy.time_source import CLOCK_TOPIC, USE_SIM_TIME_NAME, TimeSource
 from rosgraph_msgs.msg import Clock
@@ -87,7 +94,8 @@ class ClockFollower:
         self._deadline_ns: int | None = None
         self.error: BaseException | None = None
         self.node: Node | None = None
-        self._executor: SingleThreadedExecutor | None = None
+        self._subscription: Subscription | None = None
+        self._wake: GuardCondition | None = None
         self._source = TimeSource()
         self.moved = 0
         on_sim_time = [node for node in nodes if follows_sim_time(node)]
@@ -109,9 +117,12 @@ class ClockFollower:
             enable_rosout=False,
             use_global_arguments=False,
         )
-        self.node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, CLOCK_QOS)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self.node)
+        # Taken by this thread's own wait, not by an executor (the helper is in none): a wake
+        # of the executor cost 0.4 ms here, this wait on one subscription about a tenth of it.
+        self._subscription = self.node.create_subscription(
+            Clock, CLOCK_TOPIC, self._on_clock, CLOCK_QOS
+        )
+        self._wake = self.node.create_guard_condition(lambda: None)
 
     @property
     def on_sim_time(self) -> bool:
@@ -138,7 +149,7 @@ class ClockFollower:
         """Start the thread (nothing to do without sim time and without a cycle)."""
         if self._thread is not None:
             return
-        if self._executor is not None:
+        if self._subscription is not None:
             target = self._spin
         elif self._cycle is not None:
             target = self._run_on_wall_clock
@@ -160,11 +171,26 @@ class ClockFollower:
             self._context.try_shutdown()
 
     def _spin(self) -> None:
-        assert self._executor is not None
+        """Wait on the /clock subscription alone, take what came, repeat."""
+        sub, wake = self._subscription, self._wake
+        assert sub is not None and wake is not None
+        timeout_ns = round(SPIN_TIMEOUT * 1e9)
+        with self._context.handle:
+            wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self._context.handle)
         while not self._stop.is_set() and self._context.ok():
-            self._executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            if self.error is not None:
-                raise self.error
+            with sub.handle, wake.handle:
+                wait_set.clear_entities()
+                wait_set.add_subscription(sub.handle)
+                wait_set.add_guard_condition(wake.handle)
+                wait_set.wait(timeout_ns)
+            while not self._stop.is_set():
+                with sub.handle:
+                    taken = sub.handle.take_message(Clock, False)
+                if taken is None:
+                    break
+                self._on_clock(taken[0])
+                if self.error is not None:
+                    raise self.error
 
     def _on_clock(self, msg: Clock) -> None:
         self._source.clock_callback(msg)
@@ -200,12 +226,13 @@ class ClockFollower:
     def stop(self) -> None:
         """Stop the thread (bounded wait) and destroy the helper node."""
         self._stop.set()
+        if self._wake is not None:
+            self._wake.trigger()
         if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=2 * SPIN_TIMEOUT + 1.0)
         self._thread = None
-        if self._executor is not None:
-            self._executor.shutdown(timeout_sec=0.5)
-            self._executor = None
+        self._subscription = None
+        self._wake = None
         if self.node is not None:
             self.node.destroy_node()
             self.node = None

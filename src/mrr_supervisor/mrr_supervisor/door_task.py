@@ -31,6 +31,11 @@ cart's yaw (the base's odometry, :meth:`DoorAngleEstimator.rebase`), so a door t
 the cart did is still counted (in the sim it turned about 10 deg per repositioning, and without
 this the estimate fell that far behind the truth each time and the pull overshot the target).
 The direction in which the door turns (the hinge side) is latched from the first degree of motion.
+A closed door cannot turn further closed, so a latched sense under which the first pull reads
+more than ``relatch_threshold`` below zero was a transient's (the grasp or a mode switch jolting
+the wrist the other way first; seen in a 250 Hz demo run, whose estimate then read -19.6 deg with
+the door at +19.7 deg): the sense flips. Until the first repositioning the estimate is
+thus the rotation since the grasp whichever way it went, less a 2 deg hysteresis.
 
 The node feeds :meth:`DoorTask.step` with the latest module states every cycle and gets back
 the commands for every joint, the service requests to issue (each exactly once), feedback and,
@@ -178,13 +183,23 @@ class DoorAngleEstimator:
         opening_sign: +1 if the door opens by a positive rotation about the base's +z, -1 if
             negative, None to latch it from the first ``latch_threshold`` of motion.
         latch_threshold: rotation that fixes the opening sign, rad.
+        relatch_threshold: a latched sign under which the estimate falls this far below zero
+            before the first :meth:`rebase` flips (a closed door only opens), rad.
     """
 
-    def __init__(self, opening_sign: int | None = None, latch_threshold: float = math.radians(1.0)):
+    def __init__(
+        self,
+        opening_sign: int | None = None,
+        latch_threshold: float = math.radians(1.0),
+        relatch_threshold: float = math.radians(2.0),
+    ):
         if opening_sign not in (None, 1, -1):
             raise ConfigError(f"opening_sign must be +1, -1 or None, got {opening_sign}")
         self.opening_sign = opening_sign
+        self._latched = opening_sign is None  # the sign is ours to latch, and to correct
         self.latch_threshold = latch_threshold
+        self.relatch_threshold = relatch_threshold
+        self._rebased = False
         self._R_ref: FloatArray | None = None
         self._offset = 0.0
         self._raw = 0.0
@@ -200,7 +215,8 @@ class DoorAngleEstimator:
     def rebase(self, base_yaw: float) -> None:
         """Re-express the reference after the base (cart) turned by ``base_yaw`` rad.
 
-        R_ref <- Rz(base_yaw)^T R_ref, the reference in the new base frame. A world-fixed
+        R_ref <- Rz(base_yaw)^T R_ref, the reference in the new base frame (the sense of
+        opening is then settled: it no longer flips). A world-fixed
         orientation R_w reads B^T R_w from base B; after the base turns by Rz(psi) it reads
         Rz(psi)^T B^T R_w. The next :meth:`update` then measures the door's rotation since the
         reference, including any during the cart's move.
@@ -210,6 +226,7 @@ class DoorAngleEstimator:
         c, s = math.cos(base_yaw), math.sin(base_yaw)
         Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         self._R_ref = Rz.T @ self._R_ref
+        self._rebased = True
 
     def update(self, R_tool: ArrayLike) -> float:
         """New estimate from the current tool orientation in ``mrr_base``, rad (>= 0 opens)."""
@@ -223,7 +240,14 @@ class DoorAngleEstimator:
             else:
                 self.angle = self._offset + abs(raw)
                 return self.angle
-        self.angle = self._offset + self.opening_sign * raw
+        angle = self._offset + self.opening_sign * raw
+        if self._latched and not self._rebased and angle < -self.relatch_threshold:
+            # A closed door cannot close further. Before a repositioning, the offset is the
+            # rotation since the grasp read with the same wrong sign: flip it too.
+            self.opening_sign = -self.opening_sign
+            self._offset = -self._offset
+            angle = self._offset + self.opening_sign * raw
+        self.angle = angle
         return self.angle
 
 

@@ -299,6 +299,32 @@ def test_door_angle_from_the_tool_pose_alone(
     del radius  # the estimate has no radius to use: that is the point
 
 
+def test_a_sense_latched_from_a_transient_flips_when_the_door_reads_below_closed() -> None:
+    """A jolt turns the tool 1.5 deg the wrong way first; then the door opens to 20 deg."""
+    estimator = DoorAngleEstimator()
+    estimator.reference(np.eye(3), 0.0)  # at the grasp
+    estimator.update(rz(math.radians(1.5)))  # latches +1 from the jolt
+    estimator.reference(rz(math.radians(1.5)))  # the pull begins (the task re-references)
+    assert estimator.opening_sign == 1
+    for deg in np.linspace(1.5, -20.0, 44):  # the door opens in the negative sense
+        estimate = estimator.update(rz(math.radians(deg)))
+        assert estimate >= -math.radians(2.0) - 1e-12
+    assert estimator.opening_sign == -1
+    assert estimate == pytest.approx(math.radians(20.0))
+
+
+def test_the_sense_does_not_flip_once_set_by_the_goal_or_after_a_repositioning() -> None:
+    given = DoorAngleEstimator(opening_sign=1)
+    given.reference(np.eye(3), 0.0)
+    assert given.update(rz(-0.2)) == pytest.approx(-0.2)  # configured: reported as it reads
+    latched = DoorAngleEstimator()
+    latched.reference(np.eye(3), 0.0)
+    assert latched.update(rz(0.3)) == pytest.approx(0.3)
+    latched.rebase(0.0)  # a repositioning settled it
+    assert latched.update(rz(-0.1)) == pytest.approx(-0.1)
+    assert latched.opening_sign == 1
+
+
 def test_door_angle_is_held_across_a_re_reference() -> None:
     estimator = DoorAngleEstimator(opening_sign=-1)
     estimator.reference(np.eye(3), 0.0)
