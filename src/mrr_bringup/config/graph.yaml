@@ -1,13 +1,14 @@
 # The whole MRR graph for `./mrr bringup` (mrr_bringup.bringup): the sim, the six joint drivers
 # (one container process), the wrist node, the supervisor and the recorder. Params files are
-# relative to this file (installed: share/mrr_bringup/config/). Everything but the sim follows
-# the sim's /clock.
+# relative to this file (installed: share/mrr_bringup/config/). The drivers, the wrist node and
+# the supervisor follow the sim's /clock; the recorder stamps messages with their publishers'
+# send time on the system clock, as `ros2 bag record` does by default.
 # A user with full ROS runs the same with `ros2 run <package> <executable> --ros-args
 # -r __node:=<name> -r __ns:=<namespace> --params-file <file> -p use_sim_time:=true`.
-# Control rate: the drivers (joint_drivers.yaml), the wrist and the supervisor run at 125 Hz here.
-# Idle at the door this graph takes about 143 % of a 2-core host at 125 Hz; at 250 Hz it needs
-# more than the two cores with the recorder, and the supervisor made 189-226 Hz during a task
-# (see the README). The modules' firmware still runs at 1 kHz.
+# Control rate: the drivers (joint_drivers.yaml), the wrist and the supervisor run at 250 Hz, the
+# modules' firmware and the physics at 1 kHz. On a 2-core host this graph takes about 154 % of
+# the two cores idle at the door and more during a task, where the supervisor made 231-234 Hz
+# with 4-5 % late cycles (see the README); 125 Hz here halves the drivers' share.
 processes:
   - name: sim
     package: mrr_sim
@@ -34,17 +35,17 @@ processes:
     namespace: /mrr
     nice: -5
     params_files: [wrist.yaml]
-    parameters: {use_sim_time: true, state_timeout: 0.5, rate: 125.0, motor_passive_strategy: torque_loop}
+    parameters: {use_sim_time: true, state_timeout: 0.5, rate: 250.0, motor_passive_strategy: torque_loop}
   - name: supervisor
     package: mrr_supervisor
     executable: supervisor
     namespace: /mrr
     nice: -5
     params_files: [supervisor.yaml]
-    parameters: {use_sim_time: true, control_rate: 125.0}
+    parameters: {use_sim_time: true, control_rate: 250.0}
   - name: recorder
     package: mrr_bringup
     executable: recorder
     nice: 5            # evaluation only: it yields to the control processes
     params_files: [recorder.yaml]
-    parameters: {use_sim_time: true}
+    parameters: {use_sim_time: false}   # stamps: the publishers' send time, as ros2 bag record does

@@ -9,7 +9,7 @@
     rated_torque: 150.0
     position_min: -3.141592653589793
     position_max: 3.141592653589793
-    control_rate: 125.0          # Hz; the demo graph runs at 125 Hz on 2 cores (graph.yaml)
+    control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
@@ -24,7 +24,7 @@
     rated_torque: 150.0
     position_min: -2.0943951023931953
     position_max: 2.0943951023931953
-    control_rate: 125.0          # Hz; the demo graph runs at 125 Hz on 2 cores (graph.yaml)
+    control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
@@ -39,7 +39,7 @@
     rated_torque: 40.0
     position_min: -2.0943951023931953
     position_max: 2.0943951023931953
-    control_rate: 125.0          # Hz; the demo graph runs at 125 Hz on 2 cores (graph.yaml)
+    control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
@@ -54,7 +54,7 @@
     rated_torque: 40.0
     position_min: -3.141592653589793
     position_max: 3.141592653589793
-    control_rate: 125.0          # Hz; the demo graph runs at 125 Hz on 2 cores (graph.yaml)
+    control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
@@ -69,7 +69,7 @@
     rated_torque: 40.0
     position_min: -3.141592653589793
     position_max: 3.141592653589793
-    control_rate: 125.0          # Hz; the demo graph runs at 125 Hz on 2 cores (graph.yaml)
+    control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
@@ -84,7 +84,7 @@
     rated_torque: 40.0
     position_min: -3.141592653589793
     position_max: 3.141592653589793
-    control_rate: 125.0          # Hz; the demo graph runs at 125 Hz on 2 cores (graph.yaml)
+    control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
     module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
     module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls

@@ -2,7 +2,7 @@
 
 This isolates what the force law puts on the knob from everything the graph adds (DDS,
 scheduling, latency jitter): the PyBullet world and the emulated module firmware of
-``mrr_sim`` step at 1 kHz, and every 8 ms (the demo graph's 125 Hz) the supervisor core's law
+``mrr_sim`` step at 1 kHz, and every 4 ms (the demo graph's 250 Hz) the supervisor core's law
 tau = J_b^T F_b + g - D q_dot (``mrr_supervisor.force_control``, with its pull-speed regulator)
 is evaluated on the joint states the modules sense and sent to their TORQUE modes with the
 torque-sensor loop on, one cycle late. The wrist's share goes through ``mrr_wrist.wrist_core``
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--wrist", choices=("dauj", "identity"), default="dauj")
     parser.add_argument("--pull", type=float, default=30.0, help="largest pull, N")
     parser.add_argument("--speed", type=float, default=0.08, help="pull speed, m/s")
-    parser.add_argument("--rate", type=float, default=125.0, help="host cycle, Hz")
+    parser.add_argument("--rate", type=float, default=250.0, help="host cycle, Hz")
     parser.add_argument("--stop-deg", type=float, default=12.0, help="door angle to stop at")
     parser.add_argument("--seconds", type=float, default=15.0, help="longest pull, s")
     parser.add_argument(
