@@ -25,6 +25,7 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_protocol.codec import Request
+from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -536,7 +537,9 @@ def main(args: list[str] | None = None) -> None:
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
         gc.freeze()
-        with quiet_shutdown():
+        # with use_sim_time, /clock on a thread of its own: the executor wakes only for
+        # services and timers (mrr_ros_common.clock_follower)
+        with quiet_shutdown(), clock_followed(node):
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
