@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import os
 import sys
-import threading
-import time
-from collections.abc import Callable
+
+# the control threads' loop; it lives beside the other nodes' cycles in mrr_ros_common
+from mrr_ros_common.periodic import run_periodic
+
+__all__ = ["SWITCH_INTERVAL", "describe_scheduling", "make_realtime", "run_periodic"]
 
 #: Python threads share one interpreter lock; a control thread that wakes while another thread
 #: of the process runs Python code waits for it to hand the lock over, by default after up to
@@ -58,28 +60,3 @@ def describe_scheduling() -> str:
     if policy in (os.SCHED_FIFO, os.SCHED_RR):
         return f"{name} {os.sched_getparam(0).sched_priority}"
     return name
-
-
-def run_periodic(
-    period: float,
-    step: Callable[[], None],
-    stop: threading.Event,
-    keep_going: Callable[[], bool] = lambda: True,
-    clock: Callable[[], float] = time.monotonic,
-) -> None:
-    """Call ``step`` every ``period`` s on absolute deadlines until ``stop`` is set.
-
-    A cycle that starts more than one period late is not caught up: the schedule restarts from
-    now (a burst of back-to-back cycles would only send stale commands faster). ``clock`` is
-    the clock of the deadlines (``stop.wait`` sleeps on it; tests pass a fake pair).
-    """
-    deadline = clock()
-    while not stop.is_set() and keep_going():
-        deadline += period
-        delay = deadline - clock()
-        if delay > 0.0:
-            if stop.wait(delay):
-                return
-        elif delay < -period:
-            deadline = clock()
-        step()

@@ -40,7 +40,6 @@ the supervisor at 245 Hz).
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Protocol
@@ -51,14 +50,13 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
-from rclpy.time import Time
 from rclpy.time_source import CLOCK_TOPIC, USE_SIM_TIME_NAME, TimeSource
 from rosgraph_msgs.msg import Clock
 
 from mrr_ros_common.executors import ignore_shutdown_race
+from mrr_ros_common.periodic import run_periodic
 
-#: How long the follower's executor waits at most per spin, s: the longest it takes to notice
-#: a stop request when /clock has stopped.
+#: How long the follower's wait lasts at most, s (a stop request also wakes it at once).
 SPIN_TIMEOUT = 0.1
 #: /clock as rclpy's own TimeSource subscribes to it.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -189,14 +187,12 @@ class ClockFollower:
                 if taken is None:
                     break
                 self._on_clock(taken[0])
-                if self.error is not None:
-                    raise self.error
 
     def _on_clock(self, msg: Clock) -> None:
         self._source.clock_callback(msg)
         if self._cycle is None:
             return
-        now = Time.from_msg(msg.clock).nanoseconds
+        now = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         if self._deadline_ns is None or now < self._deadline_ns - self._period_ns:
             # the first cycle, or sim time went back (a reset): start the schedule again
             self._deadline_ns = now
@@ -205,23 +201,11 @@ class ClockFollower:
         self._deadline_ns += self._period_ns
         if self._deadline_ns <= now:  # more than a period late: no burst of cycles
             self._deadline_ns = now + self._period_ns
-        try:
-            self._cycle()
-        except Exception as exc:  # the executor would swallow it into a log line: keep it
-            self.error = exc
+        self._cycle()
 
     def _run_on_wall_clock(self) -> None:
         assert self._cycle is not None
-        deadline = time.monotonic()
-        while not self._stop.is_set() and self._context.ok():
-            deadline += self.period
-            delay = deadline - time.monotonic()
-            if delay > 0.0:
-                if self._stop.wait(delay):
-                    return
-            elif delay < -self.period:
-                deadline = time.monotonic()
-            self._cycle()
+        run_periodic(lambda: self.period, self._cycle, self._stop, self._context.ok)
 
     def stop(self) -> None:
         """Stop the thread (bounded wait) and destroy the helper node."""
