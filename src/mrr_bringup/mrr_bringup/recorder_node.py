@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import signal
 import time
 from datetime import datetime
 from pathlib import Path
@@ -368,8 +369,24 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+def _signal_seen(signum: int, frame: object) -> None:
+    """SIGINT/SIGTERM: raise nothing (see :func:`main`).
+
+    rclpy's own handler shuts the context down, the executor ends the spin, and the bag is
+    finalised on the way out.
+    """
+    del signum, frame
+
+
 def main(args: list[str] | None = None) -> None:
     """Run the recorder until SIGINT/SIGTERM; the bag is finalised on the way out."""
+    # Python's default SIGINT handler raises KeyboardInterrupt wherever the main thread is; in
+    # the middle of the MCAP writer closing a chunk, the bag was then finalised half-updated (a
+    # chunk index pointing at no chunk: unreadable; seen once this stop, in a 250 Hz demo). With a
+    # handler that raises nothing, installed before rclpy chains its own to it, the spin ends
+    # between two callbacks instead.
+    signal.signal(signal.SIGINT, _signal_seen)
+    signal.signal(signal.SIGTERM, _signal_seen)
     rclpy.init(args=args)
     try:
         node = RecorderNode()

@@ -21,6 +21,7 @@ Steady pulling is as in ``mrr_bringup.demo``: from 1 s after the door began to m
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -71,9 +72,16 @@ def run(
     stop_deg: float,
     seconds: float,
     waist_start_deg: float = WAIST_START_DEG,
+    radius: float | None = None,
+    friction_moment: float | None = None,
 ) -> dict[str, object]:
-    """One pull; returns the figures of its steady part."""
+    """One pull; returns the figures of its steady part (default door: thesis 5.3.2)."""
     door = DoorParams()
+    door = dataclasses.replace(
+        door,
+        knob_radius=door.knob_radius if radius is None else radius,
+        friction_moment=door.friction_moment if friction_moment is None else friction_moment,
+    )
     case = DoorCase(door.knob_radius, door.friction_moment, waist_start_deg)
     phi0 = math.radians(waist_start_deg)
     # the sim's start for this placement (sim_node's arm.waist_start)
@@ -148,6 +156,8 @@ def run(
     return {
         "wrist": wrist,
         "waist_start_deg": waist_start_deg,
+        "door_radius_m": door.knob_radius,
+        "pivot_friction_nm": door.friction_moment,
         "rate_hz": rate,
         "pull_speed_m_s": speed,
         "door_deg": round(math.degrees(a[-1, 1]), 2),
@@ -173,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--waist-start-deg", type=float, default=WAIST_START_DEG, help="cart placement, deg"
     )
+    parser.add_argument("--radius", type=float, default=None, help="knob radius r, m")
+    parser.add_argument("--friction", type=float, default=None, help="pivot friction M_f, N*m")
     args = parser.parse_args(argv)
     figures = run(
         args.wrist,
@@ -182,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
         stop_deg=args.stop_deg,
         seconds=args.seconds,
         waist_start_deg=args.waist_start_deg,
+        radius=args.radius,
+        friction_moment=args.friction,
     )
     print(json.dumps(figures))
     return 0
