@@ -18,7 +18,7 @@
       grasp_tolerance: 0.01         # m
       settle_timeout: 3.0           # s
       force_ramp_time: 0.5          # s
-      pull_speed: 0.08              # m/s: force strategy pulls with the least force up to the
+      pull_speed: 0.05              # m/s: force strategy pulls with the least force up to the
                                     # goal's that keeps the knob moving this fast (0: constant)
       pull_speed_ki: 300.0          # N/(m/s)/s, its integral gain
       pull_speed_kp: 160.0          # N/(m/s), its proportional gain

@@ -77,11 +77,10 @@ def run(
 ) -> dict[str, object]:
     """One pull; returns the figures of its steady part (default door: thesis 5.3.2)."""
     door = DoorParams()
-    door = dataclasses.replace(
-        door,
-        knob_radius=door.knob_radius if radius is None else radius,
-        friction_moment=door.friction_moment if friction_moment is None else friction_moment,
-    )
+    if radius is not None:  # the panel as the demo builds it for this radius
+        door = dataclasses.replace(door, knob_radius=radius, width=max(door.width, radius + 0.1))
+    if friction_moment is not None:
+        door = dataclasses.replace(door, friction_moment=friction_moment)
     case = DoorCase(door.knob_radius, door.friction_moment, waist_start_deg)
     phi0 = math.radians(waist_start_deg)
     # the sim's start for this placement (sim_node's arm.waist_start)
@@ -176,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--wrist", choices=("dauj", "identity"), default="dauj")
     parser.add_argument("--pull", type=float, default=30.0, help="largest pull, N")
-    parser.add_argument("--speed", type=float, default=0.08, help="pull speed, m/s")
+    parser.add_argument("--speed", type=float, default=0.05, help="pull speed, m/s (the demo's)")
     parser.add_argument("--rate", type=float, default=250.0, help="host cycle, Hz")
     parser.add_argument("--stop-deg", type=float, default=12.0, help="door angle to stop at")
     parser.add_argument("--seconds", type=float, default=15.0, help="longest pull, s")
