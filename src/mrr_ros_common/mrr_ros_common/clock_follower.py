@@ -44,13 +44,15 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Protocol
 
+from rclpy.clock import ROSClock
 from rclpy.executors import ExternalShutdownException
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
-from rclpy.time_source import CLOCK_TOPIC, USE_SIM_TIME_NAME, TimeSource
+from rclpy.time_source import CLOCK_TOPIC, TimeSource
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 
 from mrr_ros_common.executors import ignore_shutdown_race
@@ -63,10 +65,9 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def follows_sim_time(node: Node) -> bool:
-    """Whether ``node`` runs on sim time (its ``use_sim_time`` parameter is true)."""
-    if not node.has_parameter(USE_SIM_TIME_NAME):
-        return False
-    return node.get_parameter(USE_SIM_TIME_NAME).value is True
+    """Whether ``node`` runs on sim time (its clock's ROS time is active: ``use_sim_time``)."""
+    clock = node.get_clock()
+    return isinstance(clock, ROSClock) and clock.ros_time_is_active
 
 
 class ClockFollower:
@@ -142,6 +143,11 @@ class ClockFollower:
         """Run ``callback`` every ``period`` s (sim time on sim time) on the follower's thread."""
         self.period = period
         self._cycle = callback
+
+    def take_over_timer(self, node: Node, timer: Timer, callback: Callable[[], None]) -> None:
+        """Run ``callback`` here at ``timer``'s period, and destroy ``timer`` (of ``node``)."""
+        self.set_cycle(timer.timer_period_ns * 1e-9, callback)
+        node.destroy_timer(timer)
 
     def start(self) -> None:
         """Start the thread (nothing to do without sim time and without a cycle)."""

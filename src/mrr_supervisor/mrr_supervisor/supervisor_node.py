@@ -558,9 +558,8 @@ class SupervisorNode(Node):
         everything the cycle shares with those callbacks is under ``self._lock``.
         """
         if self._cycle_timer is not None:
-            self.destroy_timer(self._cycle_timer)
+            follower.take_over_timer(self, self._cycle_timer, self._cycle)
             self._cycle_timer = None
-            follower.set_cycle(1.0 / self.rate, self._cycle)
 
     def _cycle(self) -> None:
         # SIGINT may shut the context down between the wake and a publish
@@ -575,54 +574,54 @@ class SupervisorNode(Node):
         for state in self._ep.values():
             readings.update(state.readings)
         self._publish_joint_states(readings)
-        with self._lock:
-            active = self._active
-            if active is None:
-                self._lifetime.begin(now)
-                self._lifetime.record(None, time.monotonic() - start)
-                return
-            self.monitor.begin(now)
+        # (under self._lock: _cycle holds it)
+        active = self._active
+        if active is None:
             self._lifetime.begin(now)
-            if active.handle.is_cancel_requested and not active.cancel_seen:
-                active.cancel_seen = True
-                active.task.cancel("cancelled by the client: stopped pulling and holding")
-            try:
-                out = active.task.step(now, readings)
-            except SupervisorError as exc:
-                # A core error is a bug or a bad configuration; stop the task, keep the node.
-                self.get_logger().error(f"door task error: {exc}")
-                active.task.abort(f"internal error: {exc}")
-                out = None
-            latency = None
-            if out is not None:
-                self._dispatch(active, out, now)
-                latency = self._send_commands(out)
-                self._publish_wrench(out)
-                # at the feedback rate, and at once when the stage or a joint's mode changes
-                key = (out.feedback.stage, tuple(out.feedback.joint_modes))
-                if (
-                    now - active.last_feedback >= self.feedback_period
-                    or key != active.last_feedback_key
-                ):
-                    active.last_feedback = now
-                    active.last_feedback_key = key
-                    self._publish_feedback(active, out)
-            self._drive_cart(active, now)
-            result = active.task.result
-            if result is not None and active.result is None:
-                active.result = result
-                active.result_at = now
-                self._stop_cart(active)
-                self._last_summary = self.monitor.summary().as_dict()
-                active.done.set_result(result)
-                self._wake.trigger()  # the executor resumes _execute now, not at its next wake
-            elapsed = time.monotonic() - start
-            self.monitor.record(latency, elapsed)
-            self._lifetime.record(latency, elapsed)
-            if active.result_at is not None and (
-                now - active.result_at > SETTLE_AFTER_RESULT or self._settled()
+            self._lifetime.record(None, time.monotonic() - start)
+            return
+        self.monitor.begin(now)
+        self._lifetime.begin(now)
+        if active.handle.is_cancel_requested and not active.cancel_seen:
+            active.cancel_seen = True
+            active.task.cancel("cancelled by the client: stopped pulling and holding")
+        try:
+            out = active.task.step(now, readings)
+        except SupervisorError as exc:
+            # A core error is a bug or a bad configuration; stop the task, keep the node.
+            self.get_logger().error(f"door task error: {exc}")
+            active.task.abort(f"internal error: {exc}")
+            out = None
+        latency = None
+        if out is not None:
+            self._dispatch(active, out, now)
+            latency = self._send_commands(out)
+            self._publish_wrench(out)
+            # at the feedback rate, and at once when the stage or a joint's mode changes
+            key = (out.feedback.stage, tuple(out.feedback.joint_modes))
+            if (
+                now - active.last_feedback >= self.feedback_period
+                or key != active.last_feedback_key
             ):
-                self._active = None
+                active.last_feedback = now
+                active.last_feedback_key = key
+                self._publish_feedback(active, out)
+        self._drive_cart(active, now)
+        result = active.task.result
+        if result is not None and active.result is None:
+            active.result = result
+            active.result_at = now
+            self._stop_cart(active)
+            self._last_summary = self.monitor.summary().as_dict()
+            active.done.set_result(result)
+            self._wake.trigger()  # the executor resumes _execute now, not at its next wake
+        elapsed = time.monotonic() - start
+        self.monitor.record(latency, elapsed)
+        self._lifetime.record(latency, elapsed)
+        if active.result_at is not None and (
+            now - active.result_at > SETTLE_AFTER_RESULT or self._settled()
+        ):
+            self._active = None
 
     def _settled(self) -> bool:
         return all(s.mode_in_flight is None and s.await_mode is None for s in self._ep.values())

@@ -328,11 +328,9 @@ class WristNode(Node):
     def run_cycle_on(self, follower: ClockFollower) -> None:
         """Run the cycle on ``follower``'s thread instead of as a timer of this node's executor."""
         if self._cycle_timer is not None:
-            period = self._cycle_timer.timer_period_ns * 1e-9
-            self.destroy_timer(self._cycle_timer)
+            follower.take_over_timer(self, self._cycle_timer, self._on_cycle)
             self._cycle_timer = None
             self._follower = follower
-            follower.set_cycle(period, self._on_cycle)
 
     def _on_cycle(self) -> None:
         # SIGINT may shut the context down between the wake and a publish
