@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import socket
 import struct
 import time
@@ -113,23 +114,31 @@ class FrameReader:
         """Whether the socket is read directly (udp_multicast) rather than via ``recv``."""
         return self._sock is not None
 
-    def read(self, max_frames: int = 10_000, time_offset: float = 0.0) -> list[RawFrame]:
+    def read(
+        self, max_frames: int = 10_000, time_offset: float = 0.0, timeout: float = 0.0
+    ) -> list[RawFrame]:
         """Every frame queued now, oldest first, at most ``max_frames``.
 
         Args:
             max_frames: most frames returned; the rest stay queued.
             time_offset: subtracted from every receive stamp (epoch seconds), e.g.
                 ``time.time() - time.monotonic()`` for stamps on the monotonic clock.
+            timeout: when nothing is queued, wait up to this long (s) for the first frame; 0
+                never waits.
 
         Raises:
             can.CanError, OSError: the bus failed (the caller reopens it).
         """
         if self._sock is not None:
+            if timeout > 0.0 and not select.select([self._sock], [], [], timeout)[0]:
+                return []
             return self._read_udp(max_frames, time_offset)
         out: list[RawFrame] = []
         recv = self.bus.recv
+        wait = max(0.0, timeout)
         for _ in range(max_frames):
-            message = recv(timeout=0.0)
+            message = recv(timeout=wait)
+            wait = 0.0
             if message is None:
                 break
             out.append(

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import can
 import numpy as np
+from mrr_protocol.can_io import FrameReader, RawFrame
 from mrr_protocol.codec import NODE_ID_MASK
 
 from mrr_sim.joint_plant import JointPlant
@@ -50,6 +51,8 @@ class SimCounters:
     """Traffic and timing counters of the sim loop."""
 
     rx_frames: int = 0
+    #: datagrams on the bus that were not CAN frames (udp_multicast), skipped
+    undecodable: int = 0
     tx_frames: int = 0
     send_errors: int = 0
     receive_errors: int = 0
@@ -121,6 +124,7 @@ class ArmSim:
         self.by_node = {m.firmware.node_id: m for m in self.modules}
         self.counters = SimCounters()
         self._on_error = on_error or (lambda message: None)
+        self._reader: FrameReader | None = None
         self.sense()
 
     def sense(self) -> None:
@@ -166,7 +170,7 @@ class ArmSim:
                 self.counters.send_errors += 1
                 self._error(f"CAN send failed: {exc}")
 
-    def dispatch(self, message: can.Message) -> None:
+    def dispatch(self, message: can.Message | RawFrame) -> None:
         """Hand one received frame to the module it addresses and send its replies."""
         self.counters.rx_frames += 1
         if message.is_error_frame or message.is_extended_id:
@@ -180,6 +184,10 @@ class ArmSim:
     def receive(self, timeout: float = 0.0) -> int:
         """Serve the frames waiting on the bus; wait up to ``timeout`` s for the first.
 
+        Frames are read with :class:`mrr_protocol.can_io.FrameReader`, which on
+        ``udp_multicast`` reads the socket directly: every frame on the group reaches the sim,
+        its own replies included (about 4,500 a second with six modules at 250 Hz).
+
         Returns:
             The number of frames handled.
         """
@@ -187,20 +195,24 @@ class ArmSim:
             if timeout > 0.0:
                 time.sleep(timeout)
             return 0
-        handled = 0
-        wait = timeout
-        while True:
-            try:
-                message = self.bus.recv(timeout=wait)
-            except (can.CanError, OSError, ValueError) as exc:
-                self.counters.receive_errors += 1
-                self._error(f"CAN receive failed: {exc}")
-                return handled
-            if message is None:
-                return handled
-            self.dispatch(message)
-            handled += 1
-            wait = 0.0
+        if self._reader is None:
+            self._reader = FrameReader(self.bus)
+        try:
+            frames = self._reader.read(timeout=timeout)
+        except (can.CanError, OSError, ValueError) as exc:
+            self.counters.receive_errors += 1
+            self._error(f"CAN receive failed: {exc}")
+            return 0
+        self.counters.undecodable = self._reader.undecodable
+        for frame in frames:
+            self.dispatch(frame)
+        return len(frames)
+
+    def close(self) -> None:
+        """Release the bus reader (the bus itself is the caller's to shut down)."""
+        if self._reader is not None:
+            self._reader.close()
+            self._reader = None
 
     def step(self) -> None:
         """One physics step: firmware control of every module, physics, periodic frames."""

@@ -457,9 +457,13 @@ class SimNode(Node):
         return response
 
     def _on_cart_velocity(self, msg: Twist) -> None:
+        # Without the world's lock: the physics thread holds it for all but a moment of every
+        # step, and a callback queued behind it applied the cart's velocities late and unevenly
+        # (a repositioning turn commanded as -12.1 deg came out as -10.9 deg, and the door-angle
+        # estimate, rebased by the commanded turn, ended 1.35 deg off). The command is one
+        # tuple, replaced atomically and read once per step.
         try:
-            with self.lock:
-                self.world.set_cart_velocity(msg.linear.x, msg.linear.y, msg.angular.z)
+            self.world.set_cart_velocity(msg.linear.x, msg.linear.y, msg.angular.z)
         except SimConfigError as exc:
             self.get_logger().warning(f"/sim/cart_velocity ignored: {exc}")
 
@@ -502,6 +506,7 @@ class SimNode(Node):
             "real_time_factor_set": f"{self.rtf:g}",
             "real_time_factor_measured": f"{self.measured_rtf:.3f}",
             "rx_frames": str(c.rx_frames),
+            "undecodable_frames": str(c.undecodable),
             "tx_frames": str(c.tx_frames),
             "send_errors": str(c.send_errors),
             "receive_errors": str(c.receive_errors),
@@ -519,6 +524,7 @@ class SimNode(Node):
         """Stop the physics, close the bus and PyBullet."""
         self.stop()
         try:
+            self.sim.close()
             self.bus.shutdown()
         finally:
             self.world.close()

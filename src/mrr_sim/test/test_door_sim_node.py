@@ -148,6 +148,21 @@ def test_cart_velocity_topic_drives_the_cart(harness):
     assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, 0.0, 0.0))
 
 
+def test_cart_velocity_is_applied_while_the_physics_holds_the_world(harness):
+    # The physics thread holds the world's lock for nearly every moment; a cart command that
+    # waited for it was applied late. Here the lock is held throughout: the command still lands.
+    assert harness.wait_for(lambda: harness.cart_cmd.get_subscription_count() > 0)
+    twist = Twist()
+    twist.linear.y, twist.angular.z = 0.02, -0.1
+    with harness.sim.lock:
+        harness.cart_cmd.publish(twist)
+        assert harness.wait_for(
+            lambda: harness.sim.world.cart_velocity == (0.0, 0.02, -0.1), timeout=2.0
+        )
+    harness.cart_cmd.publish(Twist())
+    assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, 0.0, 0.0))
+
+
 def test_snapshot_service_writes_a_png(harness, tmp_path):
     path = tmp_path / "scene.png"
     response = harness.call(
