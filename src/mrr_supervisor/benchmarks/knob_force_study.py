@@ -13,7 +13,10 @@ torque-sensor loop on, one cycle late. The wrist's share goes through ``mrr_wris
         [--waist-start-deg DEG]
 
 ``--wrist identity`` replaces the DAUJ by the sim's simple wrist (motor k drives wrist joint
-k one to one), to tell what the DAUJ adds. ``--waist-start-deg`` places the cart as the demo
+k one to one), to tell what the DAUJ adds. ``--frictionless MODULE ...`` takes the sim's truth
+friction out of those modules' drives, to tell which drive's friction puts the internal force
+on the knob (with ``--radius 1.0 --friction 12``: ``wrist_m1 wrist_m3``, the DAUJ motors, whose
+drives barely move in the pull and stick-slip). ``--waist-start-deg`` places the cart as the demo
 does (thesis 5.4.2; default the demo's ``WAIST_START_DEG``, -25 deg; 0 is the thesis's App. B).
 Steady pulling is as in ``mrr_bringup.demo``: from 1 s after the door began to move.
 """
@@ -29,6 +32,7 @@ import sys
 import numpy as np
 from mrr_bringup.demo import WAIST_START_DEG, DoorCase, cart_placement
 from mrr_sim.door import DoorParams
+from mrr_sim.joint_plant import JointPlant, NoFriction
 from mrr_sim.module_firmware import FirmwareMode
 from mrr_sim.pybullet_sim import ArmSim
 from mrr_sim.world import CartPose, World, WorldParams
@@ -74,6 +78,7 @@ def run(
     waist_start_deg: float = WAIST_START_DEG,
     radius: float | None = None,
     friction_moment: float | None = None,
+    frictionless: tuple[str, ...] = (),
 ) -> dict[str, object]:
     """One pull; returns the figures of its steady part (default door: thesis 5.3.2)."""
     door = DoorParams()
@@ -88,6 +93,17 @@ def run(
     world = World(
         WorldParams(door=door, wrist=wrist, cart=CartPose(*cart_placement(case)), joints=start)
     )
+    plants = world.module_plants()
+    unknown = sorted(set(frictionless) - set(plants))
+    if unknown:
+        world.close()
+        raise ValueError(f"no module {', '.join(unknown)}; the arm has {', '.join(plants)}")
+    for name in frictionless:
+        plant = plants[name]
+        if isinstance(plant, JointPlant):
+            plant.friction = NoFriction()
+        else:
+            plant.friction = None
     sim = ArmSim(world, None, overrides={"watchdog_timeout": 1e9})
     model = ArmModel(world.assembly.urdf())
     names = model.joint_names
@@ -154,6 +170,7 @@ def run(
     commanded = float(steady[:, 6].mean())
     return {
         "wrist": wrist,
+        "frictionless": list(frictionless),
         "waist_start_deg": waist_start_deg,
         "door_radius_m": door.knob_radius,
         "pivot_friction_nm": door.friction_moment,
@@ -184,18 +201,30 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--radius", type=float, default=None, help="knob radius r, m")
     parser.add_argument("--friction", type=float, default=None, help="pivot friction M_f, N*m")
-    args = parser.parse_args(argv)
-    figures = run(
-        args.wrist,
-        pull=args.pull,
-        speed=args.speed,
-        rate=args.rate,
-        stop_deg=args.stop_deg,
-        seconds=args.seconds,
-        waist_start_deg=args.waist_start_deg,
-        radius=args.radius,
-        friction_moment=args.friction,
+    parser.add_argument(
+        "--frictionless",
+        nargs="+",
+        default=[],
+        metavar="MODULE",
+        help="modules whose drives get no truth friction (e.g. wrist_m1 wrist_m3)",
     )
+    args = parser.parse_args(argv)
+    try:
+        figures = run(
+            args.wrist,
+            pull=args.pull,
+            speed=args.speed,
+            rate=args.rate,
+            stop_deg=args.stop_deg,
+            seconds=args.seconds,
+            waist_start_deg=args.waist_start_deg,
+            radius=args.radius,
+            friction_moment=args.friction,
+            frictionless=tuple(args.frictionless),
+        )
+    except ValueError as exc:
+        print(f"knob_force_study: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps(figures))
     return 0
 

@@ -536,6 +536,8 @@ class DoorTask:
         self._grasp_q: FloatArray | None = None
         self._grasp_tool: FloatArray | None = None
         self._last_reposition_angle = 0.0
+        #: each joint's room to its nearer limit when the pull (segment) began, rad
+        self._pull_limit_room = np.full(model.dof, np.inf)
         self._controller: ForceController | None = None
         self._regulator: PullForceRegulator | None = None
         self._last_pull_cycle: float | None = None
@@ -838,9 +840,14 @@ class DoorTask:
         self.estimator.reference(sample.tool_pose[:3, :3], 0.0)
         self._goto(Stage.PULL)
 
+    def _limit_room(self, q: FloatArray) -> FloatArray:
+        """Per joint, how far ``q`` is from the nearer position limit, rad (inf: continuous)."""
+        return np.minimum(q - self.model.lower_limits, self.model.upper_limits - q)
+
     def _enter_pull(self, sample: KinematicsSample) -> None:
         """Set up the pull once the modes are in (called at the first confirmed cycle)."""
         self.estimator.reference(sample.tool_pose[:3, :3])
+        self._pull_limit_room = self._limit_room(sample.q)
         self._progress = (self.estimator.angle, self._now)
         self._last_pull_cycle = None
         strategy = self.goal.strategy
@@ -940,9 +947,14 @@ class DoorTask:
         if angle >= goal.target_angle:
             self._goto(Stage.RELEASE)
             return
-        lo, hi = self.model.lower_limits, self.model.upper_limits
+        # Early repositioning: a joint within limit_margin of a position limit that has come
+        # closer to it since this pull began. A repositioning restores the grasp-time posture,
+        # so a joint that starts a pull near a limit (the DAUJ yaw at +25 deg of its +-30 when
+        # the cart stands at a waist start of -25 deg) is near it after every repositioning;
+        # counting it while it moves away repositioned once per degree of door.
+        room = self._limit_room(sample.q)
         near_limit = bool(
-            np.any((sample.q - lo < c.limit_margin) | (hi - sample.q < c.limit_margin))
+            np.any((room < c.limit_margin) & (room < self._pull_limit_room - c.stall_angle))
         )
         moved = angle - self._last_reposition_angle
         scheduled = (

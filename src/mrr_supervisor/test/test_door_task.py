@@ -79,6 +79,7 @@ class KinematicDoorPlant:
         hinge_side: int = -1,
         mode_delay: float = 0.04,
         report_velocity: bool = False,
+        knob: np.ndarray | None = None,
     ) -> None:
         self.model = model
         self.report_velocity = report_velocity  # joint rates from the last step (else 0)
@@ -88,7 +89,7 @@ class KinematicDoorPlant:
         self.friction = friction
         self.opening = hinge_side  # rotation sense about +z that opens the door
         self.base = np.eye(4)  # mrr_base in the world (the world is the initial base frame)
-        self.knob0 = knob_pose()
+        self.knob0 = knob_pose() if knob is None else knob
         self.pivot = self.knob0[:3, 3] + hinge_side * radius * self.knob0[:3, 0]
         self.door = 0.0
         start = offset_along_tool(self.knob0, -0.25)
@@ -388,6 +389,47 @@ def test_force_strategy_opens_doors_of_any_radius(arm: ArmModel, radius: float) 
     # One request per actual mode change: into each pull, each reposition and the release.
     mode_requests = [r for r in plant.requests if isinstance(r, ModeRequest)]
     assert len(mode_requests) == (2 + 2 * repositions) * arm.dof
+
+
+def test_a_joint_near_a_limit_but_moving_away_triggers_no_repositioning(
+    thesis_urdf: str,
+) -> None:
+    """The early repositioning counts a joint near a limit only once it comes closer.
+
+    Here the wrist pitch starts each pull 23.4 deg from its limit and moves away from it as
+    the door opens (to 28.6 deg at 13 deg of door); with a 27 deg margin it is "near" its limit
+    at the start of every pull. A repositioning restores the grasp-time posture, so counting it
+    repositioned after every degree of door (27 times to 30 deg). The yaw's limits are opened
+    to 90 deg so that only the pitch is near one.
+    """
+    yaw_limits = 'lower="-0.5235987756" upper="0.5235987756"'
+    start = thesis_urdf.index('<joint name="wrist_yaw"')
+    at = thesis_urdf.index(yaw_limits, start)
+    urdf = thesis_urdf[:at] + 'lower="-1.5707963268" upper="1.5707963268"'
+    urdf += thesis_urdf[at + len(yaw_limits) :]
+    arm = ArmModel(urdf)
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    config = DoorTaskConfig(limit_margin=math.radians(27.0))
+    task = DoorTask(arm, goal, config)
+    plant = KinematicDoorPlant(arm, task)
+    pitch = arm.joint_index("wrist_pitch")
+    rooms: list[float] = []  # the pitch's room to its nearer limit at each pull cycle
+    doors: list[float] = [0.0]  # the door angle at the start of each repositioning, rad
+
+    def watch(now: float, task: DoorTask, plant: KinematicDoorPlant) -> None:
+        if task.stage is Stage.PULL:
+            q = plant.q[pitch]
+            rooms.append(min(q - arm.lower_limits[pitch], arm.upper_limits[pitch] - q))
+        elif task.stage is Stage.REPOSITION and task._stage_start == now:
+            doors.append(plant.door)
+
+    run(task, plant, hook=watch)
+    assert task.result is not None and task.result.success, task.result
+    assert min(rooms) < config.limit_margin  # the pitch was near its limit
+    # Repositionings: the scheduled one at 15 deg and one more when the shoulder, coming
+    # closer to its limit, reaches the margin; never one after a degree of door.
+    assert 2 <= len(doors) <= 3
+    assert min(np.diff(doors)) > math.radians(5.0)
 
 
 def test_force_strategy_commands_the_pull_wrench_and_gravity(arm: ArmModel) -> None:
