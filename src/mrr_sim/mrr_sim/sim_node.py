@@ -9,7 +9,9 @@ short operations. Topics and services (names absolute)::
     /sim/door            mrr_msgs/DoorState       ground truth: angle, velocity, knob wrench
     /sim/cart_pose       geometry_msgs/PoseStamped  ground truth, frame "world"
     /sim/joint_states    sensor_msgs/JointState   ground truth of every URDF joint
-    /sim/cart_velocity   geometry_msgs/Twist (in) drive the cart, mrr_base axes
+    /sim/cart_velocity   geometry_msgs/Twist (in) drive the cart, mrr_base axes; like a
+                         mobile base's cmd_vel it stops the cart when no command came for
+                         ``cart.command_timeout`` (sim time)
     /sim/grasp, /sim/release, /sim/reset          std_srvs/Trigger
     /sim/set_cart_pose   mrr_msgs/SetCartPose
     /sim/snapshot        mrr_msgs/Snapshot        PNG from PyBullet's CPU renderer
@@ -34,6 +36,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from mrr_joint_driver.realtime import describe_scheduling, make_realtime
 from mrr_protocol.can_io import enlarge_receive_buffer
+from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
@@ -151,6 +154,15 @@ class SimNode(Node):
             ).value
             for k in ("x", "y", "yaw")
         ]
+        self.cart_command_timeout = p(
+            "cart.command_timeout",
+            0.5,
+            _descriptor(
+                "the cart stops when no /sim/cart_velocity came for this long (sim time), s",
+                read_only=True,
+                float_range=(0.01, 10.0),
+            ),
+        ).value
         self.grasp_tolerance = p(
             "grasp_tolerance",
             0.02,
@@ -268,7 +280,13 @@ class SimNode(Node):
         self.cart_pub = self.create_publisher(PoseStamped, "/sim/cart_pose", TRUTH_QOS)
         self.joint_pub = self.create_publisher(JointState, "/sim/joint_states", TRUTH_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(Twist, "/sim/cart_velocity", self._on_cart_velocity, COMMAND_QOS)
+        # Taken by the physics loop (CycleInputs), not dispatched by the executor: at the
+        # supervisor's 250 Hz each dispatch woke the executor and took the GIL from the physics.
+        self._inputs = CycleInputs(self)
+        self._inputs.subscribe(Twist, "/sim/cart_velocity", self._on_cart_velocity, COMMAND_QOS)
+        self._cart_command_time: float | None = None  # sim time of the last cart command
+        #: times the cart was stopped because its commands stopped coming
+        self.cart_timeouts = 0
         self.create_service(Trigger, "/sim/grasp", self._on_grasp)
         self.create_service(Trigger, "/sim/release", self._on_release)
         self.create_service(Trigger, "/sim/reset", self._on_reset)
@@ -316,6 +334,8 @@ class SimNode(Node):
                 continue
             with self.lock:
                 self.sim.receive()
+                if self.world.steps % self._clock_every == 0:
+                    self._take_cart_commands()
                 self.sim.step()
                 if self.world.steps % self._clock_every == 0:
                     self.clock_pub.publish(Clock(clock=_stamp(self.world.time)))
@@ -456,16 +476,31 @@ class SimNode(Node):
         response.message = f"wrote {width}x{height} PNG to {request.path}"
         return response
 
+    def _take_cart_commands(self) -> None:
+        """Apply the queued /sim/cart_velocity commands; stop a cart whose commands stopped."""
+        self._inputs.take()
+        last = self._cart_command_time
+        moving = any(self.world.cart_velocity)
+        if moving and last is not None and self.world.time - last > self.cart_command_timeout:
+            self.world.set_cart_velocity(0.0, 0.0, 0.0)
+            self.cart_timeouts += 1
+            self.get_logger().warning(
+                f"cart stopped: no /sim/cart_velocity for {self.world.time - last:.2f} s "
+                f"(cart.command_timeout {self.cart_command_timeout:g} s)"
+            )
+
     def _on_cart_velocity(self, msg: Twist) -> None:
-        # Without the world's lock: the physics thread holds it for all but a moment of every
-        # step, and a callback queued behind it applied the cart's velocities late and unevenly
-        # (a repositioning turn commanded as -12.1 deg came out as -10.9 deg, and the door-angle
-        # estimate, rebased by the commanded turn, ended 1.35 deg off). The command is one
-        # tuple, replaced atomically and read once per step.
+        # On the physics thread (see _take_cart_commands), which holds the world's lock. A
+        # callback that waited for that lock applied the velocities late and unevenly (a turn
+        # commanded as -12.1 deg came out as -10.9 deg, and the door-angle estimate, rebased by
+        # the commanded turn, ended 1.35 deg off).
+        self._cart_command_time = self.world.time
         try:
             self.world.set_cart_velocity(msg.linear.x, msg.linear.y, msg.angular.z)
         except SimConfigError as exc:
-            self.get_logger().warning(f"/sim/cart_velocity ignored: {exc}")
+            self.get_logger().warning(
+                f"/sim/cart_velocity ignored: {exc}", throttle_duration_sec=1.0
+            )
 
     def _on_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for param in parameters:
@@ -507,6 +542,7 @@ class SimNode(Node):
             "real_time_factor_measured": f"{self.measured_rtf:.3f}",
             "rx_frames": str(c.rx_frames),
             "undecodable_frames": str(c.undecodable),
+            "cart_command_timeouts": str(self.cart_timeouts),
             "tx_frames": str(c.tx_frames),
             "send_errors": str(c.send_errors),
             "receive_errors": str(c.receive_errors),
@@ -523,6 +559,7 @@ class SimNode(Node):
     def destroy_node(self) -> None:
         """Stop the physics, close the bus and PyBullet."""
         self.stop()
+        self._inputs.destroy()
         try:
             self.sim.close()
             self.bus.shutdown()

@@ -75,6 +75,8 @@ class Harness:
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=2.0)
+        # the spin thread must be out of the executor before its nodes' entities go
+        self.thread.join(timeout=5.0)
         self.sim.destroy_node()
         self.client.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -148,19 +150,18 @@ def test_cart_velocity_topic_drives_the_cart(harness):
     assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, 0.0, 0.0))
 
 
-def test_cart_velocity_is_applied_while_the_physics_holds_the_world(harness):
-    # The physics thread holds the world's lock for nearly every moment; a cart command that
-    # waited for it was applied late. Here the lock is held throughout: the command still lands.
+def test_the_cart_stops_when_its_commands_stop(harness):
+    # cart.command_timeout (0.5 s of sim time), as a mobile base's cmd_vel timeout: after one
+    # command and then silence the cart moves for half a second and stops by itself.
     assert harness.wait_for(lambda: harness.cart_cmd.get_subscription_count() > 0)
     twist = Twist()
-    twist.linear.y, twist.angular.z = 0.02, -0.1
-    with harness.sim.lock:
-        harness.cart_cmd.publish(twist)
-        assert harness.wait_for(
-            lambda: harness.sim.world.cart_velocity == (0.0, 0.02, -0.1), timeout=2.0
-        )
-    harness.cart_cmd.publish(Twist())
-    assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, 0.0, 0.0))
+    twist.linear.y, twist.angular.z = -0.02, 0.1
+    harness.cart_cmd.publish(twist)
+    assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, -0.02, 0.1))
+    moving_since = harness.sim.world.time
+    assert harness.wait_for(lambda: harness.sim.world.cart_velocity == (0.0, 0.0, 0.0), timeout=3.0)
+    assert 0.4 <= harness.sim.world.time - moving_since <= 0.8
+    assert harness.sim.cart_timeouts == 1
 
 
 def test_snapshot_service_writes_a_png(harness, tmp_path):
