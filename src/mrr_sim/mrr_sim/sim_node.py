@@ -285,6 +285,7 @@ class SimNode(Node):
         self._inputs = CycleInputs(self)
         self._inputs.subscribe(Twist, "/sim/cart_velocity", self._on_cart_velocity, COMMAND_QOS)
         self._cart_command_time: float | None = None  # sim time of the last cart command
+        self._last_cart_warning = -math.inf  # monotonic time of the last refused-command log
         #: times the cart was stopped because its commands stopped coming
         self.cart_timeouts = 0
         self.create_service(Trigger, "/sim/grasp", self._on_grasp)
@@ -498,9 +499,12 @@ class SimNode(Node):
         try:
             self.world.set_cart_velocity(msg.linear.x, msg.linear.y, msg.angular.z)
         except SimConfigError as exc:
-            self.get_logger().warning(
-                f"/sim/cart_velocity ignored: {exc}", throttle_duration_sec=1.0
-            )
+            # Throttled here, not by rclpy (whose throttle looks up the caller's source file on
+            # every call, about 1 ms each): this runs on the physics thread.
+            now = time.monotonic()
+            if now - self._last_cart_warning >= 1.0:
+                self._last_cart_warning = now
+                self.get_logger().warning(f"/sim/cart_velocity ignored: {exc}")
 
     def _on_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for param in parameters:

@@ -321,8 +321,9 @@ class DoorTaskConfig:
         damping_time_constant: see :func:`mrr_supervisor.force_control.default_damping`, s.
         torque_limit_fraction: fraction of each module's rated torque the force law may use.
         reposition_angle: door angle between repositionings (thesis 5.3.1: 15..20 deg).
-        limit_margin: a joint this close to a position limit triggers an early repositioning
-            (the DAUJ's +-30 deg yaw is what limits a pull from one cart placement).
+        limit_margin: a joint this close to a position limit, and closer to it than when the
+            pull began, triggers an early repositioning (the DAUJ's +-30 deg yaw is what limits
+            a pull from one cart placement).
         reposition_min_remaining: no repositioning when the target is this close.
         multimode_joint_speed: speed of the ACTIVE joint in the multimode pull, rad/s.
         position_door_rate: door rate the position baseline commands along its arc, rad/s.
