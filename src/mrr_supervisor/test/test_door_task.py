@@ -415,13 +415,15 @@ def test_a_joint_near_a_limit_but_moving_away_triggers_no_repositioning(
     pitch = arm.joint_index("wrist_pitch")
     rooms: list[float] = []  # the pitch's room to its nearer limit at each pull cycle
     doors: list[float] = [0.0]  # the door angle at the start of each repositioning, rad
+    last = [task.stage]  # the stage of the previous cycle
 
     def watch(now: float, task: DoorTask, plant: KinematicDoorPlant) -> None:
         if task.stage is Stage.PULL:
             q = plant.q[pitch]
             rooms.append(min(q - arm.lower_limits[pitch], arm.upper_limits[pitch] - q))
-        elif task.stage is Stage.REPOSITION and task._stage_start == now:
+        elif task.stage is Stage.REPOSITION and last[0] is not Stage.REPOSITION:
             doors.append(plant.door)
+        last[0] = task.stage
 
     run(task, plant, hook=watch)
     assert task.result is not None and task.result.success, task.result
