@@ -113,6 +113,8 @@ class FirmwareConfig:
     torque_loop_gain: float = 600.0  # 1/s, integral gain of the torque-sensor loop (torque_loop)
     torque_loop_leak_time: float = 0.3  # s: at rest the loop's integral decays with this
     torque_loop_rest_velocity: float = 1e-3  # rad/s: below this the joint counts as at rest
+    torque_loop_rest_gain: float = 3000.0  # 1/s, the integral gain while stuck (no rest_leak)
+    torque_loop_rest_dwell: float = 0.005  # s below the rest velocity before it counts as stuck
     rotor_inertia: float = 0.05  # kg·m², output side: the torque loop leaves it to the joint
     watchdog_timeout: float = 0.050
     hold_time: float = 0.500
@@ -244,6 +246,7 @@ class ModuleFirmware:
         self._torque_ref = 0.0
         self.torque_loop = False  # COMMAND.torque_loop: track the output torque sensor
         self.rest_leak = False  # COMMAND.rest_leak: the loop's integral decays at rest
+        self._rest_time = 0.0
         self._torque_integral = 0.0  # x of the torque-sensor loop, N·m
         self._over_torque_since: float | None = None  # when |tau_s| went above the limit
         self.motor_torque = 0.0
@@ -397,6 +400,17 @@ class ModuleFirmware:
         around the rotor and whatever compliance follows it (J s^3 + B s^2 + K s + k K = 0,
         stable only while the damping B exceeds J k); against the DAUJ wrist's transmission
         it rang and stick-slipped.
+
+        While the drive is stuck (below ``torque_loop_rest_velocity`` for
+        ``torque_loop_rest_dwell``) the sensor reads the load whatever the motor does, so the
+        loop is open there and integrates at ``torque_loop_rest_gain``: a reversal, where x
+        must cross the whole friction band (+13.6 to -19.6 N·m on an MRR2 drive), takes a
+        fifth of the time. At 600 1/s a DAUJ motor turning under the door's pull stayed stuck
+        for about 0.1 s at each reversal and put 2.8 N of internal force on the knob of the
+        lightest door (``knob_force_study.py --radius 1.0 --friction 12``); at 3000 1/s, 1.2 N.
+        The dwell keeps a joint that creeps about zero speed (a PyBullet joint's friction
+        motor) on the moving gain, where a high gain chatters; without rest_leak only
+        (PASSIVE's leak sets its dead band from the moving gain).
         """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
@@ -409,8 +423,12 @@ class ModuleFirmware:
             return self._torque_ref
         x = self._torque_integral
         inertial = cfg.rotor_inertia * self.acceleration
-        x += cfg.torque_loop_gain * cfg.control_period * (self._torque_ref - self.torque - inertial)
-        if self.rest_leak and abs(self.velocity) < cfg.torque_loop_rest_velocity:
+        at_rest = abs(self.velocity) < cfg.torque_loop_rest_velocity
+        self._rest_time = self._rest_time + cfg.control_period if at_rest else 0.0
+        stuck = self._rest_time >= cfg.torque_loop_rest_dwell
+        gain = cfg.torque_loop_rest_gain if stuck and not self.rest_leak else cfg.torque_loop_gain
+        x += gain * cfg.control_period * (self._torque_ref - self.torque - inertial)
+        if self.rest_leak and at_rest:
             # At rest the stuck drive holds whatever x pushes below its breakaway, and the
             # sensor cannot tell: x would keep the kinetic friction of the last motion pressed
             # into the drive, and noise on top of it creeps the joint (PASSIVE, released). The

@@ -197,6 +197,37 @@ def test_torque_loop_leaves_the_rotor_inertia_to_the_joint():
     assert abs(rig.fw.motor_torque - 3.5) < 0.2  # with no friction to take up, x stays ~0
 
 
+def _reversal_time(**overrides):
+    """Seconds a torque-looped MRR2 drive takes to reverse under a small torque command.
+
+    A viscous environment (20 N·m·s/rad) on the output; +0.5 N·m drives the joint positive,
+    then -0.5 N·m. The drive sticks at the turn and its loop must carry x across the friction
+    band (+13.6 kinetic to -19.6 static N·m) on an error of only the command's 0.5 N·m.
+    """
+    rig = Rig(friction=JointFriction(module_friction("mrr2")), **overrides)
+    plant = rig.plant
+    plant.external_torque = lambda position, time: -20.0 * plant.velocity
+    rig.step(0.5, host=lambda: rig.command(FirmwareMode.TORQUE, 0.5, 0.0, 1))
+    assert plant.velocity > 0.01  # moving positive at about 0.5 / 20 rad/s
+    start = rig.t
+    while plant.velocity >= 0.0 and rig.t - start < 1.0:
+        rig.step(DT, host=lambda: rig.command(FirmwareMode.TORQUE, -0.5, 0.0, 1))
+    return rig.t - start
+
+
+def test_torque_loop_integrates_faster_while_the_drive_is_stuck():
+    """While the drive is stuck the torque sensor reads the load, not the motor, so the loop is
+    open and its gain cannot destabilise it: the module integrates at torque_loop_rest_gain
+    there, and a reversal crosses the friction band in a fraction of the time."""
+    config = firmware_config("mrr2", NODE)
+    assert config.torque_loop_rest_gain > config.torque_loop_gain
+    fast = _reversal_time()
+    slow = _reversal_time(torque_loop_rest_gain=config.torque_loop_gain)
+    # 33 N·m at 0.5 N·m of error: 0.11 s at 600 1/s, 0.02 s (+ the 5 ms dwell) at 3000 1/s
+    assert slow > 0.09
+    assert fast < 0.5 * slow
+
+
 def test_torque_loop_switches_on_and_off_bumplessly():
     friction = JointFriction(module_friction("mrr2"))
     rig = Rig(friction=friction)
