@@ -18,7 +18,8 @@ friction out of those modules' drives, to tell which drive's friction puts the i
 on the knob (with ``--radius 1.0 --friction 12``: ``wrist_m1 wrist_m3``, the DAUJ motors, whose
 drives turn slowly and reverse during the pull; their torque loop's gain while stuck,
 ``torque_loop_rest_gain`` in ``mrr_sim.module_firmware``, sets how long each reversal takes).
-``--waist-start-deg`` places the cart as the demo does (thesis 5.4.2; default the demo's ``WAIST_START_DEG``, -25 deg; 0 is the thesis's App. B).
+``--waist-start-deg`` places the cart as the demo does (thesis 5.4.2; default the demo's
+``WAIST_START_DEG``, -25 deg; 0 is the thesis's App. B).
 Steady pulling is as in ``mrr_bringup.demo``: from 1 s after the door began to move.
 """
 
