@@ -42,6 +42,16 @@ dauj_wrist:
   mass: 1.2               # kg, spherical wrist (thesis 5.4.1)
   radius: 0.06            # m, assumption
   origin: [0.0, 0.0, 0.0]
+spherical_wrist:          # the rigid spherical wrist of the thesis's model (3.4, 5.4): yaw and
+  macro: dauj_wrist       # pitch intersect at the wrist centre as in the DAUJ, each turned by its
+  module_class: mrr2      # own MRR2 module (yaw/pitch: name, axis, can_node_id); no DAUJ coupling
+  rated_torque: 40.0      # N*m, assumption (as the DAUJ's motors)
+  velocity: 1.0           # rad/s, assumption
+  lower_deg: -120.0       # an MRR2 module's range (thesis 6.2), not the DAUJ's +-30 deg
+  upper_deg: 120.0
+  mass: 1.2               # kg, spherical wrist (thesis 5.4.1)
+  radius: 0.06            # m, assumption
+  origin: [0.0, 0.0, 0.0]
 gripper_roll:
   macro: gripper_roll
   module_class: mrr2      # assumption

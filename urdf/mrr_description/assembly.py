@@ -324,16 +324,24 @@ def _build_dauj_wrist(e: _Entry, mount: _Mount) -> _Built:
     yaw_axis, pitch_axis = sub_yaw.axis(), sub_pitch.axis()
     xyz = mount.offset + e.vector("origin")
     lower, upper = e.limits()
-    m_lower, m_upper = e.limits("motor_")
+    m_lower, m_upper = (lower, upper) if e.type == "spherical_wrist" else e.limits("motor_")
     rated, velocity = e.number("rated_torque"), e.number("velocity")
-    motors = e.get("motors")
-    if not isinstance(motors, list) or len(motors) != 2:
-        raise e._fail("'motors' must list the two motor modules (name, can_node_id)")
     position = _joint_position(mount, xyz)
     names = (sub_yaw.name, sub_pitch.name)
-    motor_names = tuple(str(m.get("name", "")) for m in motors)
-    if not all(motor_names):
-        raise e._fail("every motor needs a 'name'")
+    direct = e.type == "spherical_wrist"
+    if direct:
+        # each joint its own module (the rigid spherical wrist of thesis 3.4 / 5.4's model)
+        motor_names: tuple[str, ...] = names
+        motors: Any = [yaw, pitch]
+        if "motors" in e.values:
+            raise e._fail("a spherical_wrist has no 'motors': give yaw and pitch a can_node_id")
+    else:
+        motors = e.get("motors")
+        if not isinstance(motors, list) or len(motors) != 2:
+            raise e._fail("'motors' must list the two motor modules (name, can_node_id)")
+        motor_names = tuple(str(m.get("name", "")) for m in motors)
+        if not all(motor_names):
+            raise e._fail("every motor needs a 'name'")
     attrs = {
         "name": e.name,
         "parent": mount.link,
@@ -351,7 +359,16 @@ def _build_dauj_wrist(e: _Entry, mount: _Mount) -> _Built:
     }
     joints = [
         JointInfo(
-            n, e.name, e.type, _t3(a), _t3(position), lower, upper, velocity, rated, motor_names
+            n,
+            e.name,
+            e.type,
+            _t3(a),
+            _t3(position),
+            lower,
+            upper,
+            velocity,
+            rated,
+            (n,) if direct else motor_names,
         )
         for n, a in zip(names, (yaw_axis, pitch_axis), strict=True)
     ]
@@ -361,10 +378,10 @@ def _build_dauj_wrist(e: _Entry, mount: _Mount) -> _Built:
             e.node_id(m.get("can_node_id"), owner=name),
             e.type,
             rated,
-            m_lower,
-            m_upper,
+            lower if direct else m_lower,
+            upper if direct else m_upper,
             velocity,
-            names,
+            (name,) if direct else names,
             e.module_class(),
         )
         for name, m in zip(motor_names, motors, strict=True)

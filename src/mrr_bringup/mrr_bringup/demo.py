@@ -197,10 +197,15 @@ def graph_for_run(
     return out
 
 
-def _sim_param(graph_file: Path, name: str, default: float) -> float:
-    """A parameter of the sim from its params file in the graph (e.g. ``door.knob_height``)."""
+def _sim_param(graph_file: Path, name: str, default: Any) -> Any:
+    """A parameter of the sim in the graph (e.g. ``door.knob_height``), as the sim gets it.
+
+    The graph entry's own ``parameters`` win over its params files, and a later params file
+    over an earlier one, as on the command line the graph builds.
+    """
     import yaml
 
+    value = default
     for spec in load_graph(graph_file):
         if spec.package != "mrr_sim":
             continue
@@ -209,8 +214,9 @@ def _sim_param(graph_file: Path, name: str, default: float) -> float:
             for section in data.values():
                 params = (section or {}).get("ros__parameters", {})
                 if name in params:
-                    return float(params[name])
-    return default
+                    value = params[name]
+        value = dict(spec.parameters).get(name, value)
+    return value
 
 
 # ------------------------------------------------------------------------------ evaluation
@@ -363,15 +369,16 @@ class _Evaluator:
                 best_effort,
             )
             self._health_subs.append(sub)
-        sub = self._inputs.subscribe(
-            WristState,
-            f"{wrist_node}/state",
-            lambda m: self._on_health(
-                "wrist", m.mode != ModuleState.MODE_FAULT and not m.fault_code, m.fault_message
-            ),
-            best_effort,
-        )
-        self._health_subs.append(sub)
+        if wrist_node:  # the DAUJ's group node, when the arm has one
+            sub = self._inputs.subscribe(
+                WristState,
+                f"{wrist_node}/state",
+                lambda m: self._on_health(
+                    "wrist", m.mode != ModuleState.MODE_FAULT and not m.fault_code, m.fault_message
+                ),
+                best_effort,
+            )
+            self._health_subs.append(sub)
         latched = QoSProfile(
             depth=1,
             reliability=ReliabilityPolicy.RELIABLE,
@@ -533,8 +540,9 @@ def run_case(
     # answer our goal too.
     os.environ["ROS_DOMAIN_ID"] = str(101 + (os.getpid() + index) % 9)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    cart = cart_placement(run.door)
-    knob_height = _sim_param(graph_file, "door.knob_height", 1.01)
+    assembly = str(_sim_param(graph_file, "assembly", "thesis_arm"))
+    cart = cart_placement(run.door, assembly)
+    knob_height = float(_sim_param(graph_file, "door.knob_height", 1.01))
     specs = graph_for_run(graph_file, run, bag_dir, _can_port(index), cart)
     log_dir = out_dir / "logs" / run.name
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -552,14 +560,16 @@ def run_case(
                     f"process '{dead}' exited during run '{run.name}'; see {log_dir}/{dead}.log"
                 )
 
-        arm = mrr_description.get_assembly("thesis_arm")
-        evaluator = _Evaluator(arm.urdf(), arm.can_module_names)
+        arm = mrr_description.get_assembly(assembly)
+        # joints driven by several modules together (the DAUJ) are served by the wrist node
+        grouped = any(len(j.can_modules) > 1 for j in arm.joints)
+        evaluator = _Evaluator(arm.urdf(), arm.can_module_names, "/mrr/wrist" if grouped else "")
         ev = evaluator
         _wait(ev.action.server_is_ready, STARTUP_TIMEOUT, "the open_door server", alive)
 
         def healthy() -> bool:
             ev.clear_faults()
-            return ev.ready(len(arm.can_module_names) + 1)
+            return ev.ready(len(arm.can_module_names) + int(grouped))
 
         try:
             _wait(

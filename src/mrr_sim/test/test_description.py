@@ -118,6 +118,29 @@ def test_both_assemblies_are_listed_and_generate():
         assert "xacro:" not in urdf  # every macro expanded
 
 
+def test_spherical_variant_drives_each_wrist_joint_by_its_own_module(thesis):
+    """thesis_arm_spherical: the thesis's rigid spherical wrist (3.4, 5.4) in place of the DAUJ,
+    with the same kinematics and CAN node ids; yaw and pitch each an MRR2 module over +-120 deg."""
+    arm = mrr_description.get_assembly("thesis_arm_spherical")
+    assert arm.joint_names == thesis.joint_names
+    assert arm.frame_positions == thesis.frame_positions
+    for a, b in zip(arm.joints, thesis.joints, strict=True):
+        assert (a.axis, a.position) == (b.axis, b.position), a.name
+    wrist = {j.name: j for j in arm.joints if j.module == "wrist"}
+    assert set(wrist) == {"wrist_yaw", "wrist_pitch"}
+    for name, joint in wrist.items():
+        assert joint.can_modules == (name,)
+        assert (joint.lower, joint.upper) == pytest.approx((-math.radians(120), math.radians(120)))
+        module = arm.can_module(name)
+        assert module.joints == (name,) and module.module_class == "mrr2"
+    ids = {m.name: m.node_id for m in arm.can_modules}
+    assert (ids["wrist_yaw"], ids["wrist_pitch"]) == (
+        thesis.can_module("wrist_m1").node_id,
+        thesis.can_module("wrist_m3").node_id,
+    )
+    assert "wrist_m1" not in ids
+
+
 def test_unknown_assembly_lists_the_available_ones():
     with pytest.raises(UnknownAssembly) as info:
         mrr_description.load("no_such_arm")
@@ -316,6 +339,21 @@ def test_a_new_assembly_needs_no_code(tmp_path):
             "- {type: mrr2, name: a, can_node_id: 1, axis: [0, 0, 1], tube: [0, 0, 1]}\n"
             "- {type: mrr2, name: b, can_node_id: 1, axis: [0, 0, 1], tube: [0, 0, 1]}",
             "duplicate CAN node id",
+        ),
+        (
+            "- type: spherical_wrist\n"
+            "  name: w\n"
+            "  yaw: {name: y, axis: [0, 0, 1], can_node_id: 4}\n"
+            "  pitch: {name: p, axis: [-1, 0, 0], can_node_id: 5}\n"
+            "  motors: [{name: m1, can_node_id: 6}, {name: m3, can_node_id: 7}]",
+            "a spherical_wrist has no 'motors'",
+        ),
+        (
+            "- type: spherical_wrist\n"
+            "  name: w\n"
+            "  yaw: {name: y, axis: [0, 0, 1], can_node_id: 4}\n"
+            "  pitch: {name: p, axis: [-1, 0, 0]}",
+            "can_node_id",
         ),
     ],
 )

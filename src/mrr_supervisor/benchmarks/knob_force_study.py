@@ -31,6 +31,7 @@ import json
 import math
 import sys
 
+import mrr_description
 import numpy as np
 from mrr_bringup.demo import WAIST_START_DEG, DoorCase, cart_placement
 from mrr_sim.door import DoorParams
@@ -81,6 +82,7 @@ def run(
     radius: float | None = None,
     friction_moment: float | None = None,
     frictionless: tuple[str, ...] = (),
+    assembly: str = "thesis_arm",
 ) -> dict[str, object]:
     """One pull; returns the figures of its steady part (default door: thesis 5.3.2)."""
     door = DoorParams()
@@ -89,12 +91,11 @@ def run(
     if friction_moment is not None:
         door = dataclasses.replace(door, friction_moment=friction_moment)
     case = DoorCase(door.knob_radius, door.friction_moment, waist_start_deg)
+    cart = CartPose(*cart_placement(case, assembly))
     phi0 = math.radians(waist_start_deg)
     # the sim's start for this placement (sim_node's arm.waist_start)
     start = {"waist": phi0, "wrist_yaw": -phi0} if waist_start_deg else None
-    world = World(
-        WorldParams(door=door, wrist=wrist, cart=CartPose(*cart_placement(case)), joints=start)
-    )
+    world = World(WorldParams(assembly=assembly, door=door, wrist=wrist, cart=cart, joints=start))
     plants = world.module_plants()
     unknown = sorted(set(frictionless) - set(plants))
     if unknown:
@@ -110,6 +111,9 @@ def run(
     model = ArmModel(world.assembly.urdf())
     names = model.joint_names
     modules = {m.name: m.firmware for m in sim.modules}
+    # a DAUJ wrist (two motors for wrist_yaw / wrist_pitch), or the joints' own modules
+    coupled = set(WRIST_MOTORS) <= set(modules)
+    dauj = coupled and wrist == "dauj"
     for firmware in modules.values():
         # driven directly, as COMMAND frames with mode TORQUE and torque_loop 1 would
         firmware._enter(FirmwareMode.TORQUE)
@@ -129,9 +133,10 @@ def run(
                     modules[name].torque_setpoint = setpoint
                     modules[name].feedforward = feedforward
             sensed = {n: (f.position, f.velocity) for n, f in modules.items()}
-            wq, wv, (m1, m3) = _wrist_state(sensed, wrist == "dauj")
             joint = {n: sensed[n] for n in names if n in sensed}
-            joint.update({j: (p, v) for j, p, v in zip(WRIST_JOINTS, wq, wv, strict=True)})
+            if coupled:
+                wq, wv, (m1, m3) = _wrist_state(sensed, dauj)
+                joint.update({j: (p, v) for j, p, v in zip(WRIST_JOINTS, wq, wv, strict=True)})
             q = np.array([joint[n][0] for n in names])
             qdot = np.array([joint[n][1] for n in names])
             sample = model.evaluate(q)
@@ -139,19 +144,17 @@ def run(
             terms = controller.compute(q, qdot, door_pull_wrench(force), sample)
             task, gravity = terms.tau - terms.gravity, terms.gravity
             pending = {
-                n: (float(task[i]), float(gravity[i]))
-                for i, n in enumerate(names)
-                if n not in WRIST_JOINTS
+                n: (float(task[i]), float(gravity[i])) for i, n in enumerate(names) if n in modules
             }
             iy, ip = (names.index(j) for j in WRIST_JOINTS)
-            if wrist == "dauj":
+            if dauj:
                 command = wrist_core.JointCommand(
                     (float(task[iy]), float(task[ip])), (float(gravity[iy]), float(gravity[ip]))
                 )
                 plan = wrist_core.motor_commands(wrist_core.Mode.TORQUE, command, m1, m3)
                 for motor, mc in zip(WRIST_MOTORS, plan.motors, strict=True):
                     pending[motor] = (mc.setpoint, mc.feedforward_torque)
-            else:
+            elif coupled:
                 for motor, i in zip(WRIST_MOTORS, (iy, ip), strict=True):
                     pending[motor] = (float(task[i]), float(gravity[i]))
         sim.step()
@@ -171,7 +174,8 @@ def run(
     internal = np.hypot(steady[:, 3], steady[:, 5])
     commanded = float(steady[:, 6].mean())
     return {
-        "wrist": wrist,
+        "assembly": assembly,
+        "wrist": wrist if coupled else "its own modules",
         "frictionless": list(frictionless),
         "waist_start_deg": waist_start_deg,
         "door_radius_m": door.knob_radius,
@@ -204,6 +208,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--radius", type=float, default=None, help="knob radius r, m")
     parser.add_argument("--friction", type=float, default=None, help="pivot friction M_f, N*m")
     parser.add_argument(
+        "--assembly",
+        default="thesis_arm",
+        help="arm description (thesis_arm_spherical: the thesis's rigid spherical wrist)",
+    )
+    parser.add_argument(
         "--frictionless",
         nargs="+",
         default=[],
@@ -223,8 +232,9 @@ def main(argv: list[str] | None = None) -> int:
             radius=args.radius,
             friction_moment=args.friction,
             frictionless=tuple(args.frictionless),
+            assembly=args.assembly,
         )
-    except ValueError as exc:
+    except (ValueError, mrr_description.DescriptionError) as exc:
         print(f"knob_force_study: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(figures))

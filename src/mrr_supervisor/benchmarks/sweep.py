@@ -42,7 +42,10 @@ RADIUS_ERROR = 0.10
 #: Waist start angles, deg: thesis 5.4.2's 0, +30 and -30, and +-15, +-25. The tool faces the
 #: door, so the wrist yaw starts at minus the waist angle: at +-30 deg it sits on the DAUJ's
 #: +-30 deg limit (thesis 6.2) and no pre-grasp pose is reachable, so +-25 deg is run beside
-#: them (and the sweep's runs use -25 deg, ``mrr_bringup.demo.WAIST_START_DEG``).
+#: them (and the sweep's runs use -25 deg, ``mrr_bringup.demo.WAIST_START_DEG``). The thesis's
+#: own model has a rigid spherical wrist; ``--config src/mrr_bringup/config/graph_spherical.yaml``
+#: runs the study on that arm (``thesis_arm_spherical``: yaw and pitch each an MRR2 module over
+#: +-120 deg), where +-30 deg is reachable.
 PLACEMENTS = (0.0, 30.0, -30.0, 15.0, -15.0, 25.0, -25.0)
 #: The MRR joints whose torque fluctuation the thesis compares (5.4.2); the wrist joints' torques
 #: are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (DIGEST erratum 4).

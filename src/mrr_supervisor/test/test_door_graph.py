@@ -19,7 +19,7 @@ import mrr_description
 import pytest
 import rclpy
 import yaml
-from mrr_bringup.bringup import Graph
+from mrr_bringup.bringup import Graph, load_graph
 from mrr_bringup.demo import (
     WAIST_START_DEG,
     DoorCase,
@@ -35,6 +35,8 @@ from sensor_msgs.msg import JointState
 REPO = Path(__file__).resolve().parents[3]
 CONFIG = REPO / "src" / "mrr_bringup" / "config"
 CLASS_TO_TYPE = {"large": "large", "mrr2": "mrr2"}
+#: The graph config of each assembly that has one.
+GRAPHS = {"thesis_arm": "graph.yaml", "thesis_arm_spherical": "graph_spherical.yaml"}
 
 
 def _params(path: Path) -> dict[str, dict]:
@@ -42,10 +44,23 @@ def _params(path: Path) -> dict[str, dict]:
     return {node: section["ros__parameters"] for node, section in data.items()}
 
 
-def test_driver_params_match_the_description() -> None:
-    arm = mrr_description.get_assembly("thesis_arm")
-    params = _params(CONFIG / "joint_drivers.yaml")
-    assert sorted(params) == sorted(f"/mrr/{m.name}" for m in arm.can_modules)
+@pytest.mark.parametrize(
+    ("assembly", "files"),
+    [
+        ("thesis_arm", ("joint_drivers.yaml",)),
+        ("thesis_arm_spherical", ("joint_drivers.yaml", "joint_drivers_spherical.yaml")),
+    ],
+)
+def test_driver_params_match_the_description(assembly: str, files: tuple[str, ...]) -> None:
+    arm = mrr_description.get_assembly(assembly)
+    params: dict[str, dict] = {}
+    for name in files:
+        params.update(_params(CONFIG / name))
+    graph = {s.executable: s for s in load_graph(CONFIG / GRAPHS[assembly])}
+    hosted = dict(graph["joint_driver_container"].parameters)["modules"]
+    assert sorted(hosted) == sorted(m.name for m in arm.can_modules)
+    assert [p.name for p in graph["joint_driver_container"].params_files] == list(files)
+    assert {f"/mrr/{m.name}" for m in arm.can_modules} <= set(params)
     for m in arm.can_modules:
         p = params[f"/mrr/{m.name}"]
         assert p["node_id"] == m.node_id, m.name
@@ -90,7 +105,12 @@ def test_knob_pose_is_reachable_and_normal_to_the_door() -> None:
     assert RunSpec("t", "force").door.waist_start_deg == WAIST_START_DEG
 
 
-def test_graph_comes_up_and_joint_states_aggregate_every_joint(tmp_path: Path) -> None:
+@pytest.mark.parametrize("assembly", sorted(GRAPHS))
+def test_graph_comes_up_and_joint_states_aggregate_every_joint(
+    tmp_path: Path, assembly: str
+) -> None:
+    """The graph of each assembly (the DAUJ arm, and the spherical-wrist variant with no wrist
+    node) comes up from its config alone and serves every joint of its description."""
     try:
         import msgpack  # noqa: F401
     except ImportError:
@@ -98,7 +118,7 @@ def test_graph_comes_up_and_joint_states_aggregate_every_joint(tmp_path: Path) -
             "python-can's udp_multicast interface needs msgpack, which is not installed; "
             "add msgpack to requirements/lock.txt"
         )
-    graph_file = CONFIG / "graph.yaml"
+    graph_file = CONFIG / GRAPHS[assembly]
     run = RunSpec("graph_test", "force")
     specs = [
         s
@@ -107,7 +127,7 @@ def test_graph_comes_up_and_joint_states_aggregate_every_joint(tmp_path: Path) -
             run,
             tmp_path / "bag",
             43900 + os.getpid() % 97,
-            cart_placement(run.door),
+            cart_placement(run.door, assembly),
         )
         if s.executable != "recorder"
     ]
@@ -122,7 +142,7 @@ def test_graph_comes_up_and_joint_states_aggregate_every_joint(tmp_path: Path) -
         seen.append,
         QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
     )
-    joints = mrr_description.get_assembly("thesis_arm").joint_names
+    joints = mrr_description.get_assembly(assembly).joint_names
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:

@@ -1,0 +1,40 @@
+# The graph of graph.yaml for the spherical-wrist variant of the arm
+# (urdf/assemblies/thesis_arm_spherical.yaml): the same sim, drivers, supervisor and recorder on
+# the assembly whose wrist yaw and pitch are each an MRR2 module, and so no wrist node (its joints
+# are served by their own drivers). Thesis 5.4.2's initial-placement study runs on it:
+#   ./mrr exec -- python src/mrr_supervisor/benchmarks/sweep.py --only placement \
+#       --config src/mrr_bringup/config/graph_spherical.yaml -o results/placement_spherical
+processes:
+  - name: sim
+    package: mrr_sim
+    executable: sim
+    params_files: [sim.yaml]
+    parameters: {assembly: thesis_arm_spherical}
+    nice: -10          # the stand-in hardware: its firmware and physics must keep real time
+  # The six joint drivers in one process (composition, mrr_joint_driver.driver_container): still
+  # one node /mrr/<module> each, with the standalone driver's topics, services and parameters
+  # (same params file), but one CAN socket, one receive thread and one 250 Hz control thread on
+  # this 2-core host. One process per module instead: six entries with executable joint_driver,
+  # name <module>.
+  - name: joint_drivers
+    package: mrr_joint_driver
+    executable: joint_driver_container
+    namespace: /mrr
+    nice: -8
+    params_files: [joint_drivers.yaml, joint_drivers_spherical.yaml]
+    parameters:
+      use_sim_time: true
+      modules: [waist, shoulder, elbow, wrist_yaw, wrist_pitch, gripper_roll]
+  - name: supervisor
+    package: mrr_supervisor
+    executable: supervisor
+    namespace: /mrr
+    nice: -5
+    params_files: [supervisor.yaml]
+    parameters: {use_sim_time: true, control_rate: 250.0, assembly: thesis_arm_spherical}
+  - name: recorder
+    package: mrr_bringup
+    executable: recorder
+    nice: 5            # evaluation only: it yields to the control processes
+    params_files: [recorder.yaml]
+    parameters: {use_sim_time: false}   # stamps: the publishers' send time, as ros2 bag record does
