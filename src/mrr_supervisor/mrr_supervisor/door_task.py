@@ -847,6 +847,11 @@ class DoorTask:
 
     def _enter_pull(self, sample: KinematicsSample) -> None:
         """Set up the pull once the modes are in (called at the first confirmed cycle)."""
+        # Measure against the old reference before taking the new one: the angle of the last
+        # update is stale by whatever the tool turned since (e.g. the end of a cart turn that
+        # comes after the move's reply, or the door moving during the mode switch). Kept, it is
+        # an offset the rest of the task carries, and the pull ends that far off the target.
+        self.estimator.update(sample.tool_pose[:3, :3])
         self.estimator.reference(sample.tool_pose[:3, :3])
         self._pull_limit_room = self._limit_room(sample.q)
         self._progress = (self.estimator.angle, self._now)

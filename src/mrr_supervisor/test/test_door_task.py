@@ -80,8 +80,13 @@ class KinematicDoorPlant:
         mode_delay: float = 0.04,
         report_velocity: bool = False,
         knob: np.ndarray | None = None,
+        cart_lag: float = 0.0,
     ) -> None:
         self.model = model
+        # The last cart_lag rad of each commanded cart turn arrive one cycle after the move's
+        # reply (a base still turning when its odometry says done; the arm, passive, follows).
+        self.cart_lag = cart_lag
+        self._late_turn = 0.0
         self.report_velocity = report_velocity  # joint rates from the last step (else 0)
         self._q_before: np.ndarray | None = None
         self.task = task
@@ -162,12 +167,20 @@ class KinematicDoorPlant:
                 self.grasped = False
                 task.on_release_result(True, "released")
             elif isinstance(request, CartMoveRequest):
+                lag = math.copysign(min(self.cart_lag, abs(request.dyaw)), request.dyaw)
+                self._late_turn = lag
                 move = np.eye(4)
-                move[:3, :3] = rz(request.dyaw)
+                move[:3, :3] = rz(request.dyaw - lag)
                 move[:3, 3] = [request.dx, request.dy, 0.0]
                 self.base = self.base @ move
                 self.follow_door()
                 task.on_cart_move_result(True, "moved")
+        if self._late_turn and not any(isinstance(r, CartMoveRequest) for r in out.requests):
+            late = np.eye(4)
+            late[:3, :3] = rz(self._late_turn)
+            self.base = self.base @ late
+            self._late_turn = 0.0
+            self.follow_door()
         due = [s for s in self.scheduled if s[0] <= now]
         self.scheduled = [s for s in self.scheduled if s[0] > now]
         for _, joint, mode in due:
@@ -389,6 +402,24 @@ def test_force_strategy_opens_doors_of_any_radius(arm: ArmModel, radius: float) 
     # One request per actual mode change: into each pull, each reposition and the release.
     mode_requests = [r for r in plant.requests if isinstance(r, ModeRequest)]
     assert len(mode_requests) == (2 + 2 * repositions) * arm.dof
+
+
+def test_a_cart_turn_that_ends_after_the_reply_does_not_offset_the_estimate(
+    arm: ArmModel,
+) -> None:
+    """The cart's reply can come while the base still turns (its odometry ends the move, the
+    commands reach the base with DDS latency). The estimate taken then is off by what is left;
+    the next pull must not carry that offset on, or it stops short of the target."""
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal)
+    lag = math.radians(1.5)
+    plant = KinematicDoorPlant(arm, task, radius=0.8, cart_lag=lag)
+    run(task, plant)
+    assert task.result is not None and task.result.success, task.result
+    assert any(isinstance(r, CartMoveRequest) for r in plant.requests)
+    # the lag alone would leave the estimate 1.5 deg high per move, and the door short
+    assert task.result.angle_reached == pytest.approx(plant.door, abs=math.radians(0.2))
+    assert goal.target_angle <= plant.door < goal.target_angle + math.radians(2)
 
 
 def test_a_joint_near_a_limit_but_moving_away_triggers_no_repositioning(
