@@ -29,6 +29,7 @@ from __future__ import annotations
 import gc
 import sys
 import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -46,6 +47,7 @@ from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.joint_driver_node import JointDriverNode
 from mrr_joint_driver.realtime import (
     SWITCH_INTERVAL,
+    StallMonitor,
     describe_scheduling,
     make_realtime,
     run_periodic,
@@ -181,6 +183,7 @@ class DriverContainer:
         self.link = BusLink(first.bus_kwargs, self._on_bus_error, on_reopen=self._on_reopen)
         self._stop = threading.Event()
         self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
+        self.stall_monitor = StallMonitor()
 
     def _check_shared(self, first: Any, node: JointDriverNode) -> None:
         settings = node.settings
@@ -233,7 +236,14 @@ class DriverContainer:
         run_periodic(self.period, self.step, self._stop, self.container.context.ok)
 
     def step(self) -> None:
-        """One cycle of every hosted driver, with the frames received since the last one."""
+        """One cycle of every hosted driver, and the stall check (:class:`StallMonitor`)."""
+        started = time.monotonic()
+        self._step_drivers()
+        report = self.stall_monitor.check(started, time.monotonic())
+        if report:
+            self.container.get_logger().warning(report)
+
+    def _step_drivers(self) -> None:
         frames = self.link.drain()
         undecodable = self.link.take_undecodable()
         if undecodable:

@@ -42,6 +42,7 @@ from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.modules import MODULE_RATING, MODULES, NOMINAL_FRICTION
 from mrr_joint_driver.realtime import (
     SWITCH_INTERVAL,
+    StallMonitor,
     describe_scheduling,
     make_realtime,
     run_periodic,
@@ -327,6 +328,7 @@ class JointDriverNode(Node):
         self.create_service(SetBool, "~/set_brake", self._on_set_brake, callback_group=services)
         self._waiting: dict[int, Future] = {}
         self._last_error_log = 0.0
+        self.stall_monitor = StallMonitor()  # standalone: its own control loop
         self._last_refusal_log = -math.inf
         # The core is shared by the control thread and the executor's callbacks.
         self._lock = threading.Lock()
@@ -371,12 +373,16 @@ class JointDriverNode(Node):
     def _standalone_cycle(self) -> None:
         link = self.link
         assert link is not None  # only started standalone
+        started = time.monotonic()
         frames = link.drain()
         undecodable = link.take_undecodable()
         if undecodable:
             with self._lock:
                 self.core.note_malformed(undecodable)
         self.step(frames)
+        report = self.stall_monitor.check(started, time.monotonic())
+        if report:
+            self.get_logger().warning(report)
 
     def step(self, received: Iterable[Received]) -> None:
         """One control cycle: handle ``received`` (this module's frames), send, publish ~/state.

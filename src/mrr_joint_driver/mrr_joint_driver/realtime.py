@@ -11,13 +11,20 @@ no ``CAP_SYS_NICE``, no rtprio limit) gets a clear message and the loop runs unp
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 
 # the control threads' loop; it lives beside the other nodes' cycles in mrr_ros_common
 from mrr_ros_common.periodic import run_periodic
 
-__all__ = ["SWITCH_INTERVAL", "describe_scheduling", "make_realtime", "run_periodic"]
+__all__ = [
+    "SWITCH_INTERVAL",
+    "StallMonitor",
+    "describe_scheduling",
+    "make_realtime",
+    "run_periodic",
+]
 
 #: Python threads share one interpreter lock; a control thread that wakes while another thread
 #: of the process runs Python code waits for it to hand the lock over, by default after up to
@@ -60,3 +67,47 @@ def describe_scheduling() -> str:
     if policy in (os.SCHED_FIFO, os.SCHED_RR):
         return f"{name} {os.sched_getparam(0).sched_priority}"
     return name
+
+
+class StallMonitor:
+    """Counts control cycles that began, or ran, ``threshold`` s or more late.
+
+    A module's own watchdog (``module_watchdog_timeout``) trips when no command came for that
+    long; its fault cannot tell whether the host's cycle ran long or was not run at all (the
+    thread descheduled, or blocked before it). :meth:`check` returns a warning that says which,
+    at most every ``log_interval`` s, and :attr:`stalls` counts them all.
+
+    Args:
+        threshold: a gap between cycle starts, or a cycle, this long is a stall, s (25 periods
+            at 250 Hz; the demo's module watchdogs trip at 0.5 s).
+        log_interval: fewest seconds between two warnings.
+    """
+
+    def __init__(self, threshold: float = 0.1, log_interval: float = 5.0) -> None:
+        if not threshold > 0.0 or log_interval < 0.0:
+            raise ValueError(f"threshold must be > 0 and log_interval >= 0 (s), got "
+                             f"{threshold}, {log_interval}")  # fmt: skip
+        self.threshold = threshold
+        self.log_interval = log_interval
+        self.stalls = 0
+        self.longest = 0.0  # the longest gap or cycle seen, s
+        self._last_start: float | None = None
+        self._last_report = -math.inf
+
+    def check(self, started: float, ended: float) -> str | None:
+        """One cycle ran from ``started`` to ``ended`` (monotonic s); a warning, or None."""
+        gap = started - self._last_start if self._last_start is not None else 0.0
+        took = ended - started
+        self._last_start = started
+        self.longest = max(self.longest, gap, took)
+        if gap < self.threshold and took < self.threshold:
+            return None
+        self.stalls += 1
+        if ended - self._last_report < self.log_interval:
+            return None
+        self._last_report = ended
+        return (
+            f"control cycle stalled: {1e3 * gap:.0f} ms since the last cycle began, "
+            f"{1e3 * took:.0f} ms in this one (stall {self.stalls}; no command went to the "
+            "modules meanwhile)"
+        )

@@ -5,7 +5,13 @@ from __future__ import annotations
 import threading
 import time
 
-from mrr_joint_driver.realtime import describe_scheduling, make_realtime, run_periodic
+import pytest
+from mrr_joint_driver.realtime import (
+    StallMonitor,
+    describe_scheduling,
+    make_realtime,
+    run_periodic,
+)
 
 
 def _in_thread(function):
@@ -100,3 +106,29 @@ def test_a_cycle_late_by_less_than_a_period_keeps_the_schedule():
     run_periodic(0.01, step, fake, clock=fake.clock)
     expected = [0.01, 0.02, 0.035, 0.04, 0.05]  # the late one at once, then on the old grid
     assert all(abs(a - b) < 1e-9 for a, b in zip(starts, expected, strict=True)), starts
+
+
+def test_stall_monitor_tells_a_long_cycle_from_a_missed_one():
+    monitor = StallMonitor(threshold=0.1, log_interval=5.0)
+    t = 0.0
+    for _ in range(100):  # 250 Hz, each cycle 1 ms: no stall
+        assert monitor.check(t, t + 0.001) is None
+        t += 0.004
+    assert monitor.stalls == 0
+    # the thread was not run for 345 ms: the gap, not the cycle, is the stall
+    t += 0.345
+    report = monitor.check(t, t + 0.001)
+    assert report is not None and "349 ms since the last cycle began, 1 ms in this one" in report
+    # a cycle that itself runs 150 ms, 1 s later: counted, but the warning waits its interval
+    t += 1.0
+    assert monitor.check(t, t + 0.15) is None
+    assert monitor.stalls == 2
+    assert monitor.longest == pytest.approx(1.0)
+    t += 5.0
+    report = monitor.check(t, t + 0.2)
+    assert report is not None and "200 ms in this one (stall 3;" in report
+
+
+def test_stall_monitor_refuses_a_bad_threshold():
+    with pytest.raises(ValueError, match="threshold"):
+        StallMonitor(threshold=0.0)
