@@ -1,0 +1,183 @@
+"""Thesis 5.4.2 as the thesis did it: the joint torques along the door's arc, per waist start.
+
+The thesis compares initial placements of the cart by the torque each joint must output while
+the door opens (MATLAB elbowink3.m, Figs. 5-12..5-21): a kinematic walk along the knob's arc,
+the arm's posture from the inverse kinematics at each door angle, and the force-control torque
+there. This does the same on the supervisor's Pinocchio model, without ROS and without noise:
+
+    for rho = 0 .. target: q(rho) = IK(grasp pose at rho), continued from q(rho - step);
+    tau(rho) = J_b(q)^T F_b + g(q)        (5.4), (5.5), F_b = [0, -F, 0, 0, 0, 0] (5.1)
+
+with F = M_f / r, the slow-opening pull of (5.2). The cart stands where the demo and the sweep
+put it for each waist start (``mrr_bringup.demo.cart_placement``), and the walk starts from the
+sim's start posture there (waist at the start angle, wrist yaw at minus it). Fluctuation is the
+peak-to-peak of each joint's tau over the walk (the thesis's "fluctuating value"), summed over
+the MRR joints it plots (waist, shoulder, elbow), and each joint's angle range beside it.
+
+    ./mrr exec -- python src/mrr_supervisor/benchmarks/placement_study.py [-o DIR]
+        [--assembly NAME ...] [--waist-start-deg DEG ...]
+
+Prints JSON (and writes ``placement_study.json`` / ``.md`` with ``-o``). The default assemblies
+are ``thesis_arm_spherical`` (the rigid spherical wrist of the thesis's model) and
+``thesis_arm`` (the DAUJ, whose +-30 deg yaw makes a walk from +-30 deg impossible: the walk
+stops where the IK can no longer follow, and says so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import mrr_description
+import numpy as np
+from mrr_bringup.demo import DoorCase, cart_placement, knob_pose_in_base
+from mrr_sim.door import DoorParams
+from mrr_sim.world import app_b_placement
+from mrr_supervisor.force_control import door_pull_wrench
+from mrr_supervisor.ik import IkOptions, solve_ik
+from mrr_supervisor.model import ArmModel
+
+PLACEMENTS = (0.0, 30.0, -30.0, 15.0, -15.0, 25.0, -25.0)
+ASSEMBLIES = ("thesis_arm_spherical", "thesis_arm")
+#: The joints the thesis plots and compares (5.4.2).
+MRR_JOINTS = ("waist", "shoulder", "elbow")
+
+
+def _rz_about_hinge(angle: float) -> np.ndarray:
+    """4x4 rotation by ``angle`` about the door's hinge axis (the world z axis)."""
+    c, s = math.cos(angle), math.sin(angle)
+    g = np.eye(4)
+    g[:2, :2] = [[c, -s], [s, c]]
+    return g
+
+
+def _base_in_world(cart: tuple[float, float, float]) -> np.ndarray:
+    x, y, yaw = cart
+    g = _rz_about_hinge(yaw)
+    g[:2, 3] = [x, y]
+    return g
+
+
+def walk(
+    model: ArmModel,
+    assembly: str,
+    waist_start_deg: float,
+    *,
+    radius: float = 0.8,
+    friction_moment: float = 18.0,
+    knob_height: float = 1.01,
+    target_deg: float = 30.0,
+    step_deg: float = 0.5,
+) -> dict[str, object]:
+    """One placement: the IK walk along the arc and the torques along it."""
+    arm = mrr_description.get_assembly(assembly)
+    case = DoorCase(radius, friction_moment, waist_start_deg)
+    cart = cart_placement(case, assembly)
+    base = _base_in_world(cart)
+    grasp_world = base @ knob_pose_in_base(cart, radius, knob_height)
+    start = dict(app_b_placement(arm, DoorParams(knob_radius=radius)).joints)
+    start["waist"] = math.radians(waist_start_deg)
+    start["wrist_yaw"] = -math.radians(waist_start_deg)
+    q = np.array([start.get(n, 0.0) for n in model.joint_names])
+    pull = friction_moment / radius  # (5.2)
+    wrench = door_pull_wrench(pull)
+    follow = IkOptions(restarts=0)
+    rows: list[tuple[float, np.ndarray, np.ndarray]] = []
+    message = ""
+    steps = round(target_deg / step_deg)
+    for k in range(steps + 1):
+        rho = math.radians(k * step_deg)
+        # the knob turns with the door: open towards +x is a negative turn about +z
+        target = np.linalg.inv(base) @ _rz_about_hinge(-rho) @ grasp_world
+        result = solve_ik(model, target, q, IkOptions() if k == 0 else follow)
+        if not result.success:
+            message = (
+                f"the arm cannot follow the knob past {math.degrees(rho) - step_deg:.1f} deg: "
+                f"{result.message}"
+            )
+            break
+        q = result.q
+        sample = model.evaluate(q)
+        tau = sample.body_jacobian.T @ wrench + sample.gravity
+        rows.append((k * step_deg, q.copy(), tau))
+    names = model.joint_names
+    out: dict[str, object] = {
+        "assembly": assembly,
+        "waist_start_deg": waist_start_deg,
+        "pull_force_n": round(pull, 3),
+        "door_reached_deg": rows[-1][0] if rows else None,
+        "reached": bool(rows) and rows[-1][0] >= target_deg,
+        "message": message,
+    }
+    if rows:
+        tau = np.array([r[2] for r in rows])
+        qs = np.array([r[1] for r in rows])
+        p2p = tau.max(axis=0) - tau.min(axis=0)
+        out["torque_p2p_nm"] = {n: round(float(v), 3) for n, v in zip(names, p2p, strict=True)}
+        out["mrr_torque_p2p_sum_nm"] = round(float(sum(p2p[names.index(j)] for j in MRR_JOINTS)), 3)
+        out["angle_range_deg"] = {
+            n: round(math.degrees(float(v)), 2)
+            for n, v in zip(names, qs.max(axis=0) - qs.min(axis=0), strict=True)
+        }
+        out["mrr_angle_range_sum_deg"] = round(
+            float(sum(out["angle_range_deg"][j] for j in MRR_JOINTS)), 2
+        )
+    return out
+
+
+def table(results: list[dict]) -> str:
+    """The markdown table of :func:`walk` results."""
+    head = (
+        "| assembly | waist start deg | door reached deg | "
+        + " | ".join(f"{j} p-p N·m" for j in MRR_JOINTS)
+        + " | MRR p-p sum N·m | MRR angle range sum deg | message |"
+    )
+    lines = [head, "|" + "---|" * (6 + len(MRR_JOINTS))]
+    for e in results:
+        p2p = e.get("torque_p2p_nm", {})
+        cells = " | ".join(str(p2p.get(j, "-")) for j in MRR_JOINTS)
+        lines.append(
+            f"| {e['assembly']} | {e['waist_start_deg']:+.0f} | {e['door_reached_deg']} | "
+            f"{cells} | {e.get('mrr_torque_p2p_sum_nm', '-')} | "
+            f"{e.get('mrr_angle_range_sum_deg', '-')} | {e['message'][:90]} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the walks of the chosen assemblies and placements; 0, or 2 on bad input."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-o", "--output", type=Path, default=None, help="directory for files")
+    parser.add_argument("--assembly", nargs="+", default=list(ASSEMBLIES))
+    parser.add_argument("--waist-start-deg", nargs="+", type=float, default=list(PLACEMENTS))
+    parser.add_argument("--target-deg", type=float, default=30.0)
+    parser.add_argument("--step-deg", type=float, default=0.5)
+    args = parser.parse_args(argv)
+    if not 0.0 < args.step_deg <= args.target_deg:
+        print("placement_study: --step-deg must be in (0, --target-deg]", file=sys.stderr)
+        return 2
+    results = []
+    try:
+        for assembly in args.assembly:
+            model = ArmModel(mrr_description.get_assembly(assembly).urdf())
+            for w in args.waist_start_deg:
+                results.append(
+                    walk(model, assembly, w, target_deg=args.target_deg, step_deg=args.step_deg)
+                )
+    except mrr_description.DescriptionError as exc:
+        print(f"placement_study: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps({"placement_study": results}, indent=2)
+    if args.output is not None:
+        args.output.mkdir(parents=True, exist_ok=True)
+        (args.output / "placement_study.json").write_text(text + "\n")
+        (args.output / "placement_study.md").write_text(table(results))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
