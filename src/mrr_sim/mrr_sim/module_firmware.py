@@ -35,6 +35,11 @@ from mrr_protocol.exceptions import ProtocolError
 from mrr_protocol import codec
 from mrr_sim.joint_plant import JointMeasurement
 
+#: While stuck, the torque loop integrates at its rest gain only the part of the error beyond
+#: this many standard deviations of the torque sensor's noise (the rest stays at the moving
+#: gain): the sensor's noise alone then does not random-walk x across the friction band.
+REST_BAND_SIGMAS = 2.0
+
 
 class FirmwareMode(enum.IntEnum):
     """Firmware working modes; values are the wire numbers (``ModuleState.MODE_*``)."""
@@ -407,10 +412,14 @@ class ModuleFirmware:
         must cross the whole friction band (+13.6 to -19.6 N·m on an MRR2 drive), takes a
         fifth of the time. At 600 1/s a DAUJ motor turning under the door's pull stayed stuck
         for about 0.1 s at each reversal and put 2.8 N of internal force on the knob of the
-        lightest door (``knob_force_study.py --radius 1.0 --friction 12``); at 3000 1/s, 1.2 N.
+        lightest door (``knob_force_study.py --radius 1.0 --friction 12``); at 3000 1/s, 1.6 N.
         The dwell keeps a joint that creeps about zero speed (a PyBullet joint's friction
         motor) on the moving gain, where a high gain chatters; without rest_leak only
-        (PASSIVE's leak sets its dead band from the moving gain).
+        (PASSIVE's leak sets its dead band from the moving gain). Only the error beyond
+        :data:`REST_BAND_SIGMAS` of the sensor's noise gets the rest gain: on the whole error
+        the noise alone random-walked x by about 5 N·m in a second and slipped a stuck MRR2
+        drive held at its breakaway torque by 0.75 mrad in 0.3 s (0.06 mrad with the band).
+        That costs the lightest door some of the gain (internal peak 1.3 -> 1.6 N in the study).
         """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
@@ -426,8 +435,13 @@ class ModuleFirmware:
         at_rest = abs(self.velocity) < cfg.torque_loop_rest_velocity
         self._rest_time = self._rest_time + cfg.control_period if at_rest else 0.0
         stuck = self._rest_time >= cfg.torque_loop_rest_dwell
-        gain = cfg.torque_loop_rest_gain if stuck and not self.rest_leak else cfg.torque_loop_gain
-        x += gain * cfg.control_period * (self._torque_ref - self.torque - inertial)
+        error = self._torque_ref - self.torque - inertial
+        x += cfg.torque_loop_gain * cfg.control_period * error
+        if stuck and not self.rest_leak:
+            band = REST_BAND_SIGMAS * cfg.torque_noise
+            excess = max(0.0, abs(error) - band)
+            extra = cfg.torque_loop_rest_gain - cfg.torque_loop_gain
+            x += extra * cfg.control_period * math.copysign(excess, error)
         if self.rest_leak and at_rest:
             # At rest the stuck drive holds whatever x pushes below its breakaway, and the
             # sensor cannot tell: x would keep the kinetic friction of the last motion pressed
@@ -599,7 +613,8 @@ class ModuleFirmware:
         except ValueError:
             self.counters.rx_refused += 1
             return
-        if wanted is not self.mode:
+        entered = wanted is not self.mode
+        if entered:
             if wanted not in COMMAND_TRANSITIONS[self.mode]:
                 self.counters.rx_refused += 1
                 return
@@ -616,7 +631,19 @@ class ModuleFirmware:
             if loop != self.torque_loop:
                 # Bumpless both ways: switching the loop on keeps the motor torque (x starts at
                 # the present motor torque minus the reference), off drops x into the reference.
-                if loop:
+                if loop and entered:
+                    # Entering TORQUE with the loop (from POSITION, say): the loop's reference
+                    # is an output torque, so it starts at the output torque the sensor reads,
+                    # and the motor torque drops to it (x = 0). After a position move the drive
+                    # is stuck with the position loop's torque pressed into its friction (35 N·m
+                    # on the waist after the approach, at its 36.3 N·m breakaway), and none of
+                    # it on the output. Starting the reference at that motor torque asked the
+                    # output for it; keeping it in x left the drive at its breakaway, and the
+                    # next disturbance let it go. Either way the joints broke away into the
+                    # grasped door (knob up to 390 N); stuck at the output torque, they do not.
+                    self._torque_ref = self.torque
+                    self._torque_integral = 0.0
+                elif loop:
                     self._torque_integral = self.motor_torque - self._torque_ref
                 else:
                     self._torque_ref = self.motor_torque

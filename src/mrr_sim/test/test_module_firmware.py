@@ -228,6 +228,29 @@ def test_torque_loop_integrates_faster_while_the_drive_is_stuck():
     assert fast < 0.5 * slow
 
 
+def test_entering_torque_with_the_loop_keeps_the_output_torque_of_a_stuck_drive():
+    """After a position move the drive sticks with the position loop's torque pressed into its
+    friction (the output carries none of it). Entering TORQUE with the loop must not hand that
+    torque to the output: the loop's reference starts at the output torque the sensor reads."""
+    rig = Rig(friction=JointFriction(module_friction("mrr2")))
+    rig.step(0.05, host=lambda: rig.command(FirmwareMode.POSITION, 0.0))
+    rig.step(1.0, host=lambda: rig.command(FirmwareMode.POSITION, 0.3))
+    rig.step(0.5, host=lambda: rig.command(FirmwareMode.POSITION, 0.3))  # there, at rest
+    # the position loop holds about the drive's breakaway torque (15 N·m), the output none
+    assert rig.fw.motor_torque > 10.0
+    assert abs(rig.plant.measure().output_torque) < 0.1
+    before = rig.plant.position
+    torques = []
+
+    def host():
+        rig.command(FirmwareMode.TORQUE, 0.0, 0.0, 1)
+        torques.append(rig.plant.measure().output_torque)
+
+    rig.step(0.3, host=host)
+    assert abs(rig.plant.position - before) < 2e-3  # the joint did not break away (6 mrad)
+    assert max(abs(t) for t in torques) < 1.0  # nor did the output carry the held 15 N·m (4.5)
+
+
 def test_torque_loop_switches_on_and_off_bumplessly():
     friction = JointFriction(module_friction("mrr2"))
     rig = Rig(friction=friction)
