@@ -7,6 +7,8 @@ the bag carries (mcap_ros2). Topics used:
 * ``/mrr/<module>/state`` (mrr_msgs/ModuleState): measured torque, N·m, and working mode;
 * ``/sim/door`` (mrr_msgs/DoorState): door angle, rad, and the measured knob wrench, N;
 * ``/mrr/supervisor/wrench_command`` (geometry_msgs/WrenchStamped): commanded pull, tool frame, N;
+* ``/mrr/supervisor/door_estimate`` (mrr_msgs/DoorState), if recorded: the supervisor's door-angle
+  estimate, drawn beside the true angle;
 * ``/robot_description`` (std_msgs/String), if recorded: the URDF, for exact kinematics and g(q).
 
 Plots (thesis ch. 5): joint angles vs door angle (Fig. 5-8), joint torques vs door angle with
@@ -77,6 +79,7 @@ class BagData:
     module_mode: dict[str, Series] = field(default_factory=dict)
     module_position: dict[str, Series] = field(default_factory=dict)  # rad
     door_angle: Series = field(default_factory=Series)  # rad
+    door_estimate: Series = field(default_factory=Series)  # rad, the supervisor's estimate
     knob_force: Series = field(default_factory=Series)  # rows: fx, fy, fz, N (tool frame)
     pull_command: Series = field(default_factory=Series)  # rows: fx, fy, fz, N
     urdf: str = ""
@@ -109,7 +112,13 @@ def load(bag: Path, progress: bool = True) -> BagData:
     for f in files:
         if not is_finalised(f):
             raise BagError(f"'{f}' was not finalised; run `mrr bag-info --recover {bag}` first")
-    wanted = {"/joint_states", "/sim/door", "/mrr/supervisor/wrench_command", "/robot_description"}
+    wanted = {
+        "/joint_states",
+        "/sim/door",
+        "/mrr/supervisor/wrench_command",
+        "/mrr/supervisor/door_estimate",
+        "/robot_description",
+    }
     data = BagData()
     total = 0
     starts = []
@@ -176,6 +185,9 @@ def load(bag: Path, progress: bool = True) -> BagData:
                     force = msg.knob_wrench.force
                     data.knob_force.t.append(t)
                     data.knob_force.v.append([force.x, force.y, force.z])
+                elif topic == "/mrr/supervisor/door_estimate":
+                    data.door_estimate.t.append(t)
+                    data.door_estimate.v.append(msg.angle)
                 elif topic == "/mrr/supervisor/wrench_command":
                     force = msg.wrench.force
                     data.pull_command.t.append(t)
@@ -509,7 +521,11 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
     else:
         t, a = data.door_angle.arrays()
         fig, ax = plt.subplots(figsize=(7, 3.5))
-        ax.plot(t, np.degrees(a))
+        ax.plot(t, np.degrees(a), label="door (/sim/door)")
+        if data.door_estimate.t:  # the supervisor's estimate from the tool pose, if recorded
+            te, e = data.door_estimate.arrays()
+            ax.plot(te, np.degrees(e), "--", label="supervisor's estimate")
+            ax.legend(fontsize=8)
         ax.set(xlabel="time (s)", ylabel="door angle (deg)")
         ax.grid(True, alpha=0.3)
         save(fig, p)

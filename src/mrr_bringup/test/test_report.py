@@ -8,7 +8,13 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from mrr_bringup.recorder import BagWriter
-from mrr_bringup.report import build_report, fit_circle, gravity_thesis, wrist_centre_thesis
+from mrr_bringup.report import (
+    build_report,
+    fit_circle,
+    gravity_thesis,
+    load,
+    wrist_centre_thesis,
+)
 from mrr_bringup.rosbag2_schema import QosProfile
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -34,6 +40,7 @@ def _door_bag(bag: Path, with_door: bool = True, partial_start: bool = False) ->
             w.add_topic(
                 "/mrr/supervisor/wrench_command", "geometry_msgs/msg/WrenchStamped", [QosProfile()]
             )
+            w.add_topic("/mrr/supervisor/door_estimate", "mrr_msgs/msg/DoorState", [QosProfile()])
         for i in range(200):
             t = i / 50
             stamp = t0 + int(t * 1e9)
@@ -54,6 +61,9 @@ def _door_bag(bag: Path, with_door: bool = True, partial_start: bool = False) ->
                 c = WrenchStamped()
                 c.wrench.force.y = 25.0
                 w.write("/mrr/supervisor/wrench_command", serialize_message(c), stamp + 3000)
+                if i % 5 == 0:  # the supervisor's estimate, at its feedback rate, 0.5 deg over
+                    e = DoorState(angle=d.angle + math.radians(0.5))
+                    w.write("/mrr/supervisor/door_estimate", serialize_message(e), stamp + 4000)
 
 
 def test_every_plot_is_made_from_a_full_bag(tmp_path: Path, capsys) -> None:
@@ -67,6 +77,15 @@ def test_every_plot_is_made_from_a_full_bag(tmp_path: Path, capsys) -> None:
     assert all(p.path.name in index for p in plots)
     assert "eq. (3-39)" in index  # no URDF in this bag: the thesis forms, and it says so
     assert "reading bag" in capsys.readouterr().err  # the progress bar
+
+
+def test_the_supervisors_estimate_is_read_beside_the_true_angle(tmp_path: Path) -> None:
+    _door_bag(tmp_path / "run")
+    data = load(tmp_path / "run", progress=False)
+    t, true = data.door_angle.arrays()
+    te, estimate = data.door_estimate.arrays()
+    assert len(te) == 40 and len(t) == 200
+    np.testing.assert_allclose(estimate - np.interp(te, t, true), math.radians(0.5), atol=1e-3)
 
 
 def test_a_partial_first_joint_state_does_not_decide_the_layout(tmp_path: Path) -> None:

@@ -12,8 +12,10 @@ Interfaces (names with the default namespace ``/mrr``):
 - out: ``<driver>/command`` (mrr_msgs/ModuleCommand), ``/mrr/wrist/command``
   (mrr_msgs/WristCommand), ``/joint_states`` (sensor_msgs/JointState of every arm joint, effort =
   measured torque) every cycle, ``~/wrench_command`` (geometry_msgs/WrenchStamped in ``tool``,
-  the wrench the arm is commanded to apply to the knob) every cycle of a task, and
-  ``/diagnostics`` at 1 Hz;
+  the wrench the arm is commanded to apply to the knob) every cycle of a task,
+  ``~/door_estimate`` (mrr_msgs/DoorState: the task's door-angle estimate from the tool pose,
+  its rate, and the knob wrench estimated from the torque sensors, in ``tool``) with each
+  action feedback, and ``/diagnostics`` at 1 Hz;
 - action server ``open_door`` (mrr_msgs/action/OpenDoor), one goal at a time;
 - clients: ``<node>/set_mode`` (mode changes, asynchronous, one in flight per node),
   ``/sim/grasp`` and ``/sim/release`` (std_srvs/Trigger, standing in for the gripper), and the
@@ -55,7 +57,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from mrr_msgs.action import OpenDoor
-from mrr_msgs.msg import ModuleCommand, ModuleState, WristCommand, WristState
+from mrr_msgs.msg import DoorState, ModuleCommand, ModuleState, WristCommand, WristState
 from mrr_msgs.srv import SetMode
 from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE, QUEUED_RELIABLE
 from mrr_ros_common import descriptor as _descriptor
@@ -179,6 +181,7 @@ class _ActiveGoal:
     cart_stopped_at: float | None = None
     last_feedback: float = -math.inf
     last_feedback_key: tuple | None = None  # (stage, joint modes) of the last feedback sent
+    last_estimate: tuple[float, float] | None = None  # (time, angle) of the last door_estimate
     cancel_seen: bool = False
 
 
@@ -302,6 +305,7 @@ class SupervisorNode(Node):
         self._cart_pub = self.create_publisher(Twist, cart_topic, CART_QOS)
         self._joint_pub = self.create_publisher(JointState, "/joint_states", OUTPUT_QOS)
         self._wrench_pub = self.create_publisher(WrenchStamped, "~/wrench_command", OUTPUT_QOS)
+        self._estimate_pub = self.create_publisher(DoorState, "~/door_estimate", OUTPUT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._action = ActionServer(
             self,
@@ -606,6 +610,7 @@ class SupervisorNode(Node):
                 active.last_feedback = now
                 active.last_feedback_key = key
                 self._publish_feedback(active, out)
+                self._publish_estimate(active, out, now)
         self._drive_cart(active, now)
         result = active.task.result
         if result is not None and active.result is None:
@@ -801,6 +806,23 @@ class SupervisorNode(Node):
         msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(v) for v in w[:3])
         msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = (float(v) for v in w[3:])
         self._wrench_pub.publish(msg)
+
+    def _publish_estimate(self, active: _ActiveGoal, out: TaskOutput, now: float) -> None:
+        """The task's view of the door, beside the sim's truth (/sim/door) in a recording."""
+        f = out.feedback
+        msg = DoorState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.model.tool_frame
+        msg.angle = float(f.door_angle)
+        last = active.last_estimate
+        if last is not None and now > last[0]:
+            msg.velocity = (msg.angle - last[1]) / (now - last[0])
+        active.last_estimate = (now, msg.angle)
+        w = f.wrench_estimate
+        wrench = msg.knob_wrench
+        wrench.force.x, wrench.force.y, wrench.force.z = (float(v) for v in w[:3])
+        wrench.torque.x, wrench.torque.y, wrench.torque.z = (float(v) for v in w[3:])
+        self._estimate_pub.publish(msg)
 
     def _publish_feedback(self, active: _ActiveGoal, out: TaskOutput) -> None:
         f = out.feedback

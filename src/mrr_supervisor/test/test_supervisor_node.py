@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from mrr_msgs.action import OpenDoor
-from mrr_msgs.msg import ModuleCommand, ModuleState, WristCommand, WristState
+from mrr_msgs.msg import DoorState, ModuleCommand, ModuleState, WristCommand, WristState
 from mrr_msgs.srv import SetMode
 
 #: Start pose of the fake arm (rad): elbow up, gripper horizontal, within every limit.
@@ -178,6 +178,10 @@ class Harness:
         self.wrenches: list[WrenchStamped] = []
         self.fake.create_subscription(
             WrenchStamped, "/mrr/supervisor/wrench_command", self.wrenches.append, 10
+        )
+        self.estimates: list[DoorState] = []
+        self.fake.create_subscription(
+            DoorState, "/mrr/supervisor/door_estimate", self.estimates.append, 10
         )
         self.fake.create_timer(1.0 / RATE, self._publish)
         params = [
@@ -418,6 +422,14 @@ def test_force_pull_sends_the_force_law(harness: Harness) -> None:
     w = h.wrenches[-1]
     assert w.header.frame_id == "tool"
     assert (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z) == pytest.approx((0, -30, 0))
+    # The task's view of the door comes with each feedback, for recordings (the action's
+    # feedback cannot be recorded): one estimate per feedback, the same angle, in tool.
+    wait_for(lambda: len(h.estimates) >= len(h.feedback), 5, "a door estimate per feedback")
+    assert [e.angle for e in h.estimates[: len(h.feedback)]] == pytest.approx(
+        [f.door_angle for f in h.feedback], abs=1e-9
+    )
+    assert all(e.header.frame_id == "tool" for e in h.estimates)
+    assert all(math.isfinite(e.knob_wrench.force.y) for e in h.estimates)
     # The wrist got one mode call per change for its two joints, never two.
     assert h.wrist.mode_calls == [ModuleState.MODE_POSITION, ModuleState.MODE_TORQUE]
     # No command was ever sent for a mode other than the one the module was in.
