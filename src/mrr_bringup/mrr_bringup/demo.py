@@ -560,16 +560,19 @@ def run_case(
                     f"process '{dead}' exited during run '{run.name}'; see {log_dir}/{dead}.log"
                 )
 
+        from mrr_supervisor.endpoints import EndpointKind, build_endpoints
+
         arm = mrr_description.get_assembly(assembly)
-        # joints driven by several modules together (the DAUJ) are served by the wrist node
-        grouped = any(len(j.can_modules) > 1 for j in arm.joints)
-        evaluator = _Evaluator(arm.urdf(), arm.can_module_names, "/mrr/wrist" if grouped else "")
+        # the nodes the supervisor talks to: a group node (the DAUJ's wrist node) if any
+        endpoints = build_endpoints(arm.joint_names, {j.name: j.can_modules for j in arm.joints})
+        groups = [e.node for e in endpoints if e.kind is EndpointKind.GROUP]
+        evaluator = _Evaluator(arm.urdf(), arm.can_module_names, groups[0] if groups else "")
         ev = evaluator
         _wait(ev.action.server_is_ready, STARTUP_TIMEOUT, "the open_door server", alive)
 
         def healthy() -> bool:
             ev.clear_faults()
-            return ev.ready(len(arm.can_module_names) + int(grouped))
+            return ev.ready(len(arm.can_module_names) + len(groups))
 
         try:
             _wait(
