@@ -8,7 +8,9 @@ nothing of one run leaks into the next, nor into anyone else's graph on the same
 This process plays two roles the supervisor must not: *perception* (the knob pose handed to the
 goal is computed from the sim's own door parameters and cart placement) and *evaluation* (it
 subscribes to ``/sim/door`` for the true door angle and the knob wrench from the grasp
-constraint). The supervisor itself never sees either.
+constraint). The supervisor itself never sees either. The rest of what a run is judged on (the
+commanded pull, the joint torques) is read from the run's bag once it is closed: live, those
+250 Hz topics took CPU from the graph under test.
 
 Evaluation of a run, from ``/sim/door`` (the knob wrench is what the gripper applies to the
 knob, in ``tool``; the pull is along -y of ``tool``):
@@ -310,14 +312,55 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
     return out
 
 
+def read_bag_series(
+    bag: Path, epoch_minus_monotonic: float
+) -> tuple[list[tuple[float, float]], list[tuple[float, list[float]]], list[str]]:
+    """The commanded pull and the arm's joint torques of a run, from its bag.
+
+    Args:
+        bag: the run's bag directory (finalised).
+        epoch_minus_monotonic: ``time.time() - time.monotonic()`` in this process: the bag's
+            log times (the publishers' send times, system clock) become times on
+            ``time.monotonic()``, the clock of the action feedback's stage changes.
+
+    Returns:
+        ``(commands, efforts, joint_names)`` as :class:`RunRecord` holds them: (time, -f_y of
+        ``/mrr/supervisor/wrench_command``), and (time, efforts) of each ``/joint_states``
+        naming the six arm joints, with their names. Empty without a bag (a graph without the
+        recorder): the figures that need them are then left out of the summary.
+    """
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from mrr_bringup.recorder import bag_files, is_finalised
+
+    commands: list[tuple[float, float]] = []
+    efforts: list[tuple[float, list[float]]] = []
+    names: list[str] = []
+    topics = ["/joint_states", "/mrr/supervisor/wrench_command"]
+    for path in bag_files(bag) if bag.is_dir() else []:
+        if not is_finalised(path):
+            continue
+        with path.open("rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _schema, channel, message, msg in reader.iter_decoded_messages(topics=topics):
+                t = message.log_time * 1e-9 - epoch_minus_monotonic
+                if channel.topic == "/joint_states":
+                    if len(msg.name) == 6 and len(msg.effort) == 6:
+                        names = list(msg.name)
+                        efforts.append((t, list(msg.effort)))
+                else:
+                    commands.append((t, -msg.wrench.force.y))
+    commands.sort()
+    efforts.sort(key=lambda e: e[0])
+    return commands, efforts, names
+
+
 class _Evaluator:
     """An rclpy node of its own context: action client, /sim/door, /joint_states, services."""
 
     def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
-        from geometry_msgs.msg import (
-            PoseStamped,  # noqa: F401 - the goal's field type
-            WrenchStamped,
-        )
+        from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
         from mrr_ros_common.background import BackgroundNode
         from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
         from rclpy.action import ActionClient
@@ -345,20 +388,15 @@ class _Evaluator:
         self._inputs = CycleInputs(self.node)
         self._received = received_monotonic
         self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort, with_info=True)
-        self._inputs.subscribe(
-            JointState, "/joint_states", self._on_joints, best_effort, with_info=True
-        )
-        self._inputs.subscribe(
-            WrenchStamped,
-            "/mrr/supervisor/wrench_command",
-            self._on_wrench_command,
-            best_effort,
-            with_info=True,
-        )
+        # Until the goal only (stop_startup_watch): /joint_states says the supervisor runs, the
+        # module states that every module is healthy. What the run is judged on besides
+        # /sim/door is read from the bag afterwards (read_bag_series).
+        self._health_subs = [
+            self._inputs.subscribe(JointState, "/joint_states", self._on_joints, best_effort)
+        ]
         # Health of every module as its driver reports it: (time healthy since, or None; text).
         self.health: dict[str, tuple[float | None, str]] = {}
         lost = ModuleState.STATUS_MODULE_LOST
-        self._health_subs = []
         for module in modules:
             sub = self._inputs.subscribe(
                 ModuleState,
@@ -401,18 +439,9 @@ class _Evaluator:
         with self._lock:
             self.record.door.append((t, msg.angle, f.x, f.y, f.z, received, msg.velocity))
 
-    def _on_wrench_command(self, msg, info: dict) -> None:
-        received = self._received(info)
-        with self._lock:
-            self.record.commands.append((received, -msg.wrench.force.y))
-
-    def _on_joints(self, msg, info: dict) -> None:
-        received = self._received(info)
+    def _on_joints(self, _msg) -> None:
         with self._lock:
             self.joint_states_seen += 1
-            if len(msg.name) == 6:
-                self.record.joint_names = list(msg.name)
-                self.record.efforts.append((received, list(msg.effort)))
 
     def _on_health(self, name: str, healthy: bool, message: str) -> None:
         with self._lock:
@@ -444,11 +473,12 @@ class _Evaluator:
             if client.service_is_ready():
                 self._clearing[name] = client.call_async(Trigger.Request())
 
-    def stop_health_watch(self) -> None:
-        """Stop following the module states, before the goal (the result names a faulted module).
+    def stop_startup_watch(self) -> None:
+        """Stop following /joint_states and the module states, before the goal.
 
-        Seven 250 Hz topics cost this process about a third of a core of this host, which the
-        graph under test needs more.
+        The result names a faulted module, and the bag holds the rest. Eight 250 Hz topics cost
+        this process about a third of a core of this host, and each publisher one more delivery
+        per message: CPU the graph under test needs.
         """
         subs, self._health_subs = self._health_subs, []
         for sub in subs:
@@ -583,7 +613,7 @@ def run_case(
             )
         except DemoError as exc:
             raise DemoError(f"{exc}: {ev.unhealthy() or 'no module states'}") from None
-        ev.stop_health_watch()
+        ev.stop_startup_watch()
         time.sleep(1.0)  # the recorder discovers topics every 0.2 s
         goal = ev.OpenDoor.Goal()
         knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height)
@@ -631,11 +661,9 @@ def run_case(
         with ev._lock:
             record = RunRecord(
                 list(ev.record.door),
-                list(ev.record.commands),
+                [],
                 list(ev.record.stage_changes),
                 list(ev.record.mode_changes),
-                list(ev.record.efforts),
-                list(ev.record.joint_names),
             )
     finally:
         if evaluator is not None:
@@ -643,6 +671,9 @@ def run_case(
         codes = graph.stop()
         if log is None:
             sink.close()
+    record.commands, record.efforts, record.joint_names = read_bag_series(
+        bag_dir, time.time() - time.monotonic()
+    )
     figures = evaluate(record, run.pull_force)
     door_deg = math.degrees(angle) if angle is not None else float("nan")
     reached = door_deg >= run.target_deg - ANGLE_TOLERANCE_DEG

@@ -76,3 +76,37 @@ def test_a_run_that_commands_no_force_has_no_verdict_against_it():
     assert math.isnan(figures["mean_commanded_force_n"])
     assert "along_pull_error_pct" not in figures
     assert figures["mean_knob_force_along_pull_n"] == pytest.approx(25.0)
+
+
+def test_the_commanded_pull_and_the_joint_torques_are_read_from_the_bag(tmp_path) -> None:
+    from geometry_msgs.msg import WrenchStamped
+    from mrr_bringup.demo import read_bag_series
+    from mrr_bringup.recorder import BagWriter
+    from mrr_bringup.rosbag2_schema import QosProfile
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    arm = ["waist", "shoulder", "elbow", "wrist_yaw", "wrist_pitch", "gripper_roll"]
+    t0 = 1_800_000_000_000_000_000  # log times: system clock, ns
+    with BagWriter(tmp_path / "run") as w:
+        w.add_topic("/joint_states", "sensor_msgs/msg/JointState", [QosProfile()])
+        w.add_topic(
+            "/mrr/supervisor/wrench_command", "geometry_msgs/msg/WrenchStamped", [QosProfile()]
+        )
+        for i in range(10):
+            stamp = t0 + i * 4_000_000
+            names = arm if i else arm[:2]  # the first names only the states already in
+            js = JointState(name=names, effort=[float(i + k) for k in range(len(names))])
+            w.write("/joint_states", serialize_message(js), stamp)
+            c = WrenchStamped()
+            c.wrench.force.y = -2.0 * i  # the pull is along -y of tool
+            w.write("/mrr/supervisor/wrench_command", serialize_message(c), stamp + 1000)
+    offset = t0 * 1e-9 - 100.0  # the process's monotonic clock read 100 s at t0
+    commands, efforts, names = read_bag_series(tmp_path / "run", offset)
+    assert names == arm
+    assert len(efforts) == 9  # the partial first state is left out
+    assert efforts[0][0] == pytest.approx(100.004, abs=1e-6)
+    assert efforts[0][1] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert len(commands) == 10
+    assert commands[3] == pytest.approx((100.012001, 6.0), abs=1e-6)
+    assert read_bag_series(tmp_path / "no_bag", offset) == ([], [], [])

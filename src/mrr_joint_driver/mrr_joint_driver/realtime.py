@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 
-# the control threads' loop; it lives beside the other nodes' cycles in mrr_ros_common
+# the control threads' loop and the GIL hand-over interval live beside the other nodes' cycles
+# in mrr_ros_common
+from mrr_ros_common.control_process import SWITCH_INTERVAL, set_switch_interval
 from mrr_ros_common.periodic import run_periodic
 
 __all__ = [
@@ -26,11 +27,8 @@ __all__ = [
     "run_periodic",
 ]
 
-#: Python threads share one interpreter lock; a control thread that wakes while another thread
-#: of the process runs Python code waits for it to hand the lock over, by default after up to
-#: 5 ms, longer than a 4 ms period (measured: a six-driver container fell from 250 to ~140 Hz).
-#: Processes with a control loop ask for a hand-over every 0.5 ms.
-SWITCH_INTERVAL = 0.0005
+# SWITCH_INTERVAL: with CPython's default GIL hand-over of 5 ms, longer than a 4 ms period, a
+# six-driver container fell from 250 to ~140 Hz (mrr_ros_common.control_process).
 
 
 def make_realtime(priority: int) -> str | None:
@@ -53,7 +51,7 @@ def make_realtime(priority: int) -> str | None:
             f"cannot run at SCHED_FIFO {priority} ({exc.strerror}); running unprivileged. "
             "Allow it with root, CAP_SYS_NICE or an rtprio limit (limits.conf)"
         )
-    sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+    set_switch_interval()
     return None
 
 

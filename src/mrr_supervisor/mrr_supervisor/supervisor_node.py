@@ -44,6 +44,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_ros_common.clock_follower import ClockFollower, clock_followed
+from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -963,6 +964,7 @@ def main(args: list[str] | None = None) -> None:
         # cost more CPU than the ~2000 state callbacks per second themselves.
         executor = make_executor()
         executor.add_node(node)
+        tune_control_process()
         with quiet_shutdown(), clock_followed(node, cycle_of=node):
             spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -27,6 +27,7 @@ from collections.abc import Callable
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_ros_common.clock_follower import ClockFollower, clock_followed
+from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -581,6 +582,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = WristNode()
+        tune_control_process()
         with quiet_shutdown(), clock_followed(node, cycle_of=node):
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
