@@ -15,6 +15,8 @@ processes:
     executable: sim
     params_files: [sim.yaml]
     nice: -10          # the stand-in hardware: its firmware and physics must keep real time
+    # realtime_priority: 60  # opt-in SCHED_FIFO (root) for sim, drivers, wrist, supervisor:
+    #                        # README, 'Control rate', says what it gives and costs
   # The six joint drivers in one process (composition, mrr_joint_driver.driver_container): still
   # one node /mrr/<module> each, with the standalone driver's topics, services and parameters
   # (same params file), but one CAN socket, one receive thread and one 250 Hz control thread on
@@ -25,6 +27,7 @@ processes:
     executable: joint_driver_container
     namespace: /mrr
     nice: -8
+    # realtime_priority: 55  # below the supervisor and the wrist (above them: worse)
     params_files: [joint_drivers.yaml]
     parameters:
       use_sim_time: true
@@ -34,6 +37,7 @@ processes:
     executable: wrist
     namespace: /mrr
     nice: -5
+    # realtime_priority: 57
     params_files: [wrist.yaml]
     parameters: {use_sim_time: true, state_timeout: 0.5, rate: 250.0, motor_passive_strategy: torque_loop}
   - name: supervisor
@@ -41,6 +45,7 @@ processes:
     executable: supervisor
     namespace: /mrr
     nice: -5
+    # realtime_priority: 58
     params_files: [supervisor.yaml]
     parameters: {use_sim_time: true, control_rate: 250.0}
   - name: recorder

@@ -13,6 +13,8 @@ parameters, and extra arguments::
         parameters: {node_id: 2}        # optional, passed as -p name:=value
         arguments: []                   # optional, before --ros-args
         nice: -5                        # optional scheduling niceness (-20..19; < 0 needs root)
+        realtime_priority: 50           # optional SCHED_FIFO 1..99 for the whole process
+                                        # (root or CAP_SYS_NICE; refused: runs with `nice`)
 
 Every executable is resolved before anything starts, so a typo fails fast. Output of every
 process is prefixed with its name. Ctrl-C (or SIGTERM) stops all processes cleanly; if one
@@ -56,6 +58,7 @@ class ProcessSpec:
     arguments: tuple[str, ...] = ()
     remappings: tuple[tuple[str, str], ...] = ()
     nice: int | None = None
+    realtime_priority: int = 0
 
     def command(self, executable_path: str) -> list[str]:
         """The argv that starts this process."""
@@ -102,7 +105,7 @@ def load_graph(path: Path) -> list[ProcessSpec]:
             raise GraphConfigError(f"{where} must be a mapping")
         unknown = set(entry) - {
             "name", "package", "executable", "namespace", "params_files", "parameters",
-            "arguments", "remappings", "nice",
+            "arguments", "remappings", "nice", "realtime_priority",
         }  # fmt: skip
         if unknown:
             raise GraphConfigError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}")
@@ -112,6 +115,11 @@ def load_graph(path: Path) -> list[ProcessSpec]:
         nice = entry.get("nice")
         if nice is not None and (not isinstance(nice, int) or not -20 <= nice <= 19):
             raise GraphConfigError(f"{where}: 'nice' must be an integer -20..19, not {nice!r}")
+        priority = entry.get("realtime_priority", 0)
+        if isinstance(priority, bool) or not isinstance(priority, int) or not 0 <= priority <= 99:
+            raise GraphConfigError(
+                f"{where}: 'realtime_priority' must be an integer 0..99 (0: off), not {priority!r}"
+            )
         params_files = []
         for item in entry.get("params_files", []):
             file = (path.parent / item).resolve()
@@ -129,6 +137,7 @@ def load_graph(path: Path) -> list[ProcessSpec]:
                 arguments=tuple(str(a) for a in entry.get("arguments", [])),
                 remappings=tuple(dict(entry.get("remappings", {})).items()),
                 nice=nice,
+                realtime_priority=priority,
             )
         )
     names = [spec.name for spec in specs]
@@ -150,6 +159,26 @@ def _set_nice(spec: ProcessSpec, pid: int) -> None:
         print(
             f"[bringup] cannot set nice {spec.nice} for '{spec.name}' (needs privilege); "
             "running it at the default priority",
+            file=sys.stderr,
+        )
+    except ProcessLookupError:
+        pass  # it already ended; first_exited() reports it
+
+
+def _set_realtime(spec: ProcessSpec, pid: int) -> None:
+    """Run the process under SCHED_FIFO at the spec's priority, right after the start.
+
+    Set on its main thread before the node starts its threads, which inherit it: the executor,
+    the control or clock thread and the middleware's receive threads all preempt every
+    SCHED_OTHER process when they wake (the recorder, the demo's evaluator, this process).
+    Refused (no root, no ``CAP_SYS_NICE``): it runs with its ``nice``, with a warning.
+    """
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(spec.realtime_priority))
+    except PermissionError:
+        print(
+            f"[bringup] cannot run '{spec.name}' at SCHED_FIFO {spec.realtime_priority} "
+            "(needs root or CAP_SYS_NICE); running it at normal priority",
             file=sys.stderr,
         )
     except ProcessLookupError:
@@ -205,6 +234,8 @@ class Graph:
             )
             if spec.nice is not None:
                 _set_nice(spec, popen.pid)
+            if spec.realtime_priority:
+                _set_realtime(spec, popen.pid)
             reader = threading.Thread(target=self._pump, args=(spec.name, popen), daemon=True)
             reader.start()
             self._running.append(_Running(spec, popen, reader))

@@ -36,6 +36,14 @@ def _write(tmp_path: Path, text: str) -> Path:
         ("processes: [unclosed", "not valid YAML"),
         ("processes:\n  - {package: a, executable: b, nice: 40}", "integer -20..19, not 40"),
         ("processes:\n  - {package: a, executable: b, nice: low}", "integer -20..19, not 'low'"),
+        (
+            "processes:\n  - {package: a, executable: b, realtime_priority: 120}",
+            "'realtime_priority' must be an integer 0..99 (0: off), not 120",
+        ),
+        (
+            "processes:\n  - {package: a, executable: b, realtime_priority: true}",
+            "'realtime_priority' must be an integer 0..99",
+        ),
     ],
 )
 def test_malformed_graph_files_are_explained(tmp_path: Path, text: str, message: str) -> None:
@@ -108,6 +116,29 @@ def test_a_process_runs_at_its_niceness(tmp_path: Path) -> None:
         pids = {run.spec.name: run.popen.pid for run in graph._running}
         assert os.getpriority(os.PRIO_PROCESS, pids["nice"]) == min(19, nicer)
         assert os.getpriority(os.PRIO_PROCESS, pids["plain"]) == os.getpriority(os.PRIO_PROCESS, 0)
+    finally:
+        graph.stop()
+
+
+@pytest.mark.graph
+def test_a_process_runs_at_its_realtime_priority_or_is_told_why_not(tmp_path: Path, capsys) -> None:
+    from dataclasses import replace
+
+    graph = Graph(
+        [replace(_peer("fifo", 20), realtime_priority=7), _peer("plain", 20)],
+        log_dir=tmp_path,
+        out=io.StringIO(),
+    )
+    try:
+        graph.start()
+        pids = {run.spec.name: run.popen.pid for run in graph._running}
+        warned = "cannot run 'fifo' at SCHED_FIFO 7" in capsys.readouterr().err
+        if warned:  # an unprivileged host: the process runs at normal priority
+            assert os.sched_getscheduler(pids["fifo"]) == os.SCHED_OTHER
+        else:
+            assert os.sched_getscheduler(pids["fifo"]) == os.SCHED_FIFO
+            assert os.sched_getparam(pids["fifo"]).sched_priority == 7
+        assert os.sched_getscheduler(pids["plain"]) == os.SCHED_OTHER
     finally:
         graph.stop()
 
