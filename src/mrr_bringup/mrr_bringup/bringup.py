@@ -147,42 +147,40 @@ def load_graph(path: Path) -> list[ProcessSpec]:
     return specs
 
 
-def _set_nice(spec: ProcessSpec, pid: int) -> None:
-    """Apply the spec's niceness right after the start, before the node starts its threads.
+def _set_scheduling(spec: ProcessSpec, pid: int) -> None:
+    """Apply the spec's niceness and real-time priority right after the start.
 
-    Threads inherit it (Linux niceness is per thread, copied at creation). Without the
-    privilege for a negative value the process runs at the default priority, with a warning.
+    Both are set on the main thread before the node starts its threads, which inherit them
+    (Linux schedules threads; a new thread copies its creator's niceness and policy). A
+    SCHED_FIFO process's executor, control or clock thread and middleware receive threads all
+    preempt every SCHED_OTHER process when they wake (the recorder, the demo's evaluator, this
+    process). Refused (no root, no ``CAP_SYS_NICE``): the process runs at normal priority,
+    with a warning.
     """
-    try:
-        os.setpriority(os.PRIO_PROCESS, pid, int(spec.nice or 0))
-    except PermissionError:
-        print(
-            f"[bringup] cannot set nice {spec.nice} for '{spec.name}' (needs privilege); "
-            "running it at the default priority",
-            file=sys.stderr,
+    steps = []
+    if spec.nice is not None:
+        steps.append(
+            (
+                lambda: os.setpriority(os.PRIO_PROCESS, pid, int(spec.nice or 0)),
+                f"cannot set nice {spec.nice} for '{spec.name}' (needs privilege)",
+            )
         )
-    except ProcessLookupError:
-        pass  # it already ended; first_exited() reports it
-
-
-def _set_realtime(spec: ProcessSpec, pid: int) -> None:
-    """Run the process under SCHED_FIFO at the spec's priority, right after the start.
-
-    Set on its main thread before the node starts its threads, which inherit it: the executor,
-    the control or clock thread and the middleware's receive threads all preempt every
-    SCHED_OTHER process when they wake (the recorder, the demo's evaluator, this process).
-    Refused (no root, no ``CAP_SYS_NICE``): it runs with its ``nice``, with a warning.
-    """
-    try:
-        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(spec.realtime_priority))
-    except PermissionError:
-        print(
-            f"[bringup] cannot run '{spec.name}' at SCHED_FIFO {spec.realtime_priority} "
-            "(needs root or CAP_SYS_NICE); running it at normal priority",
-            file=sys.stderr,
+    if spec.realtime_priority:
+        param = os.sched_param(spec.realtime_priority)
+        steps.append(
+            (
+                lambda: os.sched_setscheduler(pid, os.SCHED_FIFO, param),
+                f"cannot run '{spec.name}' at SCHED_FIFO {spec.realtime_priority} "
+                "(needs root or CAP_SYS_NICE)",
+            )
         )
-    except ProcessLookupError:
-        pass  # it already ended; first_exited() reports it
+    for apply, refusal in steps:
+        try:
+            apply()
+        except PermissionError:
+            print(f"[bringup] {refusal}; running it at normal priority", file=sys.stderr)
+        except ProcessLookupError:
+            return  # it already ended; first_exited() reports it
 
 
 @dataclass
@@ -232,10 +230,7 @@ class Graph:
                 start_new_session=True,  # our own Ctrl-C handling forwards SIGINT in order
                 env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0"),
             )
-            if spec.nice is not None:
-                _set_nice(spec, popen.pid)
-            if spec.realtime_priority:
-                _set_realtime(spec, popen.pid)
+            _set_scheduling(spec, popen.pid)
             reader = threading.Thread(target=self._pump, args=(spec.name, popen), daemon=True)
             reader.start()
             self._running.append(_Running(spec, popen, reader))
