@@ -391,7 +391,7 @@ class _Evaluator:
         # Until the goal only (stop_startup_watch): /joint_states says the supervisor runs, the
         # module states that every module is healthy. What the run is judged on besides
         # /sim/door is read from the bag afterwards (read_bag_series).
-        self._health_subs = [
+        self._startup_subs = [
             self._inputs.subscribe(JointState, "/joint_states", self._on_joints, best_effort)
         ]
         # Health of every module as its driver reports it: (time healthy since, or None; text).
@@ -406,7 +406,7 @@ class _Evaluator:
                 ),
                 best_effort,
             )
-            self._health_subs.append(sub)
+            self._startup_subs.append(sub)
         if wrist_node:  # the DAUJ's group node, when the arm has one
             sub = self._inputs.subscribe(
                 WristState,
@@ -416,7 +416,7 @@ class _Evaluator:
                 ),
                 best_effort,
             )
-            self._health_subs.append(sub)
+            self._startup_subs.append(sub)
         latched = QoSProfile(
             depth=1,
             reliability=ReliabilityPolicy.RELIABLE,
@@ -480,7 +480,7 @@ class _Evaluator:
         this process about a third of a core of this host, and each publisher one more delivery
         per message: CPU the graph under test needs.
         """
-        subs, self._health_subs = self._health_subs, []
+        subs, self._startup_subs = self._startup_subs, []
         for sub in subs:
             self.in_executor(lambda sub=sub: self._inputs.unsubscribe(sub))
 
