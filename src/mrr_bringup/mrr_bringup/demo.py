@@ -224,36 +224,40 @@ def _sim_param(graph_file: Path, name: str, default: Any) -> Any:
 # ------------------------------------------------------------------------------ evaluation
 @dataclass
 class RunRecord:
-    """What the evaluator saw during one run."""
+    """What the evaluator saw during one run.
+
+    Every time is on the graph's clock (sim time, s), from the stamps the publishers put on
+    their messages: when a message reached the evaluator does not matter.
+    """
 
     door: list[tuple[float, ...]] = field(default_factory=list)
     # (sim time s, angle rad, fx, fy, fz, wall time, velocity rad/s) of /sim/door
     commands: list[tuple[float, float]] = field(default_factory=list)
-    # (wall time, commanded pull along -y of tool N) of /mrr/supervisor/wrench_command
-    stage_changes: list[tuple[float, str]] = field(default_factory=list)  # (wall time, stage)
-    # (wall time, joint modes) of the action feedback, each time the modes change
+    # (time, commanded pull along -y of tool N) of /mrr/supervisor/wrench_command
+    stage_changes: list[tuple[float, str]] = field(default_factory=list)  # (time, stage)
+    # (time, joint modes) of the action feedback, each time the modes change
     mode_changes: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
-    efforts: list[tuple[float, list[float]]] = field(default_factory=list)  # (wall, tau)
+    efforts: list[tuple[float, list[float]]] = field(default_factory=list)  # (time, tau)
     joint_names: list[str] = field(default_factory=list)
 
 
 def steady_mask(
-    wall: np.ndarray,
+    times: np.ndarray,
     stage_changes: Sequence[tuple[float, str]],
-    door_wall: np.ndarray,
+    door_times: np.ndarray,
     door_speed: np.ndarray,
     mode_changes: Sequence[tuple[float, tuple[int, ...]]],
 ) -> np.ndarray:
     """Which sample times fall in steady pulling (see the module docstring).
 
     Args:
-        wall: the samples' wall times, s.
-        stage_changes: (wall time, stage) of the task.
-        door_wall: wall times of the door's speed samples, s.
-        door_speed: the door's true speed at ``door_wall``, rad/s.
-        mode_changes: (wall time, joint modes) each time the joint modes changed.
+        times: the samples' times, s (all times on one clock: the graph's).
+        stage_changes: (time, stage) of the task.
+        door_times: times of the door's speed samples, s.
+        door_speed: the door's true speed at ``door_times``, rad/s.
+        mode_changes: (time, joint modes) each time the joint modes changed.
     """
-    mask = np.zeros(len(wall), dtype=bool)
+    mask = np.zeros(len(times), dtype=bool)
     moving_speed = math.radians(MOVING_SPEED_DEG)
     for k, (t0, stage) in enumerate(stage_changes):
         if stage != "pull":
@@ -262,10 +266,10 @@ def steady_mask(
         # the pull is engaged when its joints took the modes it ends with
         switched = [w for w, _ in mode_changes if t0 <= w < t1]
         engaged = max(switched, default=t0)
-        moving = (door_wall >= engaged) & (door_wall < t1) & (np.abs(door_speed) > moving_speed)
+        moving = (door_times >= engaged) & (door_times < t1) & (np.abs(door_speed) > moving_speed)
         if not moving.any():
             continue  # the door never moved in this pull: nothing steady in it
-        mask |= (wall >= float(door_wall[moving][0]) + STEADY_AFTER) & (wall < t1)
+        mask |= (times >= float(door_times[moving][0]) + STEADY_AFTER) & (times < t1)
     return mask
 
 
@@ -279,8 +283,8 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
     if not record.door:
         return out
     d = np.array(record.door)
-    door_wall, door_speed = d[:, 5], d[:, 6]
-    mask = steady_mask(door_wall, record.stage_changes, door_wall, door_speed, record.mode_changes)
+    door_t, door_speed = d[:, 0], d[:, 6]
+    mask = steady_mask(door_t, record.stage_changes, door_t, door_speed, record.mode_changes)
     out["steady_samples"] = int(mask.sum())
     if mask.any():
         along = -d[mask, 3]
@@ -288,7 +292,7 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
         commanded = float("nan")  # multimode and position command no force
         if record.commands:
             c = np.array(record.commands)
-            mean = float(np.interp(door_wall[mask], c[:, 0], c[:, 1]).mean())
+            mean = float(np.interp(door_t[mask], c[:, 0], c[:, 1]).mean())
             if mean > 0.0:
                 commanded = mean
         out["mean_commanded_force_n"] = commanded
@@ -299,9 +303,9 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
             out["along_pull_error_pct"] = float(100.0 * (along.mean() - commanded) / commanded)
             out["internal_force_pct"] = float(100.0 * internal.max() / commanded)
     if record.efforts:
-        wall = np.array([w for w, _ in record.efforts])
+        t = np.array([w for w, _ in record.efforts])
         tau = np.array([e for _, e in record.efforts])
-        m = steady_mask(wall, record.stage_changes, door_wall, door_speed, record.mode_changes)
+        m = steady_mask(t, record.stage_changes, door_t, door_speed, record.mode_changes)
         if m.any():
             out["torque_fluctuation_nm"] = {
                 name: float(np.ptp(tau[m, i])) for i, name in enumerate(record.joint_names)
@@ -313,18 +317,16 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
 
 
 def read_bag_series(
-    bag: Path, epoch_minus_monotonic: float
+    bag: Path,
 ) -> tuple[list[tuple[float, float]], list[tuple[float, list[float]]], list[str]]:
     """The commanded pull and the arm's joint torques of a run, from its bag.
 
     Args:
         bag: the run's bag directory (finalised).
-        epoch_minus_monotonic: ``time.time() - time.monotonic()`` in this process: the bag's
-            log times (the publishers' send times, system clock) become times on
-            ``time.monotonic()``, the clock of the action feedback's stage changes.
 
     Returns:
-        ``(commands, efforts, joint_names)`` as :class:`RunRecord` holds them: (time, -f_y of
+        ``(commands, efforts, joint_names)`` as :class:`RunRecord` holds them, at the
+        supervisor's header stamps (sim time): (time, -f_y of
         ``/mrr/supervisor/wrench_command``), and (time, efforts) of each ``/joint_states``
         naming the six arm joints, with their names. Empty without a bag (a graph without the
         recorder): the figures that need them are then left out of the summary.
@@ -343,8 +345,8 @@ def read_bag_series(
             continue
         with path.open("rb") as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            for _schema, channel, message, msg in reader.iter_decoded_messages(topics=topics):
-                t = message.log_time * 1e-9 - epoch_minus_monotonic
+            for _schema, channel, _message, msg in reader.iter_decoded_messages(topics=topics):
+                t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                 if channel.topic == "/joint_states":
                     if len(msg.name) == 6 and len(msg.effort) == 6:
                         names = list(msg.name)
@@ -388,6 +390,16 @@ class _Evaluator:
         self._inputs = CycleInputs(self.node)
         self._received = received_monotonic
         self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort, with_info=True)
+        # The goal's feedback from its topic, not through the action client's callback: rclpy
+        # takes one feedback message per wake and forgets a goal's callback once its result is
+        # in, so when this process lags (it runs beside the graph's busy processes) the last
+        # stage changes, the release among them, were lost and the last pull ran to the end.
+        self._inputs.subscribe(
+            OpenDoor.Impl.FeedbackMessage,
+            "/mrr/open_door/_action/feedback",
+            self.on_feedback,
+            QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE),
+        )
         # Until the goal only (stop_startup_watch): /joint_states says the supervisor runs, the
         # module states that every module is healthy. What the run is judged on besides
         # /sim/door is read from the bag afterwards (read_bag_series).
@@ -490,9 +502,12 @@ class _Evaluator:
             return "; ".join(f"{n}: {m}" for n, (s, m) in self.health.items() if s is None)
 
     def on_feedback(self, msg) -> None:
+        """One OpenDoor feedback message (goal id and feedback); one goal runs per graph."""
         stage = msg.feedback.stage
         modes = tuple(int(m) for m in msg.feedback.joint_modes)
-        now = time.monotonic()
+        # the supervisor's cycle time (sim time), not when it reached this process: under
+        # real-time scheduling of the graph this process receives it tens of ms late
+        now = msg.feedback.stamp.sec + msg.feedback.stamp.nanosec * 1e-9
         with self._lock:
             if not self.record.stage_changes or self.record.stage_changes[-1][1] != stage:
                 self.record.stage_changes.append((now, stage))
@@ -626,9 +641,7 @@ def run_case(
         goal.strategy = run.strategy
         goal.active_joint = run.active_joint
         goal.radius_estimate = float(run.radius_estimate)
-        sending = ev.in_executor(
-            lambda: ev.action.send_goal_async(goal, feedback_callback=ev.on_feedback)
-        )
+        sending = ev.in_executor(lambda: ev.action.send_goal_async(goal))
 
         def accepted() -> Any:
             sent = sending.result() if sending.done() else None
@@ -671,9 +684,7 @@ def run_case(
         codes = graph.stop()
         if log is None:
             sink.close()
-    record.commands, record.efforts, record.joint_names = read_bag_series(
-        bag_dir, time.time() - time.monotonic()
-    )
+    record.commands, record.efforts, record.joint_names = read_bag_series(bag_dir)
     figures = evaluate(record, run.pull_force)
     door_deg = math.degrees(angle) if angle is not None else float("nan")
     reached = door_deg >= run.target_deg - ANGLE_TOLERANCE_DEG
@@ -705,6 +716,8 @@ def run_case(
         "steady_samples": figures["steady_samples"],
         "wall_time_s": round(time.monotonic() - started, 1),
         "exit_codes": codes,
+        # the task's stages as the action feedback reported them: (sim time s, stage)
+        "stage_changes": [[round(t, 3), stage] for t, stage in record.stage_changes],
     }
     for key in ("along_pull_error_pct", "internal_force_pct"):
         if key in figures:

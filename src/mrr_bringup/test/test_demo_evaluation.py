@@ -94,19 +94,22 @@ def test_the_commanded_pull_and_the_joint_torques_are_read_from_the_bag(tmp_path
             "/mrr/supervisor/wrench_command", "geometry_msgs/msg/WrenchStamped", [QosProfile()]
         )
         for i in range(10):
-            stamp = t0 + i * 4_000_000
+            # the supervisor's stamps are sim time: 100 s + 4 ms per cycle; the log times
+            # (when the recorder got them) run on another clock, and late
+            sim_ns = 100_000_000_000 + i * 4_000_000
             names = arm if i else arm[:2]  # the first names only the states already in
             js = JointState(name=names, effort=[float(i + k) for k in range(len(names))])
-            w.write("/joint_states", serialize_message(js), stamp)
+            js.header.stamp.sec, js.header.stamp.nanosec = divmod(sim_ns, 1_000_000_000)
+            w.write("/joint_states", serialize_message(js), t0 + i * 9_000_000)
             c = WrenchStamped()
+            c.header.stamp = js.header.stamp
             c.wrench.force.y = -2.0 * i  # the pull is along -y of tool
-            w.write("/mrr/supervisor/wrench_command", serialize_message(c), stamp + 1000)
-    offset = t0 * 1e-9 - 100.0  # the process's monotonic clock read 100 s at t0
-    commands, efforts, names = read_bag_series(tmp_path / "run", offset)
+            w.write("/mrr/supervisor/wrench_command", serialize_message(c), t0 + i * 9_000_000)
+    commands, efforts, names = read_bag_series(tmp_path / "run")
     assert names == arm
     assert len(efforts) == 9  # the partial first state is left out
-    assert efforts[0][0] == pytest.approx(100.004, abs=1e-6)
+    assert efforts[0][0] == pytest.approx(100.004, abs=1e-9)
     assert efforts[0][1] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     assert len(commands) == 10
-    assert commands[3] == pytest.approx((100.012001, 6.0), abs=1e-6)
-    assert read_bag_series(tmp_path / "no_bag", offset) == ([], [], [])
+    assert commands[3] == pytest.approx((100.012, 6.0), abs=1e-9)
+    assert read_bag_series(tmp_path / "no_bag") == ([], [], [])

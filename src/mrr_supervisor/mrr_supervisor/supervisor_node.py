@@ -828,6 +828,9 @@ class SupervisorNode(Node):
     def _publish_feedback(self, active: _ActiveGoal, out: TaskOutput) -> None:
         f = out.feedback
         msg = OpenDoor.Feedback()
+        # the cycle's time, so that a client can place a stage change without counting on
+        # when the feedback reached it
+        msg.stamp = self.get_clock().now().to_msg()
         msg.stage = f.stage.value
         msg.door_angle = float(f.door_angle)
         w = f.wrench_command

@@ -429,6 +429,17 @@ def test_force_pull_sends_the_force_law(harness: Harness) -> None:
         [f.door_angle for f in h.feedback], abs=1e-9
     )
     assert all(e.header.frame_id == "tool" for e in h.estimates)
+
+    # Each feedback carries the time of the cycle it reports, on the supervisor's clock, so a
+    # client places a stage change by it, not by when the feedback reached it.
+    def seconds(stamp) -> float:
+        return stamp.sec + stamp.nanosec * 1e-9
+
+    fed = [seconds(f.stamp) for f in h.feedback]
+    assert all(b > a for a, b in itertools.pairwise(fed))
+    assert fed[0] > 0.0
+    for f, e in zip(h.feedback, h.estimates, strict=False):
+        assert seconds(f.stamp) == pytest.approx(seconds(e.header.stamp), abs=0.05)
     assert all(math.isfinite(e.knob_wrench.force.y) for e in h.estimates)
     # The wrist got one mode call per change for its two joints, never two.
     assert h.wrist.mode_calls == [ModuleState.MODE_POSITION, ModuleState.MODE_TORQUE]
