@@ -7,16 +7,17 @@
 # -r __node:=<name> -r __ns:=<namespace> --params-file <file> -p use_sim_time:=true`.
 # Control rate: the drivers (joint_drivers.yaml), the wrist and the supervisor run at 250 Hz, the
 # modules' firmware and the physics at 1 kHz. On a 2-core host this graph takes about 154 % of
-# the two cores idle at the door and more during a task, where the supervisor made 231-234 Hz
-# with 4-5 % late cycles (see the README); 125 Hz here halves the drivers' share.
+# the two cores idle at the door and more during a task; the supervisor and the wrist node run
+# under SCHED_FIFO (realtime_priority) so that they wake on every /clock tick: 246-250 Hz in the
+# README's sweep. 125 Hz here halves the drivers' share.
 processes:
   - name: sim
     package: mrr_sim
     executable: sim
     params_files: [sim.yaml]
     nice: -10          # the stand-in hardware: its firmware and physics must keep real time
-    # realtime_priority: 60  # opt-in SCHED_FIFO (root) for sim, drivers, wrist, supervisor:
-    #                        # README, 'Control rate', says what it gives and costs
+    # no realtime_priority: SCHED_FIFO for the sim and the drivers as well starved the
+    # drivers (watchdog aborts in 12 of the first 15 sweep runs; README, 'Control rate')
   # The six joint drivers in one process (composition, mrr_joint_driver.driver_container): still
   # one node /mrr/<module> each, with the standalone driver's topics, services and parameters
   # (same params file), but one CAN socket, one receive thread and one 250 Hz control thread on
@@ -27,7 +28,6 @@ processes:
     executable: joint_driver_container
     namespace: /mrr
     nice: -8
-    # realtime_priority: 55  # below the supervisor and the wrist (above them: worse)
     params_files: [joint_drivers.yaml]
     parameters:
       use_sim_time: true
@@ -37,7 +37,7 @@ processes:
     executable: wrist
     namespace: /mrr
     nice: -5
-    # realtime_priority: 57
+    realtime_priority: 57   # SCHED_FIFO (root; refused: a warning, normal priority)
     params_files: [wrist.yaml]
     parameters: {use_sim_time: true, state_timeout: 0.5, rate: 250.0, motor_passive_strategy: torque_loop}
   - name: supervisor
@@ -45,7 +45,7 @@ processes:
     executable: supervisor
     namespace: /mrr
     nice: -5
-    # realtime_priority: 58
+    realtime_priority: 58   # SCHED_FIFO: wakes on every /clock tick (README, 'Control rate')
     params_files: [supervisor.yaml]
     parameters: {use_sim_time: true, control_rate: 250.0}
   - name: recorder

@@ -30,6 +30,7 @@ processes:
     executable: supervisor
     namespace: /mrr
     nice: -5
+    realtime_priority: 58   # as in graph.yaml
     params_files: [supervisor.yaml]
     parameters: {use_sim_time: true, control_rate: 250.0, assembly: thesis_arm_spherical}
   - name: recorder
