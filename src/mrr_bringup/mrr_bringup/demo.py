@@ -231,7 +231,7 @@ class RunRecord:
     """
 
     door: list[tuple[float, ...]] = field(default_factory=list)
-    # (sim time s, angle rad, fx, fy, fz, wall time, velocity rad/s) of /sim/door
+    # (sim time s, angle rad, fx, fy, fz, velocity rad/s) of /sim/door
     commands: list[tuple[float, float]] = field(default_factory=list)
     # (time, commanded pull along -y of tool N) of /mrr/supervisor/wrench_command
     stage_changes: list[tuple[float, str]] = field(default_factory=list)  # (time, stage)
@@ -283,7 +283,7 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
     if not record.door:
         return out
     d = np.array(record.door)
-    door_t, door_speed = d[:, 0], d[:, 6]
+    door_t, door_speed = d[:, 0], d[:, 5]
     mask = steady_mask(door_t, record.stage_changes, door_t, door_speed, record.mode_changes)
     out["steady_samples"] = int(mask.sum())
     if mask.any():
@@ -364,7 +364,7 @@ class _Evaluator:
     def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
         from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
         from mrr_ros_common.background import BackgroundNode
-        from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
+        from mrr_ros_common.cycle_inputs import CycleInputs
         from rclpy.action import ActionClient
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
@@ -388,8 +388,7 @@ class _Evaluator:
         # Everything it follows is taken every 50 ms (depth 50 holds 200 ms of a 250 Hz topic)
         # rather than dispatched message by message: this process shares the graph's 2 cores.
         self._inputs = CycleInputs(self.node)
-        self._received = received_monotonic
-        self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort, with_info=True)
+        self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort)
         # The goal's feedback from its topic, not through the action client's callback: rclpy
         # takes one feedback message per wake and forgets a goal's callback once its result is
         # in, so when this process lags (it runs beside the graph's busy processes) the last
@@ -444,12 +443,11 @@ class _Evaluator:
         self.action = ActionClient(self.node, OpenDoor, "/mrr/open_door")
         self.snapshot = self.node.create_client(Snapshot, "/sim/snapshot")
 
-    def _on_door(self, msg, info: dict) -> None:
+    def _on_door(self, msg) -> None:
         f = msg.knob_wrench.force
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        received = self._received(info)
         with self._lock:
-            self.record.door.append((t, msg.angle, f.x, f.y, f.z, received, msg.velocity))
+            self.record.door.append((t, msg.angle, f.x, f.y, f.z, msg.velocity))
 
     def _on_joints(self, _msg) -> None:
         with self._lock:

@@ -20,7 +20,7 @@ def _record(along: float, internal: float, commanded: float | None) -> RunRecord
         speed = math.radians(5.0) if moving else 0.0
         fx = internal if moving else 80.0
         fy = -along if moving else -5.0
-        record.door.append((wall, 0.0, fx, fy, 0.0, wall, speed))
+        record.door.append((wall, 0.0, fx, fy, 0.0, speed))
     if commanded is not None:
         record.commands = [(w, commanded) for w in np.arange(9.0, 21.0, 0.008)]
     return record

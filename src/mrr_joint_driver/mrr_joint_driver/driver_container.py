@@ -26,7 +26,6 @@ hosted node reads its own settings from the same params file the standalone driv
 
 from __future__ import annotations
 
-import gc
 import sys
 import threading
 import time
@@ -36,6 +35,7 @@ from typing import Any
 import rclpy
 from mrr_protocol.exceptions import UnknownFrameId
 from mrr_ros_common.clock_follower import clock_followed
+from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -277,7 +277,7 @@ class DriverContainer:
 def main(args: list[str] | None = None) -> None:
     """Entry point ``joint_driver_container``."""
     argv = list(sys.argv if args is None else args)
-    sys.setswitchinterval(SWITCH_INTERVAL)
+    set_switch_interval(SWITCH_INTERVAL)
     rclpy.init(args=argv)
     container_node = None
     drivers = None
@@ -305,7 +305,7 @@ def main(args: list[str] | None = None) -> None:
         drivers.start()
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
-        gc.freeze()
+        freeze_startup()
         with quiet_shutdown(), clock_followed(container_node, *drivers.nodes):
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

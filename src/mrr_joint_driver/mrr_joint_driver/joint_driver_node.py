@@ -10,10 +10,8 @@ per cycle, reopened with back-off). One node per module, named after it, in name
 
 from __future__ import annotations
 
-import gc
 import json
 import math
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -26,6 +24,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_protocol.codec import Request
 from mrr_ros_common.clock_follower import clock_followed
+from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -535,14 +534,14 @@ class JointDriverNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point ``joint_driver``."""
-    sys.setswitchinterval(SWITCH_INTERVAL)
+    set_switch_interval(SWITCH_INTERVAL)
     rclpy.init(args=args)
     node = None
     try:
         node = JointDriverNode()
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
-        gc.freeze()
+        freeze_startup()
         # with use_sim_time, /clock on a thread of its own: the executor wakes only for
         # services and timers (mrr_ros_common.clock_follower)
         with quiet_shutdown(), clock_followed(node):

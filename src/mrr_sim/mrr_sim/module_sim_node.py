@@ -17,7 +17,6 @@ hop limit is forced to 0 so no frame leaves the host).
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import math
 import os
@@ -32,6 +31,7 @@ import numpy as np
 from mrr_joint_driver.modules import MODULES
 from mrr_joint_driver.realtime import SWITCH_INTERVAL, make_realtime
 from mrr_protocol.can_io import FrameReader, RawFrame
+from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     problem = make_realtime(args.realtime_priority)
     if problem is not None:
         print(f"module_sim: {problem}", file=sys.stderr)
-    sys.setswitchinterval(SWITCH_INTERVAL)
+    set_switch_interval(SWITCH_INTERVAL)
     try:
         bus = can.Bus(**bus_kwargs)
     except (can.CanError, OSError, ValueError) as exc:
@@ -293,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
         simulator = ModuleSimulator(bus, modules, args.rate)
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
-        gc.freeze()
+        freeze_startup()
     except ValueError as exc:
         print(f"module_sim: {exc}", file=sys.stderr)
         bus.shutdown()

@@ -21,10 +21,8 @@ Run it with ``./mrr run mrr_sim sim`` (``ros2 run mrr_sim sim``) instead of ``mo
 
 from __future__ import annotations
 
-import gc
 import json
 import math
-import sys
 import threading
 import time
 from pathlib import Path
@@ -36,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from mrr_joint_driver.realtime import describe_scheduling, make_realtime
 from mrr_protocol.can_io import enlarge_receive_buffer
+from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from rcl_interfaces.msg import SetParametersResult
@@ -579,14 +578,14 @@ SWITCH_INTERVAL = 2e-4
 
 def main(args: list[str] | None = None) -> None:
     """Entry point ``sim``."""
-    sys.setswitchinterval(SWITCH_INTERVAL)
+    set_switch_interval(SWITCH_INTERVAL)
     rclpy.init(args=args)
     node = None
     try:
         node = SimNode()
         # What is built so far (PyBullet world, description, firmware models) lives as long
         # as the process: keep it out of the cyclic collector's full passes.
-        gc.freeze()
+        freeze_startup()
         node.start()
         with quiet_shutdown():
             rclpy.spin(node)

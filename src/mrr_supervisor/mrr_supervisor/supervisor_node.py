@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_ros_common.clock_follower import ClockFollower, clock_followed
@@ -53,6 +54,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
+from rclpy.time import Time
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -153,6 +155,11 @@ def door_goal_from_msg(goal: OpenDoor.Goal, base_frame: str) -> DoorGoal:
         active_joint=str(goal.active_joint),
         radius_estimate=float(goal.radius_estimate),
     )
+
+
+def _time_msg(seconds: float) -> TimeMsg:
+    """A time of the node's clock (s, as the cycle holds it) as a message stamp."""
+    return Time(nanoseconds=round(seconds * 1e9)).to_msg()
 
 
 @dataclass
@@ -610,7 +617,7 @@ class SupervisorNode(Node):
             ):
                 active.last_feedback = now
                 active.last_feedback_key = key
-                self._publish_feedback(active, out)
+                self._publish_feedback(active, out, now)
                 self._publish_estimate(active, out, now)
         self._drive_cart(active, now)
         result = active.task.result
@@ -812,7 +819,7 @@ class SupervisorNode(Node):
         """The task's view of the door, beside the sim's truth (/sim/door) in a recording."""
         f = out.feedback
         msg = DoorState()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = _time_msg(now)
         msg.header.frame_id = self.model.tool_frame
         msg.angle = float(f.door_angle)
         last = active.last_estimate
@@ -825,12 +832,12 @@ class SupervisorNode(Node):
         wrench.torque.x, wrench.torque.y, wrench.torque.z = (float(v) for v in w[3:])
         self._estimate_pub.publish(msg)
 
-    def _publish_feedback(self, active: _ActiveGoal, out: TaskOutput) -> None:
+    def _publish_feedback(self, active: _ActiveGoal, out: TaskOutput, now: float) -> None:
         f = out.feedback
         msg = OpenDoor.Feedback()
         # the cycle's time, so that a client can place a stage change without counting on
         # when the feedback reached it
-        msg.stamp = self.get_clock().now().to_msg()
+        msg.stamp = _time_msg(now)
         msg.stage = f.stage.value
         msg.door_angle = float(f.door_angle)
         w = f.wrench_command
