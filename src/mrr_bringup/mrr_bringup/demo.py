@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from mrr_supervisor.placement import torque_figures
 
 from mrr_bringup.bringup import Graph, ProcessSpec, load_graph
 from mrr_bringup.exceptions import MrrError
@@ -307,12 +308,15 @@ def evaluate(record: RunRecord, pull_force: float) -> dict[str, float]:
         tau = np.array([e for _, e in record.efforts])
         m = steady_mask(t, record.stage_changes, door_t, door_speed, record.mode_changes)
         if m.any():
-            out["torque_fluctuation_nm"] = {
-                name: float(np.ptp(tau[m, i])) for i, name in enumerate(record.joint_names)
-            }
-            out["torque_std_nm"] = {
-                name: float(np.std(tau[m, i])) for i, name in enumerate(record.joint_names)
-            }
+            # thesis 5.4.2's two placement criteria, per joint (mrr_supervisor.placement)
+            try:
+                torques = torque_figures(record.joint_names, tau[m])
+            except ValueError as err:  # a non-finite effort in the bag: report, don't guess
+                out["torque_figures_error"] = str(err)
+            else:
+                out["torque_fluctuation_nm"] = torques.p2p
+                out["torque_peak_nm"] = torques.peak
+                out["torque_std_nm"] = torques.std
     return out
 
 
@@ -720,7 +724,7 @@ def run_case(
     for key in ("along_pull_error_pct", "internal_force_pct"):
         if key in figures:
             entry[key] = _round(figures[key])
-    for key in ("torque_fluctuation_nm", "torque_std_nm"):
+    for key in ("torque_fluctuation_nm", "torque_peak_nm", "torque_std_nm"):
         if key in figures:
             entry[key] = {k: _round(v) for k, v in figures[key].items()}
     return entry

@@ -29,9 +29,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from mrr_bringup.demo import DemoError, DoorCase, RunSpec, default_graph, run_case
+from mrr_supervisor.placement import CRITERIA, rank, ranking_text
 
 RADII = (0.6, 0.8, 1.0)
 FRICTIONS = (12.0, 18.0, 24.0)
@@ -80,8 +82,8 @@ def sweep_runs() -> list[RunSpec]:
     return runs
 
 
-def placement_runs() -> list[RunSpec]:
-    """Thesis 5.4.2: the force strategy from the waist start angles of :data:`PLACEMENTS`."""
+def placement_runs(placements: Sequence[float] = PLACEMENTS) -> list[RunSpec]:
+    """Thesis 5.4.2: the force strategy from the given waist start angles, deg."""
     return [
         RunSpec(
             f"placement_waist{w:+.0f}",
@@ -90,7 +92,7 @@ def placement_runs() -> list[RunSpec]:
             pull_force=30.0,
             target_deg=TARGET_DEG,
         )
-        for w in PLACEMENTS
+        for w in placements
     ]
 
 
@@ -132,32 +134,68 @@ def table(entries: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def placement_table(entries: list[dict]) -> str:
-    """The placement table: torque fluctuation and internal knob force in steady pulling.
+def placement_figures(entry: dict) -> dict[str, float | None]:
+    """Thesis 5.4.2's two criteria of a placement run, from its measured joint torques.
 
-    Torque fluctuation: peak-to-peak and std of the MRR joints; the internal force beside the
-    commanded pull.
+    ``mrr_torque_p2p_sum_nm`` (fluctuation) and ``mrr_torque_peak_sum_nm`` (size) summed over
+    :data:`PLACEMENT_JOINTS` in steady pulling, and the summed std beside them; None where the
+    run has no steady samples of a joint.
+    """
+    out: dict[str, float | None] = {}
+    for key, source in (
+        ("mrr_torque_p2p_sum_nm", "torque_fluctuation_nm"),
+        ("mrr_torque_peak_sum_nm", "torque_peak_nm"),
+        ("mrr_torque_std_sum_nm", "torque_std_nm"),
+    ):
+        values = [(entry.get(source) or {}).get(j) for j in PLACEMENT_JOINTS]
+        out[key] = None if None in values else round(float(sum(values)), 3)
+    return out
+
+
+def placement_table(entries: list[dict]) -> str:
+    """The placement table: both criteria of thesis 5.4.2, ranked, and the internal knob force.
+
+    Fluctuation (peak-to-peak) and size (peak |tau|) of the MRR joints in steady pulling, each
+    with its rank among the runs that reached the target, and the summed std; the internal
+    force beside the commanded pull.
     """
     joints = PLACEMENT_JOINTS
-    head = "| waist start deg | reached | " + " | ".join(f"{j} p-p N·m" for j in joints)
+    figures = [placement_figures(e) for e in entries]
+    ranks: dict[str, list[float]] = {}
+    for key in CRITERIA:
+        done = {
+            e.get("waist_start_deg"): f[key]
+            for e, f in zip(entries, figures, strict=True)
+            if e.get("success") and f[key] is not None
+        }
+        ranks[key] = rank(done)
+    head = "| waist start deg | reached | " + " | ".join(f"{j} p-p / peak N·m" for j in joints)
     lines = [
-        head + " | sum of std N·m | F cmd N | internal peak / p95 N | internal peak % | message |",
-        "|---" * (len(joints) + 7) + "|",
+        head + " | p-p sum N·m (rank) | peak sum N·m (rank) | sum of std N·m | F cmd N | "
+        "internal peak / p95 N | internal peak % | message |",
+        "|---" * (len(joints) + 9) + "|",
     ]
-    for e in entries:
+    for e, f in zip(entries, figures, strict=True):
         fl = e.get("torque_fluctuation_nm") or {}
-        sd = e.get("torque_std_nm") or {}
-        values = [sd.get(j) for j in joints]
-        total = sum(values) if sd and None not in values else None
+        pk = e.get("torque_peak_nm") or {}
+        cells = []
+        for key in CRITERIA:
+            w = e.get("waist_start_deg")
+            place = ranks[key].index(w) + 1 if w in ranks[key] else "-"
+            cells.append(f"{f[key]} ({place})")
         message = "" if e.get("success") else str(e.get("message", ""))[:90]
         lines.append(
             f"| {e.get('waist_start_deg')} | {'yes' if e.get('success') else 'NO'} | "
-            + " | ".join(str(fl.get(j)) for j in joints)
-            + f" | {None if total is None else round(total, 3)}"
+            + " | ".join(f"{fl.get(j)} / {pk.get(j)}" for j in joints)
+            + f" | {' | '.join(cells)} | {f['mrr_torque_std_sum_nm']}"
             + f" | {e.get('mean_commanded_force_n')}"
             + f" | {e.get('peak_internal_force_n')} / {e.get('internal_force_p95_n')}"
             + f" | {e.get('internal_force_pct')} | {message} |"
         )
+    lines.append("")
+    for key, ranked in ranks.items():
+        text = ranking_text(ranked) if ranked else "no placement reached the target"
+        lines.append(f"- {CRITERIA[key]}: {text}")
     return "\n".join(lines)
 
 
@@ -168,11 +206,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None, help="graph YAML")
     parser.add_argument("--only", choices=("sweep", "placement"), default=None)
     parser.add_argument("--limit", type=int, default=0, help="run only the first N runs")
+    parser.add_argument(
+        "--waist-start-deg",
+        nargs="+",
+        type=float,
+        default=list(PLACEMENTS),
+        help="the placement runs' waist starts, deg",
+    )
     args = parser.parse_args(argv)
     graph = args.config or default_graph()
     out: Path = args.output
     out.mkdir(parents=True, exist_ok=True)
-    groups = {"sweep": sweep_runs(), "placement": placement_runs()}
+    groups = {"sweep": sweep_runs(), "placement": placement_runs(args.waist_start_deg)}
     results: dict[str, list[dict]] = {}
     index = 0
     for group, runs in groups.items():
@@ -190,6 +235,8 @@ def main(argv: list[str] | None = None) -> int:
                          "message": str(exc), "door_radius_m": run.door.knob_radius,
                          "pivot_friction_nm": run.door.friction_moment,
                          "waist_start_deg": run.door.waist_start_deg}  # fmt: skip
+            if group == "placement":
+                entry.update(placement_figures(entry))
             results[group].append(entry)
             print(f"[sweep]   success={entry.get('success')} {entry.get('message', '')}",
                   file=sys.stderr, flush=True)  # fmt: skip

@@ -265,6 +265,10 @@ class ArmModel:
     def _to_joint_order(self, v_vector: FloatArray) -> FloatArray:
         return np.asarray(v_vector)[..., self._idx_v]
 
+    def _jacobian_in_joint_order(self, jacobian: FloatArray) -> FloatArray:
+        # eigenpy hands a 6x1 Jacobian (a one-joint chain) over as a vector of 6: keep it 6xn
+        return self._to_joint_order(np.asarray(jacobian).reshape(6, self.model.nv))
+
     def _pose_in_base(self, frame_id: int) -> FloatArray:
         return np.array((self._base_inv * self.data.oMf[frame_id]).homogeneous)
 
@@ -311,7 +315,7 @@ class ArmModel:
         J = pin.computeFrameJacobian(
             self.model, self.data, self._pin_q(q), self._tool_id, pin.ReferenceFrame.LOCAL
         )
-        return self._to_joint_order(J)
+        return self._jacobian_in_joint_order(J)
 
     def spatial_jacobian(self, q: ArrayLike) -> FloatArray:
         """Spatial Jacobian J_st^s in ``base_frame``, 6xn, rows (v, w), eqs. (3-46), (3-47).
@@ -322,7 +326,7 @@ class ArmModel:
         J = pin.computeFrameJacobian(
             self.model, self.data, self._pin_q(q), self._tool_id, pin.ReferenceFrame.WORLD
         )
-        return self._base_inv_action @ self._to_joint_order(J)
+        return self._base_inv_action @ self._jacobian_in_joint_order(J)
 
     def gravity(self, q: ArrayLike) -> FloatArray:
         """Joint torques g(q) that hold the arm still against gravity, N·m (from URDF masses)."""
@@ -358,7 +362,7 @@ class ArmModel:
             q=q,
             tool_pose=tool,
             wrist_pose=wrist,
-            body_jacobian=self._to_joint_order(J_local).copy(),
-            spatial_jacobian=self._base_inv_action @ self._to_joint_order(J_world),
+            body_jacobian=self._jacobian_in_joint_order(J_local).copy(),
+            spatial_jacobian=self._base_inv_action @ self._jacobian_in_joint_order(J_world),
             gravity=self._to_joint_order(g).copy(),
         )
