@@ -26,7 +26,7 @@ import shutil
 import struct
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
 
@@ -34,9 +34,10 @@ import mcap
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 
 from mrr_bringup.exceptions import MrrError
+from mrr_bringup.mcap_file import MAGIC, MESSAGE_FIELDS, MESSAGE_HEAD, McapFile
 from mrr_bringup.rosbag2_schema import (
     BagMetadata,
     FileRecord,
@@ -51,12 +52,9 @@ from mrr_bringup.rosbag2_schema import (
 DEFAULT_CHUNK_SIZE = 768 * 1024
 #: Library string in the MCAP header.
 LIBRARY = f"mrr_bringup recorder 0.1.0; mcap-python {mcap.__version__}"
-_COMPRESSION = {
-    "none": CompressionType.NONE,
-    "lz4": CompressionType.LZ4,
-    "zstd": CompressionType.ZSTD,
-}
-_MAGIC = b"\x89MCAP0\r\n"
+#: Chunk compressions the writer offers.
+COMPRESSIONS = ("none", "lz4", "zstd")
+_MAGIC = MAGIC
 
 
 class BagError(MrrError):
@@ -92,21 +90,18 @@ class _WriteThroughFile:
         os.close(self._fd)
 
 
-@dataclass
-class _OpenFile:
-    path: Path
-    sink: _WriteThroughFile
-    writer: Writer
-    record: FileRecord
-    schema_ids: dict[str, int] = field(default_factory=dict)
-    channel_ids: dict[str, int] = field(default_factory=dict)
-    first_ns: int | None = None
-    last_ns: int = 0
-    pending_bytes: int = 0  # message bytes in the open chunk, not yet in the file
+#: ``_deadline_ns`` that sends every write to the slow path (first message of a file, closed).
+_ALWAYS = -1
+_NEVER = 1 << 64
 
 
 class BagWriter:
     """Write a rosbag2 (MCAP storage) bag directory from CDR-serialized messages.
+
+    The per-message work is one dict look-up, two comparisons and :class:`McapFile`'s packing
+    of the record into the open chunk; file splits by duration and size, chunk closing and the
+    first message of a file take the slow path (:meth:`_slow_path`), reached through
+    ``_deadline_ns`` (a log time) and ``_chunk_limit`` (a chunk length).
 
     Args:
         bag_dir: the bag directory to create (must not exist, or be empty).
@@ -116,7 +111,7 @@ class BagWriter:
         max_file_duration_ns: start a new file once its messages span this long, ns (0: never).
         ros_distro: written into the metadata (default: ``$ROS_DISTRO`` or ``jazzy``).
         definitions: source of the schema texts (default: the ament index).
-        custom_data: ``custom_data`` of metadata.yaml.
+        custom_data: ``custom_data`` of metadata.yaml (the recorder's loss report goes there).
 
     Raises:
         BagError: the directory exists and is not empty, or an option is invalid.
@@ -134,9 +129,9 @@ class BagWriter:
         definitions: MessageDefinitionSource | None = None,
         custom_data: Mapping[str, str] | None = None,
     ) -> None:
-        if compression not in _COMPRESSION:
+        if compression not in COMPRESSIONS:
             raise BagError(
-                f"compression '{compression}' unknown; use one of {sorted(_COMPRESSION)}"
+                f"compression '{compression}' unknown; use one of {sorted(COMPRESSIONS)}"
             )
         if chunk_size <= 0 or max_file_bytes < 0 or max_file_duration_ns < 0:
             raise BagError("chunk_size must be > 0, split limits >= 0")
@@ -146,31 +141,60 @@ class BagWriter:
         self.bag_dir.mkdir(parents=True, exist_ok=True)
         self.chunk_size = chunk_size
         self.compression = compression
-        self.max_file_bytes = max_file_bytes
-        self.max_file_duration_ns = max_file_duration_ns
+        self._max_file_bytes = max_file_bytes
+        self._max_file_duration_ns = max_file_duration_ns
         self.ros_distro = ros_distro or os.environ.get("ROS_DISTRO") or "jazzy"
         self.definitions = definitions or MessageDefinitionSource()
-        self.custom_data = dict(custom_data or {})
+        #: metadata.yaml's ``custom_data``; rewritten with every :meth:`write_metadata`.
+        self.custom_data: dict[str, str] = dict(custom_data or {})
         self._topics: dict[str, TopicRecord] = {}
         self._schemas: dict[str, tuple[str, str]] = {}
         self._files: list[FileRecord] = []
+        #: Per topic of the closed files: message count, first and last log time.
+        self._done: dict[str, int] = {}
         self._first_ns: int | None = None
         self._last_ns = 0
-        self._file: _OpenFile | None = None
+        self._file: McapFile | None = None
+        #: topic -> (channel id, the open chunk's message index list) of the current file
+        self._channels: dict[str, tuple[int, list[int]]] = {}
+        self._file_first_ns = 0
+        self._file_started = False
+        self._deadline_ns = _ALWAYS
+        self._chunk_limit = chunk_size + 1
         self._closed = False
         self._open_next_file()
 
     # -- properties -----------------------------------------------------------------------------
 
     @property
+    def max_file_bytes(self) -> int:
+        """Split size, bytes (0: never)."""
+        return self._max_file_bytes
+
+    @max_file_bytes.setter
+    def max_file_bytes(self, value: int) -> None:
+        self._max_file_bytes = int(value)
+        self._set_limits()
+
+    @property
+    def max_file_duration_ns(self) -> int:
+        """Split span, ns (0: never)."""
+        return self._max_file_duration_ns
+
+    @max_file_duration_ns.setter
+    def max_file_duration_ns(self, value: int) -> None:
+        self._max_file_duration_ns = int(value)
+        self._set_limits()
+
+    @property
     def message_count(self) -> int:
         """Messages written so far, all files."""
-        return sum(t.message_count for t in self._topics.values())
+        return sum(self._done.values()) + (self._file.message_count() if self._file else 0)
 
     @property
     def topics(self) -> dict[str, TopicRecord]:
         """Topics added so far, by name (with their message counts)."""
-        return dict(self._topics)
+        return {t.name: t for t in self.metadata().topics}
 
     @property
     def current_file(self) -> Path:
@@ -186,7 +210,7 @@ class BagWriter:
     def current_file_bytes(self) -> int:
         """Size of the current file once its open chunk is written (approximately), bytes."""
         assert self._file is not None
-        return self._file.sink.tell() + self._file.pending_bytes
+        return self._file.size()
 
     # -- writing --------------------------------------------------------------------------------
 
@@ -225,6 +249,7 @@ class BagWriter:
             offered_qos_profiles=list(offered_qos),
             type_description_hash=type_hash,
         )
+        self._done.setdefault(name, 0)
         self._register(self._topics[name])
 
     def write(
@@ -235,57 +260,48 @@ class BagWriter:
         publish_time_ns: int | None = None,
         sequence: int = 0,
     ) -> None:
-        """Append one CDR-serialized message as it is.
+        """Append one CDR-serialized message as it is (the recorder's hot path).
 
         Args:
             topic: a topic declared with :meth:`add_topic`.
             data: the serialized message (CDR with its encapsulation header).
             log_time_ns: the message's time in the bag, ns since the epoch (or sim time).
             publish_time_ns: the publisher's send time, ns (default: ``log_time_ns``).
-            sequence: publisher's sequence number, 0 if unknown.
+            sequence: publisher's sequence number, 0 if unknown (kept modulo 2**32).
 
         Raises:
             BagError: unknown topic, or the writer is closed.
+            OSError: the file cannot be written (the open chunk's messages are then lost).
         """
-        self._check_open()
-        record = self._topics.get(topic)
-        if record is None:
-            raise BagError(f"topic '{topic}' was not added to the bag")
-        f = self._file
-        assert f is not None
-        if (
-            self.max_file_duration_ns
-            and f.first_ns is not None
-            and log_time_ns - f.first_ns >= self.max_file_duration_ns
-        ):
-            self.split()
-            f = self._file
-            assert f is not None
-        f.writer.add_message(
-            channel_id=f.channel_ids[topic],
-            log_time=log_time_ns,
-            data=data,
-            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-            sequence=sequence,
+        try:
+            channel_id, index = self._channels[topic]
+        except KeyError:
+            self._check_open()
+            raise BagError(f"topic '{topic}' was not added to the bag") from None
+        if log_time_ns >= self._deadline_ns:
+            channel_id, index = self._slow_path(topic, log_time_ns)
+        chunk = self._chunk
+        index.append(log_time_ns)
+        index.append(len(chunk))
+        chunk += MESSAGE_HEAD.pack(
+            0x05,
+            MESSAGE_FIELDS + len(data),
+            channel_id,
+            sequence & 0xFFFFFFFF,
+            log_time_ns,
+            log_time_ns if publish_time_ns is None else publish_time_ns,
         )
-        f.pending_bytes += len(data) + 31  # message record overhead
-        if f.pending_bytes > self.chunk_size:
-            f.pending_bytes = 0  # the writer has just closed the chunk
-        record.message_count += 1
-        f.record.message_count += 1
-        f.first_ns = log_time_ns if f.first_ns is None else min(f.first_ns, log_time_ns)
-        f.last_ns = max(f.last_ns, log_time_ns)
-        self._first_ns = log_time_ns if self._first_ns is None else min(self._first_ns, log_time_ns)
-        self._last_ns = max(self._last_ns, log_time_ns)
-        if self.max_file_bytes and self.current_file_bytes() >= self.max_file_bytes:
-            self.split()
+        chunk += data
+        if len(chunk) >= self._chunk_limit:
+            self._chunk_full()
 
     def flush(self) -> None:
         """Write the open chunk to the file now (bounds what a crash can lose)."""
         self._check_open()
         assert self._file is not None
-        self._file.writer.flush()
-        self._file.pending_bytes = 0
+        self._file.close_chunk()
+        self._chunk = self._file.chunk
+        self._set_limits()
 
     def split(self) -> Path:
         """Finish the current file and continue in a new one; returns the new file's path."""
@@ -298,14 +314,30 @@ class BagWriter:
     def close(self) -> BagMetadata:
         """Finish the file (summary, indexes) and write metadata.yaml; idempotent."""
         if not self._closed:
-            self._finish_file()
-            self._closed = True
+            try:
+                self._finish_file()
+            finally:
+                self._closed = True
+                self._channels = {}
+                self._deadline_ns = _ALWAYS
             self.write_metadata()
         return self.metadata()
 
     def metadata(self) -> BagMetadata:
-        """The bag's metadata as it stands."""
-        first = self._first_ns or 0
+        """The bag's metadata as it stands (the open chunk included)."""
+        first, last = self._first_ns, self._last_ns
+        span = self._file.time_span() if self._file is not None else None
+        if span is not None:
+            first = span[0] if first is None else min(first, span[0])
+            last = max(last, span[1])
+        counts = dict(self._done)
+        files = [FileRecord(**vars(f)) for f in self._files]
+        if self._file is not None:
+            for name, (channel_id, _index) in self._channels.items():
+                counts[name] += self._file.channel_count(channel_id)
+            files[-1].message_count = self._file.message_count()
+            if span is not None:
+                files[-1].starting_time_ns, files[-1].duration_ns = span[0], span[1] - span[0]
         return BagMetadata(
             topics=[
                 TopicRecord(
@@ -313,14 +345,14 @@ class BagWriter:
                     type=t.type,
                     offered_qos_profiles=list(t.offered_qos_profiles),
                     type_description_hash=t.type_description_hash,
-                    message_count=t.message_count,
+                    message_count=counts.get(t.name, 0),
                 )
                 for t in self._topics.values()
             ],
-            files=[FileRecord(**vars(f)) for f in self._files],
-            starting_time_ns=first,
-            duration_ns=max(0, self._last_ns - first) if self._first_ns is not None else 0,
-            message_count=self.message_count,
+            files=files,
+            starting_time_ns=first or 0,
+            duration_ns=max(0, last - first) if first is not None else 0,
+            message_count=sum(counts.values()),
             ros_distro=self.ros_distro,
             custom_data=dict(self.custom_data),
         )
@@ -345,49 +377,91 @@ class BagWriter:
         if self._closed:
             raise BagError(f"bag '{self.bag_dir}' is closed")
 
+    def _slow_path(self, topic: str, log_time_ns: int) -> tuple[int, list[int]]:
+        """The first message of a file, or one past the file's duration limit."""
+        self._check_open()
+        if self._file_started:  # past the duration limit: this message starts the next file
+            self.split()
+        self._file_started = True
+        self._file_first_ns = log_time_ns
+        self._set_limits()
+        return self._channels[topic]
+
+    def _chunk_full(self) -> None:
+        """The open chunk reached its limit: close it, and split if the file is full."""
+        assert self._file is not None
+        if self._max_file_bytes and self._file.size() >= self._max_file_bytes:
+            self.split()
+        else:
+            self.flush()
+
+    def _set_limits(self) -> None:
+        """Recompute the two thresholds the hot path compares against."""
+        f = self._file
+        assert f is not None
+        self._chunk = f.chunk
+        if not self._file_started:
+            self._deadline_ns = _ALWAYS
+        elif self._max_file_duration_ns:
+            self._deadline_ns = self._file_first_ns + self._max_file_duration_ns
+        else:
+            self._deadline_ns = _NEVER
+        limit = self.chunk_size + 1
+        if self._max_file_bytes:
+            limit = min(limit, max(1, self._max_file_bytes - f.size() + len(f.chunk)))
+        self._chunk_limit = limit
+
     def _open_next_file(self) -> None:
         name = f"{self.bag_dir.name}_{len(self._files)}.mcap"
-        path = self.bag_dir / name
-        sink = _WriteThroughFile(path)
-        writer = Writer(
-            sink,  # type: ignore[arg-type]  # any object with write/tell/flush
-            chunk_size=self.chunk_size,
-            compression=_COMPRESSION[self.compression],
+        self._file = McapFile(
+            self.bag_dir / name, profile="ros2", library=LIBRARY, compression=self.compression
         )
-        writer.start(profile="ros2", library=LIBRARY)
-        record = FileRecord(path=name)
-        self._files.append(record)
-        self._file = _OpenFile(path=path, sink=sink, writer=writer, record=record)
+        self._files.append(FileRecord(path=name))
+        self._file_started = False
+        self._schema_ids: dict[str, int] = {}
+        self._channels = {}
         for topic in self._topics.values():
             self._register(topic)
+        self._set_limits()
 
     def _register(self, topic: TopicRecord) -> None:
         f = self._file
         assert f is not None
-        if topic.type not in f.schema_ids:
+        if topic.type not in self._schema_ids:
             encoding, text = self._schemas[topic.type]
-            f.schema_ids[topic.type] = f.writer.register_schema(
-                name=topic.type, encoding=encoding, data=text.encode("utf-8")
-            )
-        f.channel_ids[topic.name] = f.writer.register_channel(
-            topic=topic.name,
-            message_encoding="cdr",
-            schema_id=f.schema_ids[topic.type],
-            metadata={
+            self._schema_ids[topic.type] = f.add_schema(topic.type, encoding, text.encode("utf-8"))
+        channel_id = f.add_channel(
+            topic.name,
+            "cdr",
+            self._schema_ids[topic.type],
+            {
                 "offered_qos_profiles": serialize_qos_profiles(topic.offered_qos_profiles),
                 "topic_type_hash": topic.type_description_hash,
             },
         )
+        self._channels[topic.name] = (channel_id, f.indexes[channel_id])
 
     def _finish_file(self) -> None:
         f = self._file
         assert f is not None
-        if f.first_ns is not None:
-            f.record.starting_time_ns = f.first_ns
-            f.record.duration_ns = f.last_ns - f.first_ns
-        f.writer.add_metadata("rosbag2", {"serialized_metadata": self.metadata().serialized()})
-        f.writer.finish()
-        f.sink.close()
+        f.close_chunk()
+        meta = self.metadata()
+        span = f.time_span()
+        record = self._files[-1]
+        record.message_count = f.message_count()
+        if span is not None:
+            record.starting_time_ns, record.duration_ns = span[0], span[1] - span[0]
+            self._first_ns = span[0] if self._first_ns is None else min(self._first_ns, span[0])
+            self._last_ns = max(self._last_ns, span[1])
+        for name, (channel_id, _index) in self._channels.items():
+            self._done[name] += f.channel_count(channel_id)
+        self._channels = {}
+        self._file = None
+        try:
+            f.add_metadata("rosbag2", {"serialized_metadata": meta.serialized()})
+            f.finish()
+        finally:
+            f.abandon()
 
 
 # ---------------------------------------------------------------------------------------------
