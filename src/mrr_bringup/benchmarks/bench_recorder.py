@@ -183,11 +183,20 @@ def bench_live(seconds: float, tmp: Path) -> dict:
     node.destroy_node()
     rclpy.shutdown()
     from mrr_bringup.bag_info import summarize
+    from mrr_bringup.recording_loss import loss_from_custom_data
+    from mrr_bringup.rosbag2_schema import BagMetadata
 
     summary = summarize(bag)
+    meta = BagMetadata.from_yaml((bag / "metadata.yaml").read_text())
+    loss = loss_from_custom_data(meta.custom_data) or {}
+    reported_lost = sum(t.lost for t in loss.values())
     return {
         "published": sent,
         "recorded": summary.message_count,
+        "reported_lost": reported_lost,
+        "recorded_plus_reported_lost_equals_published": summary.message_count + reported_lost
+        == sent,
+        "loss_by_topic": {name: t.to_dict() for name, t in sorted(loss.items())},
         "msgs_per_s": round(summary.message_count / wall),
         "MB_per_s": round(summary.size_bytes / wall / 1e6, 2),
         "recorder_cpu_s": round(cpu, 2),
@@ -210,6 +219,11 @@ def main() -> None:
             "bag_writer": bench_bag_writer(msgs, tmp),
             "rosbags_writer": bench_rosbags(msgs, tmp),
             "mcap_ros2_writer": bench_mcap_ros2(msgs, tmp),
+        }
+        ours, theirs = result["bag_writer"], result["rosbags_writer"]
+        result["bag_writer_vs_rosbags"] = {
+            "msgs_per_s_ratio": round(ours["msgs_per_s"] / theirs["msgs_per_s"], 2),
+            "cpu_per_msg_ratio": round(ours["cpu_per_msg_us"] / theirs["cpu_per_msg_us"], 2),
         }
         if args.live > 0:
             result["live_recorder"] = bench_live(args.live, tmp)

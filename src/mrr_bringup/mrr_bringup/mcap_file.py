@@ -103,6 +103,8 @@ class McapFile:
         self._metadata_indexes: list[MetadataIndex] = []
         #: Message counts per channel id, of the closed chunks.
         self.counts: dict[int, int] = {}
+        #: Messages per channel id of chunks that could not be written (OSError).
+        self.unwritten: dict[int, int] = {}
         self.start_time = _NO_TIME
         self.end_time = 0
         #: The open chunk's records.
@@ -199,26 +201,33 @@ class McapFile:
             zlib.crc32(raw),
         )
         chunk_start = self._pos
-        self._write(head + struct.pack("<I", len(compression)) + compression)
-        self._write(struct.pack("<Q", len(data)))
-        self._write(data)
-        chunk_end = self._pos
+        chunk_end = chunk_start + len(head) + 4 + len(compression) + 8 + len(data)
         offsets: dict[int, int] = {}
         parts: list[bytes] = []
         at = chunk_end
         for channel_id, index in self.indexes.items():
-            if not index:
-                continue
-            n = len(index)
-            record = struct.pack(
-                f"<BQHI{n}Q", Opcode.MESSAGE_INDEX, 6 + 8 * n, channel_id, 8 * n, *index
-            )
-            offsets[channel_id] = at
-            at += len(record)
-            parts.append(record)
-            self.counts[channel_id] += n // 2
-            index.clear()  # in place: callers may hold the list
-        self._write(b"".join(parts))
+            if index:
+                n = len(index)
+                parts.append(
+                    struct.pack(
+                        f"<BQHI{n}Q", Opcode.MESSAGE_INDEX, 6 + 8 * n, channel_id, 8 * n, *index
+                    )
+                )
+                offsets[channel_id] = at
+                at += len(parts[-1])
+        written = self.counts
+        try:
+            self._write(head + struct.pack("<I", len(compression)) + compression)
+            self._write(struct.pack("<Q", len(data)))
+            self._write(data)
+            self._write(b"".join(parts))
+        except OSError:
+            written = self.unwritten  # the chunk's messages are lost: count them as such
+            raise
+        finally:
+            for channel_id, index in self.indexes.items():
+                written[channel_id] = written.get(channel_id, 0) + len(index) // 2
+                index.clear()  # in place: callers may hold the list
         self._chunk_indexes.append(
             ChunkIndex(
                 message_start_time=start,

@@ -152,6 +152,7 @@ class BagWriter:
         self._files: list[FileRecord] = []
         #: Per topic of the closed files: message count, first and last log time.
         self._done: dict[str, int] = {}
+        self._unwritten: dict[str, int] = {}
         self._first_ns: int | None = None
         self._last_ns = 0
         self._file: McapFile | None = None
@@ -206,6 +207,16 @@ class BagWriter:
     def files(self) -> list[Path]:
         """Every file of the bag so far, in order."""
         return [self.bag_dir / f.path for f in self._files]
+
+    def unwritten(self) -> dict[str, int]:
+        """Messages per topic lost with a chunk the file would not take (``OSError``)."""
+        lost = dict(self._unwritten)
+        if self._file is not None:
+            for name, (channel_id, _index) in self._channels.items():
+                n = self._file.unwritten.get(channel_id, 0)
+                if n:
+                    lost[name] = lost.get(name, 0) + n
+        return lost
 
     def current_file_bytes(self) -> int:
         """Size of the current file once its open chunk is written (approximately), bytes."""
@@ -299,15 +310,18 @@ class BagWriter:
         """Write the open chunk to the file now (bounds what a crash can lose)."""
         self._check_open()
         assert self._file is not None
-        self._file.close_chunk()
-        self._chunk = self._file.chunk
-        self._set_limits()
+        try:
+            self._file.close_chunk()
+        finally:
+            self._set_limits()
 
     def split(self) -> Path:
         """Finish the current file and continue in a new one; returns the new file's path."""
         self._check_open()
-        self._finish_file()
-        self._open_next_file()
+        try:
+            self._finish_file()
+        finally:
+            self._open_next_file()
         self.write_metadata()
         return self.current_file
 
@@ -444,7 +458,11 @@ class BagWriter:
     def _finish_file(self) -> None:
         f = self._file
         assert f is not None
-        f.close_chunk()
+        error: OSError | None = None
+        try:
+            f.close_chunk()
+        except OSError as exc:  # the file is unusable from here: close it as it is
+            error = exc
         meta = self.metadata()
         span = f.time_span()
         record = self._files[-1]
@@ -453,15 +471,19 @@ class BagWriter:
             record.starting_time_ns, record.duration_ns = span[0], span[1] - span[0]
             self._first_ns = span[0] if self._first_ns is None else min(self._first_ns, span[0])
             self._last_ns = max(self._last_ns, span[1])
+        self._unwritten = self.unwritten()
         for name, (channel_id, _index) in self._channels.items():
             self._done[name] += f.channel_count(channel_id)
         self._channels = {}
         self._file = None
         try:
-            f.add_metadata("rosbag2", {"serialized_metadata": meta.serialized()})
-            f.finish()
+            if error is None:
+                f.add_metadata("rosbag2", {"serialized_metadata": meta.serialized()})
+                f.finish()
         finally:
             f.abandon()
+        if error is not None:
+            raise error
 
 
 # ---------------------------------------------------------------------------------------------
@@ -717,5 +739,18 @@ def recover_bag(bag_dir: Path) -> tuple[list[RecoveryReport], BagMetadata]:
         raise BagError(f"no .mcap files in '{bag_dir}'")
     reports = [recover_file(p) for p in files if not is_finalised(p)]
     meta = metadata_from_files(bag_dir, files)
+    meta.custom_data = _previous_custom_data(bag_dir / "metadata.yaml")
     (bag_dir / "metadata.yaml").write_text(meta.metadata_yaml(), encoding="utf-8")
     return reports, meta
+
+
+def _previous_custom_data(path: Path) -> dict[str, str]:
+    """``custom_data`` of a metadata.yaml the recorder left (its loss report), if any.
+
+    The recorder rewrites metadata.yaml whenever its loss count changes, so what a killed
+    recorder had counted survives recovery; the file's other fields are rebuilt from the data.
+    """
+    try:
+        return dict(BagMetadata.from_yaml(path.read_text(encoding="utf-8")).custom_data)
+    except (OSError, MrrError):
+        return {}

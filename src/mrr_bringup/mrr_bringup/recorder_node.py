@@ -35,12 +35,15 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import QoSSubscriptionEventType, UnsupportedEventTypeError
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -53,7 +56,9 @@ from std_srvs.srv import Trigger
 
 from mrr_bringup.exceptions import MrrError
 from mrr_bringup.recorder import DEFAULT_CHUNK_SIZE, BagError, BagWriter, TopicSelector
+from mrr_bringup.recording_loss import LossLedger
 from mrr_bringup.rosbag2_schema import QosProfile, adapt_request_to_offers
+from mrr_ros_common import DIAGNOSTICS_QOS
 
 _RELIABILITY = {
     "reliable": ReliabilityPolicy.RELIABLE,
@@ -180,6 +185,17 @@ class RecorderNode(Node):
         self._writer: BagWriter | None = None
         self._bag_count = 0
         self.dropped_while_stopped = 0
+        # Loss accounting of the open bag (recording_loss): the subscriptions' message-lost
+        # events are polled (their handles are in no wait set: nothing to dispatch), cumulative
+        # per subscription; a bag counts from its start.
+        self._ledger = LossLedger(self._missed_now)
+        self._lost_events: dict[str, object] = {}
+        self._lost_total: dict[str, int] = {}
+        self._lost_base: dict[str, int] = {}
+        self._publisher_counts: dict[str, int] = {}
+        self._lost_in_metadata = 0
+        self._sim_queued_offset: int | None = None
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_service(Trigger, "~/start", self._srv_start)
@@ -187,6 +203,7 @@ class RecorderNode(Node):
         self.create_service(Trigger, "~/split", self._srv_split)
         self.create_timer(discovery_period, self._discover)
         self.create_timer(flush_period, self._flush)
+        self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(drain_period, self._drain, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if recording:
             self._start()
@@ -213,8 +230,12 @@ class RecorderNode(Node):
             max_file_bytes=self._max_bytes,
             max_file_duration_ns=int(self._max_duration * 1e9),
         )
+        self._ledger = LossLedger(self._missed_now)
+        self._lost_in_metadata = 0
+        self._poll_lost()
         for name, (type_name, offers, type_hash) in self._subscribed.items():
             self._writer.add_topic(name, type_name, offers, type_hash)
+            self._count_topic(name)
         self._bag_count += 1
         self.get_logger().info(f"recording to {bag_dir}")
         return f"recording to {bag_dir}"
@@ -222,14 +243,34 @@ class RecorderNode(Node):
     def _stop(self) -> str:
         if self._writer is None:
             return "not recording"
-        meta = self._writer.close()
-        text = f"bag {self._writer.bag_dir} closed: {meta.message_count} messages"
+        writer = self._writer
+        try:
+            self._drain()  # what is queued now belongs to this bag
+        except RuntimeError as exc:  # rclpy's RCLError: the subscriptions are gone
+            self._report(f"could not take the last queued messages: {exc}", error=True)
+        self._update_loss(writer)
+        try:
+            meta = writer.close()
+        except OSError as exc:
+            self._report(f"cannot finish the bag: {exc}", error=True)
+            meta = writer.metadata()
         self._writer = None
-        if self.context.ok():
-            self.get_logger().info(text)
-        else:  # shutting down on a signal: /rosout is gone
-            print(f"[recorder] {text}", flush=True)
+        self._update_loss(writer, force=True)
+        lost = self._ledger.lost
+        text = f"bag {writer.bag_dir} closed: {meta.message_count} messages; "
+        if lost:
+            text += f"LOST {lost}: " + "; ".join(self._ledger.summary_lines())
+        else:
+            text += "nothing lost"
+        self._report(text, error=bool(lost))
         return text
+
+    def _report(self, text: str, *, error: bool = False) -> None:
+        """Log a line, also while shutting down on a signal (when /rosout is gone)."""
+        if self.context.ok():
+            (self.get_logger().error if error else self.get_logger().info)(text)
+        else:
+            print(f"[recorder] {text}", flush=True)
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
@@ -322,7 +363,7 @@ class RecorderNode(Node):
                 self._ignored.add(name)
                 continue
             self._subscribed[name] = (type_name, offers, type_hash)
-            self._raw_subs[name] = self._inputs.subscribe(
+            sub = self._inputs.subscribe(
                 msg_type,
                 name,
                 functools.partial(self._on_message, name),
@@ -330,10 +371,40 @@ class RecorderNode(Node):
                 raw=True,
                 with_info=True,
             )
-            self.get_logger().info(f"recording {name} [{type_name}] ({request.reliability})")
+            self._raw_subs[name] = sub
+            self._lost_events[name] = _message_lost_handle(sub)
+            self._publisher_counts[name] = len(publishers)
+            self._count_topic(name)
+            self.get_logger().info(
+                f"recording {name} [{type_name}] ({request.reliability}, depth {request.depth})"
+            )
+        for name in self._raw_subs:  # a topic with several publishers has no gap check
+            count = self.count_publishers(name)
+            if count != self._publisher_counts.get(name):
+                self._publisher_counts[name] = count
+                self._ledger.set_publisher_count(name, count)
+
+    def _count_topic(self, name: str) -> None:
+        """Open the topic's account in the current bag's ledger."""
+        self._ledger.topic(name)
+        self._ledger.set_publisher_count(name, self._publisher_counts.get(name, 1))
+        self._lost_base[name] = self._lost_total.get(name, 0)
+
+    def _missed_now(self, name: str) -> int:
+        """The topic's message-lost total since the bag started (polled now)."""
+        handle = self._lost_events.get(name)
+        if handle is not None:
+            with handle:
+                self._lost_total[name] = int(handle.take_event().total_count)
+        return self._lost_total.get(name, 0) - self._lost_base.get(name, 0)
 
     def _drain(self) -> None:
         """Take every queued message of every recorded topic and write it (the hot path)."""
+        if self._clock.ros_time_is_active:
+            # sim time of reception = sim clock now - wall time queued (see the module docstring)
+            self._sim_queued_offset = self._clock.now().nanoseconds - time.time_ns()
+        else:
+            self._sim_queued_offset = None
         self._inputs.take()
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
@@ -341,32 +412,112 @@ class RecorderNode(Node):
         if writer is None:
             self.dropped_while_stopped += 1
             return
+        sequence = info.get("publication_sequence_number") or 0
+        self._ledger.received(topic, sequence)
         send = info.get("source_timestamp") or 0
-        if self._clock.ros_time_is_active:
-            received = info.get("received_timestamp") or time.time_ns()
-            queued = max(0, time.time_ns() - received)
-            stamp = max(0, self._clock.now().nanoseconds - queued)
+        received = info.get("received_timestamp") or time.time_ns()
+        if self._sim_queued_offset is not None:
+            stamp = max(0, received + self._sim_queued_offset)
         else:
-            received = info.get("received_timestamp") or time.time_ns()
             stamp = send if (send and self._use_send_time) else received
         try:
-            sequence = info.get("publication_sequence_number") or 0
             writer.write(topic, data, stamp, send or stamp, sequence)
-        except (BagError, OSError) as exc:
+        except BagError as exc:
+            self._ledger.write_failed(topic)
             self.get_logger().error(f"lost a message on {topic}: {exc}", throttle_duration_sec=1.0)
+        except OSError as exc:  # a chunk was not written: writer.unwritten() counts it
+            self.get_logger().error(f"cannot write the bag: {exc}", throttle_duration_sec=1.0)
+
+    def _poll_lost(self) -> None:
+        """Read every subscription's message-lost total (rclpy's message-lost event)."""
+        for name in self._lost_events:
+            self._missed_now(name)
+
+    def _update_loss(self, writer: BagWriter, *, force: bool = False) -> None:
+        """Bring the ledger up to date; rewrite metadata.yaml's loss report if it changed."""
+        for name, count in writer.unwritten().items():
+            self._ledger.topic(name).write_errors = count
+        lost = self._ledger.lost
+        writer.custom_data.update(self._ledger.custom_data())
+        if force or lost != self._lost_in_metadata:
+            self._lost_in_metadata = lost
+            try:
+                writer.write_metadata()
+            except OSError as exc:
+                self.get_logger().error(f"cannot write metadata.yaml: {exc}")
 
     def _flush(self) -> None:
-        if self._writer is not None:
-            try:
-                self._writer.flush()
-            except OSError as exc:
-                self.get_logger().error(f"cannot write the bag: {exc}", throttle_duration_sec=1.0)
+        writer = self._writer
+        if writer is None:
+            return
+        try:
+            writer.flush()
+        except OSError as exc:
+            self.get_logger().error(f"cannot write the bag: {exc}", throttle_duration_sec=1.0)
+        self._update_loss(writer)
+
+    def _publish_diagnostics(self) -> None:
+        """/diagnostics: the open bag's counts and losses (WARN on loss, ERROR on write errors)."""
+        writer = self._writer
+        status = DiagnosticStatus(name="mrr_recorder: bag", hardware_id="recorder")
+        values = {"recording": str(writer is not None)}
+        if writer is None:
+            status.level, status.message = DiagnosticStatus.OK, "stopped"
+        else:
+            self._update_loss(writer)
+            accounts = list(self._ledger.accounts())
+            lost = sum(a.lost for _, a in accounts)
+            write_errors = sum(a.write_errors for _, a in accounts)
+            status.level = (
+                DiagnosticStatus.ERROR
+                if write_errors
+                else DiagnosticStatus.WARN
+                if lost
+                else DiagnosticStatus.OK
+            )
+            status.message = f"lost {lost} messages" if lost else "recording, nothing lost"
+            values.update(
+                bag=str(writer.bag_dir),
+                messages=str(writer.message_count),
+                lost=str(lost),
+                missed=str(sum(a.missed for _, a in accounts)),
+                queue_overflow=str(sum(a.queue_overflow for _, a in accounts)),
+                write_errors=str(write_errors),
+            )
+            for name, account in accounts:
+                if account.lost:
+                    values[f"lost {name}"] = str(account.lost)
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._clock.now().to_msg()
+        self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:
         """Finalise the open bag, then destroy the node."""
         self._stop()
+        for handle in self._lost_events.values():
+            if handle is not None:
+                handle.destroy_when_not_in_use()
+        self._lost_events = {}
         self._inputs.destroy()
         super().destroy_node()
+
+
+def _message_lost_handle(subscription: object) -> object | None:
+    """The subscription's message-lost event handle, for polling (None if the rmw has none).
+
+    rclpy's ``SubscriptionEventCallbacks`` would put the event into the subscription's callback
+    group, which for the recording subscriptions never runs (they are read by the drain), so the
+    handle is made directly and polled with ``take_event`` (its ``total_count``).
+    """
+    handle = subscription.handle  # type: ignore[attr-defined]
+    try:
+        with handle:
+            return _rclpy.EventHandle(
+                handle, QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
+            )
+    except UnsupportedEventTypeError:
+        return None
 
 
 def _signal_seen(signum: int, frame: object) -> None:
