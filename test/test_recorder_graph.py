@@ -242,3 +242,61 @@ def test_sigkill_loses_at_most_one_flush_period(process_group, graph, tmp_path: 
     print(f"SIGKILL: published {published}, recovered {survived}, lost {lost}")
     assert 0 <= lost <= rate_hz * (flush_period + 1.0)
     assert survived > 0 and reports
+
+
+def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
+    process_group, graph, tmp_path: Path, capsys
+):
+    """A recorder that drains once a second into a 5-deep queue, fed 300 messages at once."""
+    from mrr_bringup.cli import main as mrr_main
+    from mrr_bringup.recording_loss import LOST_KEY, loss_from_custom_data
+    from rosbags.rosbag2 import Reader as Rosbag2Reader
+
+    bag = tmp_path / "overrun"
+    rec = process_group.start(
+        "mrr_bringup",
+        "recorder",
+        "--ros-args",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=['/chatter']",
+        "-p",
+        "queue_depth:=5",
+        "-p",
+        "drain_period:=1.0",
+    )
+    graph.wait_for_recorder(["/chatter"])
+    published = 0
+
+    def send(n: int) -> None:
+        nonlocal published
+        for _ in range(n):
+            graph.pubs["/chatter"].publish(String(data=f"o{published}"))
+            published += 1
+
+    send(1)  # the publisher's first message, taken alone: the sequence count starts from it
+    time.sleep(2.5)
+    send(300)  # far more than 5 within one drain period
+    time.sleep(2.5)
+    send(3)
+    time.sleep(2.5)
+    os.killpg(rec.popen.pid, signal.SIGINT)
+    assert _wait_exit(rec) == 0, rec.output()
+    got = _read_back(bag)["/chatter"]  # every recorded message decodes (rosbags)
+    recorded = len(got)
+    assert 1 + 3 <= recorded <= 1 + 5 + 3 + 5, recorded
+    lost = published - recorded
+    # metadata.yaml: rosbags reads the custom_data, and it adds up exactly
+    with Rosbag2Reader(bag) as reader:
+        custom = reader.storage.metadata.custom
+        assert reader.message_count == recorded
+    assert custom[LOST_KEY] == str(lost)
+    (account,) = loss_from_custom_data(custom).values()
+    assert (account.received, account.lost, account.queue_overflow) == (recorded, lost, lost)
+    # the closing log line and `mrr bag-info` say so
+    assert f"LOST {lost}" in rec.output()
+    assert mrr_main(["bag-info", str(bag)]) == 0
+    text = capsys.readouterr().out
+    assert f"Lost:              {lost} messages" in text
+    assert f"{lost:>8} lost: missed 0, queue overflow {lost}, write errors 0" in text

@@ -14,7 +14,10 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from mrr_bringup.exceptions import MrrError
 from mrr_bringup.recorder import BagError, bag_files, is_finalised
+from mrr_bringup.recording_loss import TopicLoss, loss_from_custom_data
+from mrr_bringup.rosbag2_schema import BagMetadata
 
 
 @dataclass
@@ -45,6 +48,13 @@ class BagSummary:
     library: str
     ros_distro: str
     topics: list[TopicSummary] = field(default_factory=list)
+    #: The recorder's loss count per topic (None: the bag carries none, e.g. from ros2 bag).
+    loss: dict[str, TopicLoss] | None = None
+
+    @property
+    def lost(self) -> int | None:
+        """Messages the recorder counted as lost, all topics (None: not counted)."""
+        return None if self.loss is None else sum(t.lost for t in self.loss.values())
 
     @property
     def message_count(self) -> int:
@@ -73,7 +83,9 @@ class BagSummary:
         data["files"] = [str(p) for p in self.files]
         for t, d in zip(self.topics, data["topics"], strict=True):
             d["rate_hz"] = t.rate_hz
+        data["loss"] = None if self.loss is None else {k: v.to_dict() for k, v in self.loss.items()}
         data.update(
+            lost=self.lost,
             message_count=self.message_count,
             start_ns=self.start_ns,
             end_ns=self.end_ns,
@@ -104,6 +116,7 @@ def summarize(path: Path) -> BagSummary:
     files = _files_of(path)
     topics: dict[str, TopicSummary] = {}
     profile = library = distro = ""
+    custom_data: dict[str, str] | None = None
     for f in files:
         if not is_finalised(f):
             raise BagError(
@@ -134,9 +147,21 @@ def summarize(path: Path) -> BagSummary:
 
                         text = meta.metadata.get("serialized_metadata", "")
                         distro = str((yaml.safe_load(text) or {}).get("ros_distro", ""))
+                    if meta.name == "rosbag2":  # the last file's holds the latest counts
+                        custom_data = _custom_data_of(meta.metadata.get("serialized_metadata"))
         except (McapError, OSError, ValueError) as exc:
             raise BagError(f"cannot read '{f}': {exc}") from exc
     size = sum(f.stat().st_size for f in files)
+    if path.is_dir() and (path / "metadata.yaml").is_file():
+        try:
+            text = (path / "metadata.yaml").read_text(encoding="utf-8")
+            custom_data = BagMetadata.from_yaml(text).custom_data
+        except (OSError, MrrError) as exc:
+            raise BagError(f"cannot read '{path / 'metadata.yaml'}': {exc}") from exc
+    try:
+        loss = loss_from_custom_data(custom_data)
+    except ValueError as exc:
+        raise BagError(f"'{path}': {exc}") from exc
     return BagSummary(
         path=path,
         files=files,
@@ -145,7 +170,20 @@ def summarize(path: Path) -> BagSummary:
         library=library,
         ros_distro=distro,
         topics=sorted(topics.values(), key=lambda t: t.name),
+        loss=loss,
     )
+
+
+def _custom_data_of(serialized: str | None) -> dict[str, str] | None:
+    """``custom_data`` of a rosbag2 record's serialized metadata (None if it has none)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(serialized or "") or {}
+    except yaml.YAMLError:
+        return None
+    custom = data.get("custom_data") if isinstance(data, dict) else None
+    return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else None
 
 
 def _human_size(n: float) -> str:
@@ -181,4 +219,23 @@ def format_summary(s: BagSummary) -> str:
         lines.append(
             f"  {t.name:<{width}}  {t.type:<{type_width}}  {t.count:>8} msgs  {t.rate_hz:9.2f} Hz"
         )
+    lines.extend(_loss_lines(s))
     return "\n".join(lines)
+
+
+def _loss_lines(s: BagSummary) -> list[str]:
+    """The recorder's loss report: a total, then one line per topic that lost messages."""
+    if s.loss is None:
+        return ["Lost:              not counted (no mrr recorder loss report in the bag)"]
+    losing = {name: t for name, t in s.loss.items() if t.lost}
+    if not losing:
+        return ["Lost:              0 (the recorder counted no missed, overflowed or unwritten)"]
+    width = max(len(name) for name in losing)
+    lines = [f"Lost:              {s.lost} messages (the recorder's count)"]
+    for name, t in sorted(losing.items()):
+        checked = "" if t.sequence_checked else "  (several publishers: sequence gaps unchecked)"
+        lines.append(
+            f"  {name:<{width}}  {t.lost:>8} lost: missed {t.missed}, "
+            f"queue overflow {t.queue_overflow}, write errors {t.write_errors}{checked}"
+        )
+    return lines

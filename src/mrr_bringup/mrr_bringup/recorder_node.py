@@ -18,11 +18,33 @@ The hot path takes no executor wake per message. The recording subscriptions are
 set); every ``drain_period`` (wall clock) a timer takes every queued message of every
 subscription (``take_message``, as the executor itself would) and writes them. rclpy's
 single-threaded executor costs a wait-set rebuild in Python for each message it dispatches;
-at the demo's ~2,500 messages a second that was most of the recorder's CPU. The subscriptions
-keep ``queue_depth`` messages (1000 by default: 4 s of a 250 Hz topic), so nothing is lost
-between two drains. Under ``use_sim_time`` a message's reception time in sim time is the sim
-clock at the drain minus the wall time it spent queued (exact at a real-time factor of 1, and
-within the drain period otherwise).
+at the demo's ~2,500 messages a second that was most of the recorder's CPU. Under
+``use_sim_time`` a message's reception time in sim time is the sim clock at the drain minus the
+wall time it spent queued (exact at a real-time factor of 1, and within the drain period
+otherwise).
+
+**QoS and queues, chosen for no loss at what a user records** (the whole graph at 500 Hz
+control, about 4,700 msgs/s on 14 topics; or one topic at 5,000 msgs/s with the default QoS):
+
+* reliability follows the offers as rosbag2 does: reliable when every publisher offers it (the
+  middleware then repeats what the transport dropped, from the publisher's own history), else
+  best-effort (a reliable request would not match);
+* keep-last ``queue_depth`` (:data:`DEFAULT_QUEUE_DEPTH`, 2,000) per subscription: the
+  recorder may stall for 0.4 s at 5,000 msgs/s (4 s at 500 Hz) before a message is
+  overwritten;
+* batching: one drain every ``drain_period`` (20 ms: about 100 messages per wake at
+  5,000 msgs/s), messages packed into 768 KiB chunks, each written with one system call, the
+  open chunk at least every ``flush_period``.
+
+``bench_recorder_no_loss.py`` checks both cases (0 lost).
+
+**Loss is never silent.** Beyond that rate (or on a host that starves the recorder) messages
+are lost, and counted per topic by :class:`~mrr_bringup.recording_loss.LossLedger`: the
+subscription's message-lost events (polled), gaps in the publisher's sequence numbers (the
+history overwritten before the drain took it) and write errors. The count goes to the log at
+the end of each bag, to ``/diagnostics`` every second (``mrr_recorder: bag``, WARN on loss,
+ERROR on write errors) and to metadata.yaml's ``custom_data`` (rewritten whenever the count
+changes, so a SIGKILL keeps it; ``mrr bag-info`` shows it).
 """
 
 from __future__ import annotations
@@ -60,6 +82,9 @@ from mrr_bringup.recording_loss import LossLedger
 from mrr_bringup.rosbag2_schema import QosProfile, adapt_request_to_offers
 from mrr_ros_common import DIAGNOSTICS_QOS
 
+#: Keep-last depth of every recording subscription: 0.4 s of a 5,000 msgs/s topic, 4 s of a
+#: 500 Hz one, against a drain every 20 ms; what is not taken in time is counted (queue_overflow).
+DEFAULT_QUEUE_DEPTH = 2000
 _RELIABILITY = {
     "reliable": ReliabilityPolicy.RELIABLE,
     "best_effort": ReliabilityPolicy.BEST_EFFORT,
@@ -146,7 +171,14 @@ class RecorderNode(Node):
                 read_only=True,
             )
         )
-        self._depth = int(param("queue_depth", 1000, "subscription history depth", read_only=True))
+        self._depth = int(
+            param(
+                "queue_depth",
+                DEFAULT_QUEUE_DEPTH,
+                "subscription history depth (keep-last), messages",
+                read_only=True,
+            )
+        )
         drain_period = float(
             param(
                 "drain_period",

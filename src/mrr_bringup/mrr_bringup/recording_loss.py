@@ -27,8 +27,8 @@ It can over-count by the losses of later messages reported while the first one w
 queue (less than one drain period's worth).
 
 The report lives in metadata.yaml's ``custom_data`` (rosbag2's map of strings, version 6 and
-later; rosbags reads it as ``Reader.metadata['custom']``): ``mrr.recorder.lost`` (the total) and
-``mrr.recorder.loss`` (JSON, per topic).
+later; rosbags reads it, as ``Reader(bag).storage.metadata.custom``): ``mrr.recorder.lost``
+(the total) and ``mrr.recorder.loss`` (JSON, per topic).
 """
 
 from __future__ import annotations
