@@ -119,6 +119,14 @@ def _read_back(bag: Path) -> dict[str, list[bytes]]:
     return out
 
 
+def _start_recorder(process_group, bag: Path, topics: str, **params: object):
+    """The recorder executable writing ``bag``, recording ``topics``, with these parameters."""
+    args = ["-p", f"output:={bag}", "-p", f"topics:={topics}"]
+    for name, value in params.items():
+        args += ["-p", f"{name}:={value}"]
+    return process_group.start("mrr_bringup", "recorder", "--ros-args", *args)
+
+
 def _wait_exit(proc, timeout: float = 20.0) -> int:
     return proc.popen.wait(timeout=timeout)
 
@@ -211,17 +219,7 @@ def test_services_split_stop_start_and_sigterm(process_group, graph, tmp_path: P
 def test_sigkill_loses_at_most_one_flush_period(process_group, graph, tmp_path: Path):
     bag = tmp_path / "crash"
     flush_period = 0.5
-    rec = process_group.start(
-        "mrr_bringup",
-        "recorder",
-        "--ros-args",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=['/chatter']",
-        "-p",
-        f"flush_period:={flush_period}",
-    )
+    rec = _start_recorder(process_group, bag, "['/chatter']", flush_period=flush_period)
     graph.wait_for_recorder(["/chatter"])
     rate_hz, published = 200.0, 0
     t_end = time.monotonic() + 3.0
@@ -253,19 +251,7 @@ def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
     from rosbags.rosbag2 import Reader as Rosbag2Reader
 
     bag = tmp_path / "overrun"
-    rec = process_group.start(
-        "mrr_bringup",
-        "recorder",
-        "--ros-args",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=['/chatter']",
-        "-p",
-        "queue_depth:=5",
-        "-p",
-        "drain_period:=1.0",
-    )
+    rec = _start_recorder(process_group, bag, "['/chatter']", queue_depth=5, drain_period=1.0)
     graph.wait_for_recorder(["/chatter"])
     published = 0
 
