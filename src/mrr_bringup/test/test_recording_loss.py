@@ -199,3 +199,21 @@ def test_recovery_keeps_the_loss_report(tmp_path: Path) -> None:
     assert BagMetadata.from_yaml((crashed / "metadata.yaml").read_text()).custom_data == {
         LOST_KEY: "5"
     }
+
+
+def test_record_passes_the_queue_depth_and_refuses_a_useless_one() -> None:
+    import argparse
+
+    from mrr_bringup.commands import record
+    from mrr_bringup.exceptions import MrrError
+
+    parser = argparse.ArgumentParser()
+    record.register(parser.add_subparsers())
+    ros = record.recorder_arguments(parser.parse_args(["record", "/a", "--queue-depth", "50"]))
+    assert ros[ros.index("queue_depth:=50") - 1] == "-p"
+    assert not any(
+        a.startswith("queue_depth")
+        for a in record.recorder_arguments(parser.parse_args(["record", "/a"]))
+    )
+    with pytest.raises(MrrError, match="at least 1"):
+        record.recorder_arguments(parser.parse_args(["record", "/a", "--queue-depth", "0"]))

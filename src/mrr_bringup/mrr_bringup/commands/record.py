@@ -44,6 +44,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=1.0,
         help="write the open chunk at least this often, s (at most this much is lost on a kill)",
     )
+    parser.add_argument(
+        "--queue-depth",
+        type=int,
+        default=None,
+        help="keep-last depth of each subscription, messages (default 2000: 0.4 s at "
+        "5,000 msgs/s); what overflows it is counted and reported as lost",
+    )
     parser.add_argument("--use-sim-time", action="store_true", help="stamp with /clock time")
     parser.set_defaults(func=_record)
 
@@ -84,6 +91,10 @@ def recorder_arguments(args: argparse.Namespace) -> list[str]:
     p("max_bag_duration", str(float(args.max_bag_duration)))
     p("compression", args.compression)
     p("flush_period", str(float(args.flush_period)))
+    if args.queue_depth is not None:
+        if args.queue_depth < 1:
+            raise MrrError(f"--queue-depth must be at least 1, not {args.queue_depth}")
+        p("queue_depth", str(args.queue_depth))
     if args.use_sim_time:
         p("use_sim_time", "true")
     return ros
