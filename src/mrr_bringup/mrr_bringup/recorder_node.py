@@ -405,16 +405,11 @@ class RecorderNode(Node):
             )
             self._raw_subs[name] = sub
             self._lost_events[name] = _message_lost_handle(sub)
-            self._publisher_counts[name] = len(publishers)
+            self._publisher_counts[name] = sub.get_publisher_count()
             self._count_topic(name)
             self.get_logger().info(
                 f"recording {name} [{type_name}] ({request.reliability}, depth {request.depth})"
             )
-        for name in self._raw_subs:  # a topic with several publishers has no gap check
-            count = self.count_publishers(name)
-            if count != self._publisher_counts.get(name):
-                self._publisher_counts[name] = count
-                self._ledger.set_publisher_count(name, count)
 
     def _count_topic(self, name: str) -> None:
         """Open the topic's account in the current bag's ledger."""
@@ -437,7 +432,32 @@ class RecorderNode(Node):
             self._sim_queued_offset = self._clock.now().nanoseconds - time.time_ns()
         else:
             self._sim_queued_offset = None
-        self._inputs.take()
+        for name, sub in self._raw_subs.items():
+            self._take(name, sub)
+
+    def _take(self, name: str, sub: object) -> None:
+        """Take and write one subscription's queue, as ``CycleInputs.take`` would.
+
+        Its sequence gaps hold only if its matched publishers stayed the same: a publisher that
+        matched during the take may have interleaved its own sequence, and the gaps counted in
+        this take are then undone.
+        """
+        before = sub.get_publisher_count()  # type: ignore[attr-defined]
+        if before != self._publisher_counts.get(name):
+            self._publisher_counts[name] = before
+            self._ledger.set_publisher_count(name, before)
+        mark = self._ledger.mark(name)
+        handle, msg_type = sub.handle, sub.msg_type  # type: ignore[attr-defined]
+        taken = 0
+        while True:
+            with handle:
+                message = handle.take_message(msg_type, True)
+            if message is None:
+                break
+            self._on_message(name, message[0], message[1])
+            taken += 1
+        if taken and sub.get_publisher_count() != before:  # type: ignore[attr-defined]
+            self._ledger.rollback(name, mark)
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         writer = self._writer

@@ -13,9 +13,10 @@ Three ways a message published on a recorded topic can miss the bag, each counte
   message a publisher sends) show it as a gap. A gap counts every message the topic's publisher
   sent and the recorder did not take, the middleware's losses included, so the overflow is what
   the gaps hold beyond the ``missed`` ones. rclpy gives no publisher id with a message, so the
-  gaps are counted while the topic has exactly one publisher; with several (``/diagnostics``)
-  the sequences interleave, the check is off (``sequence_checked: false``) and only ``missed``
-  counts.
+  gaps are counted while the topic's subscription has exactly one matched publisher; with
+  several (``/diagnostics``) the sequences interleave, the check is off
+  (``sequence_checked: false``) and only ``missed`` counts. A publisher that matches while
+  messages are taken undoes the gaps of that take (:meth:`LossLedger.rollback`).
 * **write_errors**: taken, but the bag could not be written (``OSError``: disk full...).
 
 Before a publisher's first message the recorder took (sequence number ``s``), ``s - 1`` messages
@@ -156,6 +157,20 @@ class LossLedger:
                 self._multi.discard(name)
         if several:
             account.sequence_checked = False
+
+    def mark(self, name: str) -> tuple[int, int]:
+        """The topic's sequence counts now, for :meth:`rollback`."""
+        seq = self._sequences[name]
+        return seq.gaps, seq.before_first
+
+    def rollback(self, name: str, mark: tuple[int, int]) -> None:
+        """Undo the sequence counts since ``mark`` (the topic's publishers changed meanwhile).
+
+        The messages stay received; the next one starts a new sequence.
+        """
+        seq = self._sequences[name]
+        seq.gaps, seq.before_first = mark
+        seq.last = 0
 
     def write_failed(self, name: str, count: int = 1) -> None:
         """``count`` messages of ``name`` taken but not written."""

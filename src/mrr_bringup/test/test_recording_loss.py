@@ -92,6 +92,20 @@ def test_a_restarted_publisher_starts_a_new_sequence_and_several_turn_the_check_
     assert dict(ledger.accounts())["/t"].received == 15
 
 
+def test_gaps_taken_while_a_second_publisher_matched_are_undone() -> None:
+    ledger = LossLedger()
+    ledger.topic("/t")
+    ledger.set_publisher_count("/t", 1)
+    _feed(ledger, "/t", [100, 101, 103])  # one real gap
+    mark = ledger.mark("/t")
+    _feed(ledger, "/t", [104, 5000, 105])  # a second publisher's 5000 slipped in
+    ledger.rollback("/t", mark)
+    account = dict(ledger.accounts())["/t"]
+    assert (account.sequence_gaps, account.received) == (1, 6)
+    _feed(ledger, "/t", [106, 108])  # the sequence starts again from 106
+    assert dict(ledger.accounts())["/t"].sequence_gaps == 2
+
+
 def test_custom_data_round_trip_and_log_lines() -> None:
     ledger = LossLedger(lambda name: 3 if name == "/b" else 0)
     for topic in ("/a", "/b"):
