@@ -87,6 +87,12 @@ class _Graph:
             self.executor.spin_once(timeout_sec=0.1)
         raise AssertionError(f"recorder did not subscribe to {topics} in {timeout} s")
 
+    def spin_for(self, seconds: float) -> None:
+        """Serve this node's subscriptions for ``seconds``."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.1, deadline - time.monotonic())))
+
     def call(self, service: str, timeout: float = 10.0) -> Trigger.Response:
         client = self.node.create_client(Trigger, service)
         assert client.wait_for_service(timeout_sec=timeout), service
@@ -246,11 +252,19 @@ def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
     process_group, graph, tmp_path: Path, capsys
 ):
     """A recorder that drains once a second into a 5-deep queue, fed 300 messages at once."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from mrr_bringup.cli import main as mrr_main
     from mrr_bringup.recording_loss import LOST_KEY, loss_from_custom_data
     from rosbags.rosbag2 import Reader as Rosbag2Reader
 
     bag = tmp_path / "overrun"
+    statuses: list[DiagnosticStatus] = []
+    graph.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda a: statuses.extend(s for s in a.status if s.name == "mrr_recorder: bag"),
+        10,
+    )
     rec = _start_recorder(process_group, bag, "['/chatter']", queue_depth=5, drain_period=1.0)
     graph.wait_for_recorder(["/chatter"])
     published = 0
@@ -262,11 +276,11 @@ def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
             published += 1
 
     send(1)  # the publisher's first message, taken alone: the sequence count starts from it
-    time.sleep(2.5)
+    graph.spin_for(2.5)
     send(300)  # far more than 5 within one drain period
-    time.sleep(2.5)
+    graph.spin_for(2.5)
     send(3)
-    time.sleep(2.5)
+    graph.spin_for(2.5)
     os.killpg(rec.popen.pid, signal.SIGINT)
     assert _wait_exit(rec) == 0, rec.output()
     got = _read_back(bag)["/chatter"]  # every recorded message decodes (rosbags)
@@ -280,7 +294,11 @@ def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
     assert custom[LOST_KEY] == str(lost)
     (account,) = loss_from_custom_data(custom).values()
     assert (account.received, account.lost, account.queue_overflow) == (recorded, lost, lost)
-    # the closing log line and `mrr bag-info` say so
+    # /diagnostics said so while recording, the closing log line and `mrr bag-info` after
+    assert statuses and statuses[0].level == DiagnosticStatus.OK, statuses[:1]
+    last = statuses[-1]
+    assert last.level == DiagnosticStatus.WARN and f"lost {lost}" in last.message
+    assert {v.key: v.value for v in last.values}["lost /chatter"] == str(lost)
     assert f"LOST {lost}" in rec.output()
     assert mrr_main(["bag-info", str(bag)]) == 0
     text = capsys.readouterr().out
