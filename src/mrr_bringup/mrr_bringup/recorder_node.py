@@ -279,12 +279,12 @@ class RecorderNode(Node):
         try:
             self._drain()  # what is queued now belongs to this bag
         except RuntimeError as exc:  # rclpy's RCLError: the subscriptions are gone
-            self._report(f"could not take the last queued messages: {exc}", error=True)
+            self._report(f"could not take the last queued messages: {exc}", level="error")
         self._update_loss(writer)
         try:
             meta = writer.close()
         except OSError as exc:
-            self._report(f"cannot finish the bag: {exc}", error=True)
+            self._report(f"cannot finish the bag: {exc}", level="error")
             meta = writer.metadata()
         self._writer = None
         self._update_loss(writer, force=True)
@@ -294,13 +294,13 @@ class RecorderNode(Node):
             text += f"LOST {lost}: " + "; ".join(self._ledger.summary_lines())
         else:
             text += "nothing lost"
-        self._report(text, error=bool(lost))
+        self._report(text, level="warning" if lost else "info")
         return text
 
-    def _report(self, text: str, *, error: bool = False) -> None:
-        """Log a line, also while shutting down on a signal (when /rosout is gone)."""
+    def _report(self, text: str, *, level: str = "info") -> None:
+        """Log a line (``info``, ``warning``, ``error``), also while shutting down on a signal."""
         if self.context.ok():
-            (self.get_logger().error if error else self.get_logger().info)(text)
+            getattr(self.get_logger(), level)(text)
         else:
             print(f"[recorder] {text}", flush=True)
 
