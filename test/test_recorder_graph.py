@@ -87,6 +87,12 @@ class _Graph:
             self.executor.spin_once(timeout_sec=0.1)
         raise AssertionError(f"recorder did not subscribe to {topics} in {timeout} s")
 
+    def spin_for(self, seconds: float) -> None:
+        """Serve this node's subscriptions for ``seconds``."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.1, deadline - time.monotonic())))
+
     def call(self, service: str, timeout: float = 10.0) -> Trigger.Response:
         client = self.node.create_client(Trigger, service)
         assert client.wait_for_service(timeout_sec=timeout), service
@@ -117,6 +123,14 @@ def _read_back(bag: Path) -> dict[str, list[bytes]]:
             reader.deserialize(raw, conn.msgtype)  # every message decodes
             out.setdefault(conn.topic, []).append(bytes(raw))
     return out
+
+
+def _start_recorder(process_group, bag: Path, topics: str, **params: object):
+    """The recorder executable writing ``bag``, recording ``topics``, with these parameters."""
+    args = ["-p", f"output:={bag}", "-p", f"topics:={topics}"]
+    for name, value in params.items():
+        args += ["-p", f"{name}:={value}"]
+    return process_group.start("mrr_bringup", "recorder", "--ros-args", *args)
 
 
 def _wait_exit(proc, timeout: float = 20.0) -> int:
@@ -211,17 +225,7 @@ def test_services_split_stop_start_and_sigterm(process_group, graph, tmp_path: P
 def test_sigkill_loses_at_most_one_flush_period(process_group, graph, tmp_path: Path):
     bag = tmp_path / "crash"
     flush_period = 0.5
-    rec = process_group.start(
-        "mrr_bringup",
-        "recorder",
-        "--ros-args",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=['/chatter']",
-        "-p",
-        f"flush_period:={flush_period}",
-    )
+    rec = _start_recorder(process_group, bag, "['/chatter']", flush_period=flush_period)
     graph.wait_for_recorder(["/chatter"])
     rate_hz, published = 200.0, 0
     t_end = time.monotonic() + 3.0
@@ -242,3 +246,61 @@ def test_sigkill_loses_at_most_one_flush_period(process_group, graph, tmp_path: 
     print(f"SIGKILL: published {published}, recovered {survived}, lost {lost}")
     assert 0 <= lost <= rate_hz * (flush_period + 1.0)
     assert survived > 0 and reports
+
+
+def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
+    process_group, graph, tmp_path: Path, capsys
+):
+    """A recorder that drains once a second into a 5-deep queue, fed 300 messages at once."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from mrr_bringup.cli import main as mrr_main
+    from mrr_bringup.recording_loss import LOST_KEY, loss_from_custom_data
+    from rosbags.rosbag2 import Reader as Rosbag2Reader
+
+    bag = tmp_path / "overrun"
+    statuses: list[DiagnosticStatus] = []
+    graph.node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda a: statuses.extend(s for s in a.status if s.name == "mrr_recorder: bag"),
+        10,
+    )
+    rec = _start_recorder(process_group, bag, "['/chatter']", queue_depth=5, drain_period=1.0)
+    graph.wait_for_recorder(["/chatter"])
+    published = 0
+
+    def send(n: int) -> None:
+        nonlocal published
+        for _ in range(n):
+            graph.pubs["/chatter"].publish(String(data=f"o{published}"))
+            published += 1
+
+    send(1)  # the publisher's first message, taken alone: the sequence count starts from it
+    graph.spin_for(2.5)
+    send(300)  # far more than 5 within one drain period
+    graph.spin_for(2.5)
+    send(3)
+    graph.spin_for(2.5)
+    os.killpg(rec.popen.pid, signal.SIGINT)
+    assert _wait_exit(rec) == 0, rec.output()
+    got = _read_back(bag)["/chatter"]  # every recorded message decodes (rosbags)
+    recorded = len(got)
+    assert 1 + 3 <= recorded <= 1 + 5 + 3 + 5, recorded
+    lost = published - recorded
+    # metadata.yaml: rosbags reads the custom_data, and it adds up exactly
+    with Rosbag2Reader(bag) as reader:
+        custom = reader.storage.metadata.custom
+        assert reader.message_count == recorded
+    assert custom[LOST_KEY] == str(lost)
+    (account,) = loss_from_custom_data(custom).values()
+    assert (account.received, account.lost, account.queue_overflow) == (recorded, lost, lost)
+    # /diagnostics said so while recording, the closing log line and `mrr bag-info` after
+    assert statuses and statuses[0].level == DiagnosticStatus.OK, statuses[:1]
+    last = statuses[-1]
+    assert last.level == DiagnosticStatus.WARN and f"lost {lost}" in last.message
+    assert {v.key: v.value for v in last.values}["lost /chatter"] == str(lost)
+    assert f"LOST {lost}" in rec.output()
+    assert mrr_main(["bag-info", str(bag)]) == 0
+    text = capsys.readouterr().out
+    assert f"Lost:              {lost} messages" in text
+    assert f"{lost:>8} lost: missed 0, queue overflow {lost}, write errors 0" in text
