@@ -30,7 +30,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import IO, Any
 
@@ -43,6 +43,56 @@ from mrr_bringup.process_group import stop_process_groups
 
 class GraphConfigError(MrrError):
     """The graph file is missing or malformed; the message names the entry and field."""
+
+
+#: The emulated CAN bus of a bring-up (UDP multicast, TTL 0) uses this port plus the ROS
+#: domain id, so two bring-ups in two domains on one host never share a bus (python-can's
+#: default 43113 would). 48000..48232: clear of the demo's per-run 44000..47999.
+BUS_PORT_BASE = 48000
+#: The processes that open the emulated bus: (package, executable) -> how they take the port.
+_BUS_USERS = {
+    ("mrr_sim", "sim"): "parameter",
+    ("mrr_sim", "module_sim"): "argument",
+    ("mrr_joint_driver", "joint_driver"): "parameter",
+    ("mrr_joint_driver", "joint_driver_container"): "parameter",
+}
+
+
+def domain_id(environ: dict[str, str] | None = None) -> int:
+    """The ROS domain id in effect (``ROS_DOMAIN_ID``; 0 when unset, as in ROS).
+
+    Raises:
+        GraphConfigError: it is not an integer 0..232.
+    """
+    text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    if not text.isdigit() or int(text) > 232:
+        raise GraphConfigError(f"ROS_DOMAIN_ID must be an integer 0..232, not '{text}'")
+    return int(text)
+
+
+def can_port_for_domain(domain: int) -> int:
+    """The emulated bus's UDP port for ROS domain ``domain``."""
+    return BUS_PORT_BASE + int(domain)
+
+
+def with_can_port(specs: list[ProcessSpec], port: int) -> list[ProcessSpec]:
+    """The graph with every process on the emulated bus (sim, module_sim, drivers) on ``port``.
+
+    The port is added after the process's own parameters and arguments, so it wins over a
+    params file, as a later ``-p`` does on the command line.
+    """
+    out = []
+    for spec in specs:
+        how = _BUS_USERS.get((spec.package, spec.executable))
+        if how == "parameter":
+            out.append(replace(spec, parameters=(*spec.parameters, ("can.port", int(port)))))
+        elif how == "argument":
+            out.append(replace(spec, arguments=(*spec.arguments, "--port", str(int(port)))))
+        else:
+            out.append(spec)
+    return out
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from mrr_bringup.bringup import Graph, ProcessSpec, load_graph
+from mrr_bringup.bringup import Graph, ProcessSpec, load_graph, with_can_port
 from mrr_bringup.exceptions import MrrError
 
 #: Samples of the pull stage this long after the door began to move in it are steady, s.
@@ -188,15 +188,11 @@ def graph_for_run(
                 ("cart.y", float(cart[1])),
                 ("cart.yaw", float(cart[2])),
                 ("arm.waist_start", math.radians(run.door.waist_start_deg)),
-                # single-quoted: -p values are YAML, and a bare {...} would be a mapping
-                ("can.extra_args", "'" + json.dumps({"hop_limit": 0, "port": can_port}) + "'"),
             ]
-        elif spec.package == "mrr_joint_driver":
-            extra += [("can.port", int(can_port))]
         elif spec.package == "mrr_bringup" and spec.executable == "recorder":
             extra += [("output", str(bag_dir)), ("recording", True)]
         out.append(replace(spec, parameters=(*spec.parameters, *extra)))
-    return out
+    return with_can_port(out, can_port)  # the bus as `./mrr bringup` sets it
 
 
 def _sim_param(graph_file: Path, name: str, default: Any) -> Any:

@@ -28,14 +28,13 @@ from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameI
 from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator
+from mrr_joint_driver.strategies import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_protocol import codec
 
-#: PASSIVE on the module's own torque loop (``torque_loop``): the output torque sensor, not a
-#: friction model, takes up the drive friction; the host sends gravity feed-forward minus a
-#: small virtual damping (the compensator's ``virtual_damping``), so a released joint stops.
-LOOP_STRATEGY = "torque_loop"
-#: Every PASSIVE strategy a driver offers: the host compensator's and the module loop's.
-DRIVER_STRATEGIES: tuple[str, ...] = (*STRATEGIES, LOOP_STRATEGY)
+# PASSIVE on the module's own torque loop (LOOP_STRATEGY): the output torque sensor, not a
+# friction model, takes up the drive friction; the host sends gravity feed-forward minus a
+# small virtual damping (the compensator's ``virtual_damping``), so a released joint stops.
+# DRIVER_STRATEGIES: the host compensator's and the module loop's (mrr_joint_driver.strategies).
 
 
 class HostMode(enum.IntEnum):

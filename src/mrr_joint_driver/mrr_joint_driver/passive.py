@@ -40,8 +40,10 @@ from dataclasses import dataclass
 
 from mrr_joint_driver.exceptions import UnknownStrategy
 from mrr_joint_driver.friction import FrictionParams
+from mrr_joint_driver.strategies import HOST_STRATEGIES
 
-STRATEGIES: tuple[str, ...] = ("trend", "model", "torque_feedback")
+#: The host compensator's strategies (the one list: :mod:`mrr_joint_driver.strategies`).
+STRATEGIES: tuple[str, ...] = HOST_STRATEGIES
 
 
 @dataclass(frozen=True)

@@ -45,4 +45,4 @@ float64 torque_command   # total torque last sent to the module, N*m
 uint16 status            # STATUS_* bits
 uint8 fault_code         # FAULT_*
 string fault_message     # human-readable reason, empty when healthy
-string passive_strategy  # "trend", "model" or "torque_feedback" when mode == MODE_PASSIVE
+string passive_strategy  # "trend", "model", "torque_feedback" or "torque_loop" when mode == MODE_PASSIVE

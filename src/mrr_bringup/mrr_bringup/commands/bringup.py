@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 
-from mrr_bringup.bringup import Graph, load_graph
+from mrr_bringup.bringup import Graph, can_port_for_domain, domain_id, load_graph, with_can_port
 
 
 def default_config() -> Path:
@@ -28,12 +28,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--log-dir", type=Path, default=None, help="also write one log per process")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    parser.add_argument(
+        "--can-port",
+        type=int,
+        default=None,
+        help="UDP port of the emulated CAN bus (default: 48000 + ROS_DOMAIN_ID, so two "
+        "bring-ups in two domains do not share a bus)",
+    )
     parser.set_defaults(func=_bringup)
 
 
 def _bringup(args: argparse.Namespace) -> int:
     config = args.config or default_config()
-    graph = Graph(load_graph(config), log_dir=args.log_dir)
+    domain = domain_id()
+    port = can_port_for_domain(domain) if args.can_port is None else args.can_port
+    print(f"[bringup] ROS_DOMAIN_ID {domain}, emulated CAN bus on UDP port {port}", flush=True)
+    graph = Graph(with_can_port(load_graph(config), port), log_dir=args.log_dir)
     result = graph.run(duration=args.duration)
     if result.first_to_exit is not None:
         return 1
