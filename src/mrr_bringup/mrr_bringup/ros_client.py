@@ -8,6 +8,7 @@ its services. Unknown names fail fast, listing the modules that run.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from mrr_bringup.exceptions import MrrError
@@ -99,6 +100,36 @@ class CliNode:
         """Call ``/mrr/<module>/<service>`` once; the reply (errors as :meth:`module_client`)."""
         client = self.module_client(module, service, srv_type, timeout)
         return self.call(client, request, timeout)
+
+    def in_executor(self, fn: Callable[[], Any]) -> Any:
+        """Run ``fn`` on the spinning thread; an rclpy Future of its return value.
+
+        rclpy's ActionClient registers a goal or result request only after sending it: called
+        from another thread, a reply the spinning thread handles in between is dropped.
+        """
+        from rclpy.task import Future
+
+        out = Future()
+        self.executor.create_task(lambda: out.set_result(fn()))
+        return out
+
+    def wait_future(self, outer: Any, timeout: float, what: str, inner: bool = True) -> Any:
+        """Wait for :meth:`in_executor`'s future; with ``inner``, also for the future it holds.
+
+        Raises:
+            MrrError: not done within ``timeout`` s.
+        """
+        deadline = time.monotonic() + timeout
+
+        def wait(future: Any) -> Any:
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise MrrError(f"timed out after {timeout:.0f} s waiting for {what}")
+                time.sleep(0.02)
+            return future.result()
+
+        value = wait(outer)
+        return wait(value) if inner else value
 
     def wait_for_publishers(self, topics: list[str], timeout: float) -> list[str]:
         """Wait until every topic has a publisher or ``timeout`` s pass; the topics that have."""

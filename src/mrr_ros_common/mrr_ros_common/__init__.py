@@ -23,6 +23,14 @@ LATEST_RELIABLE = QoSProfile(
 QUEUED_RELIABLE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
+#: The newest sample, kept for subscribers that come later ("latched", like ROS 1's latch):
+#: a value that changes only while a task runs and must still be readable afterwards.
+LATCHED_RELIABLE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: /diagnostics, as diagnostic aggregators expect it: reliable, volatile.
 DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -15,7 +15,7 @@ Interfaces (names with the default namespace ``/mrr``):
   the wrench the arm is commanded to apply to the knob) every cycle of a task,
   ``~/door_estimate`` (mrr_msgs/DoorState: the task's door-angle estimate from the tool pose,
   its rate, and the knob wrench estimated from the torque sensors, in ``tool``) with each
-  action feedback, and ``/diagnostics`` at 1 Hz;
+  action feedback, latched (the last task's stays readable), and ``/diagnostics`` at 1 Hz;
 - action server ``open_door`` (mrr_msgs/action/OpenDoor), one goal at a time;
 - clients: ``<node>/set_mode`` (mode changes, asynchronous, one in flight per node),
   ``/sim/grasp`` and ``/sim/release`` (std_srvs/Trigger, standing in for the gripper), and the
@@ -62,7 +62,13 @@ from std_srvs.srv import Trigger
 from mrr_msgs.action import OpenDoor
 from mrr_msgs.msg import DoorState, ModuleCommand, ModuleState, WristCommand, WristState
 from mrr_msgs.srv import SetMode
-from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE, QUEUED_RELIABLE
+from mrr_ros_common import (
+    DIAGNOSTICS_QOS,
+    LATCHED_RELIABLE,
+    LATEST_BEST_EFFORT,
+    LATEST_RELIABLE,
+    QUEUED_RELIABLE,
+)
 from mrr_ros_common import descriptor as _descriptor
 from mrr_supervisor.cart_motion import CartMotion
 from mrr_supervisor.cycle_stats import CycleMonitor
@@ -93,6 +99,9 @@ MODULE_COMMAND_QOS = LATEST_BEST_EFFORT
 WRIST_COMMAND_QOS = QUEUED_RELIABLE
 #: /joint_states and the wrench command: reliable keep-last(1), so every subscriber matches.
 OUTPUT_QOS = LATEST_RELIABLE
+#: The door estimate: published during a task only, so latched: the last task's estimate stays
+#: readable afterwards (`./mrr echo /mrr/supervisor/door_estimate`, `ros2 topic echo`).
+ESTIMATE_QOS = LATCHED_RELIABLE
 #: Cart drive: best effort, newest only (the sim's subscription is best effort).
 CART_QOS = LATEST_BEST_EFFORT
 
@@ -313,7 +322,7 @@ class SupervisorNode(Node):
         self._cart_pub = self.create_publisher(Twist, cart_topic, CART_QOS)
         self._joint_pub = self.create_publisher(JointState, "/joint_states", OUTPUT_QOS)
         self._wrench_pub = self.create_publisher(WrenchStamped, "~/wrench_command", OUTPUT_QOS)
-        self._estimate_pub = self.create_publisher(DoorState, "~/door_estimate", OUTPUT_QOS)
+        self._estimate_pub = self.create_publisher(DoorState, "~/door_estimate", ESTIMATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._action = ActionServer(
             self,

@@ -45,6 +45,14 @@ def _bringup(args: argparse.Namespace) -> int:
     print(f"[bringup] ROS_DOMAIN_ID {domain}, emulated CAN bus on UDP port {port}", flush=True)
     graph = Graph(with_can_port(load_graph(config), port), log_dir=args.log_dir)
     result = graph.run(duration=args.duration)
+    alive = [name for name, code in result.exit_codes.items() if code is None]
+    codes = ", ".join(f"{name} {code}" for name, code in result.exit_codes.items())
+    print(
+        f"[bringup] {len(result.exit_codes) - len(alive)} of {len(result.exit_codes)} processes "
+        f"stopped (exit codes: {codes})"
+        + (f"; still running: {', '.join(alive)}" if alive else ""),
+        flush=True,
+    )
     if result.first_to_exit is not None:
         return 1
     return 0

@@ -249,7 +249,8 @@ def _joint_order() -> list[str]:
         arm = mrr_description.get_assembly()
     except DescriptionError:  # only the order of the rows depends on it
         return []
-    return [*arm.can_module_names, *arm.joint_names]
+    joints = list(arm.joint_names)  # base to tip, then the motor modules of a group joint
+    return joints + [m for m in arm.can_module_names if m not in joints]
 
 
 def _wanted(names: Sequence[str]) -> list[str]:
