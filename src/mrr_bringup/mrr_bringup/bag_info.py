@@ -14,6 +14,7 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from mrr_bringup.hints import mrr_command
 from mrr_bringup.recorder import BagError, bag_files, is_finalised
 
 
@@ -108,7 +109,7 @@ def summarize(path: Path) -> BagSummary:
         if not is_finalised(f):
             raise BagError(
                 f"'{f}' was not finalised (the recorder was killed?); "
-                f"run `mrr bag-info --recover {path}` to recover every complete chunk"
+                f"run `{mrr_command('bag-info', '--recover', path)}` to recover every complete chunk"
             )
         try:
             with f.open("rb") as stream:

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from mrr_bringup.hints import mrr_command
 from mrr_bringup.recorder import BagError, bag_files, is_finalised
 
 FloatArray = NDArray[np.float64]
@@ -111,7 +112,8 @@ def load(bag: Path, progress: bool = True) -> BagData:
         raise BagError(f"'{bag}' is not a bag directory or .mcap file")
     for f in files:
         if not is_finalised(f):
-            raise BagError(f"'{f}' was not finalised; run `mrr bag-info --recover {bag}` first")
+            hint = mrr_command("bag-info", "--recover", bag)
+            raise BagError(f"'{f}' was not finalised; run `{hint}` first")
     wanted = {
         "/joint_states",
         "/sim/door",

@@ -226,7 +226,10 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
     friction_file = p(
         "friction_file",
         "",
-        _descriptor("YAML of the nominal friction model (FrictionParams.to_dict); '' = built-in"),
+        _descriptor(
+            "YAML of the nominal friction model (FrictionParams.to_dict, bare or under "
+            "'friction:' as identify-friction writes it); '' = built-in"
+        ),
     ).value
 
     config = DriverConfig(
@@ -270,6 +273,8 @@ def _nominal_friction(module_type: str, friction_file: str) -> FrictionParams:
     if friction_file:
         try:
             data = yaml.safe_load(Path(friction_file).read_text(encoding="utf-8"))
+            if isinstance(data, dict) and "friction" in data:
+                data = data["friction"]  # `mrr experiment identify-friction`'s params YAML
             return FrictionParams.from_dict(data)
         except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
             raise ConfigError(

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 from pathlib import Path
 
 from mrr_bringup.exceptions import MrrError
@@ -88,6 +89,14 @@ def _common(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", type=Path, default=None, help="write all numbers to this JSON")
     parser.add_argument("--plot", type=Path, default=None, help="write a PNG plot here")
+
+
+def friction_file_hint(output: Path) -> str:
+    """What to tell the user about an identified params file: the driver parameter that loads it."""
+    return (
+        f"wrote {output}; a joint driver loads it with the parameter friction_file: "
+        f"--ros-args -p friction_file:={shlex.quote(str(output.resolve()))}"
+    )
 
 
 def _check_output(path: Path | None) -> None:
@@ -233,7 +242,7 @@ def _identify(args: argparse.Namespace) -> int:
     amp_f, amp_t = ident.params.ripple_amplitude, truth.ripple_amplitude
     amp_err = 100.0 * (amp_f - amp_t) / amp_t if amp_t else math.nan
     print(f"{'ripple amplitude':<34}{amp_f:>12.4f}{amp_t:>12.4f}{amp_err:>9.2f}%")
-    print(f"wrote {output} (driver parameter 'friction_params_file')")
+    print(friction_file_hint(output))
 
     result = _run(
         args,
