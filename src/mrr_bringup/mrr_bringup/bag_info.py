@@ -109,7 +109,8 @@ def summarize(path: Path) -> BagSummary:
         if not is_finalised(f):
             raise BagError(
                 f"'{f}' was not finalised (the recorder was killed?); "
-                f"run `{mrr_command('bag-info', '--recover', path)}` to recover every complete chunk"
+                f"run `{mrr_command('bag-info', '--recover', path)}` to recover every "
+                "complete chunk"
             )
         try:
             with f.open("rb") as stream:

@@ -49,6 +49,7 @@ import numpy as np
 
 from mrr_bringup.bringup import Graph, ProcessSpec, load_graph, with_can_port
 from mrr_bringup.exceptions import MrrError
+from mrr_bringup.progress import DoorProgress
 
 #: Samples of the pull stage this long after the door began to move in it are steady, s.
 STEADY_AFTER = 1.0
@@ -558,8 +559,12 @@ def run_case(
     snapshot: Path | None = None,
     log: IO[str] | None = None,
     result_timeout: float = 240.0,
+    progress: DoorProgress | None = None,
 ) -> dict[str, Any]:
     """Bring the graph up, run one goal, evaluate it, stop the graph (finalising the bag).
+
+    ``progress``, when given, is told the start-up steps, each stage change and the true door
+    angle while the goal runs (:mod:`mrr_bringup.progress`).
 
     Returns:
         The run's summary entry (the keys of ``summary.json``, plus diagnostics).
@@ -591,6 +596,8 @@ def run_case(
     started = time.monotonic()
     try:
         graph.start()
+        if progress is not None:
+            progress.note("graph started; waiting for every module to report healthy")
 
         def alive() -> None:
             dead = graph.first_exited()
@@ -623,6 +630,8 @@ def run_case(
         except DemoError as exc:
             raise DemoError(f"{exc}: {ev.unhealthy() or 'no module states'}") from None
         ev.stop_startup_watch()
+        if progress is not None:
+            progress.note("every module healthy; sending the goal")
         time.sleep(1.0)  # the recorder discovers topics every 0.2 s
         goal = ev.OpenDoor.Goal()
         knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height)
@@ -650,11 +659,19 @@ def run_case(
             result_future = asking.result() if asking.done() else None
             return result_future is not None and result_future.done() and result_future.result()
 
+        def watching() -> None:
+            alive()
+            if progress is not None:
+                with ev._lock:
+                    stage = ev.record.stage_changes[-1][1] if ev.record.stage_changes else ""
+                angle = ev.door_angle()
+                progress.update(stage, math.degrees(angle) if angle is not None else math.nan)
+
         wrapped = _wait(
             answered,
             result_timeout,
             f"the result of run '{run.name}'",
-            alive,
+            watching,
         )
         result = wrapped.result
         time.sleep(0.5)  # the last /sim/door samples
@@ -761,6 +778,48 @@ def default_graph() -> Path:
     return Path(get_package_share_directory("mrr_bringup")) / "config" / "graph.yaml"
 
 
+def graph_assembly(graph_file: Path) -> str:
+    """The arm assembly a graph file runs (its sim's ``assembly`` parameter)."""
+    return str(_sim_param(graph_file, "assembly", "thesis_arm"))
+
+
+def default_output(root: Path, graph_file: Path | None) -> Path:
+    """Where ``./mrr demo`` writes without ``-o``.
+
+    ``results/demo`` for the default graph, ``results/demo_<assembly>`` for a graph given
+    with ``--config``, so one arm's demo never overwrites another's.
+    """
+    if graph_file is None:
+        return root / "results" / "demo"
+    return root / "results" / f"demo_{graph_assembly(graph_file)}"
+
+
+def run_provenance(graph_file: Path) -> dict[str, Any]:
+    """What summary.json records about the run: assembly, graph file, git commit."""
+    import subprocess
+
+    root = Path(os.environ.get("MRR_ROOT", Path(__file__).resolve().parents[3]))
+    try:
+        git = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True, text=True, timeout=10, check=False,
+        )  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=10, check=False,
+        )  # fmt: skip
+        commit = git.stdout.strip() if git.returncode == 0 else None
+        modified = bool(dirty.stdout.strip()) if dirty.returncode == 0 else None
+    except (OSError, subprocess.TimeoutExpired):
+        commit, modified = None, None
+    return {
+        "assembly": graph_assembly(graph_file),
+        "graph": str(Path(graph_file).resolve()),
+        "git_commit": commit,
+        "git_modified": modified,
+    }
+
+
 def _bag_file(bag_dir: Path) -> str:
     files = sorted(bag_dir.glob("*.mcap"))
     return str(files[0]) if files else str(bag_dir)
@@ -772,8 +831,13 @@ def run_demo(
     runs: Sequence[RunSpec] = DEMO_RUNS,
     report: bool = True,
     echo: Callable[[str], None] = print,
+    *,
+    stream: IO[str] | None = None,
 ) -> int:
     """``./mrr demo``: every run of ``runs``, then summary.json, plots, snapshot, a summary.
+
+    Each run's progress (stage changes, door angle) goes to ``stream`` (default stdout): a
+    progress bar on a terminal, plain lines otherwise.
 
     Returns:
         0 when every run reached its target, else 1.
@@ -794,16 +858,24 @@ def run_demo(
             f"M_f = {run.door.friction_moment} N·m, {run.pull_force:g} N to {run.target_deg:g} deg"
         )
         shot = out_dir / "snapshot.png" if index == 0 else None
+        progress = DoorProgress(run.target_deg, label=f"[demo] {run.name} ", stream=stream)
         try:
-            entry = run_case(run, out_dir, graph_file, index=index, snapshot=shot)
+            entry = run_case(
+                run, out_dir, graph_file, index=index, snapshot=shot, progress=progress
+            )
         except DemoError as exc:
+            progress.close()
             echo(f"[demo] run '{run.name}' failed: {exc}")
             entry = {"name": run.name, "strategy": run.strategy, "success": False,
                      "message": str(exc), "bag": str(out_dir / run.name)}  # fmt: skip
+        progress.close()
         entry["bag"] = _bag_file(Path(entry["bag"]))
         entries.append(entry)
         echo(f"[demo]   {_one_line(entry)}")
-    summary = {"runs": [{k: e.get(k) for k in SUMMARY_FIELDS} for e in entries]}
+    summary = {
+        **run_provenance(graph_file),
+        "runs": [{k: e.get(k) for k in SUMMARY_FIELDS} for e in entries],
+    }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out_dir / "details.json").write_text(json.dumps({"runs": entries}, indent=2) + "\n")
     if report:

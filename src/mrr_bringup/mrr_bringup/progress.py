@@ -91,6 +91,14 @@ class DoorProgress:
             if text:
                 print(text, file=self.stream, flush=True)
 
+    def note(self, text: str) -> None:
+        """A line of its own (start-up steps), above the bar on a terminal."""
+        line = f"{self.log.label}{text}"
+        if self._progress is not None:
+            self._progress.console.print(line)
+        else:
+            print(line, file=self.stream, flush=True)
+
     def close(self) -> None:
         """Stop the bar (leaves its last state on the screen)."""
         if self._progress is not None:

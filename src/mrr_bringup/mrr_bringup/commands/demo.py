@@ -3,7 +3,8 @@
 Brings the whole graph up headless (``config/graph.yaml``) for each run, opens the default
 door (r = 0.8 m, M_f = 18 N·m) to 30 deg with the ``force`` strategy and then with
 ``multimode``, records a bag of each, and writes ``summary.json``, the report plots and a
-snapshot PNG to ``results/demo/``. Exits 0 only if the door reached the target both times.
+snapshot PNG to ``results/demo/`` (``results/demo_<assembly>/`` for a graph given with
+``--config``). Exits 0 only if the door reached the target both times.
 """
 
 from __future__ import annotations
@@ -22,9 +23,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "a fresh headless bring-up of the whole graph; write bags, summary.json, plots and a "
         "snapshot; exit 0 only if the door reached the target both times.",
     )
-    root = Path(os.environ.get("MRR_ROOT", "."))
     parser.add_argument(
-        "-o", "--output", type=Path, default=root / "results" / "demo", help="output directory"
+        "-o",
+        "--output",
+        type=Path,
+        default=None,
+        help="output directory (default: results/demo, or results/demo_<assembly> with --config)",
     )
     parser.add_argument("--config", type=Path, default=None, help="graph YAML (default: installed)")
     parser.add_argument("--no-report", action="store_true", help="skip the plots")
@@ -32,6 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from mrr_bringup.demo import run_demo
+    from mrr_bringup.demo import default_output, run_demo
 
-    return run_demo(args.output, args.config, report=not args.no_report)
+    root = Path(os.environ.get("MRR_ROOT", "."))
+    output = args.output or default_output(root, args.config)
+    return run_demo(output, args.config, report=not args.no_report)
