@@ -23,7 +23,16 @@
   <exec_depend>mrr_wrist</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
+  <!-- pip: mcap (the MCAP library itself has no rosdep key; requirements/lock.txt pins it) -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -20,6 +20,10 @@
   <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- cycle: mrr_sim (module_bench.py, friction_experiment.py and tests use the emulated
+       module; mrr_sim depends on this package, so declaring it back would be a cycle) -->
+  <!-- cycle: mrr_bringup (benchmarks/bench_driver_graph.py; mrr_bringup depends on this package) -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -7,12 +7,13 @@
   <maintainer email="mrr-dev@example.com">MRR developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>python3-cantools</exec_depend>
+  <exec_depend>python3-cantools-pip</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-msgpack</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

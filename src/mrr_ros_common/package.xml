@@ -12,8 +12,11 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>mrr_msgs</exec_depend>
 
+  <exec_depend>rosgraph_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_srvs</test_depend>
+
+  <test_depend>builtin_interfaces</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -18,12 +18,17 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-pybullet</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>mrr_description</exec_depend>
 
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <test_depend>python3-pytest</test_depend>
+
+  <test_depend>pinocchio</test_depend>
+  <!-- cycle: mrr_bringup (test_description.py; mrr_bringup depends on this package) -->
 
   <export>
     <build_type>ament_python</build_type>
