@@ -49,12 +49,12 @@ class GraphConfigError(MrrError):
 #: domain id, so two bring-ups in two domains on one host never share a bus (python-can's
 #: default 43113 would). 48000..48232: clear of the demo's per-run 44000..47999.
 BUS_PORT_BASE = 48000
-#: The processes that open the emulated bus: (package, executable) -> how they take the port.
+#: The nodes that open the emulated bus; each takes the port as its ``can.port`` parameter.
+#: (``module_sim`` is not a node: started by hand, it takes ``--port``.)
 _BUS_USERS = {
-    ("mrr_sim", "sim"): "parameter",
-    ("mrr_sim", "module_sim"): "argument",
-    ("mrr_joint_driver", "joint_driver"): "parameter",
-    ("mrr_joint_driver", "joint_driver_container"): "parameter",
+    ("mrr_sim", "sim"),
+    ("mrr_joint_driver", "joint_driver"),
+    ("mrr_joint_driver", "joint_driver_container"),
 }
 
 
@@ -78,21 +78,17 @@ def can_port_for_domain(domain: int) -> int:
 
 
 def with_can_port(specs: list[ProcessSpec], port: int) -> list[ProcessSpec]:
-    """The graph with every process on the emulated bus (sim, module_sim, drivers) on ``port``.
+    """The graph with every node on the emulated bus (the sim, the drivers) on ``port``.
 
-    The port is added after the process's own parameters and arguments, so it wins over a
-    params file, as a later ``-p`` does on the command line.
+    The port is added after the process's own parameters, so it wins over a params file, as a
+    later ``-p`` does on the command line.
     """
-    out = []
-    for spec in specs:
-        how = _BUS_USERS.get((spec.package, spec.executable))
-        if how == "parameter":
-            out.append(replace(spec, parameters=(*spec.parameters, ("can.port", int(port)))))
-        elif how == "argument":
-            out.append(replace(spec, arguments=(*spec.arguments, "--port", str(int(port)))))
-        else:
-            out.append(spec)
-    return out
+    return [
+        replace(spec, parameters=(*spec.parameters, ("can.port", int(port))))
+        if (spec.package, spec.executable) in _BUS_USERS
+        else spec
+        for spec in specs
+    ]
 
 
 @dataclass(frozen=True)

@@ -297,10 +297,6 @@ def test_every_bus_user_of_the_graph_gets_the_port() -> None:
     assert "can.port" not in dict(by_name["supervisor"].parameters)
     command = by_name["joint_drivers"].command("/x")
     assert command[-2:] == ["-p", "can.port:=48005"]  # after the params file: it wins
-    module_sim = load_graph(CONFIG / "graph.yaml")[0].__class__(
-        name="m", package="mrr_sim", executable="module_sim", arguments=("--port", "1")
-    )
-    assert with_can_port([module_sim], 48005)[0].arguments[-2:] == ("--port", "48005")
 
 
 # ------------------------------------------------------------------ problem 8: demo output
