@@ -9,7 +9,6 @@ from __future__ import annotations
 import os
 import re
 import shlex
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -160,13 +159,9 @@ def _bringup(graph: Path, domain: str, log: Path, *extra: str) -> subprocess.Pop
 
 
 def _stop(popen: subprocess.Popen) -> None:
-    if popen.poll() is None:
-        os.killpg(popen.pid, signal.SIGINT)
-        try:
-            popen.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            os.killpg(popen.pid, signal.SIGKILL)
-            popen.wait()
+    from mrr_bringup.process_group import stop_process_groups
+
+    stop_process_groups([popen], timeout=15.0)
 
 
 _DRIVER = """

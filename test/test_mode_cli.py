@@ -58,5 +58,6 @@ def test_mode_refuses_unknown_modes_and_missing_nodes() -> None:
     assert "invalid choice: 'flying'" in bad.stderr
     missing = _mrr("mode", "no_such_module", "position", "--timeout", "0.5")
     assert missing.returncode == 1
-    assert "service /mrr/no_such_module/set_mode is not available" in missing.stderr
+    assert "module 'no_such_module' offers no /mrr/no_such_module/set_mode" in missing.stderr
+    assert "running modules: none" in missing.stderr
     assert "Traceback" not in bad.stderr + missing.stderr
