@@ -8,6 +8,7 @@ publisher (best effort, or reliable and transient-local for a latched topic such
 from __future__ import annotations
 
 import argparse
+import os
 import queue
 import sys
 import time
@@ -82,8 +83,8 @@ def _echo(args: argparse.Namespace) -> int:
                 printed += 1
         except KeyboardInterrupt:
             pass
-        except BrokenPipeError:  # `./mrr echo ... | head`
-            sys.stderr.close()
+        except BrokenPipeError:  # `./mrr echo ... | head`: the reader is gone, stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

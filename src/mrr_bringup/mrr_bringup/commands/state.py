@@ -10,8 +10,6 @@ the newest state is (a driver that went silent shows ``stale``).
 from __future__ import annotations
 
 import argparse
-import math
-import sys
 import threading
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -315,6 +313,3 @@ def _live(watch: _StateWatch, wanted: Sequence[str], order: Sequence[str], rate:
                 live.update(table())
     except KeyboardInterrupt:
         return 0
-    finally:
-        if not math.isfinite(period):
-            sys.stdout.flush()
