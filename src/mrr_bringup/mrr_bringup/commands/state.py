@@ -283,16 +283,19 @@ def _state(args: argparse.Namespace) -> int:
 
 
 def _live(watch: _StateWatch, wanted: Sequence[str], order: Sequence[str], rate: float) -> int:
+    from rich import box
     from rich.console import Console
     from rich.live import Live
     from rich.table import Table
 
     def table() -> Table:
-        t = Table(title="MRR module states (Ctrl-C to stop)", title_justify="left")
+        t = Table(
+            title="MRR module states (Ctrl-C to stop)", title_justify="left",
+            box=box.SIMPLE_HEAD, pad_edge=False,
+        )  # fmt: skip
         for name in HEADER:
-            t.add_column(
-                name, justify="right" if name.endswith(("rad", "rad/s", "N·m")) else "left"
-            )
+            numeric = name.endswith(("rad", "rad/s", "N·m"))
+            t.add_column(name, justify="right" if numeric else "left", no_wrap=name != "fault")
         for row in watch.table_cells(wanted, order):
             style = "red" if row[-2] != "-" else ("yellow" if row[-1] == "stale" else None)
             t.add_row(*row, style=style)
