@@ -14,13 +14,19 @@ import time
 from pathlib import Path
 
 import pytest
-from mrr_bringup.bringup import can_port_for_domain
 
 ROOT = Path(__file__).resolve().parent.parent
 DRIVER_ARGS = (
     "-p", "control_rate:=50.0", "-p", "module_timeout:=0.5",
     "-p", "module_watchdog_timeout:=0.5", "-p", "torque_loop:=true",
 )  # fmt: skip
+
+
+def can_port_for_domain(domain: int) -> int:
+    """The bus port of `./mrr bringup` in ``domain`` (imported late: the module is under test)."""
+    from mrr_bringup.bringup import can_port_for_domain as port_of
+
+    return port_of(domain)
 
 
 def _mrr(*args: str, domain: str | None = None, timeout: float = 60) -> subprocess.CompletedProcess:

@@ -17,10 +17,16 @@ import time
 from pathlib import Path
 
 import pytest
-from mrr_bringup.bringup import can_port_for_domain
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = dict(os.environ, MRR_SKIP_SETUP="1")
+
+
+def can_port_for_domain(domain: int) -> int:
+    """The bus port of `./mrr bringup` in ``domain`` (imported late: the module is under test)."""
+    from mrr_bringup.bringup import can_port_for_domain as port_of
+
+    return port_of(domain)
 
 
 def _mrr(*args: str) -> subprocess.CompletedProcess:
