@@ -851,6 +851,7 @@ def run_demo(
 
             shutil.rmtree(stale)
     entries = []
+    provenance = run_provenance(graph_file)  # the code as it was when the runs began
     start = time.monotonic()
     for index, run in enumerate(runs):
         echo(
@@ -873,7 +874,7 @@ def run_demo(
         entries.append(entry)
         echo(f"[demo]   {_one_line(entry)}")
     summary = {
-        **run_provenance(graph_file),
+        **provenance,
         "runs": [{k: e.get(k) for k in SUMMARY_FIELDS} for e in entries],
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
