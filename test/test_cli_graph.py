@@ -223,3 +223,25 @@ def test_hints_are_quoted_for_the_shell(tmp_path: Path) -> None:
 
     path = tmp_path / "a bag" / "x.mcap"
     assert shlex.split(mrr_command("bag-info", "--recover", path, root=str(ROOT)))[-1] == str(path)
+
+
+@pytest.mark.graph
+def test_echo_gets_the_latched_door_estimate_published_before_it_started() -> None:
+    """The supervisor's door estimate is latched, so `echo` after a task shows the last one."""
+    from mrr_msgs.msg import DoorState
+    from mrr_ros_common.background import BackgroundNode
+    from mrr_supervisor.supervisor_node import ESTIMATE_QOS
+    from rclpy.qos import DurabilityPolicy
+
+    assert ESTIMATE_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    publisher = BackgroundNode("estimate_test")
+    try:
+        pub = publisher.node.create_publisher(
+            DoorState, "/mrr/supervisor/door_estimate", ESTIMATE_QOS
+        )
+        pub.publish(DoorState(angle=0.5236))  # the end of a task; nothing follows
+        echo = _mrr("echo", "/mrr/supervisor/door_estimate", "--once", timeout=30)
+        assert echo.returncode == 0, echo.stderr
+        assert "angle: 0.5236" in echo.stdout
+    finally:
+        publisher.close()

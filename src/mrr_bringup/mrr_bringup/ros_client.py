@@ -7,6 +7,7 @@ its services. Unknown names fail fast, listing the modules that run.
 
 from __future__ import annotations
 
+import signal
 import time
 from collections.abc import Callable
 from typing import Any
@@ -30,7 +31,8 @@ class CliNode:
     def __init__(self, name: str = "mrr_cli") -> None:
         from mrr_ros_common.background import BackgroundNode
 
-        self._background = BackgroundNode(name)
+        # Ctrl-C is Python's KeyboardInterrupt in the command's own thread, handled there
+        self._background = BackgroundNode(name, ros_signal_handlers=False)
         self.node = self._background.node
         self.executor = self._background.executor
 
@@ -41,8 +43,12 @@ class CliNode:
         self.close()
 
     def close(self) -> None:
-        """Destroy the node and shut its context down."""
-        self._background.close()
+        """Destroy the node and shut its context down (a second Ctrl-C meanwhile is ignored)."""
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            self._background.close()
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
     def running_modules(self, service: str = "set_mode") -> list[str]:
         """Names of the nodes under /mrr that serve ``~/<service>`` (drivers, the wrist node)."""

@@ -17,9 +17,21 @@ from rclpy.executors import ExternalShutdownException, ShutdownException, Single
 class BackgroundNode:
     """A node named ``name`` in its own context, spun by a daemon thread until :meth:`close`."""
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, *, ros_signal_handlers: bool = True) -> None:
+        """Create and start spinning.
+
+        With ``ros_signal_handlers=False`` rclpy installs no SIGINT/SIGTERM handler of its own
+        (for a command-line tool): Ctrl-C is then Python's KeyboardInterrupt in the main
+        thread, which closes this node in order, instead of rclpy shutting the context down
+        under the spinning thread.
+        """
+        from rclpy.signals import SignalHandlerOptions
+
         self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(
+            context=self.context,
+            signal_handler_options=None if ros_signal_handlers else SignalHandlerOptions.NO,
+        )
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
