@@ -228,10 +228,11 @@ def test_hints_are_quoted_for_the_shell(tmp_path: Path) -> None:
 @pytest.mark.graph
 def test_echo_gets_the_latched_door_estimate_published_before_it_started() -> None:
     """The supervisor's door estimate is latched, so `echo` after a task shows the last one."""
-    from mrr_msgs.msg import DoorState
     from mrr_ros_common.background import BackgroundNode
     from mrr_supervisor.supervisor_node import ESTIMATE_QOS
     from rclpy.qos import DurabilityPolicy
+
+    from mrr_msgs.msg import DoorState
 
     assert ESTIMATE_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
     publisher = BackgroundNode("estimate_test")
