@@ -20,6 +20,8 @@ from mrr_bringup.exceptions import MrrError
 
 #: A state older than this is shown as stale, s (the drivers publish at 250 Hz).
 STALE_AFTER = 1.0
+#: The set of state topics counts as complete once it has not grown for this long, s.
+STABLE_FOR = 1.0
 #: The joints of a wrist node's WristState, in the message's order.
 WRIST_JOINTS = ("wrist_yaw", "wrist_pitch")
 HEADER = (
@@ -266,10 +268,17 @@ def _state(args: argparse.Namespace) -> int:
     with CliNode("mrr_state") as cli:
         watch = _StateWatch(cli)
         deadline = time.monotonic() + args.timeout
-        settle = time.monotonic() + 1.0  # discovery brings the nodes in over a moment
+        # Discovery brings the nodes in over a moment, one process after another: wait until
+        # no new state topic has appeared for STABLE_FOR s and every one has been heard.
+        start = changed = time.monotonic()
         while time.monotonic() < deadline:
+            before = watch.nodes()
             watch.discover()
-            if watch.nodes() and watch.heard() >= watch.nodes() and time.monotonic() > settle:
+            now = time.monotonic()
+            if watch.nodes() != before:
+                changed = now
+            settled = now - start > 1.0 and now - changed > STABLE_FOR
+            if watch.nodes() and watch.heard() >= watch.nodes() and settled:
                 break
             time.sleep(0.1)
         if not watch.heard():
