@@ -14,6 +14,8 @@ from mrr_bringup.exceptions import MrrError
 
 #: Discovery takes at least this long before the topic list counts as complete, s.
 DISCOVERY_MIN = 1.0
+#: ... and the list must not have changed for this long, s.
+STABLE_FOR = 1.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--window", type=float, default=1.5, help="seconds to measure rates")
     parser.add_argument("--no-rates", action="store_true", help="list only, do not measure")
     parser.add_argument("--all", action="store_true", help="include hidden topics")
-    parser.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for discovery")
+    parser.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for discovery")
     parser.set_defaults(func=_topics)
 
 
@@ -36,23 +38,31 @@ def is_hidden(topic: str) -> bool:
 
 
 def _discover(cli, timeout: float, hidden: bool) -> dict[str, str]:
-    """Topic -> type, once the list has not changed for 0.5 s (or after ``timeout`` s).
+    """Topic -> type, once another node is known and the list has not changed for 1 s.
 
-    Our own node's topics are there at once; the graph's take a moment (DDS discovery).
+    Our own node's topics are there at once; the graph's come as DDS discovers its processes,
+    one after another and slower on a loaded host, so an unchanged list means little until
+    some other node has appeared. After ``timeout`` s, whatever is known.
     """
     start = time.monotonic()
     deadline = start + timeout
     seen: dict[str, str] = {}
     stable_since = start
+    own = cli.node.get_fully_qualified_name()
     while time.monotonic() < deadline:
         now = {
             name: types[0]
             for name, types in cli.node.get_topic_names_and_types()
             if hidden or not is_hidden(name)
         }
+        others = [f"{ns.rstrip('/')}/{n}" for n, ns in cli.node.get_node_names_and_namespaces()]
         if now != seen:
             seen, stable_since = now, time.monotonic()
-        elif time.monotonic() - start > DISCOVERY_MIN and time.monotonic() - stable_since > 0.5:
+        elif (
+            any(o != own for o in others)
+            and time.monotonic() - start > DISCOVERY_MIN
+            and time.monotonic() - stable_since > STABLE_FOR
+        ):
             break
         time.sleep(0.1)
     return seen
