@@ -15,6 +15,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from mrr_bringup.exceptions import MrrError
+from mrr_bringup.hints import mrr_command
 from mrr_bringup.recorder import BagError, bag_files, is_finalised
 from mrr_bringup.recording_loss import TopicLoss, loss_from_custom_data
 from mrr_bringup.rosbag2_schema import BagMetadata
@@ -121,7 +122,8 @@ def summarize(path: Path) -> BagSummary:
         if not is_finalised(f):
             raise BagError(
                 f"'{f}' was not finalised (the recorder was killed?); "
-                f"run `mrr bag-info --recover {path}` to recover every complete chunk"
+                f"run `{mrr_command('bag-info', '--recover', path)}` to recover every "
+                "complete chunk"
             )
         try:
             with f.open("rb") as stream:

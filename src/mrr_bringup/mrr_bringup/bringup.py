@@ -30,7 +30,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import IO, Any
 
@@ -43,6 +43,52 @@ from mrr_bringup.process_group import stop_process_groups
 
 class GraphConfigError(MrrError):
     """The graph file is missing or malformed; the message names the entry and field."""
+
+
+#: The emulated CAN bus of a bring-up (UDP multicast, TTL 0) uses this port plus the ROS
+#: domain id, so two bring-ups in two domains on one host never share a bus (python-can's
+#: default 43113 would). 48000..48232: clear of the demo's per-run 44000..47999.
+BUS_PORT_BASE = 48000
+#: The nodes that open the emulated bus; each takes the port as its ``can.port`` parameter.
+#: (``module_sim`` is not a node: started by hand, it takes ``--port``.)
+_BUS_USERS = {
+    ("mrr_sim", "sim"),
+    ("mrr_joint_driver", "joint_driver"),
+    ("mrr_joint_driver", "joint_driver_container"),
+}
+
+
+def domain_id(environ: dict[str, str] | None = None) -> int:
+    """The ROS domain id in effect (``ROS_DOMAIN_ID``; 0 when unset, as in ROS).
+
+    Raises:
+        GraphConfigError: it is not an integer 0..232.
+    """
+    text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    if not text.isdigit() or int(text) > 232:
+        raise GraphConfigError(f"ROS_DOMAIN_ID must be an integer 0..232, not '{text}'")
+    return int(text)
+
+
+def can_port_for_domain(domain: int) -> int:
+    """The emulated bus's UDP port for ROS domain ``domain``."""
+    return BUS_PORT_BASE + int(domain)
+
+
+def with_can_port(specs: list[ProcessSpec], port: int) -> list[ProcessSpec]:
+    """The graph with every node on the emulated bus (the sim, the drivers) on ``port``.
+
+    The port is added after the process's own parameters, so it wins over a params file, as a
+    later ``-p`` does on the command line.
+    """
+    return [
+        replace(spec, parameters=(*spec.parameters, ("can.port", int(port))))
+        if (spec.package, spec.executable) in _BUS_USERS
+        else spec
+        for spec in specs
+    ]
 
 
 @dataclass(frozen=True)
