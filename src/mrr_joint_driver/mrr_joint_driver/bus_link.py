@@ -9,9 +9,13 @@ frame on arrival, and :meth:`drain` converts that stamp to ``time.monotonic``, s
 the host-side watchdog still see when a frame arrived, not when it was read.
 
 Any python-can error or OS error on receive or send, and a bus-off error frame, is reported
-through ``on_error``; the bus is closed and reopened with exponential back-off, attempted from
-:meth:`drain` when the back-off delay has passed (never blocking the cycle). No rclpy here: the
-node passes callbacks for reporting.
+through ``on_error``; the bus is closed and reopened. The first reopening comes at once, in the
+same call: on an interface that recovers quickly (udp_multicast, virtual, a SocketCAN controller
+with a short ``restart-ms``) the cycle's frames still go out and the module's watchdog does not
+trip. Only the retries after it wait an exponential back-off, attempted from :meth:`drain` when
+the delay has passed (never blocking the cycle); a failure is retried at once again only
+:data:`STABLE_TIME` after the last one that was. Any other error frame is the core's to count
+(``DriverCore.on_frame``). No rclpy here: the node passes callbacks for reporting.
 """
 
 from __future__ import annotations
@@ -32,6 +36,10 @@ CAN_ERR_BUSOFF = 0x40
 
 #: A frame stamp further than this from "now" (s) is not trusted; the read time is used.
 STAMP_TOLERANCE = 1.0
+
+#: A failure is retried at once only this long (s) after the last one that was; a bus that
+#: fails again sooner (a flood of bus-off frames) is retried with back-off.
+STABLE_TIME = 1.0
 
 
 #: One received frame; ``timestamp`` is its arrival time on the ``time.monotonic`` clock, s.
@@ -76,6 +84,7 @@ class BusLink:
         self._undecodable_taken = 0
         self._failed_once = False
         self._retry_at = 0.0
+        self._immediate_at = -float("inf")
         self._closed = False
         self.open_error: str | None = None
 
@@ -96,7 +105,6 @@ class BusLink:
             self._bus = bus
             self._reader = FrameReader(bus)
         self.open_error = None
-        self._backoff.reset()
         if self._failed_once:
             self._on_reopen()
         return True
@@ -104,8 +112,17 @@ class BusLink:
     def _fail(self, message: str) -> None:
         self._on_error(message)
         self._failed_once = True
-        self._retry_at = time.monotonic() + self._backoff.next_delay()
+        now = time.monotonic()
         self._shutdown()
+        if now - self._immediate_at >= STABLE_TIME:
+            # no failure was retried at once lately: retry this one now, and let the back-off
+            # of any retries after it start from its first delay
+            self._immediate_at = now
+            self._backoff.reset()
+            if not self._closed:
+                self._open()
+            return
+        self._retry_at = now + self._backoff.next_delay()
 
     def _shutdown(self) -> None:
         with self._lock:

@@ -8,8 +8,16 @@ so tests drive it with a fake clock.
 Host modes (``ModuleState.MODE_*``) map onto firmware modes: PASSIVE runs on the module's TORQUE
 mode with the torque computed by :class:`~mrr_joint_driver.passive.PassiveCompensator` (thesis 2.2).
 Switching is bumpless and allowed at any position (thesis 2.2-2.3): entering POSITION holds the
-measured position, entering TORQUE or PASSIVE starts from the motor torque the module applies, and
-the module never passes through "torque off" (POSITION <-> TORQUE is one COMMAND).
+measured position with the sensed output torque as its starting feed-forward, entering TORQUE
+starts the setpoint at the sensed output torque, entering PASSIVE blends from it, and the module
+never passes through "torque off" (POSITION <-> TORQUE is one COMMAND).
+
+Safe by construction (PROTOCOL.md, "Fault policy"): in FAULT the driver keeps commanding the
+module every cycle, POSITION at the position held when the fault came (for ``module_hold_time``),
+then OFF (motor off, brake on); heartbeats never stand in for commands. Frames with impossible
+values are counted and dropped; frames on the module's host-to-module ids that this driver did
+not send, and module frames that contradict the commands, are a bus conflict: FAULT
+BUS_CONFLICT, the safe state, and ``STATUS_BUS_CONFLICT`` in ~/state.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ from mrr_protocol.bus_timing import frame_bits_many
 from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result, WireMode
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
 
-from mrr_joint_driver.exceptions import ConfigError, DriverError
+from mrr_joint_driver.exceptions import ConfigError
 from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator
 from mrr_protocol import codec
@@ -66,15 +74,41 @@ REFUSAL_REASON = {
     HostMode.FAULT: "the module is in FAULT; call ~/clear_fault first",
 }
 
-#: Largest state_sequence gap counted as dropped frames; larger jumps resynchronise.
+#: Largest state_sequence gap counted as dropped frames; a larger jump (or a repeat) is a frame
+#: from another sender: dropped, and a bus conflict.
 MAX_COUNTED_GAP = 32
+#: Consecutive STATUS frames whose sequence follows each other, but not the one accepted last,
+#: after which the driver takes them as the module's own (a module restarted on a live bus).
+SEQUENCE_RESYNC_RUN = 3
+#: A module silent for this long (s) may come back with any position and sequence (restart).
+RESYNC_SILENCE = 0.1
+#: Commands the module's STATUS.command_sequence is compared with (the latest ones sent).
+RECENT_COMMANDS = 4
+#: Host-to-module frames remembered as sent, to tell their echoes from another sender's frames.
+SENT_MEMORY = 512
 
 # Host-only status bits (above the module's bits 0..6), = ModuleState.STATUS_*.
 STATUS_SETPOINT_CLAMPED = 64
 STATUS_MODULE_LOST = 128
+STATUS_BUS_CONFLICT = 256
+#: ``STATUS_BUS_CONFLICT`` stays set this long (s) after the last conflicting frame.
+CONFLICT_SHOW_TIME = 1.0
 
 #: Host-detected faults: no state from the module (bus healthy, or bus down).
 HOST_LOSS_FAULTS = frozenset({FaultCode.MODULE_LOST, FaultCode.BUS_ERROR})
+#: Fault codes a module may report (the others are host-side only, or undefined).
+MODULE_FAULT_CODES = frozenset(
+    int(code)
+    for code in FaultCode
+    if code not in (FaultCode.MODULE_LOST, FaultCode.BUS_ERROR, FaultCode.BUS_CONFLICT)
+)
+#: Modes a module may report (PASSIVE is host-side only).
+MODULE_WIRE_MODES = frozenset(int(mode) for mode in WireMode)
+#: Above this speed (rad/s) a joint counts as moving for a bumpless TORQUE entry.
+MOVING_VELOCITY = 0.01
+#: Host timeout margin over two control periods, s: the host detects a silent module within
+#: three cycles plus this (PROTOCOL.md, "Timeouts").
+MODULE_TIMEOUT_MARGIN = 0.020
 
 FAULT_TEXT = {
     FaultCode.NONE: "",
@@ -87,6 +121,7 @@ FAULT_TEXT = {
     FaultCode.MODULE_LOST: "module lost",
     FaultCode.BUS_ERROR: "CAN bus error",
     FaultCode.INJECTED: "fault injected (test)",
+    FaultCode.BUS_CONFLICT: "bus conflict: another sender on the module's ids",
 }
 
 
@@ -102,10 +137,10 @@ class DriverConfig:
         position_max: upper joint limit, rad.
         control_rate: cycle rate, Hz.
         module_timeout: host watchdog, s: MODULE_LOST when no state came for this long
-            (0: 1.5 control periods) and ``module_timeout_cycles`` cycles went unanswered.
+            (0: two control periods + 20 ms, so the loss shows within three cycles + 20 ms)
+            and ``module_timeout_cycles`` on-time cycles went unanswered.
         module_timeout_cycles: consecutive cycles without a state frame that raise
-            MODULE_LOST (with a reply to every frame, 2 means the fault shows in the second or
-            third cycle after the module fell silent).
+            MODULE_LOST; a cycle that ran late (the host stalled) is not counted.
         request_timeout: how long a home/brake/clear request waits for the module's answer, s.
         module_watchdog_timeout: module-side watchdog written to the module on connect, s.
         module_hold_time: how long the module holds position after its watchdog trips
@@ -123,6 +158,10 @@ class DriverConfig:
             ``torque_loop`` strategy.
         bitrate: nominal bus bit rate for the bus-load figure, bit/s.
         latency_window: command-to-state latency samples kept for percentiles.
+        position_margin: a reported position beyond the limits by more than this is
+            impossible (the hard stops sit a few degrees out), rad.
+        velocity_limit: a reported speed above this is impossible, rad/s.
+        torque_sensor_range: a reported output torque above this many ratings is impossible.
     """
 
     module: str
@@ -132,7 +171,7 @@ class DriverConfig:
     position_max: float
     control_rate: float = 250.0
     module_timeout: float = 0.0
-    module_timeout_cycles: int = 2
+    module_timeout_cycles: int = 3
     request_timeout: float = 0.5
     module_watchdog_timeout: float = 0.050
     module_hold_time: float = 0.500
@@ -141,6 +180,9 @@ class DriverConfig:
     torque_loop: bool = False
     bitrate: float = 1_000_000.0
     latency_window: int = 5000
+    position_margin: float = 0.25
+    velocity_limit: float = 20.0
+    torque_sensor_range: float = 2.0
 
     def __post_init__(self) -> None:
         if not self.module or not self.module.replace("_", "").isalnum():
@@ -191,7 +233,9 @@ class DriverConfig:
     @property
     def effective_module_timeout(self) -> float:
         """Host watchdog timeout actually used, s."""
-        return self.module_timeout if self.module_timeout > 0.0 else 1.5 * self.period
+        if self.module_timeout > 0.0:
+            return self.module_timeout
+        return 2.0 * self.period + MODULE_TIMEOUT_MARGIN
 
 
 @dataclass
@@ -217,6 +261,10 @@ class Counters:
     refused_commands: int = 0
     module_faults: int = 0
     module_lost: int = 0
+    implausible_frames: int = 0
+    foreign_commands: int = 0
+    bus_conflicts: int = 0
+    unanswered_late_cycles: int = 0
 
 
 @dataclass
@@ -260,6 +308,7 @@ class _ModuleView:
     status: int = 1  # brake engaged until told otherwise
     state_sequence: int | None = None
     last_state: float | None = None
+    last_status: float | None = None
     last_heartbeat: float | None = None
     fresh_state: bool = False
 
@@ -388,6 +437,26 @@ class DriverCore:
         self._config_outstanding: tuple | None = None
         self._config_problems: list[str] = []
         self.config_status = "not connected"
+        # the safe state (FAULT): where it holds, since when, and whether a module that comes
+        # back from a loss re-latches the hold at the position it reports
+        self.fault_since: float | None = None
+        self.hold_position = 0.0
+        self._relatch_hold = False
+        self._brake_request_at = -math.inf
+        # bus conflicts: the frames this driver sent (their echoes are no conflict), the wire
+        # mode of each COMMAND sequence, and the STATUS sequence run being checked for a resync
+        self._sent_frames: deque[tuple[int, bytes]] = deque()
+        self._sent_count: dict[tuple[int, bytes], int] = {}
+        self._sent_mode: list[int | None] = [None] * 256
+        self._recent_sequences: deque[int] = deque(maxlen=RECENT_COMMANDS)
+        self._resync_sequence: int | None = None
+        self._resync_run = 0
+        self.last_conflict: float | None = None
+        self.conflict_reason = ""
+        self._homing_finished = False
+        #: fault transitions not yet reported: (fault code, message); the node logs each once
+        #: at ERROR and publishes /diagnostics at once (:meth:`take_fault_events`)
+        self.fault_events: list[tuple[int, str]] = []
 
     # ------------------------------------------------------------------ receive path
     def _count_bits(self, now: float, arbitration_id: int, data: bytes) -> None:
@@ -429,20 +498,156 @@ class DriverCore:
             self._count_bits(now, arbitration_id, data)
             return
         if frame in codec.HOST_TO_MODULE:
-            # our own frame looped back by the bus (udp_multicast does); counted when sent
-            self.counters.own_echoes += 1
+            self._on_host_frame(frame, arbitration_id, data, now)
             return
         self._count_bits(now, arbitration_id, data)
         try:
             decoded = codec.decode(arbitration_id, data)
-        except MalformedFrame:
-            self.counters.malformed_frames += 1
-            return
-        except ProtocolError:
+        except (MalformedFrame, ProtocolError):
             self.counters.malformed_frames += 1
             return
         self.counters.rx_frames += 1
+        problem = self._implausible(decoded, now)
+        if problem is not None:
+            self.counters.implausible_frames += 1
+            if problem:  # a contradiction, not only an impossible value
+                self._conflict(now, problem)
+            return
         self._handle(decoded, now)
+
+    # ------------------------------------------------------------------ bus conflicts
+    def _record_sent(self, frame: tuple[int, bytes]) -> None:
+        """Remember a host-to-module frame this driver sends, to recognise its echo."""
+        self._sent_frames.append(frame)
+        self._sent_count[frame] = self._sent_count.get(frame, 0) + 1
+        if len(self._sent_frames) > SENT_MEMORY:
+            old = self._sent_frames.popleft()
+            left = self._sent_count[old] - 1
+            if left:
+                self._sent_count[old] = left
+            else:
+                del self._sent_count[old]
+
+    def _on_host_frame(self, frame: Frame, arbitration_id: int, data: bytes, now: float) -> None:
+        """A frame on one of the module's host-to-module ids: our echo, or another sender's."""
+        key = (arbitration_id, bytes(data))
+        left = self._sent_count.get(key)
+        if left:
+            # our own frame looped back by the bus (udp_multicast does); counted when sent
+            self.counters.own_echoes += 1
+            if left > 1:
+                self._sent_count[key] = left - 1
+            else:
+                del self._sent_count[key]
+            return
+        self._count_bits(now, arbitration_id, data)
+        try:
+            codec.decode(arbitration_id, data)
+        except (MalformedFrame, ProtocolError):
+            self.counters.malformed_frames += 1  # the module drops it too
+            return
+        self.counters.foreign_commands += 1
+        self._conflict(
+            now, f"a {frame.name} frame on id 0x{arbitration_id:03X} that this driver did not send"
+        )
+        if frame is Frame.CONFIG_REQUEST and self.connected:
+            self._start_config_sync()  # the limits or the watchdog may have been overwritten
+
+    def _conflict(self, now: float, reason: str) -> None:
+        """A second sender on the module's ids: report it and put the module in the safe state."""
+        self.counters.bus_conflicts += 1
+        self.last_conflict = now
+        self.conflict_reason = reason
+        if self.mode is not HostMode.FAULT:
+            self._enter_fault(
+                now,
+                FaultCode.BUS_CONFLICT,
+                f"bus conflict: {reason}; holding, then braking (classic CAN cannot tell "
+                "senders apart: check for two hosts or nodes on one id, or garbage on the bus)",
+            )
+
+    def _implausible(self, decoded: codec.Decoded, now: float) -> str | None:
+        """Why a module frame cannot be true.
+
+        Returns:
+            None if plausible; "" for an impossible value (dropped); a reason for a
+            contradiction (dropped, and a bus conflict).
+        """
+        s = decoded.signals
+        cfg = self.config
+        view = self.module
+        frame = decoded.frame
+        if frame is Frame.STATE:
+            position, velocity, torque = s["position"], s["velocity"], s["torque"]
+            margin = cfg.position_margin
+            if not cfg.position_min - margin <= position <= cfg.position_max + margin:
+                return ""
+            if abs(velocity) > cfg.velocity_limit:
+                return ""
+            if abs(torque) > cfg.torque_sensor_range * cfg.rated_torque:
+                return ""
+            last = view.last_state
+            rebase = (
+                self._homing_finished
+                or view.firmware_mode == WireMode.HOMING
+                or last is None
+                or now - last > RESYNC_SILENCE
+            )
+            if not rebase:
+                reach = cfg.velocity_limit * (now - last + cfg.period) + 0.01
+                if abs(position - view.position) > reach:
+                    return ""
+            return None
+        if frame in (Frame.STATUS, Frame.EMCY, Frame.MODULE_HEARTBEAT):
+            mode, fault_code = int(s["mode"]), int(s["fault_code"])
+            if mode not in MODULE_WIRE_MODES or fault_code not in MODULE_FAULT_CODES:
+                return ""
+            if (mode == WireMode.FAULT) != (fault_code != FaultCode.NONE):
+                return ""
+        if frame is Frame.STATUS:
+            if abs(s["motor_torque"]) > 1.05 * cfg.rated_torque + 0.05:
+                return ""
+            return self._check_sequences(s, now)
+        return None
+
+    def _check_sequences(self, s: dict, now: float) -> str | None:
+        """STATUS sequence numbers: they follow the module's last ones and echo our commands."""
+        view = self.module
+        sequence = int(s["state_sequence"])
+        last = view.state_sequence
+        silent = view.last_status is None or now - view.last_status > RESYNC_SILENCE
+        if last is not None and not silent:
+            gap = (sequence - last - 1) & 0xFF
+            if gap > MAX_COUNTED_GAP:
+                follows = self._resync_sequence is not None and sequence == (
+                    (self._resync_sequence + 1) & 0xFF
+                )
+                self._resync_run = self._resync_run + 1 if follows else 1
+                self._resync_sequence = sequence
+                if self._resync_run < SEQUENCE_RESYNC_RUN:
+                    return f"STATUS sequence {sequence} does not follow {last}"
+                self.counters.sequence_resyncs += 1  # a steady run: the module's own
+            else:
+                self.counters.dropped_frames += gap
+        self._resync_run = 0
+        self._resync_sequence = None
+        mode = int(s["mode"])
+        command = int(s["command_sequence"])
+        sent_mode = self._sent_mode[command]
+        if (
+            mode in (WireMode.OFF, WireMode.POSITION, WireMode.TORQUE)
+            and self.mode not in (HostMode.FAULT, HostMode.HOMING)
+            and command in self._recent_sequences
+            and sent_mode is not None
+            and sent_mode != mode
+        ):
+            return (
+                f"the module reports {_wire_name(mode)} after COMMAND {command}, "
+                f"which was {_wire_name(sent_mode)}"
+            )
+        if mode == WireMode.HOMING and self.mode not in (HostMode.HOMING, HostMode.FAULT):
+            return "the module is homing, which this driver did not request"
+        return None
 
     def _handle(self, decoded: codec.Decoded, now: float) -> None:
         s = decoded.signals
@@ -452,63 +657,108 @@ class DriverCore:
             view.last_state = now
             view.fresh_state = True
             self.counters.state_frames += 1
+            if self._relatch_hold:
+                # back after a loss: hold where the module is now, not where it was
+                self._relatch_hold = False
+                self.hold_position = view.position
+            if self._homing_finished:
+                # the first state after homing, in the homed coordinates: hold there
+                self._homing_finished = False
+                self.mode = HostMode.POSITION
+                self.setpoint = view.position
+                self.feedforward = 0.0
             if not self.connected:
                 self.connected = True
                 self._start_config_sync()
-                if self.host_fault is FaultCode.NONE:
+                if self.host_fault is FaultCode.NONE and self.mode is not HostMode.FAULT:
                     self.fault_message = ""
         elif decoded.frame is Frame.STATUS:
             view.motor_current = s["motor_current"]
             view.motor_torque = s["motor_torque"]
             view.status = s["status"]
-            sequence = s["state_sequence"]
-            if view.state_sequence is not None:
-                gap = (sequence - view.state_sequence - 1) & 0xFF
-                if gap <= MAX_COUNTED_GAP:
-                    self.counters.dropped_frames += gap
-                else:  # a module restart or a corrupted counter: resynchronise, do not guess
-                    self.counters.sequence_resyncs += 1
-            view.state_sequence = sequence
+            view.state_sequence = s["state_sequence"]
+            view.last_status = now
             sent = self._sent_at[s["command_sequence"]]
             if sent is not None:
                 self.latencies.append(now - sent)
                 self._sent_at[s["command_sequence"]] = None
-            self._on_firmware(int(s["mode"]), int(s["fault_code"]))
+            self._on_firmware(int(s["mode"]), int(s["fault_code"]), now)
         elif decoded.frame is Frame.EMCY:
             view.status = s["status"]
-            self._on_firmware(int(s["mode"]), int(s["fault_code"]), emcy_detail=int(s["detail"]))
+            self._on_firmware(
+                int(s["mode"]), int(s["fault_code"]), now, emcy_detail=int(s["detail"])
+            )
         elif decoded.frame is Frame.MODULE_HEARTBEAT:
             view.last_heartbeat = now
             view.status = s["status"]
-            self._on_firmware(int(s["mode"]), int(s["fault_code"]))
+            self._on_firmware(int(s["mode"]), int(s["fault_code"]), now)
         elif decoded.frame is Frame.RESPONSE:
             self._on_response(s)
 
-    def _on_firmware(self, mode: int, fault_code: int, emcy_detail: int | None = None) -> None:
+    def _on_firmware(
+        self, mode: int, fault_code: int, now: float, emcy_detail: int | None = None
+    ) -> None:
         view = self.module
         previous_fault = view.fault_code
         view.firmware_mode = mode
         view.fault_code = fault_code
         if mode == WireMode.FAULT:
-            if self.mode is not HostMode.FAULT:
-                self.counters.module_faults += 1
-            self.mode = HostMode.FAULT
-            try:
-                text = FAULT_TEXT[FaultCode(fault_code)]
-            except ValueError:
-                text = f"unknown fault code {fault_code}"
+            text = FAULT_TEXT[FaultCode(fault_code)]
             if emcy_detail is not None and fault_code == FaultCode.HOST_WATCHDOG:
                 text += f" (silent for {emcy_detail} ms)"
-            if self.host_fault is FaultCode.NONE and (
+            message = f"module fault {fault_code}: {text}"
+            if self.mode is not HostMode.FAULT:
+                self.counters.module_faults += 1
+                self._enter_fault(now, FaultCode(fault_code), message, host_side=False)
+            elif self.host_fault is FaultCode.NONE and (
                 previous_fault != fault_code or not self.fault_message
             ):
-                self.fault_message = f"module fault {fault_code}: {text}"
+                self._set_fault_message(fault_code, message)
+            elif self.host_fault is not FaultCode.NONE and previous_fault != fault_code:
+                # e.g. the module's own watchdog tripped while the host had lost it
+                self.fault_events.append((fault_code, f"{self.fault_message}; then {message}"))
         elif self.mode is HostMode.HOMING and mode == WireMode.POSITION:
-            # homing done: hold where the module stopped
-            self.mode = HostMode.POSITION
-            self.setpoint = view.position
+            # homing done: hold where the module stopped, once its position in the homed
+            # coordinates has arrived (the next STATE); until then heartbeats, as in HOMING
+            self._homing_finished = True
         elif self.mode is HostMode.HOMING and mode == WireMode.OFF:
             self.mode = HostMode.OFF
+
+    # ------------------------------------------------------------------ faults
+    def _set_fault_message(self, code: int, message: str) -> None:
+        self.fault_message = message
+        self.fault_events.append((int(code), message))
+
+    def _enter_fault(
+        self, now: float, code: FaultCode, message: str, *, host_side: bool = True
+    ) -> None:
+        """Enter FAULT: the safe state starts holding where the module is (PROTOCOL.md)."""
+        self.mode = HostMode.FAULT
+        self._homing_finished = False
+        if host_side:
+            self.host_fault = code
+        self.fault_since = now
+        self.hold_position = self.module.position
+        self.setpoint = self.module.position
+        self.clamped = False
+        self._set_fault_message(code, message)
+
+    def take_fault_events(self) -> list[tuple[int, str]]:
+        """Fault transitions since the last call, (code, message), oldest first."""
+        events, self.fault_events = self.fault_events, []
+        return events
+
+    @property
+    def bus_conflict(self) -> bool:
+        """Whether a bus conflict is being reported (``STATUS_BUS_CONFLICT``)."""
+        if self.host_fault is FaultCode.BUS_CONFLICT:
+            return True
+        last = self.last_conflict
+        return (
+            last is not None
+            and self._last_cycle is not None
+            and (self._last_cycle - last <= CONFLICT_SHOW_TIME)
+        )
 
     # ------------------------------------------------------------------ module configuration
     def _start_config_sync(self) -> None:
@@ -591,13 +841,18 @@ class DriverCore:
             if pending.request is Request.HOME:
                 self._mode_before_homing = self.mode
                 self.mode = HostMode.HOMING
+                # the module's mode no longer follows the commands sent before
+                self._recent_sequences.clear()
                 pending.result = (True, "homing started")
             elif pending.request is Request.CLEAR_FAULT:
-                if self.host_fault in HOST_LOSS_FAULTS:
-                    self._start_config_sync()  # the module may have restarted meanwhile
+                # the module may have restarted meanwhile, or another sender overwritten its
+                # limits or watchdog: write them again
+                self._start_config_sync()
                 self.mode = HostMode.OFF
                 self.host_fault = FaultCode.NONE
                 self.fault_message = ""
+                self.fault_since = None
+                self._relatch_hold = False
                 self.setpoint = self.module.position
                 pending.result = (True, "fault cleared; module is OFF with the brake engaged")
             else:
@@ -660,32 +915,39 @@ class DriverCore:
                 f"cannot switch from {self.mode.name} to {wanted.name}: "
                 f"{REFUSAL_REASON.get(self.mode, 'not allowed')}"
             )
+        # Check everything before changing anything: a refused request changes nothing.
+        if strategy == LOOP_STRATEGY and not self.config.torque_loop:
+            return False, (
+                f"passive strategy '{LOOP_STRATEGY}' needs the module's torque loop "
+                "(driver parameter torque_loop); available: " + ", ".join(STRATEGIES)
+            )
+        if strategy and strategy not in DRIVER_STRATEGIES:
+            return False, (
+                f"unknown passive strategy '{strategy}'; available: "
+                + ", ".join(DRIVER_STRATEGIES if self.config.torque_loop else STRATEGIES)
+            )
+        if trend not in (-1, 0, 1):
+            return False, f"motion trend must be -1, 0 or +1, got {trend}"
         if strategy == LOOP_STRATEGY:
-            if not self.config.torque_loop:
-                return False, (
-                    f"passive strategy '{LOOP_STRATEGY}' needs the module's torque loop "
-                    "(driver parameter torque_loop); available: " + ", ".join(STRATEGIES)
-                )
             self._passive_loop = True
         elif strategy:
-            try:
-                self.passive.set_strategy(strategy)
-            except DriverError as exc:
-                return False, str(exc)
+            self.passive.set_strategy(strategy)
             self._passive_loop = False
         if trend:
-            try:
-                self.passive.set_trend(int(trend))
-            except ValueError as exc:
-                return False, str(exc)
+            self.passive.set_trend(int(trend))
         view = self.module
-        if wanted is HostMode.POSITION:
+        if wanted is HostMode.POSITION and self.mode is not HostMode.POSITION:
+            # hold the measured position, with the torque the output now carries as the
+            # feed-forward: the module's loop starts from the motor torque either way
+            # (PROTOCOL.md, COMMAND), and the feed-forward keeps what the joint carries
             self.setpoint = view.position
-        elif wanted is HostMode.TORQUE:
-            # start from the torque being applied: setpoint + feedforward = motor torque
-            self.setpoint = view.motor_torque - self.feedforward
+            self.feedforward = self._clamp_torque(view.torque)
+        elif wanted is HostMode.POSITION:
+            self.setpoint = view.position
+        elif wanted is HostMode.TORQUE and self.mode is not HostMode.TORQUE:
+            self.setpoint = self._torque_entry() - self.feedforward
             if self.config.torque_friction_assist:
-                self.passive.reset(view.position, view.velocity, view.torque, view.motor_torque)
+                self.passive.reset(view.position, view.velocity, view.torque, view.torque)
         elif wanted is HostMode.PASSIVE and self.mode is not HostMode.PASSIVE:
             self.passive.reset(view.position, view.velocity, view.torque, view.motor_torque)
         previous = self.mode
@@ -726,6 +988,7 @@ class DriverCore:
             Frame.REQUEST, self.config.node_id, request=int(request), token=token, argument=argument
         )
         self._count_bits(now, *frame)
+        self._record_sent(frame)
         self.counters.tx_frames += 1
         return token, [frame], "sent"
 
@@ -759,16 +1022,42 @@ class DriverCore:
         self.counters.bus_reopens += 1
         self.bus_error = None
 
-    def _watchdog(self, now: float) -> None:
+    def _torque_entry(self) -> float:
+        """The torque TORQUE starts from: the output torque the joint carries now.
+
+        Not the motor torque at rest: after a position move the stuck drive holds up to its
+        breakaway torque in its friction (36 N·m on the shoulder), none of it on the output.
+        Commanded as an output torque (the module's torque loop), it drove the joint into its
+        hard limit (issue 19); commanded open loop, it let the joint creep. While the joint
+        moves, an open-loop command is a motor torque, part of it carrying the kinetic
+        friction: there the motor torque is the one the output feels no step from.
+        """
+        view = self.module
+        moving = abs(view.velocity) > MOVING_VELOCITY
+        open_loop = not (self.config.torque_loop or self.config.torque_friction_assist)
+        start = view.motor_torque if open_loop and moving else view.torque
+        return self._clamp_torque(start)
+
+    def _clamp_torque(self, torque: float) -> float:
+        rating = self.config.rated_torque
+        return min(max(torque, -rating), rating)
+
+    def _watchdog(self, now: float, on_time: bool) -> None:
         """Host watchdog: MODULE_LOST when the module answered none of our last frames.
 
         Counting unanswered cycles (not only wall time) keeps a stalled host process from
-        blaming the module: a cycle that was not run sent nothing that could be answered.
+        blaming the module: a cycle that was not run sent nothing that could be answered, and
+        a cycle that ran late (this process stalled) is not counted either.
         """
         if self._started is None:
             self._started = now
         view = self.module
-        self._unanswered = 0 if view.fresh_state else self._unanswered + 1
+        if view.fresh_state:
+            self._unanswered = 0
+        elif on_time:
+            self._unanswered += 1
+        else:
+            self.counters.unanswered_late_cycles += 1
         if not self.connected or self.host_fault in HOST_LOSS_FAULTS:
             return
         cfg = self.config
@@ -786,40 +1075,87 @@ class DriverCore:
                     f"{age * 1e3:.1f} ms (OFF, so no fault: reconnects when frames return)"
                 )
                 return
-            self.host_fault = FaultCode.BUS_ERROR if self.bus_error else FaultCode.MODULE_LOST
+            code = FaultCode.BUS_ERROR if self.bus_error else FaultCode.MODULE_LOST
             self.counters.module_lost += 1
             cause = f"; bus error: {self.bus_error}" if self.bus_error else ""
-            self.fault_message = (
+            message = (
                 f"module lost: no state from node {cfg.node_id} for {age * 1e3:.1f} ms, "
                 f"{self._unanswered} cycles unanswered (timeout "
-                f"{cfg.effective_module_timeout * 1e3:.1f} ms){cause}"
+                f"{cfg.effective_module_timeout * 1e3:.1f} ms){cause}; commanding it to hold"
             )
-            self.mode = HostMode.FAULT
+            if self.mode is HostMode.FAULT:  # already safe (a module fault): note the loss
+                self.host_fault = code
+                self._set_fault_message(code, message)
+            else:
+                self._enter_fault(now, code, message)
+            self._relatch_hold = True
 
     def cycle(self, now: float) -> list[tuple[int, bytes]]:
         """One control cycle at ``now`` (s): watchdog, then the frame(s) to send."""
         c = self.counters
         period = self.config.period
+        on_time = True
         if self._last_cycle is not None:
             dt = now - self._last_cycle
             if dt > 1.5 * period:
                 c.late_cycles += 1
+                on_time = False
         else:
             dt = period
         self._last_cycle = now
         self._cycle_times.append(now)
         c.cycles += 1
-        self._watchdog(now)
+        self._watchdog(now, on_time)
         frames = [self._cycle_frame(now, max(dt, 1e-6))]
         if self.connected:
             config_frame = self._config_frame(now)
             if config_frame is not None:
                 frames.append(config_frame)
+            brake_frame = self._safe_brake_frame(now)
+            if brake_frame is not None:
+                frames.append(brake_frame)
         for frame in frames:
             self._count_bits(now, *frame)
+            self._record_sent(frame)
         c.tx_frames += len(frames)
         self.module.fresh_state = False
         return frames
+
+    def _safe_wire_mode(self, now: float) -> WireMode:
+        """What the safe state commands now (PROTOCOL.md, "Fault policy")."""
+        view = self.module
+        since = self.fault_since if self.fault_since is not None else now
+        if view.firmware_mode in (WireMode.FAULT, WireMode.HOMING):
+            # the module stops by itself in FAULT (OFF, refused, keeps it braked if someone
+            # clears it); a homing nobody here asked for is aborted
+            return WireMode.OFF
+        if self.host_fault is FaultCode.NONE:
+            # a module fault that was cleared behind the host's back: keep it braked
+            return WireMode.OFF
+        if now - since < self.config.module_hold_time:
+            return WireMode.POSITION
+        return WireMode.OFF
+
+    def _safe_brake_frame(self, now: float) -> tuple[int, bytes] | None:
+        """In the safe state's OFF phase, engage a brake someone released (rate limited)."""
+        view = self.module
+        if (
+            self.mode is not HostMode.FAULT
+            or view.firmware_mode != WireMode.OFF
+            or view.status & 1  # brake engaged
+            or self._safe_wire_mode(now) is not WireMode.OFF
+            or now - self._brake_request_at < 0.1
+        ):
+            return None
+        self._brake_request_at = now
+        self._token = (self._token + 1) & 0xFF
+        return codec.encode(
+            Frame.REQUEST,
+            self.config.node_id,
+            request=int(Request.SET_BRAKE),
+            token=self._token,
+            argument=1,
+        )
 
     def _cycle_frame(self, now: float, dt: float) -> tuple[int, bytes]:
         node = self.config.node_id
@@ -829,7 +1165,7 @@ class DriverCore:
         if self.mode is HostMode.POSITION:
             wire = WireMode.POSITION
             signals = {"position_setpoint": self.setpoint}
-            self.torque_command = view.motor_torque
+            self.torque_command = self._clamp_torque(view.motor_torque)
         elif self.mode is HostMode.TORQUE:
             wire = WireMode.TORQUE
             total = self.setpoint + self.feedforward
@@ -857,21 +1193,30 @@ class DriverCore:
             loop = int(self._passive_loop)
             signals = {"torque_setpoint": total, "torque_loop": loop, "rest_leak": loop}
             self.torque_command = total
-        elif self.mode is HostMode.OFF and view.firmware_mode in (
-            WireMode.POSITION,
-            WireMode.TORQUE,
-        ):
+        elif self.mode is HostMode.OFF:
+            # a COMMAND, not a heartbeat: it also takes back a command another sender slipped in
             wire = WireMode.OFF
             signals = {}
             self.torque_command = 0.0
-        if wire is None:
+        elif self.mode is HostMode.FAULT:
+            # the safe state: hold, then brake; never only heartbeats (PROTOCOL.md)
+            wire = self._safe_wire_mode(now)
+            signals = {"position_setpoint": self.hold_position} if wire is WireMode.POSITION else {}
+            self.torque_command = (
+                self._clamp_torque(view.motor_torque) if wire is WireMode.POSITION else 0.0
+            )
+        if wire is None:  # HOMING: the module moves by itself; keep its watchdog fed
             self._heartbeat_counter = (self._heartbeat_counter + 1) & 0xFF
-            if self.mode is not HostMode.FAULT:
-                self.torque_command = 0.0
+            self.torque_command = 0.0
             return codec.encode(Frame.HOST_HEARTBEAT, node, counter=self._heartbeat_counter)
         self._sequence = (self._sequence + 1) & 0xFF
         self._sent_at[self._sequence] = now
-        feedforward = 0.0 if self.mode is HostMode.PASSIVE else self.feedforward
+        self._sent_mode[self._sequence] = int(wire)
+        self._recent_sequences.append(self._sequence)
+        if self.mode in (HostMode.PASSIVE, HostMode.FAULT, HostMode.OFF):
+            feedforward = 0.0
+        else:
+            feedforward = self.feedforward
         return codec.encode(
             Frame.COMMAND,
             node,
@@ -890,6 +1235,8 @@ class DriverCore:
             status |= STATUS_SETPOINT_CLAMPED
         if not self.connected or self.host_fault in HOST_LOSS_FAULTS:
             status |= STATUS_MODULE_LOST
+        if self.bus_conflict:
+            status |= STATUS_BUS_CONFLICT
         fault_code = (
             int(self.host_fault) if self.host_fault is not FaultCode.NONE else view.fault_code
         )
@@ -952,6 +1299,7 @@ class DriverCore:
             "latency_p99_ms": f"{p99 * 1e3:.3f}",
             "bus_error": self.bus_error or "",
             "module_config": self.config_status,
+            "bus_conflict": self.conflict_reason if self.bus_conflict else "",
             "torque_loop": "output torque sensor" if self.config.torque_loop else "open loop",
         }
         values.update({name: str(value) for name, value in vars(c).items()})

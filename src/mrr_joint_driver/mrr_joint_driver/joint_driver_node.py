@@ -22,7 +22,7 @@ from typing import Any
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from mrr_protocol.codec import Request
+from mrr_protocol.codec import FaultCode, Request
 from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
@@ -149,21 +149,26 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         250.0,
         _descriptor("cycle rate, Hz", read_only=True, float_range=(1.0, 2000.0)),
     ).value
+    # The timeout defaults live in DriverConfig, the one place (PROTOCOL.md, "Timeouts").
     module_timeout = p(
         "module_timeout",
-        0.0,
+        DriverConfig.module_timeout,
         _descriptor(
-            "no state for this long -> MODULE_LOST, s (0: 1.5 cycles)", float_range=(0.0, 10.0)
+            "no state for this long -> MODULE_LOST, s (0: two cycles + 20 ms)",
+            float_range=(0.0, 10.0),
         ),
     ).value
     module_timeout_cycles = p(
         "module_timeout_cycles",
-        2,
-        _descriptor("consecutive cycles without a state frame -> MODULE_LOST", int_range=(1, 1000)),
+        DriverConfig.module_timeout_cycles,
+        _descriptor(
+            "consecutive on-time cycles without a state frame -> MODULE_LOST",
+            int_range=(1, 1000),
+        ),
     ).value
     module_watchdog_timeout = p(
         "module_watchdog_timeout",
-        0.050,
+        DriverConfig.module_watchdog_timeout,
         _descriptor(
             "module-side watchdog written to the module on connect, s",
             float_range=(0.002, 10.0),
@@ -171,9 +176,10 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
     ).value
     module_hold_time = p(
         "module_hold_time",
-        0.500,
+        DriverConfig.module_hold_time,
         _descriptor(
-            "module holds position this long after its watchdog trips, then brakes, s",
+            "after a fault the module holds its position this long, then brakes, s (its own "
+            "watchdog and the driver's safe state alike)",
             float_range=(0.0, 60.0),
         ),
     ).value
@@ -266,6 +272,13 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
     return DriverSettings(config, str(module_type), nominal, bus_kwargs, int(realtime_priority))
 
 
+def _fault_name(code: int) -> str:
+    try:
+        return FaultCode(code).name
+    except ValueError:
+        return "unknown"
+
+
 def _nominal_friction(module_type: str, friction_file: str) -> FrictionParams:
     if friction_file:
         try:
@@ -334,6 +347,9 @@ class JointDriverNode(Node):
         # Wakes the executor when the control thread completes a request future.
         self._wake = self.create_guard_condition(lambda: None)
         self.create_timer(1.0, self._publish_diagnostics)
+        # A fault goes to /diagnostics at once, not at the next 1 Hz tick: the control thread
+        # logs it and wakes the executor, which publishes.
+        self._diagnostics_now = self.create_guard_condition(self._publish_diagnostics)
         # The control cycle runs on its own thread with absolute deadlines rather than as an
         # rclpy timer: the Python executor costs several hundred µs per wake-up and adds jitter.
         # Hosted by a container, the container's single control thread steps this node.
@@ -407,9 +423,17 @@ class JointDriverNode(Node):
                 if result is not None:
                     completed.append((self._waiting.pop(token), result))
             msg = self._state_msg()
+            faults = core.take_fault_events() if core.fault_events else []
         for arbitration_id, data in frames:
             self._send(arbitration_id, data)
         self._publish(self.state_pub, msg)
+        if faults:
+            for code, message in faults:
+                self.get_logger().error(
+                    f"module '{self.config.module}' (node {self.config.node_id}) FAULT, "
+                    f"code {code} ({_fault_name(code)}): {message}"
+                )
+            self._diagnostics_now.trigger()
         if completed:
             for future, result in completed:
                 future.set_result(result)

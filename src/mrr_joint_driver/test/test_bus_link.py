@@ -103,9 +103,9 @@ def test_receive_error_reopens_and_keeps_receiving(channel):
     link.start()
     peer = can.Bus(interface="virtual", channel=channel)
     try:
-        assert link.drain() == [] and not link.is_open
+        # the first reopening comes at once, in the same drain
+        assert link.drain() == [] and link.is_open and reopened.is_set()
         assert "simulated controller error" in errors[0]
-        _drain_until(link, lambda _: reopened.is_set() and link.is_open)
         peer.send(can.Message(arbitration_id=0x283, data=bytes(8), is_extended_id=False))
         _drain_until(link, lambda frames: any(f.arbitration_id == 0x283 for f in frames))
         assert link.send(0x203, bytes(8))
@@ -130,8 +130,46 @@ def test_bus_off_error_frame_triggers_reopen(channel):
         frames = _drain_until(link, bool)
         assert any(f.is_error_frame for f in frames)
         assert any("bus-off" in e for e in errors)
-        assert not link.is_open
-        _drain_until(link, lambda _: reopened.is_set())
+        # reopened at once: this cycle's frames still go out
+        assert link.is_open and reopened.is_set()
+        assert link.send(0x203, bytes(8))
+        assert peer.recv(timeout=1.0).arbitration_id == 0x203
+    finally:
+        peer.shutdown()
+        link.close()
+
+
+def test_one_error_frame_is_counted_not_a_reopen_and_bus_off_reopens_at_once(channel):
+    """Defect 4 of issue 19: one spoofed error frame closed the bus for the 0.1 s back-off."""
+    errors, opened = [], []
+
+    def factory(**kwargs):
+        opened.append(time.monotonic())
+        return can.Bus(**kwargs)
+
+    link = BusLink(
+        {"interface": "virtual", "channel": channel},
+        errors.append,
+        bus_factory=factory,
+        backoff=Backoff(initial=0.2),
+    )
+    link.start()
+    peer = can.Bus(interface="virtual", channel=channel)
+    try:
+        # an error frame that is not bus-off (a stuff error, say): handed on, nothing reopened
+        peer.send(can.Message(arbitration_id=0x08, is_error_frame=True, data=bytes(8)))
+        frames = _drain_until(link, bool)
+        assert frames[0].is_error_frame and errors == [] and len(opened) == 1
+        time.sleep(1.05)  # bus.STABLE_TIME: the bus has been up long enough
+        peer.send(can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, data=bytes(8)))
+        _drain_until(link, bool)
+        assert len(opened) == 2 and link.is_open  # first try at once
+        # a second bus-off right after: now the back-off applies (0.2 s here)
+        peer.send(can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, data=bytes(8)))
+        _drain_until(link, bool)
+        assert len(opened) == 2 and not link.is_open
+        _wait(lambda: link.drain() == [] and link.is_open, 2.0)
+        assert len(opened) == 3 and opened[2] - opened[1] >= 0.19
     finally:
         peer.shutdown()
         link.close()

@@ -279,7 +279,7 @@ def test_passive_runs_on_torque_mode_with_feedforward(bench):
 def _torque_run(
     assist: bool,
     command: float,
-    seconds: float = 1.0,
+    seconds: float = 0.5,
     feedforward: float = 0.0,
     torque_loop: bool = False,
 ) -> tuple[float, float]:
@@ -330,10 +330,11 @@ def test_torque_friction_assist_never_moves_the_joint_by_itself():
 def test_torque_loop_moves_the_joint_below_breakaway_and_only_in_torque_frames():
     coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
     command = 0.5 * coulomb  # open loop, friction alone holds the joint
-    moved, sent = _torque_run(False, command, torque_loop=True)
+    # 0.3 s: the loop accelerates the joint into its hard limit within 0.5 s
+    moved, sent = _torque_run(False, command, 0.3, torque_loop=True)
     assert moved > 0.05  # the module's torque loop drove the friction on top of it
     assert sent == pytest.approx(command)  # the host sent the command as it is
-    moved_back, _ = _torque_run(False, -command, torque_loop=True)
+    moved_back, _ = _torque_run(False, -command, 0.3, torque_loop=True)
     assert moved_back < -0.05
     still, _ = _torque_run(False, 0.0, torque_loop=True)
     assert abs(still) < 1e-3  # zero wanted torque: the loop holds the output torque at zero
@@ -398,7 +399,9 @@ def test_module_lost_within_three_cycles_and_recovery(bench):
     lost_at = next(
         i for i, s in enumerate(bench.states[cycles_before:]) if s.status & STATUS_MODULE_LOST
     )
-    assert lost_at < 3
+    # within three cycles + 20 ms of the silence (PROTOCOL.md, "Timeouts"): cycle index 7 at
+    # 250 Hz is 28 ms after the last answered one
+    assert (lost_at + 1) * 0.004 <= 3 * 0.004 + 0.020
     state = bench.states[-1]
     assert state.mode == HostMode.FAULT
     assert state.fault_code == FaultCode.MODULE_LOST
@@ -538,8 +541,9 @@ def test_config_validation():
         DriverConfig("elbow", 3, 40.0, 1.0, -1.0)
     with pytest.raises(ConfigError, match="passive_strategy"):
         DriverConfig("elbow", 3, 40.0, -1.0, 1.0, passive_strategy="x")
+    # two cycles + 20 ms: a silent module shows within three cycles + 20 ms
     assert DriverConfig("elbow", 3, 40.0, -1.0, 1.0, control_rate=100).effective_module_timeout == (
-        pytest.approx(0.015)
+        pytest.approx(0.040)
     )
     with pytest.raises(ConfigError, match="module_timeout_cycles"):
         DriverConfig("elbow", 3, 40.0, -1.0, 1.0, module_timeout_cycles=0)

@@ -19,6 +19,7 @@ uint16 STATUS_WATCHDOG_TRIPPED=16
 uint16 STATUS_HOLDING=32
 uint16 STATUS_SETPOINT_CLAMPED=64
 uint16 STATUS_MODULE_LOST=128
+uint16 STATUS_BUS_CONFLICT=256
 
 # Fault codes (field `fault_code`), shared with the module firmware's emergency frame.
 uint8 FAULT_NONE=0
@@ -31,6 +32,7 @@ uint8 FAULT_OVER_TEMPERATURE=6
 uint8 FAULT_MODULE_LOST=7
 uint8 FAULT_BUS_ERROR=8
 uint8 FAULT_INJECTED=9
+uint8 FAULT_BUS_CONFLICT=10
 
 std_msgs/Header header
 string module            # module name, e.g. "shoulder"

@@ -87,6 +87,7 @@ class FaultCode(enum.IntEnum):
     MODULE_LOST = 7
     BUS_ERROR = 8
     INJECTED = 9
+    BUS_CONFLICT = 10
 
 
 class Request(enum.IntEnum):

@@ -547,7 +547,11 @@ class ModuleFirmware:
         self._raise_fault(code)
 
     def _enter(self, mode: FirmwareMode) -> None:
-        """Bumpless entry: the position loop starts at the measured state, TORQUE at τ_m."""
+        """Bumpless entry: the position loop starts at the measured state, TORQUE at τ_m.
+
+        POSITION's integral starts at the motor torque minus ``self.feedforward``, which the
+        caller has set to the entering COMMAND's feed-forward.
+        """
         if mode is FirmwareMode.POSITION:
             self._ref_position = self.position
             self._ref_velocity = self.velocity
@@ -618,6 +622,10 @@ class ModuleFirmware:
             if wanted not in COMMAND_TRANSITIONS[self.mode]:
                 self.counters.rx_refused += 1
                 return
+            # The entry starts the new loop against the feed-forward this COMMAND carries:
+            # POSITION's integral takes the motor torque minus it, so a feed-forward that
+            # differs from the last mode's (PASSIVE sends none) is no torque step.
+            self.feedforward = float(signals["feedforward_torque"])
             self._enter(wanted)
         self._command_sequence = int(signals["sequence"])
         self.feedforward = float(signals["feedforward_torque"])
