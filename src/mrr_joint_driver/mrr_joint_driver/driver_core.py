@@ -104,6 +104,8 @@ MODULE_FAULT_CODES = frozenset(
 )
 #: Modes a module may report (PASSIVE is host-side only).
 MODULE_WIRE_MODES = frozenset(int(mode) for mode in WireMode)
+#: Output-torque samples averaged for a bumpless entry (8 cycles, 32 ms at 250 Hz).
+TORQUE_AVERAGE = 8
 #: Above this speed (rad/s) a joint counts as moving for a bumpless TORQUE entry.
 MOVING_VELOCITY = 0.01
 #: Host timeout margin over two control periods, s: the host detects a silent module within
@@ -311,6 +313,14 @@ class _ModuleView:
     last_status: float | None = None
     last_heartbeat: float | None = None
     fresh_state: bool = False
+    #: the last output torques read, N·m: their mean is what a bumpless entry starts from (one
+    #: sample carries the sensor's noise, which the module's torque loop would integrate)
+    torques: deque[float] = field(default_factory=lambda: deque(maxlen=TORQUE_AVERAGE))
+
+    @property
+    def mean_torque(self) -> float:
+        """Mean of the last output torques read, N·m (the last one before any)."""
+        return sum(self.torques) / len(self.torques) if self.torques else self.torque
 
 
 class BusMeter:
@@ -654,6 +664,7 @@ class DriverCore:
         view = self.module
         if decoded.frame is Frame.STATE:
             view.position, view.velocity, view.torque = s["position"], s["velocity"], s["torque"]
+            view.torques.append(view.torque)
             view.last_state = now
             view.fresh_state = True
             self.counters.state_frames += 1
@@ -941,7 +952,7 @@ class DriverCore:
             # feed-forward: the module's loop starts from the motor torque either way
             # (PROTOCOL.md, COMMAND), and the feed-forward keeps what the joint carries
             self.setpoint = view.position
-            self.feedforward = self._clamp_torque(view.torque)
+            self.feedforward = self._clamp_torque(view.mean_torque)
         elif wanted is HostMode.POSITION:
             self.setpoint = view.position
         elif wanted is HostMode.TORQUE and self.mode is not HostMode.TORQUE:
@@ -1035,7 +1046,7 @@ class DriverCore:
         view = self.module
         moving = abs(view.velocity) > MOVING_VELOCITY
         open_loop = not (self.config.torque_loop or self.config.torque_friction_assist)
-        start = view.motor_torque if open_loop and moving else view.torque
+        start = view.motor_torque if open_loop and moving else view.mean_torque
         return self._clamp_torque(start)
 
     def _clamp_torque(self, torque: float) -> float:

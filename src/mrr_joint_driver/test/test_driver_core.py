@@ -13,6 +13,7 @@ import can
 import numpy as np
 import pytest
 from mrr_joint_driver.driver_core import (
+    STATUS_BUS_CONFLICT,
     STATUS_MODULE_LOST,
     STATUS_SETPOINT_CLAMPED,
     Backoff,
@@ -610,3 +611,376 @@ def test_module_lost_while_off_reconnects_without_a_fault(bench):
     state = bench.core.state()
     assert not state.status & STATUS_MODULE_LOST and state.fault_message == ""
     assert bench.core.set_mode(HostMode.POSITION)[0]  # no clear_fault needed
+
+
+# ------------------------------------------------------------------ issue 19: safe by construction
+def _shoulder_bench(torque_loop: bool, seed: int = 2) -> Bench:
+    """The README's shoulder (large module, 150 N·m) as module_sim --arm builds it."""
+    from mrr_sim.module_sim_node import build_module
+
+    bench = Bench(module_type="large", driver={"torque_loop": torque_loop})
+    module = build_module("shoulder", NODE, "large", seed)
+    bench.fw, bench.plant = module.firmware, module.plant
+    bench.core.config.position_min, bench.core.config.position_max = -2.0943951, 2.0943951
+    return bench
+
+
+def _switch_effect(bench: Bench, mode: HostMode, strategy: str = "", seconds: float = 0.5):
+    """(largest joint motion, largest output-torque step) over ``seconds`` after a switch.
+
+    Both from the plant's truth (the output torque without the sensor's noise), sampled every
+    firmware millisecond. A step is the change of the output torque's 10 ms mean against the
+    10 ms before the switch: a creeping joint that the switch stops puts a spike of a
+    millisecond on the output (J ``dv``/``dt``), which is no step.
+    """
+    before = []
+    for _ in range(10):
+        bench.run(0.001)
+        before.append(bench.plant.measure().output_torque)
+    start_position = bench.plant.position
+    start_torque = sum(before) / len(before)
+    ok, message = bench.core.set_mode(mode, strategy)
+    assert ok, message
+    moved = torque_step = 0.0
+    window: list[float] = []
+    for _ in range(round(seconds * 1000)):
+        bench.run(0.001)
+        now = bench.plant.measure()
+        moved = max(moved, abs(now.position - start_position))
+        window = [*window[-9:], now.output_torque]
+        if len(window) == 10:
+            torque_step = max(torque_step, abs(sum(window) / 10 - start_torque))
+    return moved, torque_step
+
+
+@pytest.mark.parametrize("torque_loop", [True, False], ids=["torque_loop", "open_loop"])
+def test_torque_entry_after_a_position_move_does_not_move_the_joint(torque_loop):
+    """Defect 1 of issue 19: ~/set_mode TORQUE started from the motor torque (36 N·m held in
+    the drive's friction after a move); with the module's torque loop the joint ran away."""
+    bench = _shoulder_bench(torque_loop)
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(HostMode.POSITION)[0]
+        bench.core.command(bench.core.setpoint + 0.05, 0.0)
+        bench.run(0.8)
+        assert abs(bench.fw.motor_torque) > 5.0  # the drive holds torque in its friction
+        moved, torque_step = _switch_effect(bench, HostMode.TORQUE)
+        assert moved < 1e-2, moved
+        assert torque_step < 1.0, torque_step
+        assert bench.core.mode is HostMode.TORQUE and bench.fw.mode == WireMode.TORQUE
+    finally:
+        bench.close()
+
+
+@pytest.mark.parametrize("torque_loop", [True, False], ids=["torque_loop", "open_loop"])
+def test_every_mode_entry_after_homing_is_bumpless(torque_loop):
+    """Issue 19: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION on the shoulder after
+    homing, the module's torque loop on and off: < 1e-2 rad and < 1 N·m at each switch."""
+    bench = _shoulder_bench(torque_loop)
+    try:
+        bench.plant.position = 0.2
+        bench.run(0.05)
+        ok, message = bench.request(Request.HOME)
+        assert ok, message
+        bench.run(3.0)
+        assert bench.core.mode is HostMode.POSITION and bench.core.state().status & 2
+        bench.core.command(bench.core.setpoint + 0.05, 0.0)
+        bench.run(0.8)
+        passive = "torque_loop" if torque_loop else "model"
+        effects = {}
+        for mode, strategy in (
+            (HostMode.TORQUE, ""),
+            (HostMode.POSITION, ""),
+            (HostMode.PASSIVE, passive),
+            (HostMode.POSITION, ""),
+        ):
+            effects[len(effects), mode.name] = _switch_effect(bench, mode, strategy)
+        for key, (moved, torque_step) in effects.items():
+            assert moved < 1e-2, (key, effects)
+            assert torque_step < 1.0, (key, effects)
+        assert bench.core.mode is HostMode.POSITION and bench.fw.mode == WireMode.POSITION
+    finally:
+        bench.close()
+
+
+def _status(sequence, mode=WireMode.OFF, fault=0, command=0, *, motor_torque=0.0, status=1):
+    return codec.encode(
+        Frame.STATUS,
+        NODE,
+        motor_current=0.0,
+        motor_torque=motor_torque,
+        mode=int(mode),
+        fault_code=fault,
+        status=status,
+        command_sequence=command,
+        state_sequence=sequence,
+    )
+
+
+def _state(position, velocity=0.0, torque=0.0):
+    return codec.encode(Frame.STATE, NODE, position=position, velocity=velocity, torque=torque)
+
+
+class Scripted:
+    """The driver core against frames written by hand (canopen style): no firmware."""
+
+    def __init__(self, **driver):
+        self.core = DriverCore(
+            DriverConfig("elbow", NODE, 40.0, -2.0, 2.0, **driver), NOMINAL_FRICTION["mrr2"]
+        )
+        self.t = 0.0
+        self.sequence = 0
+        self.sent: list[tuple[int, bytes]] = []
+
+    def rx(self, *frames):
+        for arbitration_id, data in frames:
+            self.core.on_frame(arbitration_id, data, self.t)
+
+    def answer(self, position=0.3, mode=WireMode.OFF, fault=0, status=1, motor_torque=0.0):
+        """The module's STATE + STATUS reply to the last COMMAND."""
+        self.sequence = (self.sequence + 1) & 0xFF
+        command = self.core._sequence
+        self.rx(
+            _state(position), _status(self.sequence, mode, fault, command, motor_torque, status)
+        )
+
+    def cycle(self):
+        frames = self.core.cycle(self.t)
+        self.sent += frames
+        self.t += self.core.config.period
+        return frames
+
+
+def _command(frames):
+    decoded = [codec.decode(*f) for f in frames]
+    commands = [d for d in decoded if d.frame is Frame.COMMAND]
+    assert len(commands) == 1, decoded
+    return commands[0].signals
+
+
+def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats():
+    """Defect 2 of issue 19: in FAULT the driver sent HOST_HEARTBEATs only, which fed the
+    module's watchdog while another sender's COMMANDs drove it. Byte-exact frames."""
+    bus = Scripted(module_hold_time=0.1)
+    bus.cycle()
+    bus.answer(0.3)
+    assert bus.core.connected
+    assert bus.core.set_mode(HostMode.POSITION)[0]
+    frames = bus.cycle()
+    assert frames[0] == codec.encode(
+        Frame.COMMAND,
+        NODE,
+        mode=int(WireMode.POSITION),
+        sequence=bus.core._sequence,
+        feedforward_torque=0.0,
+        position_setpoint=0.3,
+    )
+    bus.answer(0.3, WireMode.POSITION, status=0)
+    # another sender's COMMAND on the module's id: a bus conflict, and the safe state
+    foreign = codec.encode(
+        Frame.COMMAND,
+        NODE,
+        mode=int(WireMode.TORQUE),
+        sequence=77,
+        feedforward_torque=0.0,
+        torque_setpoint=30.0,
+        torque_loop=0,
+        rest_leak=0,
+    )
+    bus.rx(foreign)
+    assert bus.core.mode is HostMode.FAULT
+    state = bus.core.state()
+    assert state.fault_code == FaultCode.BUS_CONFLICT
+    assert state.status & STATUS_BUS_CONFLICT
+    assert "COMMAND frame on id 0x203" in state.fault_message
+    level, summary, values = bus.core.diagnostics(bus.t)
+    assert level == 2 and "bus conflict" in summary and values["bus_conflicts"] == "1"
+    holds = []
+    for _ in range(40):  # 0.16 s at 250 Hz: hold for 0.1 s, then brake
+        frames = bus.cycle()
+        bus.answer(0.3, WireMode.POSITION, status=0)
+        holds.append(frames[0])
+    for frame in holds:
+        assert codec.split_id(frame[0])[0] is Frame.COMMAND  # never a heartbeat
+    positions = [_command([f]) for f in holds]
+    phases = [(p["mode"], p.get("position_setpoint")) for p in positions]
+    first_off = phases.index((int(WireMode.OFF), None))
+    assert set(phases[:first_off]) == {(int(WireMode.POSITION), 0.3)}
+    assert set(phases[first_off:]) == {(int(WireMode.OFF), None)}
+    assert 0.1 - 0.005 <= first_off * 0.004 <= 0.1 + 0.005
+    assert all(p["feedforward_torque"] == 0.0 for p in positions)
+    # the fault is reported once
+    events = bus.core.take_fault_events()
+    assert [code for code, _ in events] == [FaultCode.BUS_CONFLICT]
+    assert bus.core.take_fault_events() == []
+
+
+def test_spoofed_module_frames_with_impossible_values_are_dropped():
+    """Defect 2 of issue 19: a spoofed STATUS (mode 5, fault code 13) latched FAULT, and ~/state
+    republished 2132 rad, 315.5 N·m and firmware modes 6-15 unchecked."""
+    bus = Scripted()
+    bus.cycle()
+    bus.answer(0.3)
+    assert bus.core.set_mode(HostMode.POSITION)[0]
+    bus.cycle()
+    bus.answer(0.3, WireMode.POSITION, status=0, motor_torque=2.0)
+    before = bus.core.state()
+    bus.rx(
+        _status(bus.sequence + 1, WireMode.FAULT, 13, bus.core._sequence),  # undefined fault
+        _status(bus.sequence + 1, 6, 0, bus.core._sequence),  # undefined mode
+        _status(bus.sequence + 1, WireMode.POSITION, 0, bus.core._sequence, motor_torque=315.5),
+        _state(2132.0),  # far outside the module's range
+        _state(0.3, velocity=30.0),  # faster than any joint
+        _state(0.3, torque=300.0),  # beyond the sensor's range (2 x 40 N·m)
+        _state(1.5),  # a jump of 1.2 rad within one cycle
+    )
+    bus.cycle()
+    state = bus.core.state()
+    assert bus.core.counters.implausible_frames == 7
+    assert state.mode == HostMode.POSITION
+    assert state.position == before.position == pytest.approx(0.3)
+    assert state.velocity == 0.0 and state.torque == 0.0
+    assert state.firmware_mode == WireMode.POSITION
+    assert state.torque_command == pytest.approx(2.0)
+    # a STATUS whose sequence jumps is another sender's: dropped, and a bus conflict
+    bus.rx(_status(bus.sequence + 100, WireMode.POSITION, 0, bus.core._sequence))
+    assert bus.core.mode is HostMode.FAULT
+    assert bus.core.state().fault_code == FaultCode.BUS_CONFLICT
+
+
+def test_a_module_restart_resynchronises_its_sequence_without_a_conflict():
+    bus = Scripted()
+    bus.cycle()
+    bus.answer(0.3)
+    for _ in range(3):
+        bus.cycle()
+        bus.answer(0.3)
+    bus.t += 0.2  # silent for 0.2 s (restart): its numbering starts again
+    bus.sequence = 200
+    bus.cycle()
+    bus.answer(0.3)
+    assert bus.core.mode is HostMode.OFF and bus.core.counters.bus_conflicts == 0
+
+
+def _garbage_frame(rng: np.random.Generator) -> can.Message:
+    """~Half on the module's DBC ids (every frame, host-to-module included), half elsewhere."""
+    if rng.random() < 0.5:
+        frame = list(codec.Frame)[int(rng.integers(0, len(codec.Frame)))]
+        arbitration_id = codec.arbitration_id(frame, NODE)
+        length = codec.frame_length(frame) if rng.random() < 0.8 else int(rng.integers(0, 9))
+    else:
+        arbitration_id = int(rng.integers(0, 0x800))
+        length = int(rng.integers(0, 9))
+    data = bytes(rng.integers(0, 256, size=length).tolist())
+    return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+
+
+@pytest.mark.parametrize("torque_loop", [False, True], ids=["open_loop", "torque_loop"])
+def test_garbage_on_the_module_ids_never_drives_the_joint(torque_loop):
+    """Defect 2 of issue 19: 5 s of ~1 kHz random frames, half on the module's ids (host-to-
+    module included). The module moves < 0.05 rad and ends held; ~/state stays plausible."""
+    bench = _shoulder_bench(torque_loop)
+    rng = np.random.default_rng(19)
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(HostMode.POSITION)[0]
+        bench.run(0.3)
+        start = bench.plant.position
+        states = len(bench.states)
+        farthest = 0.0
+        for _ in range(5000):  # 5 s, one frame per firmware millisecond
+            bench.module_bus.send(_garbage_frame(rng))
+            bench.run(0.001)
+            farthest = max(farthest, abs(bench.plant.position - start))
+        bench.run(0.5)
+        assert farthest < 0.05, farthest
+        cfg = bench.core.config
+        for s in bench.states[states:]:
+            assert cfg.position_min - cfg.position_margin <= s.position <= cfg.position_max + 0.25
+            assert abs(s.torque_command) <= cfg.rated_torque
+            assert abs(s.torque) <= 2.0 * cfg.rated_torque
+            assert s.firmware_mode in {m.value for m in WireMode}
+            assert s.fault_code in {f.value for f in FaultCode}
+        state = bench.core.state()
+        assert state.mode == HostMode.FAULT and state.fault_code == FaultCode.BUS_CONFLICT
+        # held: in POSITION at the position held, or braked
+        held = bench.fw.mode == WireMode.POSITION or bench.fw.flags & 1
+        assert held, (bench.fw.mode, bench.fw.flags)
+        assert bench.core.counters.bus_conflicts > 0
+    finally:
+        bench.close()
+
+
+def test_a_refused_set_mode_changes_nothing(bench):
+    """Defect 5 of issue 19: SetMode {PASSIVE, strategy trend, motion_trend 5} was refused,
+    yet the strategy became trend."""
+    bench.run(0.05)
+    assert bench.core.set_mode(HostMode.POSITION)[0]
+    before = (bench.core.mode, bench.core.setpoint, bench.core.passive.strategy)
+    ok, message = bench.core.set_mode(HostMode.PASSIVE, strategy="trend", trend=5)
+    assert not ok and "trend" in message
+    assert (bench.core.mode, bench.core.setpoint, bench.core.passive.strategy) == before
+    assert bench.core.passive.trend == 0
+    ok, message = bench.core.set_mode(HostMode.PASSIVE, strategy="magic", trend=1)
+    assert not ok and bench.core.passive.trend == 0
+    assert bench.core.set_mode(HostMode.PASSIVE)[0]
+    assert bench.core.state().passive_strategy == "model"
+
+
+def test_late_answers_are_no_module_loss_but_silence_is_found_in_3_cycles_plus_20_ms():
+    """Defect 6 of issue 19: with 6 ms (1.5 cycles) module_sim's 8-10 ms late answers faulted
+    the README's example. The defaults now allow them and still find a silent module fast."""
+    bench = Bench(module_type="large")
+    late = []  # the module's replies, held back
+    original = bench._module_tx
+
+    def delayed_tx():
+        # every 50th firmware ms the module answers 10 ms late (its process was preempted)
+        for frame in bench.fw.drain():
+            due = bench.t + (0.010 if bench.tick % 50 < 10 else 0.0)
+            late.append((max(due, late[-1][0]) if late else due, frame))  # in order
+        due = [f for at, f in late if at <= bench.t + 1e-9]
+        late[:] = [(at, f) for at, f in late if at > bench.t + 1e-9]
+        for arbitration_id, data in due:
+            bench.module_bus.send(
+                can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+            )
+
+    try:
+        bench._module_tx = delayed_tx
+        bench.run(0.05)
+        ok, message = bench.core.set_mode(HostMode.POSITION)
+        assert ok, (message, bench.core.counters)
+        bench.run(2.0)
+        assert bench.core.mode is HostMode.POSITION, bench.core.fault_message
+        assert bench.core.counters.module_lost == 0
+        bench._module_tx = original
+        bench.module_running = False
+        silent_at = bench.t
+        while not bench.core.state().status & STATUS_MODULE_LOST:
+            bench.run(0.001)
+        assert bench.t - silent_at <= 3 * 0.004 + 0.020 + 0.001
+    finally:
+        bench.close()
+
+
+def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
+    """Defect 3 of issue 19: after MODULE_LOST the module kept its 15 N·m of TORQUE."""
+    bus = Scripted()
+    bus.cycle()
+    bus.answer(0.3)
+    assert bus.core.set_mode(HostMode.TORQUE)[0]
+    assert bus.core.command(15.0, 0.0)[0]
+    bus.cycle()
+    bus.answer(0.3, WireMode.TORQUE, status=0, motor_torque=15.0)
+    for _ in range(12):  # silent module
+        frames = bus.cycle()
+    assert bus.core.state().fault_code == FaultCode.MODULE_LOST
+    signals = _command(frames)
+    assert signals["mode"] == WireMode.POSITION and signals["position_setpoint"] == 0.3
+    # it comes back 2 mrad further: it is held where it is now
+    bus.answer(0.302, WireMode.TORQUE, status=0, motor_torque=15.0)
+    signals = _command(bus.cycle())
+    assert signals["mode"] == WireMode.POSITION
+    assert signals["position_setpoint"] == pytest.approx(0.302)
+    assert signals["feedforward_torque"] == 0.0
