@@ -461,6 +461,8 @@ class DriverCore:
         self._recent_sequences: deque[int] = deque(maxlen=RECENT_COMMANDS)
         self._resync_sequence: int | None = None
         self._resync_run = 0
+        self._state_candidate: tuple[float, float] | None = None
+        self._state_run = 0
         self.last_conflict: float | None = None
         self.conflict_reason = ""
         self._homing_finished = False
@@ -603,10 +605,19 @@ class DriverCore:
                 or last is None
                 or now - last > RESYNC_SILENCE
             )
-            if not rebase:
-                reach = cfg.velocity_limit * (now - last + cfg.period) + 0.01
-                if abs(position - view.position) > reach:
+            if not rebase and not self._continuous(position, view.position, now - last):
+                # a jump: another sender's, unless a steady run of states agrees with it (the
+                # first state of a module can precede its first encoder reading)
+                candidate = self._state_candidate
+                follows = candidate is not None and self._continuous(
+                    position, candidate[0], now - candidate[1]
+                )
+                self._state_run = self._state_run + 1 if follows else 1
+                self._state_candidate = (position, now)
+                if self._state_run < SEQUENCE_RESYNC_RUN:
                     return ""
+            self._state_candidate = None
+            self._state_run = 0
             return None
         if frame in (Frame.STATUS, Frame.EMCY, Frame.MODULE_HEARTBEAT):
             mode, fault_code = int(s["mode"]), int(s["fault_code"])
@@ -619,6 +630,11 @@ class DriverCore:
                 return ""
             return self._check_sequences(s, now)
         return None
+
+    def _continuous(self, position: float, previous: float, elapsed: float) -> bool:
+        """Whether a joint can have gone from ``previous`` to ``position`` in ``elapsed`` s."""
+        cfg = self.config
+        return abs(position - previous) <= cfg.velocity_limit * (elapsed + cfg.period) + 0.01
 
     def _check_sequences(self, s: dict, now: float) -> str | None:
         """STATUS sequence numbers: they follow the module's last ones and echo our commands."""
@@ -749,6 +765,8 @@ class DriverCore:
         if host_side:
             self.host_fault = code
         self.fault_since = now
+        # a module in FAULT refuses commands: the sequence it echoes goes stale
+        self._recent_sequences.clear()
         self.hold_position = self.module.position
         self.setpoint = self.module.position
         self.clamped = False
@@ -864,6 +882,7 @@ class DriverCore:
                 self.fault_message = ""
                 self.fault_since = None
                 self._relatch_hold = False
+                self._recent_sequences.clear()
                 self.setpoint = self.module.position
                 pending.result = (True, "fault cleared; module is OFF with the brake engaged")
             else:
@@ -1073,7 +1092,7 @@ class DriverCore:
             return
         cfg = self.config
         if self._unanswered >= cfg.module_timeout_cycles and not self._module_alive(now):
-            age = now - (view.last_state or now)
+            age = now - view.last_state if view.last_state is not None else 0.0
             if self.mode is HostMode.OFF and not self.bus_error:
                 # Motor off and brake on: nothing to stop and nothing for an operator to
                 # acknowledge. Report the loss and reconnect when frames return; a latched

@@ -741,7 +741,8 @@ class Scripted:
         self.sequence = (self.sequence + 1) & 0xFF
         command = self.core._sequence
         self.rx(
-            _state(position), _status(self.sequence, mode, fault, command, motor_torque, status)
+            _state(position),
+            _status(self.sequence, mode, fault, command, motor_torque=motor_torque, status=status),
         )
 
     def cycle(self):
