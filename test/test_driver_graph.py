@@ -298,3 +298,153 @@ def test_garbage_at_1khz_for_5s(process_group, observer_factory):
     assert counted >= 0.95 * sent["n"], (counted, sent["n"], after)
     assert delta("malformed_frames") > 0.3 * sent["n"]
     assert delta("unknown_id_frames") > 0.3 * sent["n"]
+
+
+# ------------------------------------------------------------------ issue 19: safe by construction
+class ModuleSpy:
+    """The module's own STATUS/EMCY/heartbeat frames of one node, read off the bus."""
+
+    def __init__(self, port: int, node_id: int):
+        self.bus = _bus(port)
+        self.node_id = node_id
+
+    def flush(self):
+        while self.bus.recv(timeout=0.0) is not None:
+            pass
+
+    def watch(self, seconds: float) -> list[tuple[float, Frame, dict]]:
+        out = []
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            message = self.bus.recv(timeout=0.05)
+            if message is None or message.arbitration_id & 0x7F != self.node_id:
+                continue
+            try:
+                decoded = codec.decode(message.arbitration_id, bytes(message.data))
+            except ProtocolError:
+                continue
+            if decoded.frame in (Frame.STATUS, Frame.EMCY, Frame.MODULE_HEARTBEAT):
+                out.append((time.monotonic(), decoded.frame, decoded.signals))
+        return out
+
+    def close(self):
+        self.bus.shutdown()
+
+
+def test_a_paused_module_is_commanded_to_hold_when_it_comes_back(process_group, observer_factory):
+    """Defect 3 of issue 19: after MODULE_LOST the module stayed in TORQUE at 15 N·m until
+    someone called clear_fault (the driver sent only heartbeats)."""
+    from mrr_msgs.msg import ModuleCommand
+
+    port = _port()
+    sim = _start_module_sim(process_group, port, ["shoulder:2"])
+    _start_driver(process_group, port, "shoulder")
+    observer = observer_factory(["shoulder"])
+    _enter(observer, "shoulder", ModuleState.MODE_TORQUE)
+    command = observer.node.create_publisher(ModuleCommand, "/mrr/shoulder/command", 10)
+    spy = ModuleSpy(port, 2)
+    try:
+        for _ in range(5):
+            command.publish(ModuleCommand(setpoint=15.0))
+            time.sleep(0.05)
+        observer.wait_for("shoulder", lambda s: abs(s.torque_command - 15.0) < 0.01, 2.0)
+        spy.flush()
+        os.killpg(sim.popen.pid, signal.SIGSTOP)
+        time.sleep(0.15)  # longer than the host's timeout: the driver declares the module lost
+        os.killpg(sim.popen.pid, signal.SIGCONT)
+        resumed = time.monotonic()
+        frames = spy.watch(1.2)
+    finally:
+        spy.close()
+    lost = observer.wait_for("shoulder", lambda s: s.mode == ModuleState.MODE_FAULT, 2.0)
+    assert lost.fault_code in (ModuleState.FAULT_MODULE_LOST, ModuleState.FAULT_HOST_WATCHDOG)
+    modes = [
+        (t - resumed, s["mode"], s["status"]) for t, frame, s in frames if frame is Frame.STATUS
+    ]
+    assert modes, "no STATUS from the module after it resumed"
+    late_torque = [m for m in modes if m[0] > 0.2 and m[1] == ModuleState.MODE_TORQUE]
+    assert not late_torque, f"still in TORQUE after it came back: {late_torque[:3]}"
+    # held first (POSITION, or its own FAULT hold), then braked after the 0.5 s hold time
+    assert any(m[1] in (ModuleState.MODE_POSITION, ModuleState.MODE_FAULT) for m in modes)
+    assert modes[-1][2] & ModuleState.STATUS_BRAKE_ENGAGED, modes[-3:]
+
+
+def test_one_bus_off_error_frame_does_not_trip_the_module(process_group, observer_factory):
+    """Defect 4 of issue 19: one spoofed error frame made the driver close its bus for the
+    0.1 s back-off; the module's 50 ms watchdog tripped and it braked."""
+    port = _port()
+    _start_module_sim(process_group, port, ["shoulder:2"])
+    _start_driver(process_group, port, "shoulder")
+    observer = observer_factory(["shoulder"])
+    _enter(observer, "shoulder", ModuleState.MODE_POSITION)
+    spy = ModuleSpy(port, 2)
+    try:
+        time.sleep(0.3)
+        spy.flush()
+        spy.bus.send(can.Message(arbitration_id=0x40, is_error_frame=True, data=bytes(8)))
+        frames = spy.watch(0.6)
+    finally:
+        spy.close()
+    tripped = [s for _, _, s in frames if s["fault_code"] == ModuleState.FAULT_HOST_WATCHDOG]
+    assert not tripped, tripped[:2]
+    assert frames and frames[-1][2]["mode"] == ModuleState.MODE_POSITION
+    time.sleep(1.1)  # the next 1 Hz diagnostics
+    values = observer.diagnostic_values("shoulder")
+    assert int(values["bus_reopens"]) >= 1 and int(values["error_frames"]) >= 1, values
+
+
+def _garbage_on_ids(rng: random.Random, node_id: int) -> can.Message:
+    """Half the frames on the module's DBC ids (host-to-module included), half anywhere."""
+    if rng.random() < 0.5:
+        frame = rng.choice(list(Frame))
+        arbitration_id = codec.arbitration_id(frame, node_id)
+        length = codec.frame_length(frame) if rng.random() < 0.8 else rng.randrange(9)
+    else:
+        arbitration_id = rng.randrange(0x800)
+        length = rng.randrange(9)
+    data = bytes(rng.randrange(256) for _ in range(length))
+    return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+
+
+def test_garbage_on_the_module_ids_leaves_it_held(process_group, observer_factory):
+    """Issue 19: 5 s of ~1 kHz garbage, half on the shoulder's ids: the joint moves < 0.05 rad,
+    ends held, and ~/state never shows a value outside the plausibility limits."""
+    port = _port()
+    _start_module_sim(process_group, port, ["shoulder:2"])
+    _start_driver(process_group, port, "shoulder")
+    observer = observer_factory(["shoulder"])
+    _enter(observer, "shoulder", ModuleState.MODE_POSITION)
+    time.sleep(0.5)
+    start = observer.states["shoulder"][-1].position
+    first = len(observer.states["shoulder"])
+    rng = random.Random(19)
+    bus = _bus(port)
+    sent = 0
+    try:
+        next_time = time.monotonic()
+        end = next_time + 5.0
+        while next_time < end:
+            bus.send(_garbage_on_ids(rng, 2))
+            sent += 1
+            next_time += 0.001
+            delay = next_time - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+    finally:
+        bus.shutdown()
+    time.sleep(1.0)  # the safe state's hold time (0.5 s), then braked
+    states = observer.states["shoulder"][first:]
+    assert sent >= 4000
+    limit = 2.0943951 + 0.25
+    for s in states:
+        assert -limit <= s.position <= limit, s
+        assert abs(s.torque_command) <= 150.0 and abs(s.torque) <= 300.0, s
+        assert s.firmware_mode in (0, 1, 2, 4, 5) and s.fault_code <= 10, s
+    last = states[-1]
+    assert abs(last.position - start) < 0.05, (start, last.position)
+    assert last.mode == ModuleState.MODE_FAULT and last.fault_code == ModuleState.FAULT_BUS_CONFLICT
+    assert any(s.status & ModuleState.STATUS_BUS_CONFLICT for s in states)
+    held = last.firmware_mode == ModuleState.MODE_POSITION or (
+        last.status & ModuleState.STATUS_BRAKE_ENGAGED
+    )
+    assert held, last

@@ -183,7 +183,7 @@ class DriverConfig:
     bitrate: float = 1_000_000.0
     latency_window: int = 5000
     position_margin: float = 0.25
-    velocity_limit: float = 20.0
+    velocity_limit: float = 10.0
     torque_sensor_range: float = 2.0
 
     def __post_init__(self) -> None:

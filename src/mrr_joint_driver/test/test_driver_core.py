@@ -837,12 +837,12 @@ def test_spoofed_module_frames_with_impossible_values_are_dropped():
     )
     bus.cycle()
     state = bus.core.state()
-    assert bus.core.counters.implausible_frames == 7
     assert state.mode == HostMode.POSITION
     assert state.position == before.position == pytest.approx(0.3)
     assert state.velocity == 0.0 and state.torque == 0.0
     assert state.firmware_mode == WireMode.POSITION
     assert state.torque_command == pytest.approx(2.0)
+    assert bus.core.counters.implausible_frames == 7
     # a STATUS whose sequence jumps is another sender's: dropped, and a bus conflict
     bus.rx(_status(bus.sequence + 100, WireMode.POSITION, 0, bus.core._sequence))
     assert bus.core.mode is HostMode.FAULT
@@ -897,7 +897,7 @@ def test_garbage_on_the_module_ids_never_drives_the_joint(torque_loop):
         assert farthest < 0.05, farthest
         cfg = bench.core.config
         for s in bench.states[states:]:
-            assert cfg.position_min - cfg.position_margin <= s.position <= cfg.position_max + 0.25
+            assert cfg.position_min - 0.25 <= s.position <= cfg.position_max + 0.25
             assert abs(s.torque_command) <= cfg.rated_torque
             assert abs(s.torque) <= 2.0 * cfg.rated_torque
             assert s.firmware_mode in {m.value for m in WireMode}
