@@ -2,6 +2,11 @@
 # Node ids, module classes, ratings and limits are those of the description
 # (urdf/assemblies/thesis_arm.yaml, urdf/modules/module_types.yaml); test_door_graph.py checks
 # that they agree. Common settings are repeated per node (a params file has no inheritance).
+# Timeouts: the driver's defaults (PROTOCOL.md, "Timeouts"), as in
+# mrr_joint_driver/config/arm_modules.yaml, with one exception until the real-time controller
+# issue lands: the module-side watchdog is 0.5 s, not 50 ms. The driver container's control
+# cycle still stalls for 100-350 ms now and then under the demo's ten processes on two cores
+# (README, "Not met yet"); a 50 ms watchdog would brake the arm at every such stall.
 /mrr/waist:
   ros__parameters:
     node_id: 1
@@ -11,8 +16,7 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
+    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -26,8 +30,7 @@
     position_max: 2.0943951023931953
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
+    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -41,8 +44,7 @@
     position_max: 2.0943951023931953
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
+    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -56,8 +58,7 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
+    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -71,8 +72,7 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
+    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -86,8 +86,7 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_timeout: 0.5          # s; 1.5 cycles is too tight for 10 processes on a loaded 2-core host
-    module_watchdog_timeout: 0.5 # s, module side; the 50 ms default trips on this host's stalls
+    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)

@@ -5,6 +5,8 @@
 # (2.2.2); the others are the compact MRR2 class at 40 N*m (see mrr_joint_driver/modules.py for
 # the load estimate behind it). Limits from thesis 6.2. Bus: the emulator's udp_multicast group
 # on this host; see socketcan_vcan0.yaml to point every driver at vcan0 or a real can0.
+# Timeouts and the fault policy are not set here: the driver's defaults apply (module lost
+# within 3 cycles + 20 ms, module watchdog 50 ms, hold 0.5 s then brake; PROTOCOL.md).
 
 /mrr/waist:
   ros__parameters:
@@ -16,8 +18,6 @@
     position_max: 3.141592654
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
-    module_timeout: 0.0          # 0: 1.5 control periods
-    module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -39,8 +39,6 @@
     position_max: 2.094395102
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
-    module_timeout: 0.0          # 0: 1.5 control periods
-    module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -62,8 +60,6 @@
     position_max: 2.094395102
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
-    module_timeout: 0.0          # 0: 1.5 control periods
-    module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -85,8 +81,6 @@
     position_max: 3.141592654
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
-    module_timeout: 0.0          # 0: 1.5 control periods
-    module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -108,8 +102,6 @@
     position_max: 3.141592654
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
-    module_timeout: 0.0          # 0: 1.5 control periods
-    module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -131,8 +123,6 @@
     position_max: 3.141592654
     control_rate: 250.0
     realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
-    module_timeout: 0.0          # 0: 1.5 control periods
-    module_timeout_cycles: 2     # MODULE_LOST after 2 unanswered cycles
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
