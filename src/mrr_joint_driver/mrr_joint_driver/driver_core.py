@@ -534,11 +534,11 @@ class DriverCore:
         self._sent_count[frame] = self._sent_count.get(frame, 0) + 1
         if len(self._sent_frames) > SENT_MEMORY:
             old = self._sent_frames.popleft()
-            left = self._sent_count[old] - 1
-            if left:
+            left = self._sent_count.get(old, 0) - 1  # its echo may have come already
+            if left > 0:
                 self._sent_count[old] = left
             else:
-                del self._sent_count[old]
+                self._sent_count.pop(old, None)
 
     def _on_host_frame(self, frame: Frame, arbitration_id: int, data: bytes, now: float) -> None:
         """A frame on one of the module's host-to-module ids: our echo, or another sender's."""

@@ -985,3 +985,20 @@ def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
     assert signals["mode"] == WireMode.POSITION
     assert signals["position_setpoint"] == pytest.approx(0.302)
     assert signals["feedforward_torque"] == 0.0
+
+
+def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
+    """udp_multicast loops every frame back to its sender: those are no second sender."""
+    bus = Scripted()
+    bus.cycle()
+    bus.answer(0.3)
+    assert bus.core.set_mode(HostMode.POSITION)[0]
+    for k in range(700):  # more than SENT_MEMORY frames, every echo back, some late
+        frames = bus.cycle()
+        if k % 3:
+            bus.rx(*frames)
+        bus.answer(0.3, WireMode.POSITION, status=0)
+    assert bus.core.mode is HostMode.POSITION
+    assert bus.core.counters.bus_conflicts == 0
+    assert bus.core.counters.own_echoes >= 400
+    assert len(bus.core._sent_count) <= 512
