@@ -455,8 +455,10 @@ class DriverCore:
         self._brake_request_at = -math.inf
         # bus conflicts: the frames this driver sent (their echoes are no conflict), the wire
         # mode of each COMMAND sequence, and the STATUS sequence run being checked for a resync
-        self._sent_frames: deque[tuple[int, bytes]] = deque()
-        self._sent_count: dict[tuple[int, bytes], int] = {}
+        # each entry [frame, echo still due]; per frame the entries whose echo is due, oldest
+        # first (a COMMAND's bytes repeat every 256 sequence numbers)
+        self._sent_frames: deque[list] = deque()
+        self._echo_due: dict[tuple[int, bytes], deque[list]] = {}
         self._sent_mode: list[int | None] = [None] * 256
         self._recent_sequences: deque[int] = deque(maxlen=RECENT_COMMANDS)
         self._resync_sequence: int | None = None
@@ -530,27 +532,27 @@ class DriverCore:
     # ------------------------------------------------------------------ bus conflicts
     def _record_sent(self, frame: tuple[int, bytes]) -> None:
         """Remember a host-to-module frame this driver sends, to recognise its echo."""
-        self._sent_frames.append(frame)
-        self._sent_count[frame] = self._sent_count.get(frame, 0) + 1
+        entry = [frame, True]
+        self._sent_frames.append(entry)
+        self._echo_due.setdefault(frame, deque()).append(entry)
         if len(self._sent_frames) > SENT_MEMORY:
-            old = self._sent_frames.popleft()
-            left = self._sent_count.get(old, 0) - 1  # its echo may have come already
-            if left > 0:
-                self._sent_count[old] = left
-            else:
-                self._sent_count.pop(old, None)
+            old, due = self._sent_frames.popleft()
+            if due:  # never echoed (SocketCAN does not loop a frame back to its sender)
+                waiting = self._echo_due[old]
+                waiting.popleft()  # the oldest entry of that frame: this one
+                if not waiting:
+                    del self._echo_due[old]
 
     def _on_host_frame(self, frame: Frame, arbitration_id: int, data: bytes, now: float) -> None:
         """A frame on one of the module's host-to-module ids: our echo, or another sender's."""
         key = (arbitration_id, bytes(data))
-        left = self._sent_count.get(key)
-        if left:
+        waiting = self._echo_due.get(key)
+        if waiting:
             # our own frame looped back by the bus (udp_multicast does); counted when sent
             self.counters.own_echoes += 1
-            if left > 1:
-                self._sent_count[key] = left - 1
-            else:
-                del self._sent_count[key]
+            waiting.popleft()[1] = False
+            if not waiting:
+                del self._echo_due[key]
             return
         self._count_bits(now, arbitration_id, data)
         try:

@@ -988,17 +988,26 @@ def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
 
 
 def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
-    """udp_multicast loops every frame back to its sender: those are no second sender."""
-    bus = Scripted()
-    bus.cycle()
-    bus.answer(0.3)
-    assert bus.core.set_mode(HostMode.POSITION)[0]
-    for k in range(700):  # more than SENT_MEMORY frames, every echo back, some late
-        frames = bus.cycle()
-        if k % 3:
-            bus.rx(*frames)
-        bus.answer(0.3, WireMode.POSITION, status=0)
-    assert bus.core.mode is HostMode.POSITION
-    assert bus.core.counters.bus_conflicts == 0
-    assert bus.core.counters.own_echoes >= 400
-    assert len(bus.core._sent_count) <= 512
+    """udp_multicast loops every frame back to its sender: those are no second sender. A
+    COMMAND's bytes repeat every 256 sequence numbers (the soak of issue 19 found its echoes
+    taken for another sender's after 768 cycles)."""
+    for echo_every in (1, 3):  # every echo back; or only some (SocketCAN sends none back)
+        bus = Scripted()
+        bus.cycle()
+        bus.answer(0.3)
+        assert bus.core.set_mode(HostMode.POSITION)[0]
+        for k in range(1300):  # five wraps of the sequence, more than SENT_MEMORY frames
+            frames = bus.cycle()
+            if k % echo_every == 0:
+                bus.rx(*frames)
+            bus.answer(0.3, WireMode.POSITION, status=0)
+        assert bus.core.mode is HostMode.POSITION, bus.core.fault_message
+        assert bus.core.counters.bus_conflicts == 0
+        assert bus.core.counters.own_echoes >= 1300 // echo_every
+    # the bookkeeping alone: 1300 COMMANDs, each echoed before the next is sent
+    core = Scripted().core
+    for k in range(1300):
+        frame = (codec.arbitration_id(Frame.COMMAND, NODE), bytes([0, k % 256, 0, 0, 0, 0, 0, 0]))
+        core._record_sent(frame)
+        core.on_frame(*frame, 0.0)
+    assert core.counters.own_echoes == 1300 and core.counters.foreign_commands == 0
