@@ -6,7 +6,10 @@
 # the load estimate behind it). Limits from thesis 6.2. Bus: the emulator's udp_multicast group
 # on this host; see socketcan_vcan0.yaml to point every driver at vcan0 or a real can0.
 # Timeouts and the fault policy are not set here: the driver's defaults apply (module lost
-# within 3 cycles + 20 ms, module watchdog 50 ms, hold 0.5 s then brake; PROTOCOL.md).
+# within 3 cycles + 20 ms, module watchdog 50 ms, hold 0.5 s then brake; PROTOCOL.md). The
+# control thread runs under SCHED_FIFO 60, below module_sim's 70 and above the demo graph's
+# supervisor (58): at normal priority, higher-priority processes on a loaded 2-core host held
+# a driver off for 357 ms and its module's watchdog tripped (issue 19).
 
 /mrr/waist:
   ros__parameters:
@@ -17,7 +20,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
-    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
+    realtime_priority: 60        # SCHED_FIFO of the control thread (root or CAP_SYS_NICE; refused: normal, warned)
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -38,7 +41,7 @@
     position_min: -2.094395102
     position_max: 2.094395102
     control_rate: 250.0
-    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
+    realtime_priority: 60        # SCHED_FIFO of the control thread (root or CAP_SYS_NICE; refused: normal, warned)
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -59,7 +62,7 @@
     position_min: -2.094395102
     position_max: 2.094395102
     control_rate: 250.0
-    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
+    realtime_priority: 60        # SCHED_FIFO of the control thread (root or CAP_SYS_NICE; refused: normal, warned)
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -80,7 +83,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
-    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
+    realtime_priority: 60        # SCHED_FIFO of the control thread (root or CAP_SYS_NICE; refused: normal, warned)
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -101,7 +104,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
-    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
+    realtime_priority: 60        # SCHED_FIFO of the control thread (root or CAP_SYS_NICE; refused: normal, warned)
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000
@@ -122,7 +125,7 @@
     position_min: -3.141592654
     position_max: 3.141592654
     control_rate: 250.0
-    realtime_priority: 0         # SCHED_FIFO 1..99 for the control thread (root or CAP_SYS_NICE); 0: off
+    realtime_priority: 60        # SCHED_FIFO of the control thread (root or CAP_SYS_NICE; refused: normal, warned)
     request_timeout: 0.5
     passive_strategy: model
     latency_window: 5000

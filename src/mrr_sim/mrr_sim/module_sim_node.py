@@ -37,6 +37,12 @@ from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.module_firmware import ModuleFirmware, firmware_config
 
+#: SCHED_FIFO priority of the serve loop by default: the firmware it stands in for is real-time.
+#: Above the standalone drivers' (60, config/arm_modules.yaml) and the demo graph's supervisor
+#: (58): at normal priority, a process of higher priority on this 2-core host held the serve
+#: loop off long enough for the driver to declare its module lost (issue 19).
+DEFAULT_REALTIME_PRIORITY = 70
+
 #: Plant inertias per module class: (J_m reflected motor inertia, J_l link + load), kg·m². The
 #: firmware knows its own J_m (``FirmwareConfig.rotor_inertia``, the same numbers).
 PLANT_INERTIA = {"large": (0.20, 1.5), "mrr2": (0.05, 0.3)}
@@ -227,10 +233,12 @@ def _build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--realtime-priority",
         type=int,
-        default=0,
-        metavar="1..99",
-        help="SCHED_FIFO priority of the serve loop (0: normal scheduling); the firmware it "
-        "stands in for is real-time, so give it one above the drivers'",
+        default=DEFAULT_REALTIME_PRIORITY,
+        metavar="0..99",
+        help="SCHED_FIFO priority of the serve loop (0: normal scheduling; refused without "
+        "root or CAP_SYS_NICE, it runs at normal priority with a warning); the firmware it "
+        f"stands in for is real-time, so it is above the drivers' (default "
+        f"{DEFAULT_REALTIME_PRIORITY})",
     )
     parser.add_argument("--duration", type=float, default=math.inf, help="stop after s")
     return parser
