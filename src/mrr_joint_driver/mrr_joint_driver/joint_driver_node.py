@@ -44,6 +44,7 @@ from mrr_joint_driver.realtime import (
     StallMonitor,
     describe_scheduling,
     make_realtime,
+    make_threads_realtime,
     run_periodic,
 )
 from mrr_msgs.msg import ModuleCommand, ModuleState
@@ -359,6 +360,12 @@ class JointDriverNode(Node):
         self._control: threading.Thread | None = None
         if self.link is not None:
             self.link.start()
+            priority = self.settings.realtime_priority
+            if priority > 1:
+                # the threads beside the control thread one below it (make_threads_realtime)
+                problem = make_threads_realtime(priority - 1)
+                if problem is not None:
+                    self.get_logger().warning(f"executor and middleware threads: {problem}")
             self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
             self._control.start()
         bus = self.settings.bus_kwargs

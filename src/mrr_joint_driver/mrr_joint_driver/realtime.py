@@ -55,6 +55,37 @@ def make_realtime(priority: int) -> str | None:
     return None
 
 
+def make_threads_realtime(priority: int) -> str | None:
+    """Move every thread of this process to SCHED_FIFO at ``priority``; 0 leaves them.
+
+    For the threads beside a real-time control thread (the executor's, the middleware's): at
+    normal priority, one of them that holds the interpreter lock, or a middleware lock, and is
+    preempted holds the control thread up with it. Threads started later inherit the policy of
+    the thread that starts them.
+
+    Returns:
+        None when done (or nothing asked), else why not, for the caller to report.
+    """
+    if priority == 0:
+        return None
+    if not 1 <= priority <= 99:
+        return f"real-time priority {priority} is outside 1..99"
+    if not hasattr(os, "sched_setscheduler"):
+        return "this platform has no SCHED_FIFO"
+    try:
+        tids = [int(tid) for tid in os.listdir("/proc/self/task")]
+    except OSError as exc:
+        return f"cannot list this process's threads ({exc.strerror})"
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except ProcessLookupError:
+            continue  # the thread ended meanwhile
+        except OSError as exc:
+            return f"cannot run the threads at SCHED_FIFO {priority} ({exc.strerror})"
+    return None
+
+
 def describe_scheduling() -> str:
     """The calling thread's policy and priority, e.g. ``SCHED_FIFO 50`` or ``SCHED_OTHER``."""
     if not hasattr(os, "sched_getscheduler"):
