@@ -9,7 +9,7 @@ import time
 import can
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mrr_joint_driver.joint_driver_node import JointDriverNode
 from mrr_sim.module_sim_node import ModuleSimulator, build_module
 from rclpy.executors import SingleThreadedExecutor
@@ -163,3 +163,45 @@ def test_home_and_clear_fault_services(graph):
     response = graph.call(Trigger, "/mrr/elbow/clear_fault", Trigger.Request())
     assert response.success, response.message
     graph.wait_for(lambda s: s.mode == ModuleState.MODE_OFF)
+
+
+def test_a_fault_is_logged_once_at_error_and_diagnosed_at_once(graph, capfd):
+    """Defect 6 of issue 19: the driver logged nothing when its module entered FAULT, and
+    /diagnostics showed it only at the next 1 Hz tick."""
+    graph.wait_for(lambda s: not s.status & ModuleState.STATUS_MODULE_LOST)
+    response = graph.call(
+        SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=ModuleState.MODE_POSITION)
+    )
+    assert response.success, response.message
+    graph.wait_for(lambda s: s.firmware_mode == ModuleState.MODE_POSITION)
+    time.sleep(1.2)  # past a 1 Hz diagnostics tick
+    capfd.readouterr()
+    delays = []
+    for _ in range(3):
+        before = len(graph.diagnostics)
+        graph.module.firmware.inject_fault()
+        faulted = time.monotonic()
+        graph.wait_for(lambda s: s.mode == ModuleState.MODE_FAULT)
+        while time.monotonic() - faulted < 1.5:
+            errors = [
+                array
+                for array in graph.diagnostics[before:]
+                if array.status and array.status[0].level == DiagnosticStatus.ERROR
+            ]
+            if errors:
+                delays.append(time.monotonic() - faulted)
+                break
+            time.sleep(0.005)
+        assert graph.call(Trigger, "/mrr/elbow/clear_fault", Trigger.Request()).success
+        graph.wait_for(lambda s: s.mode == ModuleState.MODE_OFF)
+        assert graph.call(
+            SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=ModuleState.MODE_POSITION)
+        ).success
+        graph.wait_for(lambda s: s.firmware_mode == ModuleState.MODE_POSITION)
+    logged = capfd.readouterr().err
+    lines = [line for line in logged.splitlines() if "FAULT, code 9 (INJECTED)" in line]
+    assert len(lines) == 3, logged  # once per fault
+    assert all("[ERROR]" in line and "'elbow' (node 3)" in line for line in lines)
+    # at once, not at the next 1 Hz tick (three faults: by chance all within 0.2 s of a tick
+    # with probability 0.2 ** 3)
+    assert len(delays) == 3 and max(delays) < 0.2, delays
