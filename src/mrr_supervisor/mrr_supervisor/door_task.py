@@ -136,6 +136,7 @@ FAULT_NAMES: dict[int, str] = {
     7: "module lost",
     8: "bus error",
     9: "injected",
+    10: "bus conflict",
 }
 
 
