@@ -31,28 +31,38 @@ __all__ = [
 # six-driver container fell from 250 to ~140 Hz (mrr_ros_common.control_process).
 
 
-def make_realtime(priority: int) -> str | None:
-    """Move the calling thread to SCHED_FIFO at ``priority``; 0 leaves it as it is.
-
-    Returns:
-        None when done (or nothing asked), else why not, for the caller to report.
-    """
+def _make_fifo(priority: int, threads: list[int] | None) -> str | None:
+    """SCHED_FIFO at ``priority`` for ``threads`` (None: the calling thread); 0: nothing."""
     if priority == 0:
         return None
     if not 1 <= priority <= 99:
         return f"real-time priority {priority} is outside 1..99"
     if not hasattr(os, "sched_setscheduler"):
         return "this platform has no SCHED_FIFO"
-    try:
-        # pid 0: the calling thread (Linux schedules threads, not processes)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except OSError as exc:
-        return (
-            f"cannot run at SCHED_FIFO {priority} ({exc.strerror}); running unprivileged. "
-            "Allow it with root, CAP_SYS_NICE or an rtprio limit (limits.conf)"
-        )
-    set_switch_interval()
+    for tid in [0] if threads is None else threads:  # 0: the calling thread
+        try:
+            # Linux schedules threads, not processes: a thread id names one thread
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except ProcessLookupError:
+            continue  # the thread ended meanwhile
+        except OSError as exc:
+            return (
+                f"cannot run at SCHED_FIFO {priority} ({exc.strerror}); running unprivileged. "
+                "Allow it with root, CAP_SYS_NICE or an rtprio limit (limits.conf)"
+            )
     return None
+
+
+def make_realtime(priority: int) -> str | None:
+    """Move the calling thread to SCHED_FIFO at ``priority``; 0 leaves it as it is.
+
+    Returns:
+        None when done (or nothing asked), else why not, for the caller to report.
+    """
+    problem = _make_fifo(priority, None)
+    if problem is None and priority:
+        set_switch_interval()
+    return problem
 
 
 def make_threads_realtime(priority: int) -> str | None:
@@ -61,29 +71,13 @@ def make_threads_realtime(priority: int) -> str | None:
     For the threads beside a real-time control thread (the executor's, the middleware's): at
     normal priority, one of them that holds the interpreter lock, or a middleware lock, and is
     preempted holds the control thread up with it. Threads started later inherit the policy of
-    the thread that starts them.
-
-    Returns:
-        None when done (or nothing asked), else why not, for the caller to report.
+    the thread that starts them. Returns None when done, else why not.
     """
-    if priority == 0:
-        return None
-    if not 1 <= priority <= 99:
-        return f"real-time priority {priority} is outside 1..99"
-    if not hasattr(os, "sched_setscheduler"):
-        return "this platform has no SCHED_FIFO"
     try:
-        tids = [int(tid) for tid in os.listdir("/proc/self/task")]
+        threads = [int(tid) for tid in os.listdir("/proc/self/task")]
     except OSError as exc:
         return f"cannot list this process's threads ({exc.strerror})"
-    for tid in tids:
-        try:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-        except ProcessLookupError:
-            continue  # the thread ended meanwhile
-        except OSError as exc:
-            return f"cannot run the threads at SCHED_FIFO {priority} ({exc.strerror})"
-    return None
+    return _make_fifo(priority, threads)
 
 
 def describe_scheduling() -> str:
