@@ -4,9 +4,10 @@
 # that they agree. Common settings are repeated per node (a params file has no inheritance).
 # Timeouts: the driver's defaults (PROTOCOL.md, "Timeouts"), as in
 # mrr_joint_driver/config/arm_modules.yaml, with one exception until the real-time controller
-# issue lands: the module-side watchdog is 0.5 s, not 50 ms. The driver container's control
-# cycle still stalls for 100-350 ms now and then under the demo's ten processes on two cores
-# (README, "Not met yet"); a 50 ms watchdog would brake the arm at every such stall.
+# issue lands: both watchdogs are 0.5 s, not 28 ms (host) and 50 ms (module). The graph's
+# three-process loop still stalls: the driver container's control cycle for 100-350 ms now and
+# then (README, "Not met yet"), and the sim, whose firmware answers the drivers, for 40-80 ms
+# (with the defaults, all six drivers declared their modules lost 5 s into a `make demo` run).
 /mrr/waist:
   ros__parameters:
     node_id: 1
@@ -16,7 +17,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
+    module_timeout: 0.5          # s: exception to the defaults, see the header
+    module_watchdog_timeout: 0.5 # s: exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -30,7 +32,8 @@
     position_max: 2.0943951023931953
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
+    module_timeout: 0.5          # s: exception to the defaults, see the header
+    module_watchdog_timeout: 0.5 # s: exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -44,7 +47,8 @@
     position_max: 2.0943951023931953
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
+    module_timeout: 0.5          # s: exception to the defaults, see the header
+    module_watchdog_timeout: 0.5 # s: exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -58,7 +62,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
+    module_timeout: 0.5          # s: exception to the defaults, see the header
+    module_watchdog_timeout: 0.5 # s: exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -72,7 +77,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
+    module_timeout: 0.5          # s: exception to the defaults, see the header
+    module_watchdog_timeout: 0.5 # s: exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -86,7 +92,8 @@
     position_max: 3.141592653589793
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults, see the header
+    module_timeout: 0.5          # s: exception to the defaults, see the header
+    module_watchdog_timeout: 0.5 # s: exception to the defaults, see the header
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)

@@ -10,7 +10,8 @@
     position_max: 2.0943951023931953
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults (joint_drivers.yaml)
+    module_timeout: 0.5          # s: exception to the defaults (joint_drivers.yaml)
+    module_watchdog_timeout: 0.5 # s: exception to the defaults (joint_drivers.yaml)
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)
@@ -24,7 +25,8 @@
     position_max: 2.0943951023931953
     control_rate: 250.0          # Hz, as the wrist node and the supervisor (graph.yaml)
     realtime_priority: 0         # SCHED_FIFO off: at 50 the demo's watchdogs tripped sooner on 2 cores
-    module_watchdog_timeout: 0.5 # s: the one exception to the defaults (joint_drivers.yaml)
+    module_timeout: 0.5          # s: exception to the defaults (joint_drivers.yaml)
+    module_watchdog_timeout: 0.5 # s: exception to the defaults (joint_drivers.yaml)
     can.interface: udp_multicast
     can.channel: 239.74.163.2
     passive_strategy: torque_loop # PASSIVE on the module torque loop (no friction model)

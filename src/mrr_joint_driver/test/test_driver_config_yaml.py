@@ -78,9 +78,9 @@ def test_node_loads_the_params_file(module):
 
 
 def test_one_timeout_policy_for_the_readme_pair_and_the_demo():
-    """Defect 6 of issue 19: arm_modules.yaml allowed 6 ms (1.5 cycles) and the demo's config
-    0.5 s for both watchdogs. Now neither sets the host timeout: the driver's defaults apply,
-    and the demo's one documented exception is its module-side watchdog."""
+    """Defect 6 of issue 19: arm_modules.yaml allowed 6 ms (1.5 cycles). Now it sets no
+    timeout (the driver's defaults apply), and the demo's graph sets only its documented
+    exception (0.5 s for both watchdogs, until the real-time controller issue lands)."""
     bringup = Path(__file__).resolve().parents[2] / "mrr_bringup" / "config"
     defaults = DriverConfig("shoulder", 2, 150.0, -2.0, 2.0)
     # a silent module within 3 cycles + 20 ms; its own watchdog within 60 ms
@@ -89,10 +89,10 @@ def test_one_timeout_policy_for_the_readme_pair_and_the_demo():
     for path in (ARM, bringup / "joint_drivers.yaml", bringup / "joint_drivers_spherical.yaml"):
         for key, block in yaml.safe_load(path.read_text()).items():
             params = block["ros__parameters"]
-            assert "module_timeout" not in params, (path.name, key)
             assert "module_timeout_cycles" not in params, (path.name, key)
             assert "module_hold_time" not in params, (path.name, key)
             if path is ARM:
+                assert "module_timeout" not in params, key
                 assert "module_watchdog_timeout" not in params, key
             else:
-                assert params.get("module_watchdog_timeout", 0.5) == 0.5, (path.name, key)
+                assert params["module_timeout"] == params["module_watchdog_timeout"] == 0.5
