@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 
 MODES = {"off": 0, "position": 1, "torque": 2, "passive": 3}
-STRATEGIES = ("trend", "model", "torque_feedback")
+#: The drivers' PASSIVE strategies (mrr_joint_driver.driver_core.DRIVER_STRATEGIES); a driver
+#: without the module torque loop refuses "torque_loop" and says why.
+STRATEGIES = ("trend", "model", "torque_feedback", "torque_loop")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
