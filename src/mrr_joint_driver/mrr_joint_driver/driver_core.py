@@ -1153,6 +1153,9 @@ class DriverCore:
         self.module.fresh_state = False
         return frames
 
+    def _home_pending(self) -> bool:
+        return any(p.request is Request.HOME and p.result is None for p in self._pending.values())
+
     def _safe_wire_mode(self, now: float) -> WireMode:
         """What the safe state commands now (PROTOCOL.md, "Fault policy")."""
         view = self.module
@@ -1225,8 +1228,9 @@ class DriverCore:
             loop = int(self._passive_loop)
             signals = {"torque_setpoint": total, "torque_loop": loop, "rest_leak": loop}
             self.torque_command = total
-        elif self.mode is HostMode.OFF:
+        elif self.mode is HostMode.OFF and not self._home_pending():
             # a COMMAND, not a heartbeat: it also takes back a command another sender slipped in
+            # (not while a HOME request is on its way: COMMAND OFF would abort the homing)
             wire = WireMode.OFF
             signals = {}
             self.torque_command = 0.0

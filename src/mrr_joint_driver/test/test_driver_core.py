@@ -1011,3 +1011,15 @@ def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
         core._record_sent(frame)
         core.on_frame(*frame, 0.0)
     assert core.counters.own_echoes == 1300 and core.counters.foreign_commands == 0
+
+
+def test_a_home_request_on_its_way_is_not_aborted_by_the_next_off_command():
+    """In OFF the driver sends COMMAND OFF every cycle; one that reached the module after its
+    HOME request, before the answer, aborted the homing (seen through ./mrr home)."""
+    bus = Scripted()
+    bus.cycle()
+    bus.answer(0.3)
+    token, _frames, _ = bus.core.start_request(Request.HOME, bus.t)
+    assert token is not None
+    sent = bus.cycle()  # the answer is not in yet
+    assert [codec.split_id(f[0])[0] for f in sent] == [Frame.HOST_HEARTBEAT]
