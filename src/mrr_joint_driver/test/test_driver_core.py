@@ -1022,4 +1022,4 @@ def test_a_home_request_on_its_way_is_not_aborted_by_the_next_off_command():
     token, _frames, _ = bus.core.start_request(Request.HOME, bus.t)
     assert token is not None
     sent = bus.cycle()  # the answer is not in yet
-    assert [codec.split_id(f[0])[0] for f in sent] == [Frame.HOST_HEARTBEAT]
+    assert codec.split_id(sent[0][0])[0] is Frame.HOST_HEARTBEAT  # (a config write may follow)
