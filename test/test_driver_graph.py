@@ -8,6 +8,7 @@ its processes even when it fails.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import random
 import signal
@@ -120,7 +121,9 @@ def _stamp(state: ModuleState) -> float:
     return state.header.stamp.sec + state.header.stamp.nanosec * 1e-9
 
 
-def test_kill_module_sim_reports_module_lost_within_3_cycles(process_group, observer_factory):
+def test_kill_module_sim_reports_module_lost_within_3_cycles_and_20_ms(
+    process_group, observer_factory
+):
     port = _port()
     modules = ["elbow", "waist"]
     sim = _start_module_sim(process_group, port, ["elbow:3", "waist:1"])
@@ -154,11 +157,13 @@ def test_kill_module_sim_reports_module_lost_within_3_cycles(process_group, obse
         assert lost.fault_code == ModuleState.FAULT_MODULE_LOST
         assert lost.mode == ModuleState.MODE_FAULT
         assert "no state from node" in lost.fault_message
-        # the fault is in the state of one of the first three cycles after the kill (counted
-        # in the driver's cycles, not wall time: when this shared machine stalls the driver
-        # process, no cycle runs and nothing could be reported earlier)
+        # the fault is in the state of one of the cycles within 3 cycles + 20 ms of the kill
+        # (PROTOCOL.md, "Timeouts"; counted in the driver's cycles, not wall time: when this
+        # shared machine stalls the driver process, no cycle runs and nothing could be reported
+        # earlier)
         after_kill = [s for s in observer.states[module] if killed_at < _stamp(s) <= _stamp(lost)]
-        assert len(after_kill) <= 3, [(_stamp(s) - killed_at, s.status) for s in after_kill]
+        bound = 3 + math.ceil(0.020 * RATE)
+        assert len(after_kill) <= bound, [(_stamp(s) - killed_at, s.status) for s in after_kill]
         # and commands are refused until frames return and the fault is cleared
         response = observer.call(
             SetMode, f"/mrr/{module}/set_mode", SetMode.Request(mode=ModuleState.MODE_TORQUE)
