@@ -187,7 +187,8 @@ def test_two_bringups_in_two_domains_do_not_share_a_bus(
 
     The module (module_sim, not a node, so started beside the bring-up) is on the port of
     domain A. B's driver must not reach it. With B's bring-up given A's port (what every
-    bring-up had before: python-can's 43113), it does: the check can fail.
+    bring-up had before: python-can's 43113), it does, and finds A's driver on the module's
+    ids (a bus conflict): the check can fail.
     """
     alone = tmp_path / "driver_only.yaml"
     alone.write_text("processes:" + _DRIVER)
@@ -208,8 +209,13 @@ def test_two_bringups_in_two_domains_do_not_share_a_bus(
         assert "module_lost" in _mrr("state", "--once", domain=domain_b).stdout
         _stop(b)
         c = _bringup(alone, domain_b, tmp_path / "c.log", "--can-port", port_a)
-        shared = _until_mode("shoulder", "off", time.monotonic() + 30, domain=domain_b)
-        assert shared.returncode == 0, shared.stderr  # the same bus: it reaches A's module
+        # the same bus: C's driver hears A's module, and A's driver commanding it on the same
+        # ids, so it declares a bus conflict (two hosts on one module) instead of staying mute
+        deadline, table = time.monotonic() + 30, ""
+        while "bus_conflict" not in table and time.monotonic() < deadline:
+            time.sleep(1.0)
+            table = _mrr("state", "--once", domain=domain_b).stdout
+        assert "bus_conflict" in table, table
     finally:
         for p in (a, b, c):
             if p is not None:

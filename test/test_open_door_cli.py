@@ -83,6 +83,10 @@ class StandIns:
             while not handle.is_cancel_requested and time.monotonic() < deadline:
                 self._feedback(handle, "pull", 8.0, [3, 2])
                 time.sleep(0.1)
+            if not handle.is_cancel_requested:  # fail the test, not the stand-in's executor
+                handle.abort()
+                result.message = "no cancel request within 30 s"
+                return result
             self.canceled.set()
             handle.canceled()
             result.message = "canceled by the client"
