@@ -25,6 +25,8 @@ setup(
             "mrr_cli = mrr_bringup.cli:main",
             "selftest_peer = mrr_bringup.selftest_peer:main",
             "recorder = mrr_bringup.recorder_node:main",
+            "view = mrr_bringup.view_node:main",
+            "robot_description = mrr_bringup.description_node:main",
         ],
     },
 )

@@ -54,3 +54,9 @@ processes:
     nice: 5            # evaluation only: it yields to the control processes
     params_files: [recorder.yaml]
     parameters: {use_sim_time: false}   # stamps: the publishers' send time, as ros2 bag record does
+  # /robot_description (latched), as robot_state_publisher offers it (mrr_bringup.description_node)
+  - name: robot_description
+    package: mrr_bringup
+    executable: robot_description
+    nice: 5
+    parameters: {assembly: thesis_arm}

@@ -15,7 +15,8 @@ Interfaces (names with the default namespace ``/mrr``):
   the wrench the arm is commanded to apply to the knob) every cycle of a task,
   ``~/door_estimate`` (mrr_msgs/DoorState: the task's door-angle estimate from the tool pose,
   its rate, and the knob wrench estimated from the torque sensors, in ``tool``) with each
-  action feedback, and ``/diagnostics`` at 1 Hz;
+  action feedback, ``~/stage`` (std_msgs/String, latched) when the task's stage changes, and
+  ``/diagnostics`` at 1 Hz;
 - action server ``open_door`` (mrr_msgs/action/OpenDoor), one goal at a time;
 - clients: ``<node>/set_mode`` (mode changes, asynchronous, one in flight per node),
   ``/sim/grasp`` and ``/sim/release`` (std_srvs/Trigger, standing in for the gripper), and the
@@ -53,10 +54,12 @@ from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rclpy.time import Time
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from mrr_msgs.action import OpenDoor
@@ -93,6 +96,13 @@ MODULE_COMMAND_QOS = LATEST_BEST_EFFORT
 WRIST_COMMAND_QOS = QUEUED_RELIABLE
 #: /joint_states and the wrench command: reliable keep-last(1), so every subscriber matches.
 OUTPUT_QOS = LATEST_RELIABLE
+#: The task's stage, on change only: latched, so a late viewer or recorder gets the current one.
+STAGE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: Cart drive: best effort, newest only (the sim's subscription is best effort).
 CART_QOS = LATEST_BEST_EFFORT
 
@@ -315,6 +325,8 @@ class SupervisorNode(Node):
         self._wrench_pub = self.create_publisher(WrenchStamped, "~/wrench_command", OUTPUT_QOS)
         self._estimate_pub = self.create_publisher(DoorState, "~/door_estimate", OUTPUT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self._stage_pub = self.create_publisher(String, "~/stage", STAGE_QOS)
+        self._published_stage = ""
         self._action = ActionServer(
             self,
             OpenDoor,
@@ -618,6 +630,9 @@ class SupervisorNode(Node):
                 active.last_feedback = now
                 active.last_feedback_key = key
                 self._publish_feedback(active, out, now)
+                if out.feedback.stage.value != self._published_stage:
+                    self._published_stage = out.feedback.stage.value
+                    self._stage_pub.publish(String(data=self._published_stage))
                 self._publish_estimate(active, out, now)
         self._drive_cart(active, now)
         result = active.task.result

@@ -28,12 +28,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--log-dir", type=Path, default=None, help="also write one log per process")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    parser.add_argument(
+        "--view", action="store_true", help="also serve the graph to Foxglove (see `mrr view`)"
+    )
+    parser.add_argument("--port", type=int, default=8765, help="the view's WebSocket port")
     parser.set_defaults(func=_bringup)
 
 
 def _bringup(args: argparse.Namespace) -> int:
     config = args.config or default_config()
-    graph = Graph(load_graph(config), log_dir=args.log_dir)
+    specs = load_graph(config)
+    if args.view:
+        from mrr_bringup.commands.view import check_port, view_spec
+
+        specs.append(view_spec(check_port(args.port)))
+    graph = Graph(specs, log_dir=args.log_dir)
     result = graph.run(duration=args.duration)
     if result.first_to_exit is not None:
         return 1

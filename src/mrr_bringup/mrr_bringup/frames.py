@@ -1,0 +1,242 @@
+"""The transforms of every URDF link, as robot_state_publisher computes them. No rclpy.
+
+For each joint of the robot description, the transform of its child link in its parent link
+(REP 105 style tree, one parent per frame). Fixed joints give constant transforms
+(:meth:`LinkTransforms.static`, latched by whoever publishes them); movable ones depend on the
+measured joint positions (:meth:`LinkTransforms.moving`). Link poses come from the project's
+Pinocchio model of the same URDF the sim and the supervisor load (one description), as
+``oMf[parent]^-1 * oMf[child]``.
+
+Frames beyond the URDF, from the sim (the case study's world, see :mod:`mrr_sim.door`):
+
+* ``world -> mrr_base``: the cart pose (``/sim/cart_pose``, the pose of ``mrr_base`` in the
+  world; the URDF itself hangs ``cart`` under ``mrr_base``, so a frame can keep one parent);
+* ``world -> door``: the door panel's hinge frame, turned by the door angle rho about -z (the
+  door opens towards +x, :mod:`mrr_sim.door`).
+
+Rotations are quaternions (x, y, z, w), translations in m.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mrr_bringup.exceptions import MrrError
+
+#: The sim's world frame (the door frame of App. B: hinge axis at the origin, z up).
+WORLD_FRAME = "world"
+#: The door panel's hinge frame.
+DOOR_FRAME = "door"
+
+
+class DescriptionError(MrrError):
+    """The robot description cannot give link transforms; the message says why."""
+
+
+@dataclass(frozen=True)
+class Transform:
+    """Pose of ``child`` in ``parent``: translation (m) and rotation quaternion (x, y, z, w)."""
+
+    parent: str
+    child: str
+    translation: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """A joint of the URDF tree: its name, type and the links it connects."""
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+
+
+def parse_joints(urdf_xml: str) -> list[UrdfJoint]:
+    """The joints of a URDF in document order.
+
+    Raises:
+        DescriptionError: not XML, or a joint lacks its parent or child link.
+    """
+    try:
+        root = ET.fromstring(urdf_xml)
+    except ET.ParseError as exc:
+        raise DescriptionError(f"the robot description is not valid XML: {exc}") from exc
+    joints = []
+    for element in root.findall("joint"):
+        parent, child = element.find("parent"), element.find("child")
+        name = element.get("name", "")
+        if parent is None or child is None or not parent.get("link") or not child.get("link"):
+            raise DescriptionError(f"joint '{name}' lacks a parent or child link")
+        joints.append(
+            UrdfJoint(name, element.get("type", ""), parent.get("link"), child.get("link"))
+        )
+    return joints
+
+
+def _transform(parent: str, child: str, se3: pin.SE3) -> Transform:
+    x, y, z, w = pin.Quaternion(se3.rotation).coeffs()
+    t = se3.translation
+    return Transform(
+        parent,
+        child,
+        (float(t[0]), float(t[1]), float(t[2])),
+        (float(x), float(y), float(z), float(w)),
+    )
+
+
+class LinkTransforms:
+    """Parent-to-child transforms of every URDF joint (see the module docstring).
+
+    Args:
+        urdf_xml: the robot description.
+
+    Raises:
+        DescriptionError: the URDF does not parse or Pinocchio cannot build a model from it.
+    """
+
+    def __init__(self, urdf_xml: str) -> None:
+        self.joints = parse_joints(urdf_xml)
+        try:
+            self.model = pin.buildModelFromXML(urdf_xml)
+        except (RuntimeError, ValueError) as exc:
+            raise DescriptionError(f"Pinocchio cannot build a model: {exc}") from exc
+        self.data = self.model.createData()
+        links = {j.parent for j in self.joints} | {j.child for j in self.joints}
+        missing = sorted(n for n in links if not self.model.existFrame(n))
+        if missing:
+            raise DescriptionError(f"links missing from the Pinocchio model: {', '.join(missing)}")
+        self._frame = {name: self.model.getFrameId(name) for name in links}
+        #: name -> (index in q, unbounded: stored as cos/sin)
+        self._q_index: dict[str, tuple[int, bool]] = {}
+        for jid in range(1, self.model.njoints):
+            joint = self.model.joints[jid]
+            self._q_index[self.model.names[jid]] = (joint.idx_q, joint.nq == 2)
+        self.movable = [j for j in self.joints if j.kind != "fixed"]
+        self.fixed = [j for j in self.joints if j.kind == "fixed"]
+        #: the movable joints' names, the ones :meth:`moving` reads
+        self.joint_names: tuple[str, ...] = tuple(j.name for j in self.movable)
+        self.root = next(iter({j.parent for j in self.joints} - {j.child for j in self.joints}), "")
+        self._q = pin.neutral(self.model)
+        self.update({})
+
+    def update(self, positions: Mapping[str, float]) -> None:
+        """Take joint positions (rad or m, by joint name); names not given keep their value."""
+        q = self._q
+        for name, value in positions.items():
+            entry = self._q_index.get(name)
+            if entry is None:
+                continue  # not a joint of this model (e.g. the sim's door)
+            index, unbounded = entry
+            if unbounded:
+                q[index], q[index + 1] = math.cos(value), math.sin(value)
+            else:
+                q[index] = value
+        pin.framesForwardKinematics(self.model, self.data, q)
+
+    def _relative(self, joint: UrdfJoint) -> Transform:
+        o = self.data.oMf
+        return _transform(
+            joint.parent,
+            joint.child,
+            o[self._frame[joint.parent]].actInv(o[self._frame[joint.child]]),
+        )
+
+    def static(self) -> list[Transform]:
+        """The transforms of the fixed joints (constant)."""
+        return [self._relative(j) for j in self.fixed]
+
+    def moving(self, positions: Mapping[str, float] | None = None) -> list[Transform]:
+        """The transforms of the movable joints at ``positions`` (by name; others kept)."""
+        if positions:
+            self.update(positions)
+        return [self._relative(j) for j in self.movable]
+
+    def positions_from(self, names: Sequence[str], values: Sequence[float]) -> dict[str, float]:
+        """A joint-state layout (names, positions) as a name -> position map, checked.
+
+        Raises:
+            DescriptionError: the two lists differ in length.
+        """
+        if len(names) != len(values):
+            raise DescriptionError(
+                f"joint state has {len(names)} names but {len(values)} positions"
+            )
+        return dict(zip(names, (float(v) for v in values), strict=True))
+
+
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a rotation by ``yaw`` rad about +z."""
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def cart_transform(
+    position: Sequence[float], orientation: Sequence[float], base_frame: str = "mrr_base"
+) -> Transform:
+    """``world -> mrr_base`` from the sim's cart pose (position m, quaternion x, y, z, w).
+
+    Raises:
+        DescriptionError: the quaternion is not finite or has no length.
+    """
+    q = np.asarray(orientation, dtype=float)
+    norm = float(np.linalg.norm(q))
+    if not math.isfinite(norm) or norm < 1e-9 or not np.all(np.isfinite(position)):
+        raise DescriptionError(f"cart pose is not a finite pose: {position}, {orientation}")
+    q = q / norm
+    p = [float(v) for v in position]
+    return Transform(
+        WORLD_FRAME,
+        base_frame,
+        (p[0], p[1], p[2]),
+        (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+    )
+
+
+def door_transform(angle: float) -> Transform:
+    """``world -> door``: the hinge frame turned by the door angle ``angle`` (rad) about -z."""
+    return Transform(WORLD_FRAME, DOOR_FRAME, (0.0, 0.0, 0.0), yaw_quaternion(-float(angle)))
+
+
+def matrix(transform: Transform) -> np.ndarray:
+    """The 4x4 homogeneous matrix of a transform."""
+    x, y, z, w = transform.rotation
+    out = np.eye(4)
+    out[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+    out[:3, 3] = transform.translation
+    return out
+
+
+def chain(transforms: Sequence[Transform], target: str, source: str) -> np.ndarray:
+    """Pose of frame ``source`` in frame ``target`` through a tree of transforms (4x4).
+
+    Walks each frame up to the root through its parent; the two paths meet at a common
+    ancestor, as a tf2 lookup does.
+
+    Raises:
+        DescriptionError: the frames are not connected in ``transforms``.
+    """
+    parent = {t.child: t for t in transforms}
+
+    def to_root(frame: str) -> tuple[list[str], np.ndarray]:
+        path, pose = [frame], np.eye(4)
+        while frame in parent:
+            t = parent[frame]
+            pose = matrix(t) @ pose
+            frame = t.parent
+            path.append(frame)
+            if len(path) > len(transforms) + 1:
+                raise DescriptionError(f"the transforms loop at '{frame}'")
+        return path, pose
+
+    path_s, root_s = to_root(source)
+    path_t, root_t = to_root(target)
+    if path_s[-1] != path_t[-1]:
+        raise DescriptionError(f"frames '{source}' and '{target}' are not connected")
+    return np.linalg.inv(root_t) @ root_s

@@ -1,0 +1,364 @@
+"""The live view: a Foxglove WebSocket server bridging a running graph (``./mrr view``).
+
+Thin wiring around :mod:`mrr_bringup.foxglove_bridge` and :mod:`mrr_bringup.frames`:
+
+* every topic the view bridges (:data:`BRIDGED`) is forwarded as its CDR bytes with the
+  ``ros2msg`` schema text rosbag2 writes (Foxglove decodes both). ``/joint_states``,
+  ``/diagnostics``, ``/robot_description`` and the stage go through message by message; the
+  other 250 Hz states (module states, wrench command, door estimate) and the sim's truth at
+  their latest value once per view cycle (``rate``, 50 Hz): a viewer sees no more;
+* ``/mrr/tf`` (foxglove.FrameTransforms) carries the link transforms for every
+  ``/joint_states`` message (the control rate) and the cart and door frames;
+  ``/mrr/tf_static`` the URDF's fixed joints. The robot description, the static transforms and
+  the stage are re-sent whenever a client subscribes to them (latched);
+* ``/mrr/view/wrench_arrow``, ``/mrr/view/knob_force`` and ``/mrr/view/modes`` (see
+  :mod:`mrr_bringup.foxglove_bridge`);
+* services ``/mrr/<node>/set_mode`` (JSON) that call the nodes' own ``~/set_mode``.
+
+Subscriptions are taken by the view's own cycle (:class:`mrr_ros_common.cycle_inputs.CycleInputs`),
+not dispatched one by one by the executor: at the graph's 250 Hz that is what keeps the view's
+cost low (``benchmarks/bench_view.py``). The server binds to ``host`` (127.0.0.1 by default).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import threading
+import time
+from typing import Any
+
+import foxglove
+import rclpy
+from foxglove import Capability, Channel, Schema, ServerListener
+from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from mrr_bringup import foxglove_bridge as fb
+from mrr_bringup.exceptions import MrrError
+from mrr_bringup.frames import (
+    DescriptionError,
+    LinkTransforms,
+    cart_transform,
+    door_transform,
+)
+from mrr_bringup.rosbag2_schema import DefinitionNotFound, MessageDefinitionSource
+
+#: Topics bridged: pattern -> how ("all": every message, "latest": once per cycle, "latched").
+BRIDGED: tuple[tuple[re.Pattern[str], str], ...] = (
+    (re.compile(r"^/joint_states$"), "all"),
+    (re.compile(r"^/diagnostics$"), "all"),
+    (re.compile(r"^/robot_description$"), "latched"),
+    (re.compile(r"^/mrr/supervisor/stage$"), "latched"),
+    (re.compile(r"^/mrr/[a-z_0-9]+/state$"), "latest"),
+    (re.compile(r"^/mrr/supervisor/(wrench_command|door_estimate)$"), "latest"),
+    (re.compile(r"^/sim/(door|cart_pose)$"), "latest"),
+)
+QOS = {
+    "all": QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT
+    ),
+    "latest": QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+    ),
+    "latched": QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    ),
+}
+#: Diagnostics are published reliably, ten deep: take them all.
+DIAGNOSTICS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+SERVICE_TIMEOUT = 3.0
+
+
+def _message_class(type_name: str) -> Any:
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+class _Listener(ServerListener):
+    """Notes which channels a client subscribed to, for the cycle to re-send latched ones."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.subscribed: set[int] = set()
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        with self.lock:
+            self.subscribed.add(channel.id)
+
+
+class _Bridged:
+    """One bridged ROS topic: its channel, its subscription, what was last taken."""
+
+    def __init__(self, topic: str, type_name: str, how: str, channel: Channel) -> None:
+        self.topic, self.type_name, self.how, self.channel = topic, type_name, how, channel
+        self.cls = _message_class(type_name)
+        self.latest: bytes | None = None
+        self.fresh = False
+
+
+class ViewNode(Node):
+    """The Foxglove server and its bridge (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__("view")
+        self.host = self._param("host", "127.0.0.1", "address the server binds to")
+        self.port = int(self._param("port", 8765, "WebSocket port (0: any free one)"))
+        rate = float(self._param("rate", 50.0, "view cycle, Hz (topics taken, latest forwarded)"))
+        self._definitions = MessageDefinitionSource()
+        self._bridged: dict[str, _Bridged] = {}
+        self._by_channel: dict[int, _Bridged] = {}
+        self._inputs = _cycle_inputs(self)
+        self._links: LinkTransforms | None = None
+        self._static_tf: bytes | None = None
+        self._listener = _Listener()
+        self._lock = threading.Lock()
+        self._mode_table = fb.ModeTable([])
+        self._door_angle: float | None = None
+        self._mode_clients: dict[str, Any] = {}
+        self.tf = FrameTransformsChannel(fb.TF_TOPIC)
+        self.tf_static = FrameTransformsChannel(fb.TF_STATIC_TOPIC)
+        self.arrow = SceneUpdateChannel(fb.WRENCH_ARROW_TOPIC)
+        self.knob = Channel(fb.KNOB_FORCE_TOPIC, schema=fb.KNOB_FORCE_SCHEMA)
+        self.modes = Channel(fb.MODES_TOPIC, schema=fb.MODES_SCHEMA)
+        try:
+            self.server = foxglove.start_server(
+                name="mrr",
+                host=self.host,
+                port=self.port,
+                capabilities=[Capability.Services],
+                supported_encodings=["json"],
+                server_listener=self._listener,
+            )
+        except Exception as exc:  # the SDK raises its own error type for a taken port
+            raise MrrError(f"cannot serve on {self.host}:{self.port}: {exc}") from exc
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:{self.server.port}")
+        self._cycle_group = MutuallyExclusiveCallbackGroup()
+        self._client_group = ReentrantCallbackGroup()
+        self.create_timer(1.0 / rate, self._cycle, callback_group=self._cycle_group)
+        self.create_timer(1.0, self._discover, callback_group=self._cycle_group)
+        self._discover()
+
+    def _param(self, name: str, default: Any, description: str) -> Any:
+        return self.declare_parameter(
+            name, default, ParameterDescriptor(description=description, read_only=True)
+        ).value
+
+    # ---------------------------------------------------------------- discovery
+    def _discover(self) -> None:
+        """Bridge every new topic of :data:`BRIDGED`; add a set_mode service per module."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._bridged or len(types) != 1:
+                continue
+            how = next((h for pattern, h in BRIDGED if pattern.match(topic)), None)
+            if how is None:
+                continue
+            try:
+                encoding, text = self._definitions.full_text(types[0])
+            except (DefinitionNotFound, ValueError) as exc:
+                self.get_logger().warning(f"not bridging {topic}: {exc}")
+                continue
+            channel = Channel(
+                topic,
+                message_encoding="cdr",
+                schema=Schema(name=types[0], encoding=encoding, data=text.encode("utf-8")),
+            )
+            entry = _Bridged(topic, types[0], how, channel)
+            self._bridged[topic] = entry
+            self._by_channel[channel.id()] = entry
+            qos = DIAGNOSTICS_QOS if topic == "/diagnostics" else QOS[how]
+            self._inputs.subscribe(
+                entry.cls, topic, lambda raw, e=entry: self._take(e, raw), qos, raw=True
+            )
+            module = re.match(r"^/mrr/([a-z_0-9]+)/state$", topic)
+            if module and module.group(1) != "supervisor":
+                self._add_mode_service(module.group(1))
+
+    def _add_mode_service(self, node: str) -> None:
+        from mrr_msgs.srv import SetMode
+
+        with self._lock:
+            self._mode_table = fb.ModeTable([*self._mode_table.modules, node])
+        client = self.create_client(
+            SetMode, f"/mrr/{node}/set_mode", callback_group=self._client_group
+        )
+        self._mode_clients[node] = client
+        schema = foxglove.ServiceSchema(
+            "mrr_msgs/srv/SetMode",
+            request=foxglove.MessageSchema(
+                encoding="json",
+                schema=Schema(
+                    name="mrr_msgs/srv/SetMode_Request",
+                    encoding="jsonschema",
+                    data=fb.json_schema_bytes(fb.SET_MODE_REQUEST_SCHEMA),
+                ),
+            ),
+            response=foxglove.MessageSchema(
+                encoding="json",
+                schema=Schema(
+                    name="mrr_msgs/srv/SetMode_Response",
+                    encoding="jsonschema",
+                    data=fb.json_schema_bytes(fb.SET_MODE_RESPONSE_SCHEMA),
+                ),
+            ),
+        )
+        service = foxglove.Service(
+            f"/mrr/{node}/set_mode",
+            schema=schema,
+            handler=lambda request, n=node: self._set_mode(n, request),
+        )
+        self.server.add_services([service])
+
+    def _set_mode(self, node: str, request: Any) -> bytes:
+        """A viewer's mode switch: call the node's own ~/set_mode and relay its reply."""
+        from mrr_msgs.srv import SetMode
+
+        try:
+            mode, strategy, trend = fb.parse_set_mode(request.payload)
+        except fb.RequestError as exc:
+            return fb.set_mode_reply(False, str(exc))
+        client = self._mode_clients[node]
+        if not client.service_is_ready():
+            return fb.set_mode_reply(False, f"/mrr/{node}/set_mode is not available")
+        done = threading.Event()
+        future = client.call_async(
+            SetMode.Request(mode=mode, passive_strategy=strategy, motion_trend=trend)
+        )
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(SERVICE_TIMEOUT):
+            future.cancel()
+            return fb.set_mode_reply(False, f"/mrr/{node}/set_mode did not answer in time")
+        reply = future.result()
+        return fb.set_mode_reply(reply.success, reply.message)
+
+    # ---------------------------------------------------------------- the cycle
+    def _take(self, entry: _Bridged, raw: bytes) -> None:
+        now = time.time_ns()
+        if entry.how == "latest":
+            entry.latest, entry.fresh = raw, True
+            return
+        entry.channel.log(raw, log_time=now)
+        entry.latest = raw
+        if entry.topic == "/joint_states" and self._links is not None:
+            msg = deserialize_message(raw, entry.cls)
+            try:
+                positions = self._links.positions_from(msg.name, msg.position)
+            except DescriptionError:
+                return  # a malformed joint state: nothing to draw from it
+            self.tf.log(fb.frame_transforms(self._links.moving(positions), now), log_time=now)
+        elif entry.topic == "/robot_description":
+            self._load_description(deserialize_message(raw, entry.cls).data, now)
+
+    def _load_description(self, urdf: str, now: int) -> None:
+        try:
+            self._links = LinkTransforms(urdf)
+        except DescriptionError as exc:
+            self.get_logger().error(f"robot description unusable, no transforms: {exc}")
+            return
+        self._static_tf = fb.frame_transforms(self._links.static(), now).encode()
+        self.tf_static.log(fb.frame_transforms(self._links.static(), now), log_time=now)
+
+    def _cycle(self) -> None:
+        self._inputs.take()
+        now = time.time_ns()
+        extra = []
+        for entry in self._bridged.values():
+            if not entry.fresh:
+                continue
+            entry.fresh = False
+            entry.channel.log(entry.latest, log_time=now)
+            topic = entry.topic
+            if topic == "/sim/cart_pose":
+                pose = deserialize_message(entry.latest, entry.cls).pose
+                p, o = pose.position, pose.orientation
+                try:
+                    extra.append(cart_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w)))
+                except DescriptionError:
+                    pass  # not a pose: the cart frame stays where it was
+            elif topic == "/sim/door":
+                msg = deserialize_message(entry.latest, entry.cls)
+                self._door_angle = msg.angle
+                extra.append(door_transform(msg.angle))
+                f = msg.knob_wrench.force
+                stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                self.knob.log(fb.knob_force((f.x, f.y, f.z), stamp_s, msg.angle), log_time=now)
+            elif topic == "/mrr/supervisor/wrench_command":
+                msg = deserialize_message(entry.latest, entry.cls)
+                f = msg.wrench.force
+                frame = msg.header.frame_id or "tool"
+                self.arrow.log(fb.wrench_arrow((f.x, f.y, f.z), frame, now), log_time=now)
+            elif topic.endswith("/state"):
+                msg = deserialize_message(entry.latest, entry.cls)
+                module = topic.split("/")[2]
+                fault = str(getattr(msg, "fault_code", "") or "")
+                with self._lock:
+                    changed = self._mode_table.update(module, msg.mode, fault)
+                if changed:
+                    self.modes.log(self._mode_table.message(), log_time=now)
+        if extra:
+            self.tf.log(fb.frame_transforms(extra, now), log_time=now)
+        self._resend_latched(now)
+
+    def _resend_latched(self, now: int) -> None:
+        """Send the latched channels again to clients that subscribed since the last cycle."""
+        with self._listener.lock:
+            subscribed, self._listener.subscribed = self._listener.subscribed, set()
+        for channel_id in subscribed:
+            if channel_id == self.tf_static.id() and self._static_tf is not None:
+                self.tf_static.log(self._static_tf_message(now), log_time=now)
+            elif channel_id == self.modes.id():
+                with self._lock:
+                    self.modes.log(self._mode_table.message(), log_time=now)
+            entry = self._by_channel.get(channel_id)
+            if entry is not None and entry.how == "latched" and entry.latest is not None:
+                entry.channel.log(entry.latest, log_time=now)
+
+    def _static_tf_message(self, now: int) -> Any:
+        assert self._links is not None
+        return fb.frame_transforms(self._links.static(), now)
+
+    def close(self) -> None:
+        """Stop the server and the subscriptions."""
+        self.server.stop()
+        self._inputs.destroy()
+
+
+def _cycle_inputs(node: Node) -> Any:
+    from mrr_ros_common.cycle_inputs import CycleInputs
+
+    return CycleInputs(node)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the view until SIGINT/SIGTERM."""
+    rclpy.init(args=args)
+    try:
+        node = ViewNode()
+    except MrrError as exc:
+        print(f"view: {exc}", flush=True)
+        rclpy.try_shutdown()
+        raise SystemExit(2) from None
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
