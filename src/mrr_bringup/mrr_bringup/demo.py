@@ -805,6 +805,7 @@ def run_demo(
             entry = {"name": run.name, "strategy": run.strategy, "success": False,
                      "message": str(exc), "bag": str(out_dir / run.name)}  # fmt: skip
         entry["bag"] = _bag_file(Path(entry["bag"]))
+        _add_frames(Path(entry["bag"]), echo)
         entries.append(entry)
         echo(f"[demo]   {_one_line(entry)}")
     summary = {"runs": [{k: e.get(k) for k in SUMMARY_FIELDS} for e in entries]}
@@ -819,6 +820,23 @@ def run_demo(
         f"results in {out_dir}"
     )
     return 0 if ok else 1
+
+
+def _add_frames(bag: Path, echo: Callable[[str], None]) -> None:
+    """The link transforms into the run's bag (mrr_bringup.bag_frames), for Foxglove."""
+    from mrr_bringup.bag_frames import add_frames_to_bag
+    from mrr_bringup.recorder import BagError
+
+    bag_dir = bag.parent if bag.suffix == ".mcap" else bag
+    if not bag_dir.is_dir():
+        return
+    try:
+        done = add_frames_to_bag(bag_dir)
+    except BagError as exc:
+        echo(f"[demo]   no transforms in {bag_dir.name}: {exc}")
+        return
+    for d in done:
+        echo(f"[demo]   {d.path.name}: {d.skipped or f'{d.moving} transform messages added'}")
 
 
 def _reports(entries: Sequence[dict[str, Any]], out_dir: Path, echo: Callable[[str], None]):

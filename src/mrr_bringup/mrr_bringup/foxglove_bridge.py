@@ -220,7 +220,7 @@ class ModeTable:
                     "module": module,
                     "mode": MODE_NAMES.get(mode, "-" if mode < 0 else str(mode)),
                     "fault": fault,
-                }  # fmt: skip
+                }
             )
         return {"modes": rows}
 

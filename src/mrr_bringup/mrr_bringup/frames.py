@@ -126,6 +126,7 @@ class LinkTransforms:
         self.root = next(iter({j.parent for j in self.joints} - {j.child for j in self.joints}), "")
         self._q = pin.neutral(self.model)
         self.update({})
+        self._static = [self._relative(j) for j in self.fixed]
 
     def update(self, positions: Mapping[str, float]) -> None:
         """Take joint positions (rad or m, by joint name); names not given keep their value."""
@@ -150,8 +151,8 @@ class LinkTransforms:
         )
 
     def static(self) -> list[Transform]:
-        """The transforms of the fixed joints (constant)."""
-        return [self._relative(j) for j in self.fixed]
+        """The transforms of the fixed joints (constant: computed once)."""
+        return list(self._static)
 
     def moving(self, positions: Mapping[str, float] | None = None) -> list[Transform]:
         """The transforms of the movable joints at ``positions`` (by name; others kept)."""

@@ -82,6 +82,8 @@ class BagData:
     door_estimate: Series = field(default_factory=Series)  # rad, the supervisor's estimate
     knob_force: Series = field(default_factory=Series)  # rows: fx, fy, fz, N (tool frame)
     pull_command: Series = field(default_factory=Series)  # rows: fx, fy, fz, N
+    stages: list[tuple[float, str]] = field(default_factory=list)  # (t, stage) on change
+    cart: Series = field(default_factory=Series)  # rows: x, y, yaw of mrr_base in world
     urdf: str = ""
     duration_s: float = 0.0
 
@@ -118,6 +120,8 @@ def load(bag: Path, progress: bool = True) -> BagData:
         "/mrr/supervisor/wrench_command",
         "/mrr/supervisor/door_estimate",
         "/robot_description",
+        "/mrr/supervisor/stage",
+        "/sim/cart_pose",
     }
     data = BagData()
     total = 0
@@ -192,6 +196,14 @@ def load(bag: Path, progress: bool = True) -> BagData:
                     force = msg.wrench.force
                     data.pull_command.t.append(t)
                     data.pull_command.v.append([force.x, force.y, force.z])
+                elif topic == "/mrr/supervisor/stage":
+                    if not data.stages or data.stages[-1][1] != msg.data:
+                        data.stages.append((t, msg.data))
+                elif topic == "/sim/cart_pose":
+                    p, o = msg.pose.position, msg.pose.orientation
+                    yaw = math.atan2(2 * (o.w * o.z + o.x * o.y), 1 - 2 * (o.y**2 + o.z**2))
+                    data.cart.t.append(t)
+                    data.cart.v.append([p.x, p.y, yaw])
                 elif topic == "/robot_description" and not data.urdf:
                     data.urdf = msg.data
     if progress and total and done < total:
@@ -313,6 +325,79 @@ def fit_circle(xy: FloatArray) -> tuple[float, float, float]:
     return float(cx), float(cy), float(math.sqrt(max(c + cx**2 + cy**2, 0.0)))
 
 
+def joint_colours(names: list[str]) -> dict[str, str]:
+    """A distinct colour per joint name (tab10, then tab20 beyond ten joints)."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if len(names) <= 10 else "tab20"]
+    return {n: matplotlib.colors.to_hex(cmap(i % cmap.N)) for i, n in enumerate(names)}
+
+
+def _joint_torques(data: BagData) -> dict[str, Series]:
+    """Measured torque per arm joint, in joint-state order, named after the joint.
+
+    The module states name their module; where a module drives one joint of the same name that
+    is the joint's torque. Modules that drive joints together (the DAUJ's two motors) are left
+    out: their joints' torques come from the group's own state (``/mrr/wrist/state``).
+    """
+    names = [n for n in data.joint_names if n in data.module_torque]
+    if not names:  # no joint-state layout: the modules as they are
+        names = sorted(data.module_torque)
+    return {n: data.module_torque[n] for n in names}
+
+
+def _base_to_world(data: BagData, t: FloatArray, xyz: FloatArray) -> FloatArray:
+    """Points in ``mrr_base`` at times ``t`` into the world, by the cart pose then."""
+    ct, cart = data.cart.arrays()
+    x = np.interp(t, ct, cart[:, 0])
+    y = np.interp(t, ct, cart[:, 1])
+    yaw = np.interp(t, ct, np.unwrap(cart[:, 2]))
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.column_stack(
+        [x + c * xyz[:, 0] - s * xyz[:, 1], y + s * xyz[:, 0] + c * xyz[:, 1], xyz[:, 2]]
+    )
+
+
+STAGE_COLOURS = {
+    "approach": "#7f7f7f",
+    "grasp": "#9467bd",
+    "pull": "#2ca02c",
+    "reposition": "#ff7f0e",
+    "release": "#1f77b4",
+}
+
+
+def mark_stages(ax, stages: list[tuple[float, str]]) -> None:
+    """Dotted vertical lines at the task's stage changes, labelled at the top of ``ax``.
+
+    Labels of stages closer together than 4 % of the time axis are stacked downwards, so a
+    grasp followed at once by the pull stays readable.
+    """
+    lo, hi = ax.get_xlim()
+    span = max(hi - lo, 1e-9)
+    last, level = -math.inf, 0
+    for t, stage in stages:
+        if stage not in STAGE_COLOURS:
+            continue  # done / aborted / idle: the end of the task, not a stage
+        level = level + 1 if t - last < 0.04 * span else 0
+        last = t
+        colour = STAGE_COLOURS[stage]
+        ax.axvline(t, color=colour, ls=":", lw=1.0)
+        ax.annotate(
+            stage,
+            (t, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(2, -2 - 44 * level),
+            textcoords="offset points",
+            rotation=90,
+            va="top",
+            fontsize=6,
+            color=colour,
+            bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
+    ax.set_xlim(lo, hi)
+
+
 # ---------------------------------------------------------------------------------------------
 # Plots
 
@@ -378,47 +463,50 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
 
     # 2. joint torques vs door angle, with the gravity share (Fig. 5-9 / 5-11)
     p = Plot("joint_torques_vs_door", "Joint torques against door angle (Fig. 5-9/5-11)")
-    if not data.module_torque:
+    joint_torques = _joint_torques(data)
+    if not joint_torques:
         p.skipped = "no /mrr/<module>/state in the bag"
     elif not have_door:
         p.skipped = "no /sim/door with a changing door angle in the bag"
     else:
-        fig, ax = plt.subplots(figsize=(7, 4.5))
-        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-        for i, (module, series) in enumerate(sorted(data.module_torque.items())):
+        fig, ax = plt.subplots(figsize=(9.5, 4.5))
+        colour = joint_colours(list(joint_torques))
+        for name, series in joint_torques.items():
             t, tau = series.arrays()
-            ax.plot(np.degrees(_door_at(data, t)), tau, color=colours[i % 10], label=module)
+            ax.plot(np.degrees(_door_at(data, t)), tau, color=colour[name], label=name)
         if kin is not None:
             t, q = data.joints.arrays()
             g = kin.gravity(q)
             door = np.degrees(_door_at(data, t))
             for j, name in enumerate(kin.gravity_joints):
-                module = next((m for m in data.module_torque if m in name or name in m), None)
-                idx = sorted(data.module_torque).index(module) if module else j
                 ax.plot(
                     door,
                     g[:, j],
                     "--",
-                    color=colours[idx % 10],
+                    color=colour.get(name, "black"),
                     label=f"{name}: gravity share",
                 )
-            p.notes.append(f"gravity share: {kin.source}")
+            p.notes.append(f"gravity share (dashed, same colour as its joint): {kin.source}")
         else:
             p.notes.append("gravity share not shown: no /joint_states in the bag")
         ax.set_xlabel("door angle (deg)")
         ax.set_ylabel("measured joint torque (N·m)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
+        ax.legend(fontsize=7, ncol=2, loc="center left", bbox_to_anchor=(1.01, 0.5))
         save(fig, p)
     plots.append(p)
 
-    # 3. wrist-centre path with the door arc (Fig. 5-5..5-7)
+    # 3. wrist-centre path with the door arc (Fig. 5-5..5-7), in the door's (world) frame
     p = Plot("wrist_centre_path", "Wrist-centre path with the door arc (Fig. 5-5..5-7)")
     if kin is None:
         p.skipped = "no /joint_states in the bag"
     else:
-        _t, q = data.joints.arrays()
+        t, q = data.joints.arrays()
         xyz = kin.wrist(q)
+        in_world = len(data.cart.t) >= 1
+        if in_world:
+            xyz = _base_to_world(data, t, xyz)
+        frame = "world (the door's frame: hinge axis at X = Y = 0)" if in_world else "mrr_base"
         fig = plt.figure(figsize=(12, 4.2))
         ax_xy = fig.add_subplot(1, 3, 1)
         ax_xz = fig.add_subplot(1, 3, 2)
@@ -426,18 +514,26 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
         ax_xy.plot(xyz[:, 0], xyz[:, 1], label="wrist centre")
         ax_xz.plot(xyz[:, 0], xyz[:, 2], label="wrist centre")
         ax_3d.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], label="wrist centre")
-        if np.ptp(xyz[:, :2], axis=0).max() > 0.01 and len(xyz) >= 3:
+        moved = np.ptp(xyz[:, :2], axis=0).max() > 0.01 and len(xyz) >= 3
+        if in_world and moved:
             cx, cy, r = fit_circle(xyz[:, :2])
             ang = np.arctan2(xyz[:, 1] - cy, xyz[:, 0] - cx)
             a = np.linspace(ang.min(), ang.max(), 100)
             arc = np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)])
             z = np.full(len(a), xyz[:, 2].mean())
             ax_xy.plot(arc[:, 0], arc[:, 1], "r--", label=f"door arc (fit, r = {r:.3f} m)")
-            ax_xy.plot([cx], [cy], "r+")
+            ax_xy.plot([cx], [cy], "r+", label="fitted centre")
+            ax_xy.plot([0.0], [0.0], "kx", label="hinge")
             ax_3d.plot(arc[:, 0], arc[:, 1], z, "r--")
             p.notes.append(
-                f"door arc: circle fitted to the wrist-centre path (hinge at x = {cx:.3f} m, "
-                f"y = {cy:.3f} m, radius {r:.3f} m); the bag has no door geometry"
+                f"door arc: circle fitted to the wrist-centre path in the world frame, where the "
+                f"door turns about its hinge at X = Y = 0: centre ({cx:.3f}, {cy:.3f}) m, radius "
+                f"{r:.3f} m (the wrist centre's distance from the hinge axis, not the knob's)"
+            )
+        elif not in_world:
+            p.notes.append(
+                "door arc not drawn: no /sim/cart_pose in the bag, and in the arm's own frame "
+                "the path is no circle (the cart moves between the pulls)"
             )
         else:
             p.notes.append("door arc not drawn: the wrist centre did not move")
@@ -449,7 +545,7 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
         for ax in (ax_xy, ax_xz):
             ax.grid(True, alpha=0.3)
         ax_xy.legend(fontsize=7)
-        p.notes.append(f"kinematics: {kin.source}")
+        p.notes.append(f"frame: {frame}; kinematics: {kin.source}")
         save(fig, p)
     plots.append(p)
 
@@ -459,7 +555,7 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
         p.skipped = "no /mrr/<module>/state in the bag"
     else:
         modules = sorted(data.module_mode)
-        fig, ax = plt.subplots(figsize=(9, 0.6 * len(modules) + 1.5))
+        fig, ax = plt.subplots(figsize=(10, 0.6 * len(modules) + 1.5))
         for row, module in enumerate(modules):
             t, m = data.module_mode[module].arrays()
             # one bar per run of equal modes (a bar per 250 Hz sample made matplotlib's
@@ -475,14 +571,15 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
                 )
         ax.set_yticks(range(len(modules)), modules)
         ax.set_xlabel("time (s)")
+        mark_stages(ax, data.stages)
         handles = [plt.Rectangle((0, 0), 1, 1, color=MODE_COLOURS[k]) for k in sorted(MODE_NAMES)]
         ax.legend(
             handles,
             [MODE_NAMES[k] for k in sorted(MODE_NAMES)],
-            ncol=6,
             fontsize=7,
-            loc="upper center",
-            bbox_to_anchor=(0.5, 1.25),
+            loc="center left",
+            bbox_to_anchor=(1.01, 0.5),
+            title="mode",
         )
         save(fig, p)
     plots.append(p)
@@ -500,6 +597,7 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
         ax1.plot(tc, np.linalg.norm(fc, axis=1), label="commanded |F|")
         ax1.plot(tm, np.linalg.norm(fm, axis=1), label="measured knob |F|", alpha=0.8)
         ax1.set(xlabel="time (s)", ylabel="force (N)")
+        mark_stages(ax1, data.stages)
         ax1.grid(True, alpha=0.3)
         ax1.legend(fontsize=8)
         measured_at_cmd = np.linalg.norm(
@@ -527,47 +625,162 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
             ax.plot(te, np.degrees(e), "--", label="supervisor's estimate")
             ax.legend(fontsize=8)
         ax.set(xlabel="time (s)", ylabel="door angle (deg)")
+        mark_stages(ax, data.stages)
         ax.grid(True, alpha=0.3)
         save(fig, p)
     plots.append(p)
     return plots
 
 
-def write_index(plots: list[Plot], out: Path, bag: Path, data: BagData) -> tuple[Path, Path]:
-    """Write index.html and report.md linking the plots; returns both paths."""
-    md = [f"# Experiment report: `{bag}`", "", f"Duration: {data.duration_s:.2f} s", ""]
+#: The figures of a run that head its page, from summary.json: (key, label, unit).
+SUMMARY_FIGURES = (
+    ("success", "success", ""),
+    ("strategy", "strategy", ""),
+    ("door_angle_deg", "door angle reached", "deg"),
+    ("target_deg", "target", "deg"),
+    ("duration_s", "task duration", "s"),
+    ("pull_force_n", "pull force allowed", "N"),
+    ("mean_commanded_force_n", "mean commanded pull", "N"),
+    ("mean_knob_force_along_pull_n", "mean knob force along the pull", "N"),
+    ("peak_internal_force_n", "peak internal (orthogonal) force", "N"),
+    ("internal_force_p95_n", "internal force, 95th percentile", "N"),
+    ("control_rate_hz", "control rate", "Hz"),
+    ("late_cycles", "late cycles", ""),
+    ("latency_p50_ms", "state-to-command latency p50", "ms"),
+    ("latency_p99_ms", "state-to-command latency p99", "ms"),
+)
+
+
+def find_summary(bag: Path, out: Path) -> tuple[dict | None, list[str]]:
+    """This run's entry of the demo's summary.json and the names of all its runs.
+
+    The demo writes ``<dir>/summary.json``, a bag per run ``<dir>/<run>/`` and a report per run
+    ``<dir>/report_<run>/``; the run is the bag directory's name.
+    """
+    import json
+
+    bag = Path(bag)
+    bag_dir = bag if bag.is_dir() else bag.parent
+    for candidate in (Path(out).parent / "summary.json", bag_dir.parent / "summary.json"):
+        try:
+            runs = json.loads(candidate.read_text())["runs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        names = [Path(str(r.get("bag") or "")).parent.name for r in runs if isinstance(r, dict)]
+        for run, name in zip(runs, names, strict=True):
+            if name == bag_dir.name:
+                return run, [n for n in names if n]
+    return None, []
+
+
+def _figure_value(value: object, unit: str) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if value is None:
+        return "-"
+    return f"{value} {unit}".strip()
+
+
+def write_index(
+    plots: list[Plot],
+    out: Path,
+    bag: Path,
+    data: BagData,
+    *,
+    summary: dict | None = None,
+    runs: list[str] | None = None,
+    video: Path | None = None,
+    video_note: str = "",
+) -> tuple[Path, Path]:
+    """Write index.html and report.md; every link is relative, so the folder can be copied."""
+    bag = Path(bag)
+    name = (bag if bag.is_dir() else bag.parent).name
+    md = [f"# Run `{name}`", "", f"Bag: `{bag.name}`, {data.duration_s:.2f} s", ""]
     body = [
-        f"<h1>Experiment report: {html.escape(str(bag))}</h1>",
-        f"<p>Duration: {data.duration_s:.2f} s</p>",
+        f"<h1>Run <code>{html.escape(name)}</code></h1>",
+        f"<p>Bag <code>{html.escape(bag.name)}</code>, {data.duration_s:.2f} s of recording.</p>",
     ]
+    others = [r for r in runs or [] if r != name]
+    if others:
+        links = " · ".join(
+            f'<a href="../report_{html.escape(r)}/index.html">{html.escape(r)}</a>' for r in others
+        )
+        body.append(f"<p class='runs'>Other runs of this demo: {links}</p>")
+        md.append("Other runs: " + ", ".join(f"[{r}](../report_{r}/report.md)" for r in others))
+        md.append("")
+    if summary:
+        rows = "".join(
+            f"<tr><th>{html.escape(label)}</th><td>{html.escape(_figure_value(summary.get(k), u))}"
+            "</td></tr>"
+            for k, label, u in SUMMARY_FIGURES
+            if k in summary
+        )
+        body.append(f"<table class='figures'>{rows}</table>")
+        body.append("<p class='caption'>The run's figures (summary.json of the demo).</p>")
+        md += [f"- {label}: {_figure_value(summary.get(k), u)}" for k, label, u in SUMMARY_FIGURES
+               if k in summary]  # fmt: skip
+        md.append("")
+    if video is not None:
+        body.append(
+            f"<figure><video controls muted preload='metadata' src='{html.escape(video.name)}' "
+            "width='640'></video><figcaption>The run replayed from its bag at real speed "
+            "(PyBullet's offscreen renderer: joint states, cart pose, door angle; the stage and "
+            f"the door angle on every frame). {html.escape(video_note)}</figcaption></figure>"
+        )
+        md += [f"Video: [{video.name}]({video.name})", ""]
     for p in plots:
         md.append(f"## {p.title}")
-        body.append(f"<h2>{html.escape(p.title)}</h2>")
         if p.path is not None:
             md.append(f"![{p.title}]({p.path.name})")
-            body.append(f'<img src="{p.path.name}" alt="{html.escape(p.title)}">')
+            caption = " ".join([p.title + ".", *p.notes])
+            body.append(
+                f'<figure><img src="{p.path.name}" alt="{html.escape(p.title)}">'
+                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
         else:
             md.append(f"*Skipped: {p.skipped}.*")
-            body.append(f"<p><em>Skipped: {html.escape(p.skipped)}.</em></p>")
-        for note in p.notes:
-            md.append(f"- {note}")
-            body.append(f"<p>{html.escape(note)}</p>")
+            body.append(
+                f"<h2>{html.escape(p.title)}</h2><p><em>Skipped: {html.escape(p.skipped)}.</em></p>"
+            )
+        md += [f"- {note}" for note in p.notes]
         md.append("")
     md_path = out / "report.md"
     md_path.write_text("\n".join(md), encoding="utf-8")
     html_path = out / "index.html"
     html_path.write_text(
-        "<!doctype html><html><head><meta charset='utf-8'><title>MRR report</title>"
-        "<style>body{font-family:sans-serif;max-width:1300px;margin:auto}img{max-width:100%}"
-        "</style></head><body>" + "\n".join(body) + "</body></html>\n",
+        "<!doctype html><html><head><meta charset='utf-8'>"
+        f"<title>MRR run {html.escape(name)}</title><style>"
+        "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:0 1em;color:#222}"
+        "img{max-width:100%}figure{margin:1.5em 0}figcaption,.caption{font-size:0.85em;"
+        "color:#444;margin-top:0.3em}table.figures{border-collapse:collapse;font-size:0.9em}"
+        "table.figures th{text-align:left;font-weight:normal;padding:1px 12px 1px 0;color:#555}"
+        "table.figures td{font-weight:bold}</style></head><body>"
+        + "\n".join(body)
+        + "</body></html>\n",
         encoding="utf-8",
     )
     return html_path, md_path
 
 
-def build_report(bag: Path, out: Path, progress: bool = True) -> list[Plot]:
-    """Read the bag, make the plots and the index pages in ``out``; returns the plot entries."""
-    data = load(Path(bag), progress=progress)
-    plots = make_plots(data, Path(out))
-    write_index(plots, Path(out), Path(bag), data)
+def build_report(bag: Path, out: Path, progress: bool = True, video: bool = True) -> list[Plot]:
+    """Read the bag, make the plots, the video and the index pages in ``out``.
+
+    Returns:
+        The plot entries (the video, when made, is ``out/run.mp4``).
+    """
+    bag, out = Path(bag), Path(out)
+    data = load(bag, progress=progress)
+    plots = make_plots(data, out)
+    movie, note = None, ""
+    if video:
+        from mrr_bringup.video import VideoError, render_video
+
+        try:
+            info = render_video(bag, out / "run.mp4")
+            movie = out / "run.mp4"
+            note = f"{info['frames']} frames at {info['fps']:g} fps, {info['duration_s']:.1f} s."
+        except (VideoError, BagError) as exc:
+            note = f"no video: {exc}"
+    summary, runs = find_summary(bag, out)
+    write_index(plots, out, bag, data, summary=summary, runs=runs, video=movie, video_note=note)
     return plots

@@ -22,6 +22,7 @@ cost low (``benchmarks/bench_view.py``). The server binds to ``host`` (127.0.0.1
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import re
 import threading
@@ -281,10 +282,9 @@ class ViewNode(Node):
             if topic == "/sim/cart_pose":
                 pose = deserialize_message(entry.latest, entry.cls).pose
                 p, o = pose.position, pose.orientation
-                try:
+                # not a pose: the cart frame stays where it was
+                with contextlib.suppress(DescriptionError):
                     extra.append(cart_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w)))
-                except DescriptionError:
-                    pass  # not a pose: the cart frame stays where it was
             elif topic == "/sim/door":
                 msg = deserialize_message(entry.latest, entry.cls)
                 self._door_angle = msg.angle
