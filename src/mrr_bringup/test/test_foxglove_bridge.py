@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from foxglove import messages as fm
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mrr_bringup import foxglove_bridge as fb
 from mrr_bringup.frames import Transform
+
+from mrr_bringup import foxglove_bridge as fb
 
 
 def _decoder(schema_cls, name: str):

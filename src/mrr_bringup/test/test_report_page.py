@@ -12,18 +12,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mrr_bringup import report
 from mrr_bringup.report import BagData, Series, _base_to_world, fit_circle
+
+from mrr_bringup import report
 
 
 def _demo_summary(arm_bag: Path) -> None:
     """The demo's summary.json beside the bag (two runs, the bag is 'force')."""
-    runs = [
-        {"strategy": "force", "success": True, "door_angle_deg": 30.13, "bag": f"{arm_bag}/force_0.mcap",
-         "mean_knob_force_along_pull_n": 22.7, "peak_internal_force_n": 1.67, "control_rate_hz": 249.9,
-         "latency_p50_ms": 6.6, "latency_p99_ms": 50.2},
-        {"strategy": "multimode", "success": True, "bag": f"{arm_bag.parent}/multimode/multimode_0.mcap"},
-    ]  # fmt: skip
+    force = {
+        "strategy": "force",
+        "success": True,
+        "door_angle_deg": 30.13,
+        "bag": f"{arm_bag}/force_0.mcap",
+        "mean_knob_force_along_pull_n": 22.7,
+        "peak_internal_force_n": 1.67,
+        "control_rate_hz": 249.9,
+        "latency_p50_ms": 6.6,
+        "latency_p99_ms": 50.2,
+    }
+    other = {"strategy": "multimode", "bag": f"{arm_bag.parent}/multimode/multimode_0.mcap"}
+    runs = [force, other]
     (arm_bag.parent / "summary.json").write_text(json.dumps({"runs": runs}))
 
 
