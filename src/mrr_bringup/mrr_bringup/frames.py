@@ -81,6 +81,39 @@ def parse_joints(urdf_xml: str) -> list[UrdfJoint]:
     return joints
 
 
+_MOVING_KINDS = ("revolute", "continuous", "prismatic")
+
+
+def _axes(urdf_xml: str) -> dict[str, tuple[float, float, float]]:
+    """Each joint's unit axis, in its child frame (URDF default: +x)."""
+    out = {}
+    for element in ET.fromstring(urdf_xml).findall("joint"):
+        axis = element.find("axis")
+        text = axis.get("xyz", "1 0 0") if axis is not None else "1 0 0"
+        xyz = [float(v) for v in text.split()]
+        norm = math.sqrt(sum(v * v for v in xyz)) or 1.0
+        out[element.get("name", "")] = (xyz[0] / norm, xyz[1] / norm, xyz[2] / norm)
+    return out
+
+
+def _multiply(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    """Hamilton product of quaternions (x, y, z, w): the rotation a, then b in a's frame."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
+
+
+def _rotate(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
+    """A vector turned by quaternion ``q`` (x, y, z, w)."""
+    x, y, z, _w = _multiply(_multiply(q, (v[0], v[1], v[2], 0.0)), (-q[0], -q[1], -q[2], q[3]))
+    return (x, y, z)
+
+
 def _transform(parent: str, child: str, se3: pin.SE3) -> Transform:
     x, y, z, w = pin.Quaternion(se3.rotation).coeffs()
     t = se3.translation
@@ -114,33 +147,22 @@ class LinkTransforms:
         if missing:
             raise DescriptionError(f"links missing from the Pinocchio model: {', '.join(missing)}")
         self._frame = {name: self.model.getFrameId(name) for name in links}
-        #: name -> (index in q, unbounded: stored as cos/sin)
-        self._q_index: dict[str, tuple[int, bool]] = {}
-        for jid in range(1, self.model.njoints):
-            joint = self.model.joints[jid]
-            self._q_index[self.model.names[jid]] = (joint.idx_q, joint.nq == 2)
         self.movable = [j for j in self.joints if j.kind != "fixed"]
         self.fixed = [j for j in self.joints if j.kind == "fixed"]
         #: the movable joints' names, the ones :meth:`moving` reads
         self.joint_names: tuple[str, ...] = tuple(j.name for j in self.movable)
         self.root = next(iter({j.parent for j in self.joints} - {j.child for j in self.joints}), "")
-        self._q = pin.neutral(self.model)
-        self.update({})
+        unsupported = [j.name for j in self.movable if j.kind not in _MOVING_KINDS]
+        if unsupported:
+            raise DescriptionError(f"joints of unsupported type: {', '.join(unsupported)}")
+        pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._static = [self._relative(j) for j in self.fixed]
-
-    def update(self, positions: Mapping[str, float]) -> None:
-        """Take joint positions (rad or m, by joint name); names not given keep their value."""
-        q = self._q
-        for name, value in positions.items():
-            entry = self._q_index.get(name)
-            if entry is None:
-                continue  # not a joint of this model (e.g. the sim's door)
-            index, unbounded = entry
-            if unbounded:
-                q[index], q[index + 1] = math.cos(value), math.sin(value)
-            else:
-                q[index] = value
-        pin.framesForwardKinematics(self.model, self.data, q)
+        # A movable joint's child in its parent is T_origin * motion(q) (URDF joint semantics):
+        # T_origin is the relative pose at q = 0, from the Pinocchio model; the motion is a turn
+        # about, or a slide along, the joint's axis in the child frame.
+        self._origin = {j.name: self._relative(j) for j in self.movable}
+        self._axis = _axes(urdf_xml)
+        self._positions: dict[str, float] = {j.name: 0.0 for j in self.movable}
 
     def _relative(self, joint: UrdfJoint) -> Transform:
         o = self.data.oMf
@@ -155,10 +177,30 @@ class LinkTransforms:
         return list(self._static)
 
     def moving(self, positions: Mapping[str, float] | None = None) -> list[Transform]:
-        """The transforms of the movable joints at ``positions`` (by name; others kept)."""
+        """The transforms of the movable joints at ``positions`` (rad or m, by name).
+
+        Names that are not joints of the description are ignored; joints not given keep their
+        last position (0 at first).
+        """
         if positions:
-            self.update(positions)
-        return [self._relative(j) for j in self.movable]
+            for name, value in positions.items():
+                if name in self._positions:
+                    self._positions[name] = float(value)
+        out = []
+        for joint in self.movable:
+            origin = self._origin[joint.name]
+            ax, ay, az = self._axis.get(joint.name, (1.0, 0.0, 0.0))
+            value = self._positions[joint.name]
+            if joint.kind == "prismatic":
+                dx, dy, dz = _rotate(origin.rotation, (ax * value, ay * value, az * value))
+                tx, ty, tz = origin.translation
+                moved = (tx + dx, ty + dy, tz + dz)
+                out.append(Transform(joint.parent, joint.child, moved, origin.rotation))
+                continue
+            s, c = math.sin(value / 2.0), math.cos(value / 2.0)
+            rotation = _multiply(origin.rotation, (ax * s, ay * s, az * s, c))
+            out.append(Transform(joint.parent, joint.child, origin.translation, rotation))
+        return out
 
     def positions_from(self, names: Sequence[str], values: Sequence[float]) -> dict[str, float]:
         """A joint-state layout (names, positions) as a name -> position map, checked.

@@ -33,9 +33,10 @@ import foxglove
 import rclpy
 from foxglove import Capability, Channel, Schema, ServerListener
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+from mrr_ros_common.periodic import run_periodic
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -79,6 +80,8 @@ DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
 SERVICE_TIMEOUT = 3.0
+#: The mode table is updated every this many view cycles.
+MODES_EVERY = 5
 
 
 def _message_class(type_name: str) -> Any:
@@ -127,6 +130,7 @@ class ViewNode(Node):
         self._mode_table = fb.ModeTable([])
         self._door_angle: float | None = None
         self._mode_clients: dict[str, Any] = {}
+        self._cycles = 0
         self.tf = FrameTransformsChannel(fb.TF_TOPIC)
         self.tf_static = FrameTransformsChannel(fb.TF_STATIC_TOPIC)
         self.arrow = SceneUpdateChannel(fb.WRENCH_ARROW_TOPIC)
@@ -144,11 +148,17 @@ class ViewNode(Node):
         except Exception as exc:  # the SDK raises its own error type for a taken port
             raise MrrError(f"cannot serve on {self.host}:{self.port}: {exc}") from exc
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:{self.server.port}")
-        self._cycle_group = MutuallyExclusiveCallbackGroup()
         self._client_group = ReentrantCallbackGroup()
-        self.create_timer(1.0 / rate, self._cycle, callback_group=self._cycle_group)
-        self.create_timer(1.0, self._discover, callback_group=self._cycle_group)
+        # the cycle runs on a thread of its own, not as an executor timer: a wake of rclpy's
+        # executor costs more Python than the cycle's work (mrr_ros_common.cycle_inputs)
+        self._cycle_lock = threading.Lock()
+        self.create_timer(1.0, self._discover)
         self._discover()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(
+            target=run_periodic, args=(1.0 / rate, self._cycle, self._stop), daemon=True
+        )
+        self._thread.start()
 
     def _param(self, name: str, default: Any, description: str) -> Any:
         return self.declare_parameter(
@@ -158,6 +168,10 @@ class ViewNode(Node):
     # ---------------------------------------------------------------- discovery
     def _discover(self) -> None:
         """Bridge every new topic of :data:`BRIDGED`; add a set_mode service per module."""
+        with self._cycle_lock:
+            self._discover_locked()
+
+    def _discover_locked(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self._bridged or len(types) != 1:
                 continue
@@ -270,8 +284,16 @@ class ViewNode(Node):
         self.tf_static.log(fb.frame_transforms(self._links.static(), now), log_time=now)
 
     def _cycle(self) -> None:
+        with self._cycle_lock:
+            self._cycle_locked()
+
+    def _cycle_locked(self) -> None:
         self._inputs.take()
         now = time.time_ns()
+        self._cycles += 1
+        # the mode table at a tenth of the view rate at most: modes change seldom, and the
+        # module states, decoded, are the cycle's largest cost after the transforms
+        modes_due = self._cycles % MODES_EVERY == 0
         extra = []
         for entry in self._bridged.values():
             if not entry.fresh:
@@ -297,7 +319,7 @@ class ViewNode(Node):
                 f = msg.wrench.force
                 frame = msg.header.frame_id or "tool"
                 self.arrow.log(fb.wrench_arrow((f.x, f.y, f.z), frame, now), log_time=now)
-            elif topic.endswith("/state"):
+            elif topic.endswith("/state") and modes_due:
                 msg = deserialize_message(entry.latest, entry.cls)
                 module = topic.split("/")[2]
                 fault = str(getattr(msg, "fault_code", "") or "")
@@ -328,7 +350,9 @@ class ViewNode(Node):
         return fb.frame_transforms(self._links.static(), now)
 
     def close(self) -> None:
-        """Stop the server and the subscriptions."""
+        """Stop the cycle, the server and the subscriptions."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
         self.server.stop()
         self._inputs.destroy()
 
@@ -348,10 +372,8 @@ def main(args: list[str] | None = None) -> None:
         print(f"view: {exc}", flush=True)
         rclpy.try_shutdown()
         raise SystemExit(2) from None
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node)
     try:
-        executor.spin()
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

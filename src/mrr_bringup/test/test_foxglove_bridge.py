@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,3 +108,15 @@ def test_bad_set_mode_requests_are_refused_with_the_reason(payload: bytes, reaso
 def test_replies_and_schemas_are_json() -> None:
     assert json.loads(fb.set_mode_reply(False, "no")) == {"success": False, "message": "no"}
     assert json.loads(fb.json_schema_bytes(fb.SET_MODE_REQUEST_SCHEMA))["required"] == ["mode"]
+
+
+def test_the_shipped_layout_is_the_generated_one_and_names_the_views_topics() -> None:
+    from mrr_bringup.foxglove_layout import layout_json
+
+    shipped = (Path(__file__).resolve().parents[3] / "doc" / "foxglove_layout.json").read_text()
+    assert shipped == layout_json()  # regenerate: python -m mrr_bringup.foxglove_layout
+    text = json.dumps(json.loads(shipped))
+    panels = re.findall(r'"panelType": "(\w+)"', text)
+    assert {"ThreeDee", "Plot", "Table"} <= set(panels) and panels.count("Plot") == 2
+    for topic in ("/robot_description", "/sim/door.angle", fb.KNOB_FORCE_TOPIC, fb.MODES_TOPIC):
+        assert topic in text

@@ -44,11 +44,46 @@ def test_every_urdf_joint_is_one_transform_fixed_ones_static() -> None:
     # each child frame has one parent: a tree, rooted at mrr_base
     children = [t.child for t in static + moving]
     assert len(children) == len(set(children)) and links.root == "mrr_base"
-    # fixed transforms hold at any joint position
-    links.moving({name: 0.4 for name in links.joint_names})
-    for joint, fixed in zip(links.fixed, static, strict=True):
-        now = links._relative(joint)
-        np.testing.assert_allclose(matrix(now), matrix(fixed), atol=1e-12)
+    # the fixed transforms are the ones Pinocchio gives at any joint position
+    _check_against_pinocchio(urdf, {name: 0.4 for name in links.joint_names})
+
+
+def _check_against_pinocchio(urdf: str, positions: dict[str, float]) -> None:
+    """Every joint's transform equals oMf[parent]^-1 oMf[child] of Pinocchio's full model."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromXML(urdf)
+    data = model.createData()
+    q = pin.neutral(model)
+    for name, value in positions.items():
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 2:
+            q[joint.idx_q : joint.idx_q + 2] = (math.cos(value), math.sin(value))
+        else:
+            q[joint.idx_q] = value
+    pin.framesForwardKinematics(model, data, q)
+    links = LinkTransforms(urdf)
+    for t in links.static() + links.moving(positions):
+        expected = data.oMf[model.getFrameId(t.parent)].actInv(data.oMf[model.getFrameId(t.child)])
+        np.testing.assert_allclose(matrix(t), expected.homogeneous, atol=1e-12, err_msg=t.child)
+
+
+def test_revolute_continuous_and_prismatic_joints_on_any_axis(rng) -> None:
+    urdf = """<robot name="r"><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+      <link name="e"/>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/>
+        <origin xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.1"/><axis xyz="0 1 1"/>
+        <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/>
+        <origin xyz="0 0 0.5" rpy="0.5 0 0"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+      <joint name="j3" type="continuous"><parent link="c"/><child link="d"/>
+        <origin xyz="0.2 0 0" rpy="0 0 1.0"/></joint>
+      <joint name="f" type="fixed"><parent link="d"/><child link="e"/>
+        <origin xyz="0 0.1 0" rpy="0 0.4 0"/></joint></robot>"""
+    for _ in range(10):
+        values = rng.uniform(-2.0, 2.0, 3)
+        _check_against_pinocchio(urdf, {"j1": values[0], "j2": 0.3 * values[1], "j3": values[2]})
 
 
 def test_unknown_joint_names_are_ignored_and_missing_ones_kept() -> None:
