@@ -762,8 +762,10 @@ def write_index(
     return html_path, md_path
 
 
-def build_report(bag: Path, out: Path, progress: bool = True, video: bool = True) -> list[Plot]:
-    """Read the bag, make the plots, the video and the index pages in ``out``.
+def build_report(
+    bag: Path, out: Path, progress: bool = True, video: bool = True, gif: Path | None = None
+) -> list[Plot]:
+    """Read the bag, make the plots, the video (and ``gif``, if given) and the index pages.
 
     Returns:
         The plot entries (the video, when made, is ``out/run.mp4``).
@@ -776,7 +778,7 @@ def build_report(bag: Path, out: Path, progress: bool = True, video: bool = True
         from mrr_bringup.video import VideoError, render_video
 
         try:
-            info = render_video(bag, out / "run.mp4")
+            info = render_video(bag, out / "run.mp4", gif=gif)
             movie = out / "run.mp4"
             note = f"{info['frames']} frames at {info['fps']:g} fps, {info['duration_s']:.1f} s."
         except (VideoError, BagError) as exc:

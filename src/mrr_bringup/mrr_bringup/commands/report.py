@@ -21,6 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", type=Path, help="output directory (default BAG_report)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--no-video", action="store_true", help="no run.mp4 (it takes a while)")
+    parser.add_argument(
+        "--gif", type=Path, default=None, help="also a small GIF of the video (every 5th frame)"
+    )
     parser.set_defaults(func=_report)
 
 
@@ -28,7 +31,9 @@ def _report(args: argparse.Namespace) -> int:
     from mrr_bringup.report import build_report
 
     out = args.output or args.bag.with_name(args.bag.name.removesuffix(".mcap") + "_report")
-    plots = build_report(args.bag, out, progress=not args.quiet, video=not args.no_video)
+    plots = build_report(
+        args.bag, out, progress=not args.quiet, video=not args.no_video, gif=args.gif
+    )
     for p in plots:
         status = str(p.path) if p.path else f"skipped: {p.skipped}"
         print(f"{p.name:<24} {status}")
