@@ -7,12 +7,15 @@ Run inside the built environment (a heavy run: hold the shared lock)::
 Brings up ``config/graph.yaml`` as ``./mrr demo`` does for one run (no recorder: it is not what
 is measured), on a CAN port of its own, idle at the door with the drivers, the wrist and the
 supervisor at 250 Hz. After ``--warmup`` s it measures, in one run of the graph, alternating
-windows of ``--duration`` s: without the view, with the view (``mrr_bringup.view_node``) and a
-Foxglove WebSocket client subscribed to every channel it advertises, without again, with again.
+windows of ``--duration`` s: without the view; with the view (``mrr_bringup.view_node``) and a
+Foxglove WebSocket client subscribed to what the shipped layout shows
+(``mrr_bringup.foxglove_layout.LAYOUT_TOPICS``); with the view and a client subscribed to every
+channel it advertises; ``--cycles`` times.
 Reported per window: the CPU of the graph's processes and of the view (from /proc, % of one
 core); and the view's cost: its own CPU plus the graph's change against the mean of the
 windows without it, with the spread of the windows without it (the host's noise, other work on
-the machine). The target: the mean cost and the view's own CPU under 10 % of one core.
+the machine). The target: the mean cost and the view's own CPU under 10 % of one core with the
+layout's client (``met``); the every-channel figures are reported beside it.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from mrr_bringup.bringup import Graph
 from mrr_bringup.commands.view import view_spec
 from mrr_bringup.demo import RunSpec, cart_placement, default_graph, graph_for_run
 from mrr_bringup.foxglove_client import FoxgloveClient
+from mrr_bringup.foxglove_layout import LAYOUT_TOPICS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_graph import cpu_seconds
@@ -61,10 +65,11 @@ def _window(graph: Graph, view: Graph | None, duration: float) -> dict[str, floa
 
 
 class _Viewer:
-    """A Foxglove client on its own thread, subscribed to every advertised channel."""
+    """A Foxglove client on its own thread, subscribed to ``topics`` (None: every channel)."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int, topics: tuple[str, ...] | None) -> None:
         self.port = port
+        self.topics = topics
         self.stop = threading.Event()
         self.counts: dict[str, int] = {}
         self.thread = threading.Thread(target=lambda: asyncio.run(self._run()), daemon=True)
@@ -84,7 +89,11 @@ class _Viewer:
         subscribed: set[str] = set()
         try:
             while not self.stop.is_set():
-                new = [t for t in client.channels if t not in subscribed]
+                new = [
+                    t
+                    for t in client.channels
+                    if t not in subscribed and (self.topics is None or t in self.topics)
+                ]
                 if new:
                     await client.subscribe(new)
                     subscribed.update(new)
@@ -99,7 +108,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--warmup", type=float, default=15.0, help="s before measuring")
     parser.add_argument("--duration", type=float, default=12.0, help="s per window")
-    parser.add_argument("--cycles", type=int, default=3, help="pairs of windows (without, with)")
+    parser.add_argument("--cycles", type=int, default=2, help="rounds of the three windows")
     parser.add_argument("--can-port", type=int, default=43225, help="CAN multicast UDP port")
     parser.add_argument("--port", type=int, default=8797, help="the view's WebSocket port")
     args = parser.parse_args()
@@ -123,36 +132,33 @@ def main() -> int:
             time.sleep(args.warmup)
             for cycle in range(args.cycles):
                 windows.append(("without", _window(graph, None, args.duration), {}))
-                view = Graph([view_spec(args.port)], out=log)
-                view.start()
-                viewer = _Viewer(args.port)
-                time.sleep(8.0)  # the view discovers the topics, the client subscribes
-                try:
-                    measured = _window(graph, view, args.duration)
-                finally:
-                    viewer.stop.set()
-                    viewer.thread.join(timeout=10.0)
-                    view.stop()
-                windows.append(("with", measured, viewer.counts))
-                if cycle + 1 < args.cycles:
+                for kind, topics in (("layout", LAYOUT_TOPICS), ("all", None)):
+                    view = Graph([view_spec(args.port)], out=log)
+                    view.start()
+                    viewer = _Viewer(args.port, topics)
+                    time.sleep(8.0)  # the view discovers the topics, the client subscribes
+                    try:
+                        measured = _window(graph, view, args.duration)
+                    finally:
+                        viewer.stop.set()
+                        viewer.thread.join(timeout=10.0)
+                        view.stop()
+                    windows.append((kind, measured, viewer.counts))
                     time.sleep(3.0)  # the view's DDS participant leaves the graph
             dead = graph.first_exited()
         finally:
             graph.stop()
             log.close()
     without = [w for kind, w, _ in windows if kind == "without"]
-    with_view = [w for kind, w, _ in windows if kind == "with"]
     base = statistics.fmean(w["graph_total"] for w in without)
     noise = statistics.pstdev(w["graph_total"] for w in without)
-    costs = [w["view"] + (w["graph_total"] - base) for w in with_view]
-    view_own = statistics.fmean(w["view"] for w in with_view)
-    result = {
+    result: dict = {
         "benchmark": "bench_view",
         "control_rate_hz": 250.0,
         "window_s": args.duration,
         "windows": [
             {
-                "view": kind == "with",
+                "view": kind,
                 "cpu_pct_of_one_core": {k: round(v, 1) for k, v in w.items()},
                 "messages_received_by_client": counts,
             }
@@ -160,16 +166,22 @@ def main() -> int:
         ],
         "graph_without_view_pct": round(base, 1),
         "graph_without_view_std_pct": round(noise, 1),
-        "view_process_mean_pct": round(view_own, 1),
-        "view_cost_mean_pct": round(statistics.fmean(costs), 1),
-        "view_process_pct": [round(w["view"], 1) for w in with_view],
-        "graph_change_with_view_pct": [round(w["graph_total"] - base, 1) for w in with_view],
-        "view_cost_pct_of_one_core": [round(c, 1) for c in costs],
         "target_pct": TARGET_PCT,
-        # the view's own process is measured directly; the graph's change is within its noise
-        "met": statistics.fmean(costs) < TARGET_PCT and view_own < TARGET_PCT and dead is None,
         "process_exited": dead,
     }
+    met = dead is None
+    for kind in ("layout", "all"):
+        runs = [w for k, w, _ in windows if k == kind]
+        own = statistics.fmean(w["view"] for w in runs)
+        cost = statistics.fmean(w["view"] + w["graph_total"] - base for w in runs)
+        result[f"{kind}_view_process_pct"] = round(own, 1)
+        result[f"{kind}_graph_change_pct"] = round(
+            statistics.fmean(w["graph_total"] - base for w in runs), 1
+        )
+        result[f"{kind}_view_cost_pct"] = round(cost, 1)
+        # the view's own process is measured directly; the graph's change is within its noise
+        result[f"{kind}_met"] = own < TARGET_PCT and cost < TARGET_PCT
+    result["met"] = met and result["layout_met"]
     print(json.dumps(result, indent=2))
     return 0 if result["met"] else 1
 

@@ -10,7 +10,7 @@ wheel):
   every client that subscribes, so a late viewer still sees the whole robot);
 * the commanded wrench as an arrow at the tool (:func:`wrench_arrow`, ``foxglove.SceneUpdate``);
 * the knob force split along and across the pull (:func:`knob_force`), and the modes of every
-  joint as one table (:class:`ModeTable`), as JSON;
+  module as one table (:class:`ModeTable`, from /diagnostics), as JSON;
 * the request and reply of the mode-switch services (:func:`parse_set_mode`).
 
 The same topic names and schemas go into the bags (:mod:`mrr_bringup.bag_frames`), so one
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -41,7 +42,6 @@ KNOB_FORCE_TOPIC = "/mrr/view/knob_force"
 MODES_TOPIC = "/mrr/view/modes"
 #: Arrow length per newton of the commanded force, m/N.
 ARROW_SCALE = 0.01
-MODE_NAMES = {0: "OFF", 1: "POSITION", 2: "TORQUE", 3: "PASSIVE", 4: "HOMING", 5: "FAULT"}
 #: Mode names a set_mode request may use, and their SetMode codes.
 SET_MODES = {"off": 0, "position": 1, "torque": 2, "passive": 3}
 PASSIVE_STRATEGIES = ("", "trend", "model", "torque_feedback", "torque_loop")
@@ -195,33 +195,54 @@ def knob_force(
     return out
 
 
+#: A module's status name in /diagnostics: the joint drivers' "mrr/<module>: joint driver", the
+#: wrist node's "/mrr/wrist: DAUJ wrist".
+_STATUS_NAME = re.compile(r"^/?mrr/([a-z_0-9]+): ")
+
+
 @dataclass
 class ModeTable:
-    """The latest working mode of every module, in a fixed order, for a table panel."""
+    """The working mode of every module, for a table panel, from the nodes' /diagnostics.
 
-    modules: Sequence[str]
-    _modes: dict[str, tuple[int, str]] = field(default_factory=dict)
+    The joint drivers and the wrist node report their mode (key ``mode``) at 1 Hz; that keeps
+    the view off the modules' 250 Hz states (the table lags a mode switch by up to 1 s).
+    """
 
-    def update(self, module: str, mode: int, fault: str = "") -> bool:
-        """Take a module's mode; True when the table changed."""
-        value = (int(mode), str(fault))
+    modules: list[str] = field(default_factory=list)
+    _modes: dict[str, tuple[str, str]] = field(default_factory=dict)
+
+    def add(self, module: str) -> None:
+        """Give ``module`` a row (``-`` until its mode is known)."""
+        if module not in self.modules:
+            self.modules.append(module)
+
+    def update(self, module: str, mode: str, fault: str = "") -> bool:
+        """Take a module's mode name; True when the table changed."""
+        self.add(module)
+        value = (str(mode).upper(), str(fault))
         if self._modes.get(module) == value:
             return False
         self._modes[module] = value
         return True
 
+    def take_diagnostics(self, statuses: Iterable[tuple[str, Mapping[str, str]]]) -> bool:
+        """Take (status name, key/values) of a DiagnosticArray; True when the table changed."""
+        changed = False
+        for name, values in statuses:
+            match = _STATUS_NAME.match(name)
+            if match is None or "mode" not in values:
+                continue
+            code = values.get("fault_code", "0")
+            fault = values.get("fault_message", "") or ("" if code in ("", "0") else f"code {code}")
+            changed |= self.update(match.group(1), values["mode"], fault)
+        return changed
+
     def message(self) -> dict[str, list[dict[str, str]]]:
-        """The table as JSON: one row per module (``-`` until its state came in)."""
+        """The table as JSON: one row per module."""
         rows = []
         for module in self.modules:
-            mode, fault = self._modes.get(module, (-1, ""))
-            rows.append(
-                {
-                    "module": module,
-                    "mode": MODE_NAMES.get(mode, "-" if mode < 0 else str(mode)),
-                    "fault": fault,
-                }
-            )
+            mode, fault = self._modes.get(module, ("-", ""))
+            rows.append({"module": module, "mode": mode, "fault": fault})
         return {"modes": rows}
 
 

@@ -19,6 +19,23 @@ import foxglove.layouts as fl
 from mrr_bringup import foxglove_bridge as fb
 
 
+#: The channels a Foxglove app with this layout subscribes to (the 3D panel takes every
+#: transform and scene channel).
+LAYOUT_TOPICS = (
+    "/robot_description",
+    fb.TF_TOPIC,
+    fb.TF_STATIC_TOPIC,
+    fb.WRENCH_ARROW_TOPIC,
+    "/sim/door",
+    "/mrr/supervisor/door_estimate",
+    "/mrr/supervisor/wrench_command",
+    fb.KNOB_FORCE_TOPIC,
+    fb.MODES_TOPIC,
+    "/mrr/supervisor/stage",
+    "/diagnostics",
+)
+
+
 def layout() -> fl.Layout:
     """The layout."""
     scene = fl.ThreeDeePanel(

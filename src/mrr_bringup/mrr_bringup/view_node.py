@@ -6,13 +6,15 @@ Thin wiring around :mod:`mrr_bringup.foxglove_bridge` and :mod:`mrr_bringup.fram
   ``ros2msg`` schema text rosbag2 writes (Foxglove decodes both). ``/joint_states``,
   ``/diagnostics``, ``/robot_description`` and the stage go through message by message; the
   other 250 Hz states (module states, wrench command, door estimate) and the sim's truth at
-  their latest value once per view cycle (``rate``, 50 Hz): a viewer sees no more;
+  their latest value once per view cycle (``rate``, 50 Hz): a viewer sees no more. The module
+  states, the wrench command and the door estimate are subscribed only while a client
+  subscribes to them (or to the arrow), as ``foxglove_bridge`` does;
 * ``/mrr/tf`` (foxglove.FrameTransforms) carries the link transforms for every
   ``/joint_states`` message (the control rate) and the cart and door frames;
   ``/mrr/tf_static`` the URDF's fixed joints. The robot description, the static transforms and
   the stage are re-sent whenever a client subscribes to them (latched);
-* ``/mrr/view/wrench_arrow``, ``/mrr/view/knob_force`` and ``/mrr/view/modes`` (see
-  :mod:`mrr_bringup.foxglove_bridge`);
+* ``/mrr/view/wrench_arrow``, ``/mrr/view/knob_force`` and ``/mrr/view/modes`` (the modes
+  from the nodes' /diagnostics; see :mod:`mrr_bringup.foxglove_bridge`);
 * services ``/mrr/<node>/set_mode`` (JSON) that call the nodes' own ``~/set_mode``.
 
 Subscriptions are taken by the view's own cycle (:class:`mrr_ros_common.cycle_inputs.CycleInputs`),
@@ -51,15 +53,17 @@ from mrr_bringup.frames import (
 )
 from mrr_bringup.rosbag2_schema import DefinitionNotFound, MessageDefinitionSource
 
-#: Topics bridged: pattern -> how ("all": every message, "latest": once per cycle, "latched").
-BRIDGED: tuple[tuple[re.Pattern[str], str], ...] = (
-    (re.compile(r"^/joint_states$"), "all"),
-    (re.compile(r"^/diagnostics$"), "all"),
-    (re.compile(r"^/robot_description$"), "latched"),
-    (re.compile(r"^/mrr/supervisor/stage$"), "latched"),
-    (re.compile(r"^/mrr/[a-z_0-9]+/state$"), "latest"),
-    (re.compile(r"^/mrr/supervisor/(wrench_command|door_estimate)$"), "latest"),
-    (re.compile(r"^/sim/(door|cart_pose)$"), "latest"),
+#: Topics bridged: pattern, how ("all": every message, "latest": once per cycle, "latched"),
+#: and whether the view subscribes only while a client does ("on demand", as foxglove_bridge
+#: does); the others feed the transforms, the knob force or the mode table and are always taken.
+BRIDGED: tuple[tuple[re.Pattern[str], str, bool], ...] = (
+    (re.compile(r"^/joint_states$"), "all", False),
+    (re.compile(r"^/diagnostics$"), "all", False),
+    (re.compile(r"^/robot_description$"), "latched", False),
+    (re.compile(r"^/mrr/supervisor/stage$"), "latched", False),
+    (re.compile(r"^/sim/(door|cart_pose)$"), "latest", False),
+    (re.compile(r"^/mrr/[a-z_0-9]+/state$"), "latest", True),
+    (re.compile(r"^/mrr/supervisor/(wrench_command|door_estimate)$"), "latest", True),
 )
 QOS = {
     "all": QoSProfile(
@@ -80,8 +84,6 @@ DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
 SERVICE_TIMEOUT = 3.0
-#: The mode table is updated every this many view cycles.
-MODES_EVERY = 5
 
 
 def _message_class(type_name: str) -> Any:
@@ -90,25 +92,38 @@ def _message_class(type_name: str) -> Any:
 
 
 class _Listener(ServerListener):
-    """Notes which channels a client subscribed to, for the cycle to re-send latched ones."""
+    """Counts the clients of every channel; notes new subscriptions for the latched re-send."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
-        self.subscribed: set[int] = set()
+        self.subscribed: set[int] = set()  # subscribed to since the cycle last looked
+        self.clients: dict[int, int] = {}  # channel id -> number of subscribed clients
+        self.changed = False
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
         with self.lock:
             self.subscribed.add(channel.id)
+            self.clients[channel.id] = self.clients.get(channel.id, 0) + 1
+            self.changed = True
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        with self.lock:
+            self.clients[channel.id] = max(0, self.clients.get(channel.id, 0) - 1)
+            self.changed = True
 
 
 class _Bridged:
     """One bridged ROS topic: its channel, its subscription, what was last taken."""
 
-    def __init__(self, topic: str, type_name: str, how: str, channel: Channel) -> None:
+    def __init__(
+        self, topic: str, type_name: str, how: str, on_demand: bool, channel: Channel
+    ) -> None:
         self.topic, self.type_name, self.how, self.channel = topic, type_name, how, channel
+        self.on_demand = on_demand
         self.cls = _message_class(type_name)
         self.latest: bytes | None = None
         self.fresh = False
+        self.subscription: Any = None
 
 
 class ViewNode(Node):
@@ -130,7 +145,6 @@ class ViewNode(Node):
         self._mode_table = fb.ModeTable([])
         self._door_angle: float | None = None
         self._mode_clients: dict[str, Any] = {}
-        self._cycles = 0
         self.tf = FrameTransformsChannel(fb.TF_TOPIC)
         self.tf_static = FrameTransformsChannel(fb.TF_STATIC_TOPIC)
         self.arrow = SceneUpdateChannel(fb.WRENCH_ARROW_TOPIC)
@@ -175,9 +189,10 @@ class ViewNode(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic in self._bridged or len(types) != 1:
                 continue
-            how = next((h for pattern, h in BRIDGED if pattern.match(topic)), None)
-            if how is None:
+            rule = next(((h, d) for pattern, h, d in BRIDGED if pattern.match(topic)), None)
+            if rule is None:
                 continue
+            how, on_demand = rule
             try:
                 encoding, text = self._definitions.full_text(types[0])
             except (DefinitionNotFound, ValueError) as exc:
@@ -188,22 +203,46 @@ class ViewNode(Node):
                 message_encoding="cdr",
                 schema=Schema(name=types[0], encoding=encoding, data=text.encode("utf-8")),
             )
-            entry = _Bridged(topic, types[0], how, channel)
+            entry = _Bridged(topic, types[0], how, on_demand, channel)
             self._bridged[topic] = entry
             self._by_channel[channel.id()] = entry
-            qos = DIAGNOSTICS_QOS if topic == "/diagnostics" else QOS[how]
-            self._inputs.subscribe(
-                entry.cls, topic, lambda raw, e=entry: self._take(e, raw), qos, raw=True
-            )
+            if not on_demand:
+                self._subscribe(entry)
             module = re.match(r"^/mrr/([a-z_0-9]+)/state$", topic)
             if module and module.group(1) != "supervisor":
                 self._add_mode_service(module.group(1))
+
+    def _subscribe(self, entry: _Bridged) -> None:
+        qos = DIAGNOSTICS_QOS if entry.topic == "/diagnostics" else QOS[entry.how]
+        entry.subscription = self._inputs.subscribe(
+            entry.cls, entry.topic, lambda raw, e=entry: self._take(e, raw), qos, raw=True
+        )
+
+    def _follow_clients(self) -> None:
+        """Subscribe the on-demand topics that clients want, drop those nobody wants."""
+        with self._listener.lock:
+            if not self._listener.changed:
+                return
+            self._listener.changed = False
+            clients = dict(self._listener.clients)
+        arrow_wanted = clients.get(self.arrow.id(), 0) > 0
+        for entry in self._bridged.values():
+            if not entry.on_demand:
+                continue
+            wanted = clients.get(entry.channel.id(), 0) > 0 or (
+                arrow_wanted and entry.topic == "/mrr/supervisor/wrench_command"
+            )
+            if wanted and entry.subscription is None:
+                self._subscribe(entry)
+            elif not wanted and entry.subscription is not None:
+                self._inputs.unsubscribe(entry.subscription)
+                entry.subscription, entry.fresh = None, False
 
     def _add_mode_service(self, node: str) -> None:
         from mrr_msgs.srv import SetMode
 
         with self._lock:
-            self._mode_table = fb.ModeTable([*self._mode_table.modules, node])
+            self._mode_table.add(node)
         client = self.create_client(
             SetMode, f"/mrr/{node}/set_mode", callback_group=self._client_group
         )
@@ -273,6 +312,13 @@ class ViewNode(Node):
             self.tf.log(fb.frame_transforms(self._links.moving(positions), now), log_time=now)
         elif entry.topic == "/robot_description":
             self._load_description(deserialize_message(raw, entry.cls).data, now)
+        elif entry.topic == "/diagnostics":
+            msg = deserialize_message(raw, entry.cls)
+            statuses = [(s.name, {kv.key: kv.value for kv in s.values}) for s in msg.status]
+            with self._lock:
+                changed = self._mode_table.take_diagnostics(statuses)
+                if changed:
+                    self.modes.log(self._mode_table.message(), log_time=now)
 
     def _load_description(self, urdf: str, now: int) -> None:
         try:
@@ -288,12 +334,9 @@ class ViewNode(Node):
             self._cycle_locked()
 
     def _cycle_locked(self) -> None:
+        self._follow_clients()
         self._inputs.take()
         now = time.time_ns()
-        self._cycles += 1
-        # the mode table at a tenth of the view rate at most: modes change seldom, and the
-        # module states, decoded, are the cycle's largest cost after the transforms
-        modes_due = self._cycles % MODES_EVERY == 0
         extra = []
         for entry in self._bridged.values():
             if not entry.fresh:
@@ -319,14 +362,6 @@ class ViewNode(Node):
                 f = msg.wrench.force
                 frame = msg.header.frame_id or "tool"
                 self.arrow.log(fb.wrench_arrow((f.x, f.y, f.z), frame, now), log_time=now)
-            elif topic.endswith("/state") and modes_due:
-                msg = deserialize_message(entry.latest, entry.cls)
-                module = topic.split("/")[2]
-                fault = str(getattr(msg, "fault_code", "") or "")
-                with self._lock:
-                    changed = self._mode_table.update(module, msg.mode, fault)
-                if changed:
-                    self.modes.log(self._mode_table.message(), log_time=now)
         if extra:
             self.tf.log(fb.frame_transforms(extra, now), log_time=now)
         self._resend_latched(now)

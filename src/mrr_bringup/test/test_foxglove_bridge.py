@@ -69,12 +69,24 @@ def test_knob_force_along_and_across_the_pull() -> None:
     assert math.isclose(f["door_angle_deg"], 12.0)
 
 
-def test_the_mode_table_keeps_its_order_and_reports_changes() -> None:
-    table = fb.ModeTable(["waist", "shoulder"])
+def test_the_mode_table_comes_from_the_nodes_diagnostics() -> None:
+    table = fb.ModeTable()
+    table.add("waist")
+    table.add("shoulder")
     assert table.message()["modes"][1]["mode"] == "-"
-    assert table.update("shoulder", 3) and not table.update("shoulder", 3)
-    assert table.update("waist", 1, "")
-    assert [r["mode"] for r in table.message()["modes"]] == ["POSITION", "PASSIVE"]
+    statuses = [
+        ("mrr/shoulder: joint driver", {"mode": "PASSIVE", "fault_code": "3"}),
+        ("/mrr/wrist: DAUJ wrist", {"mode": "torque"}),
+        ("mrr/supervisor: control cycle", {"stage": "pull"}),  # no mode: not a row
+        ("mrr/waist: joint driver", {"mode": "POSITION"}),
+    ]
+    assert table.take_diagnostics(statuses) and not table.take_diagnostics(statuses)
+    rows = table.message()["modes"]
+    assert [(r["module"], r["mode"]) for r in rows] == [
+        ("waist", "POSITION"), ("shoulder", "PASSIVE"), ("wrist", "TORQUE")
+    ]  # fmt: skip
+    assert rows[1]["fault"] == "code 3" and rows[0]["fault"] == ""
+    assert table.take_diagnostics([("mrr/waist: joint driver", {"mode": "TORQUE"})])
 
 
 @pytest.mark.parametrize(
