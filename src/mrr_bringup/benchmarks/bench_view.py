@@ -130,7 +130,7 @@ def main() -> int:
         try:
             graph.start()
             time.sleep(args.warmup)
-            for cycle in range(args.cycles):
+            for _ in range(args.cycles):
                 windows.append(("without", _window(graph, None, args.duration), {}))
                 for kind, topics in (("layout", LAYOUT_TOPICS), ("all", None)):
                     view = Graph([view_spec(args.port)], out=log)

@@ -18,7 +18,6 @@ import foxglove.layouts as fl
 
 from mrr_bringup import foxglove_bridge as fb
 
-
 #: The channels a Foxglove app with this layout subscribes to (the 3D panel takes every
 #: transform and scene channel).
 LAYOUT_TOPICS = (
