@@ -98,6 +98,22 @@ def _progress(done: int, total: int, width: int = 40) -> None:
     sys.stderr.flush()
 
 
+def readable_files(bag: Path) -> list[Path]:
+    """The MCAP files of a bag directory (or the one file), each checked to be finalised.
+
+    Raises:
+        BagError: not a bag, or a file not finalised.
+    """
+    bag = Path(bag)
+    files = bag_files(bag) if bag.is_dir() else [bag]
+    if not files or not all(f.exists() for f in files):
+        raise BagError(f"'{bag}' is not a bag directory or .mcap file")
+    for f in files:
+        if not is_finalised(f):
+            raise BagError(f"'{f}' was not finalised; run `mrr bag-info --recover {bag}` first")
+    return files
+
+
 def load(bag: Path, progress: bool = True) -> BagData:
     """Decode the report's topics from a bag directory or .mcap file.
 
@@ -108,12 +124,7 @@ def load(bag: Path, progress: bool = True) -> BagData:
     from mcap_ros2.decoder import DecoderFactory
 
     bag = Path(bag)
-    files = bag_files(bag) if bag.is_dir() else [bag]
-    if not files or not all(f.exists() for f in files):
-        raise BagError(f"'{bag}' is not a bag directory or .mcap file")
-    for f in files:
-        if not is_finalised(f):
-            raise BagError(f"'{f}' was not finalised; run `mrr bag-info --recover {bag}` first")
+    files = readable_files(bag)
     wanted = {
         "/joint_states",
         "/sim/door",

@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from mrr_bringup.exceptions import MrrError
-from mrr_bringup.recorder import BagError, bag_files, is_finalised
 
 DEFAULT_FPS = 10.0
 DEFAULT_SIZE = (480, 360)
@@ -69,13 +68,9 @@ def load_replay(bag: Path) -> Replay:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    bag = Path(bag)
-    files = bag_files(bag) if bag.is_dir() else [bag]
-    if not files or not all(f.exists() for f in files):
-        raise BagError(f"'{bag}' is not a bag directory or .mcap file")
-    for f in files:
-        if not is_finalised(f):
-            raise BagError(f"'{f}' was not finalised; run `mrr bag-info --recover {bag}` first")
+    from mrr_bringup.report import readable_files
+
+    files = readable_files(Path(bag))
     replay = Replay()
     spans = []
     for f in files:

@@ -91,6 +91,14 @@ def _message_class(type_name: str) -> Any:
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
+def _json_schema(name: str, schema: dict) -> foxglove.MessageSchema:
+    """A JSON request or reply schema of a service."""
+    return foxglove.MessageSchema(
+        encoding="json",
+        schema=Schema(name=name, encoding="jsonschema", data=fb.json_schema_bytes(schema)),
+    )
+
+
 class _Listener(ServerListener):
     """Counts the clients of every channel; notes new subscriptions for the latched re-send."""
 
@@ -249,22 +257,8 @@ class ViewNode(Node):
         self._mode_clients[node] = client
         schema = foxglove.ServiceSchema(
             "mrr_msgs/srv/SetMode",
-            request=foxglove.MessageSchema(
-                encoding="json",
-                schema=Schema(
-                    name="mrr_msgs/srv/SetMode_Request",
-                    encoding="jsonschema",
-                    data=fb.json_schema_bytes(fb.SET_MODE_REQUEST_SCHEMA),
-                ),
-            ),
-            response=foxglove.MessageSchema(
-                encoding="json",
-                schema=Schema(
-                    name="mrr_msgs/srv/SetMode_Response",
-                    encoding="jsonschema",
-                    data=fb.json_schema_bytes(fb.SET_MODE_RESPONSE_SCHEMA),
-                ),
-            ),
+            request=_json_schema("mrr_msgs/srv/SetMode_Request", fb.SET_MODE_REQUEST_SCHEMA),
+            response=_json_schema("mrr_msgs/srv/SetMode_Response", fb.SET_MODE_RESPONSE_SCHEMA),
         )
         service = foxglove.Service(
             f"/mrr/{node}/set_mode",
