@@ -147,11 +147,9 @@ class ViewNode(Node):
         self._by_channel: dict[int, _Bridged] = {}
         self._inputs = _cycle_inputs(self)
         self._links: LinkTransforms | None = None
-        self._static_tf: bytes | None = None
         self._listener = _Listener()
         self._lock = threading.Lock()
-        self._mode_table = fb.ModeTable([])
-        self._door_angle: float | None = None
+        self._mode_table = fb.ModeTable()
         self._mode_clients: dict[str, Any] = {}
         self.tf = FrameTransformsChannel(fb.TF_TOPIC)
         self.tf_static = FrameTransformsChannel(fb.TF_STATIC_TOPIC)
@@ -167,7 +165,7 @@ class ViewNode(Node):
                 supported_encodings=["json"],
                 server_listener=self._listener,
             )
-        except Exception as exc:  # the SDK raises its own error type for a taken port
+        except RuntimeError as exc:  # the SDK's FoxgloveError, e.g. "Address already in use"
             raise MrrError(f"cannot serve on {self.host}:{self.port}: {exc}") from exc
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:{self.server.port}")
         self._client_group = ReentrantCallbackGroup()
@@ -320,7 +318,6 @@ class ViewNode(Node):
         except DescriptionError as exc:
             self.get_logger().error(f"robot description unusable, no transforms: {exc}")
             return
-        self._static_tf = fb.frame_transforms(self._links.static(), now).encode()
         self.tf_static.log(fb.frame_transforms(self._links.static(), now), log_time=now)
 
     def _cycle(self) -> None:
@@ -346,7 +343,6 @@ class ViewNode(Node):
                     extra.append(cart_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w)))
             elif topic == "/sim/door":
                 msg = deserialize_message(entry.latest, entry.cls)
-                self._door_angle = msg.angle
                 extra.append(door_transform(msg.angle))
                 f = msg.knob_wrench.force
                 stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -365,7 +361,7 @@ class ViewNode(Node):
         with self._listener.lock:
             subscribed, self._listener.subscribed = self._listener.subscribed, set()
         for channel_id in subscribed:
-            if channel_id == self.tf_static.id() and self._static_tf is not None:
+            if channel_id == self.tf_static.id() and self._links is not None:
                 self.tf_static.log(self._static_tf_message(now), log_time=now)
             elif channel_id == self.modes.id():
                 with self._lock:
