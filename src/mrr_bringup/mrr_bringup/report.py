@@ -137,6 +137,9 @@ def load(bag: Path, progress: bool = True) -> BagData:
     data = BagData()
     total = 0
     starts = []
+    # only the report's topics are decoded: a bag may hold channels of other encodings (the
+    # transforms' protobuf, mrr_bringup.bag_frames) that the ROS 2 decoder does not read
+    read: set[str] = set()
     for f in files:
         with f.open("rb") as stream:
             summary = make_reader(stream).get_summary()
@@ -146,6 +149,7 @@ def load(bag: Path, progress: bool = True) -> BagData:
         for cid, ch in summary.channels.items():
             if ch.topic in wanted or _STATE_TOPIC.match(ch.topic):
                 total += stats.channel_message_counts.get(cid, 0)
+                read.add(ch.topic)
     t0 = min(s for s, _ in starts)
     data.duration_s = (max(e for _, e in starts) - t0) * 1e-9
     done = 0
@@ -154,8 +158,7 @@ def load(bag: Path, progress: bool = True) -> BagData:
     for f in files:
         with f.open("rb") as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            topics = None  # filter per message: module topics are only known by pattern
-            for _schema, channel, message, msg in reader.iter_decoded_messages(topics=topics):
+            for _schema, channel, message, msg in reader.iter_decoded_messages(topics=sorted(read)):
                 topic = channel.topic
                 state = _STATE_TOPIC.match(topic)
                 if topic not in wanted and not state:

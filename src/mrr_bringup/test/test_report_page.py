@@ -37,7 +37,11 @@ def _demo_summary(arm_bag: Path) -> None:
 
 @pytest.fixture(scope="module")
 def page(shared_arm_bag: Path) -> Path:
+    """The report of the bag as the demo makes it: transforms added first, then the report."""
+    from mrr_bringup.bag_frames import add_frames_to_bag
+
     _demo_summary(shared_arm_bag)
+    add_frames_to_bag(shared_arm_bag)  # a protobuf channel the ROS 2 decoder cannot read
     out = shared_arm_bag.parent / "report_force"
     report.build_report(shared_arm_bag, out, progress=False)
     return out
