@@ -295,7 +295,7 @@ class ViewNode(Node):
             return
         entry.channel.log(raw, log_time=now)
         entry.latest = raw
-        if entry.topic == "/joint_states" and self._links is not None:
+        if entry.topic == "/joint_states" and self._links is not None and self.tf.has_sinks():
             msg = deserialize_message(raw, entry.cls)
             try:
                 positions = self._links.positions_from(msg.name, msg.position)
