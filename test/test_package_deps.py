@@ -42,6 +42,12 @@ IMPORT_KEYS = {
     "pinocchio": "pinocchio",  # a released Jazzy package (ros-jazzy-pinocchio); `pin` on PyPI
     "xacro": "xacro",  # a released ROS package; the xacro wheel here
     "mcap": "pip:mcap",
+    # the view and the video (rosdep keys unverified here, so declared as pip notes)
+    "foxglove": "pip:foxglove-sdk",
+    "mcap_protobuf": "pip:mcap-protobuf-support",
+    "google": "pip:protobuf",
+    "imageio": "pip:imageio",
+    "websockets": "pip:websockets",
 }
 _RUN_TAGS = ("depend", "exec_depend", "build_export_depend")
 _TEST_TAGS = ("depend", "exec_depend", "test_depend")

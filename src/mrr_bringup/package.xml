@@ -29,6 +29,11 @@
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-rich</exec_depend>
   <!-- pip: mcap (the MCAP library itself has no rosdep key; requirements/lock.txt pins it) -->
+  <!-- pip: foxglove-sdk (the live view's WebSocket server and schemas) -->
+  <!-- pip: mcap-protobuf-support (decodes the bags' foxglove.FrameTransforms channels) -->
+  <!-- pip: protobuf (google.protobuf, the transforms' encoding) -->
+  <!-- pip: imageio (the run's video; its ffmpeg comes from the imageio-ffmpeg wheel) -->
+  <!-- pip: websockets (the Foxglove protocol client of the view's tests) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
