@@ -35,6 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="UDP port of the emulated CAN bus (default: 48000 + ROS_DOMAIN_ID, so two "
         "bring-ups in two domains do not share a bus)",
     )
+    parser.add_argument(
+        "--view", action="store_true", help="also serve the graph to Foxglove (see `mrr view`)"
+    )
+    parser.add_argument("--port", type=int, default=8765, help="the view's WebSocket port")
     parser.set_defaults(func=_bringup)
 
 
@@ -43,7 +47,12 @@ def _bringup(args: argparse.Namespace) -> int:
     domain = domain_id()
     port = can_port_for_domain(domain) if args.can_port is None else args.can_port
     print(f"[bringup] ROS_DOMAIN_ID {domain}, emulated CAN bus on UDP port {port}", flush=True)
-    graph = Graph(with_can_port(load_graph(config), port), log_dir=args.log_dir)
+    specs = with_can_port(load_graph(config), port)
+    if args.view:
+        from mrr_bringup.commands.view import check_port, view_spec
+
+        specs.append(view_spec(check_port(args.port)))
+    graph = Graph(specs, log_dir=args.log_dir)
     result = graph.run(duration=args.duration)
     alive = [name for name, code in result.exit_codes.items() if code is None]
     codes = ", ".join(f"{name} {code}" for name, code in result.exit_codes.items())
