@@ -122,10 +122,17 @@ def stand_ins(request):
 
 
 def _open_door(*args: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [str(ROOT / "mrr"), "open-door", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, env=dict(os.environ, MRR_SKIP_SETUP="1"), cwd=ROOT,
-    )  # fmt: skip
+    # The command must start with Ctrl-C at its default, as from a terminal: a test runner
+    # started in the background of a non-interactive shell ignores SIGINT, and children inherit
+    # an ignored signal across exec (a handler is reset to the default instead).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return subprocess.Popen(
+            [str(ROOT / "mrr"), "open-door", *args], stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True, env=dict(os.environ, MRR_SKIP_SETUP="1"), cwd=ROOT,
+        )  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @pytest.mark.parametrize("stand_ins", ["succeed"], indirect=True)

@@ -48,6 +48,10 @@ IMPORT_KEYS = {
     "google": "pip:protobuf",
     "imageio": "pip:imageio",
     "websockets": "pip:websockets",
+    "PIL": "python3-pil",
+    # the MCAP chunk compressions (rosdep keys unverified here)
+    "lz4": "pip:lz4",
+    "zstandard": "pip:zstandard",
 }
 _RUN_TAGS = ("depend", "exec_depend", "build_export_depend")
 _TEST_TAGS = ("depend", "exec_depend", "test_depend")
@@ -114,8 +118,10 @@ def undeclared(package_dir: Path, ros: set[str], manifests) -> list[str]:
     problems = []
     for test, tags in ((False, _RUN_TAGS), (True, _TEST_TAGS)):
         declared = set().union(*(deps.get(t, set()) for t in tags))
-        for module, files in sorted(_imports(_python_files(package_dir, test)).items()):
-            if module in sys.stdlib_module_names or module == name:
+        paths = _python_files(package_dir, test)
+        local = {path.stem for path in paths}  # a benchmark importing its sibling script
+        for module, files in sorted(_imports(paths).items()):
+            if module in sys.stdlib_module_names or module == name or module in local:
                 continue
             where = f"{name}: '{module}' ({', '.join(sorted(files))})"
             if module in ros:

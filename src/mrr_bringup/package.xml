@@ -24,6 +24,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
 
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
@@ -33,11 +36,12 @@
   <!-- pip: mcap-protobuf-support (decodes the bags' foxglove.FrameTransforms channels) -->
   <!-- pip: protobuf (google.protobuf, the transforms' encoding) -->
   <!-- pip: imageio (the run's video; its ffmpeg comes from the imageio-ffmpeg wheel) -->
+  <!-- pip: lz4 (MCAP chunk compression) -->
+  <!-- pip: zstandard (MCAP chunk compression) -->
   <!-- pip: websockets (the Foxglove protocol client of the view's tests) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
-  <test_depend>diagnostic_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
