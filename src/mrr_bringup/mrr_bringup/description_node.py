@@ -12,20 +12,15 @@ the same description: the topic and its QoS are the ones it uses.
 from __future__ import annotations
 
 import mrr_description
-import rclpy
+from mrr_ros_common.node_main import spin_node
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from mrr_ros_common import LATCHED_RELIABLE
+
 #: robot_state_publisher's QoS for /robot_description.
-DESCRIPTION_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+DESCRIPTION_QOS = LATCHED_RELIABLE
 
 
 class DescriptionNode(Node):
@@ -46,20 +41,7 @@ class DescriptionNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Publish until SIGINT/SIGTERM."""
-    rclpy.init(args=args)
-    try:
-        node = DescriptionNode()
-    except mrr_description.DescriptionError as exc:
-        print(f"robot_description: {exc}", flush=True)
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(DescriptionNode, "robot_description", mrr_description.DescriptionError, args=args)
 
 
 if __name__ == "__main__":

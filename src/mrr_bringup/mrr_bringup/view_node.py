@@ -32,15 +32,14 @@ import time
 from typing import Any
 
 import foxglove
-import rclpy
 from foxglove import Capability, Channel, Schema, ServerListener
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+from mrr_ros_common.node_main import spin_node
 from mrr_ros_common.periodic import run_periodic
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from mrr_bringup import foxglove_bridge as fb
@@ -52,6 +51,7 @@ from mrr_bringup.frames import (
     door_transform,
 )
 from mrr_bringup.rosbag2_schema import DefinitionNotFound, MessageDefinitionSource
+from mrr_ros_common import DIAGNOSTICS_QOS, LATCHED_RELIABLE, LATEST_BEST_EFFORT
 
 #: Topics bridged: pattern, how ("all": every message, "latest": once per cycle, "latched"),
 #: and whether the view subscribes only while a client does ("on demand", as foxglove_bridge
@@ -69,20 +69,10 @@ QOS = {
     "all": QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT
     ),
-    "latest": QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-    ),
-    "latched": QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    ),
+    "latest": LATEST_BEST_EFFORT,
+    "latched": LATCHED_RELIABLE,
 }
 #: Diagnostics are published reliably, ten deep: take them all.
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
-)
 SERVICE_TIMEOUT = 3.0
 
 
@@ -390,21 +380,7 @@ def _cycle_inputs(node: Node) -> Any:
 
 def main(args: list[str] | None = None) -> None:
     """Run the view until SIGINT/SIGTERM."""
-    rclpy.init(args=args)
-    try:
-        node = ViewNode()
-    except MrrError as exc:
-        print(f"view: {exc}", flush=True)
-        rclpy.try_shutdown()
-        raise SystemExit(2) from None
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ViewNode, "view", MrrError, args=args, close=lambda node: node.close())
 
 
 if __name__ == "__main__":
