@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>mrr_msgs</exec_depend>
+  <exec_depend>mrr_protocol</exec_depend>
   <exec_depend>mrr_ros_common</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

@@ -22,7 +22,6 @@ BUS_CONFLICT, the safe state, and ``STATUS_BUS_CONFLICT`` in ~/state.
 
 from __future__ import annotations
 
-import enum
 import math
 import threading
 from collections import deque
@@ -30,7 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mrr_protocol.bus_timing import frame_bits_many
-from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result, WireMode
+from mrr_protocol.codec import WIRE_MODES, FaultCode, Frame, Mode, Parameter, Request, Result
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
 
 from mrr_joint_driver.exceptions import ConfigError
@@ -45,32 +44,21 @@ from mrr_protocol import codec
 # DRIVER_STRATEGIES: the host compensator's and the module loop's (mrr_joint_driver.strategies).
 
 
-class HostMode(enum.IntEnum):
-    """Working modes as the host sees them (= ``ModuleState.MODE_*``)."""
-
-    OFF = 0
-    POSITION = 1
-    TORQUE = 2
-    PASSIVE = 3
-    HOMING = 4
-    FAULT = 5
-
-
 #: Modes ~/set_mode may request, and from which host modes (FAULT: clear it first; HOMING: wait).
-SETTABLE_MODES = (HostMode.OFF, HostMode.POSITION, HostMode.TORQUE, HostMode.PASSIVE)
-MODE_TRANSITIONS: dict[HostMode, frozenset[HostMode]] = {
-    HostMode.OFF: frozenset(SETTABLE_MODES),
-    HostMode.POSITION: frozenset(SETTABLE_MODES),
-    HostMode.TORQUE: frozenset(SETTABLE_MODES),
-    HostMode.PASSIVE: frozenset(SETTABLE_MODES),
-    HostMode.HOMING: frozenset(),
-    HostMode.FAULT: frozenset(),
+SETTABLE_MODES = (Mode.OFF, Mode.POSITION, Mode.TORQUE, Mode.PASSIVE)
+MODE_TRANSITIONS: dict[Mode, frozenset[Mode]] = {
+    Mode.OFF: frozenset(SETTABLE_MODES),
+    Mode.POSITION: frozenset(SETTABLE_MODES),
+    Mode.TORQUE: frozenset(SETTABLE_MODES),
+    Mode.PASSIVE: frozenset(SETTABLE_MODES),
+    Mode.HOMING: frozenset(),
+    Mode.FAULT: frozenset(),
 }
 
 #: Why a transition out of a mode is refused.
 REFUSAL_REASON = {
-    HostMode.HOMING: "homing is in progress; wait until it completes",
-    HostMode.FAULT: "the module is in FAULT; call ~/clear_fault first",
+    Mode.HOMING: "homing is in progress; wait until it completes",
+    Mode.FAULT: "the module is in FAULT; call ~/clear_fault first",
 }
 
 #: Largest state_sequence gap counted as dropped frames; a larger jump (or a repeat) is a frame
@@ -102,7 +90,7 @@ MODULE_FAULT_CODES = frozenset(
     if code not in (FaultCode.MODULE_LOST, FaultCode.BUS_ERROR, FaultCode.BUS_CONFLICT)
 )
 #: Modes a module may report (PASSIVE is host-side only).
-MODULE_WIRE_MODES = frozenset(int(mode) for mode in WireMode)
+MODULE_WIRE_MODES = frozenset(int(mode) for mode in WIRE_MODES)
 #: Output-torque samples averaged for a bumpless entry (8 cycles, 32 ms at 250 Hz).
 TORQUE_AVERAGE = 8
 #: Above this speed (rad/s) a joint counts as moving for a bumpless TORQUE entry.
@@ -304,7 +292,7 @@ class _ModuleView:
     torque: float = 0.0
     motor_current: float = 0.0
     motor_torque: float = 0.0
-    firmware_mode: int = int(WireMode.OFF)
+    firmware_mode: int = int(Mode.OFF)
     fault_code: int = 0
     status: int = 1  # brake engaged until told otherwise
     state_sequence: int | None = None
@@ -416,7 +404,7 @@ class DriverCore:
         self.config = config
         self.counters = Counters()
         self.module = _ModuleView()
-        self.mode = HostMode.OFF
+        self.mode = Mode.OFF
         self.setpoint = 0.0
         self.feedforward = 0.0
         self.torque_command = 0.0
@@ -440,7 +428,7 @@ class DriverCore:
         self.latencies: deque[float] = deque(maxlen=config.latency_window)
         self.bus_meter = bus_meter or BusMeter(config.bitrate)
         self._cycle_times: deque[float] = deque(maxlen=max(2, int(config.control_rate)))
-        self._mode_before_homing = HostMode.OFF
+        self._mode_before_homing = Mode.OFF
         self._unanswered = 0
         self._config_plan: deque = deque()
         self._config_outstanding: tuple | None = None
@@ -571,7 +559,7 @@ class DriverCore:
         self.counters.bus_conflicts += 1
         self.last_conflict = now
         self.conflict_reason = reason
-        if self.mode is not HostMode.FAULT:
+        if self.mode is not Mode.FAULT:
             self._enter_fault(
                 now,
                 FaultCode.BUS_CONFLICT,
@@ -602,7 +590,7 @@ class DriverCore:
             last = view.last_state
             rebase = (
                 self._homing_finished
-                or view.firmware_mode == WireMode.HOMING
+                or view.firmware_mode == Mode.HOMING
                 or last is None
                 or now - last > RESYNC_SILENCE
             )
@@ -624,7 +612,7 @@ class DriverCore:
             mode, fault_code = int(s["mode"]), int(s["fault_code"])
             if mode not in MODULE_WIRE_MODES or fault_code not in MODULE_FAULT_CODES:
                 return ""
-            if (mode == WireMode.FAULT) != (fault_code != FaultCode.NONE):
+            if (mode == Mode.FAULT) != (fault_code != FaultCode.NONE):
                 return ""
         if frame is Frame.STATUS:
             if abs(s["motor_torque"]) > 1.05 * cfg.rated_torque + 0.05:
@@ -662,8 +650,8 @@ class DriverCore:
         command = int(s["command_sequence"])
         sent_mode = self._sent_mode[command]
         if (
-            mode in (WireMode.OFF, WireMode.POSITION, WireMode.TORQUE)
-            and self.mode not in (HostMode.FAULT, HostMode.HOMING)
+            mode in (Mode.OFF, Mode.POSITION, Mode.TORQUE)
+            and self.mode not in (Mode.FAULT, Mode.HOMING)
             and command in self._recent_sequences
             and sent_mode is not None
             and sent_mode != mode
@@ -672,7 +660,7 @@ class DriverCore:
                 f"the module reports {_wire_name(mode)} after COMMAND {command}, "
                 f"which was {_wire_name(sent_mode)}"
             )
-        if mode == WireMode.HOMING and self.mode not in (HostMode.HOMING, HostMode.FAULT):
+        if mode == Mode.HOMING and self.mode not in (Mode.HOMING, Mode.FAULT):
             return "the module is homing, which this driver did not request"
         return None
 
@@ -692,13 +680,13 @@ class DriverCore:
             if self._homing_finished:
                 # the first state after homing, in the homed coordinates: hold there
                 self._homing_finished = False
-                self.mode = HostMode.POSITION
+                self.mode = Mode.POSITION
                 self.setpoint = view.position
                 self.feedforward = 0.0
             if not self.connected:
                 self.connected = True
                 self._start_config_sync()
-                if self.host_fault is FaultCode.NONE and self.mode is not HostMode.FAULT:
+                if self.host_fault is FaultCode.NONE and self.mode is not Mode.FAULT:
                     self.fault_message = ""
         elif decoded.frame is Frame.STATUS:
             view.motor_current = s["motor_current"]
@@ -730,12 +718,12 @@ class DriverCore:
         previous_fault = view.fault_code
         view.firmware_mode = mode
         view.fault_code = fault_code
-        if mode == WireMode.FAULT:
+        if mode == Mode.FAULT:
             text = FAULT_TEXT[FaultCode(fault_code)]
             if emcy_detail is not None and fault_code == FaultCode.HOST_WATCHDOG:
                 text += f" (silent for {emcy_detail} ms)"
             message = f"module fault {fault_code}: {text}"
-            if self.mode is not HostMode.FAULT:
+            if self.mode is not Mode.FAULT:
                 self.counters.module_faults += 1
                 self._enter_fault(now, FaultCode(fault_code), message, host_side=False)
             elif self.host_fault is FaultCode.NONE and (
@@ -745,12 +733,12 @@ class DriverCore:
             elif self.host_fault is not FaultCode.NONE and previous_fault != fault_code:
                 # e.g. the module's own watchdog tripped while the host had lost it
                 self.fault_events.append((fault_code, f"{self.fault_message}; then {message}"))
-        elif self.mode is HostMode.HOMING and mode == WireMode.POSITION:
+        elif self.mode is Mode.HOMING and mode == Mode.POSITION:
             # homing done: hold where the module stopped, once its position in the homed
             # coordinates has arrived (the next STATE); until then heartbeats, as in HOMING
             self._homing_finished = True
-        elif self.mode is HostMode.HOMING and mode == WireMode.OFF:
-            self.mode = HostMode.OFF
+        elif self.mode is Mode.HOMING and mode == Mode.OFF:
+            self.mode = Mode.OFF
 
     # ------------------------------------------------------------------ faults
     def _set_fault_message(self, code: int, message: str) -> None:
@@ -761,7 +749,7 @@ class DriverCore:
         self, now: float, code: FaultCode, message: str, *, host_side: bool = True
     ) -> None:
         """Enter FAULT: the safe state starts holding where the module is (PROTOCOL.md)."""
-        self.mode = HostMode.FAULT
+        self.mode = Mode.FAULT
         self._homing_finished = False
         if host_side:
             self.host_fault = code
@@ -870,7 +858,7 @@ class DriverCore:
         if result == Result.OK:
             if pending.request is Request.HOME:
                 self._mode_before_homing = self.mode
-                self.mode = HostMode.HOMING
+                self.mode = Mode.HOMING
                 # the module's mode no longer follows the commands sent before
                 self._recent_sequences.clear()
                 pending.result = (True, "homing started")
@@ -878,7 +866,7 @@ class DriverCore:
                 # the module may have restarted meanwhile, or another sender overwritten its
                 # limits or watchdog: write them again
                 self._start_config_sync()
-                self.mode = HostMode.OFF
+                self.mode = Mode.OFF
                 self.host_fault = FaultCode.NONE
                 self.fault_message = ""
                 self.fault_since = None
@@ -906,7 +894,7 @@ class DriverCore:
         if not (math.isfinite(setpoint) and math.isfinite(feedforward)):
             self.counters.nonfinite_setpoints += 1
             return False, f"non-finite setpoint {setpoint} / feedforward {feedforward} dropped"
-        if self.mode in (HostMode.OFF, HostMode.HOMING, HostMode.FAULT) or not self.connected:
+        if self.mode in (Mode.OFF, Mode.HOMING, Mode.FAULT) or not self.connected:
             self.counters.refused_commands += 1
             return False, f"commands are refused in {self.mode.name}"
         cfg = self.config
@@ -915,9 +903,9 @@ class DriverCore:
         if abs(feedforward) > rating:
             feedforward = math.copysign(rating, feedforward)
             clamped = True
-        if self.mode is HostMode.POSITION:
+        if self.mode is Mode.POSITION:
             limited = min(max(setpoint, cfg.position_min), cfg.position_max)
-        elif self.mode is HostMode.TORQUE:
+        elif self.mode is Mode.TORQUE:
             limited = min(max(setpoint + feedforward, -rating), rating) - feedforward
         else:  # PASSIVE: the setpoint is ignored, only the feed-forward is used
             limited = setpoint
@@ -933,7 +921,7 @@ class DriverCore:
     def set_mode(self, mode: int, strategy: str = "", trend: int = 0) -> tuple[bool, str]:
         """~/set_mode. Returns (success, message); bumpless and allowed at any position."""
         try:
-            wanted = HostMode(mode)
+            wanted = Mode(mode)
         except ValueError:
             wanted = None
         if wanted not in SETTABLE_MODES:
@@ -967,24 +955,24 @@ class DriverCore:
         if trend:
             self.passive.set_trend(int(trend))
         view = self.module
-        if wanted is HostMode.POSITION and self.mode is not HostMode.POSITION:
+        if wanted is Mode.POSITION and self.mode is not Mode.POSITION:
             # hold the measured position, with the torque the output now carries as the
             # feed-forward: the module's loop starts from the motor torque either way
             # (PROTOCOL.md, COMMAND), and the feed-forward keeps what the joint carries
             self.setpoint = view.position
             self.feedforward = self._clamp_torque(view.mean_torque)
-        elif wanted is HostMode.POSITION:
+        elif wanted is Mode.POSITION:
             self.setpoint = view.position
-        elif wanted is HostMode.TORQUE and self.mode is not HostMode.TORQUE:
+        elif wanted is Mode.TORQUE and self.mode is not Mode.TORQUE:
             self.setpoint = self._torque_entry() - self.feedforward
             if self.config.torque_friction_assist:
                 self.passive.reset(view.position, view.velocity, view.torque, view.torque)
-        elif wanted is HostMode.PASSIVE and self.mode is not HostMode.PASSIVE:
+        elif wanted is Mode.PASSIVE and self.mode is not Mode.PASSIVE:
             self.passive.reset(view.position, view.velocity, view.torque, view.motor_torque)
         previous = self.mode
         self.mode = wanted
         self.clamped = False
-        extra = f" (strategy {self.passive_strategy})" if wanted is HostMode.PASSIVE else ""
+        extra = f" (strategy {self.passive_strategy})" if wanted is Mode.PASSIVE else ""
         return True, f"{previous.name} -> {wanted.name}{extra}"
 
     @property
@@ -1007,7 +995,7 @@ class DriverCore:
         Returns:
             (token or None if refused locally, frames to send, message).
         """
-        if request is Request.HOME and self.mode in (HostMode.HOMING, HostMode.FAULT):
+        if request is Request.HOME and self.mode in (Mode.HOMING, Mode.FAULT):
             return None, [], f"cannot home in {self.mode.name}: {REFUSAL_REASON[self.mode]}"
         lost = self.host_fault in HOST_LOSS_FAULTS
         if request is Request.CLEAR_FAULT and lost and not self._module_alive(now):
@@ -1094,7 +1082,7 @@ class DriverCore:
         cfg = self.config
         if self._unanswered >= cfg.module_timeout_cycles and not self._module_alive(now):
             age = now - view.last_state if view.last_state is not None else 0.0
-            if self.mode is HostMode.OFF and not self.bus_error:
+            if self.mode is Mode.OFF and not self.bus_error:
                 # Motor off and brake on: nothing to stop and nothing for an operator to
                 # acknowledge. Report the loss and reconnect when frames return; a latched
                 # FAULT here needed a clear_fault whenever both processes started on a busy
@@ -1114,7 +1102,7 @@ class DriverCore:
                 f"{self._unanswered} cycles unanswered (timeout "
                 f"{cfg.effective_module_timeout * 1e3:.1f} ms){cause}; commanding it to hold"
             )
-            if self.mode is HostMode.FAULT:  # already safe (a module fault): note the loss
+            if self.mode is Mode.FAULT:  # already safe (a module fault): note the loss
                 self.host_fault = code
                 self._set_fault_message(code, message)
             else:
@@ -1155,29 +1143,29 @@ class DriverCore:
     def _home_pending(self) -> bool:
         return any(p.request is Request.HOME and p.result is None for p in self._pending.values())
 
-    def _safe_wire_mode(self, now: float) -> WireMode:
+    def _safe_wire_mode(self, now: float) -> Mode:
         """What the safe state commands now (PROTOCOL.md, "Fault policy")."""
         view = self.module
         since = self.fault_since if self.fault_since is not None else now
-        if view.firmware_mode in (WireMode.FAULT, WireMode.HOMING):
+        if view.firmware_mode in (Mode.FAULT, Mode.HOMING):
             # the module stops by itself in FAULT (OFF, refused, keeps it braked if someone
             # clears it); a homing nobody here asked for is aborted
-            return WireMode.OFF
+            return Mode.OFF
         if self.host_fault is FaultCode.NONE:
             # a module fault that was cleared behind the host's back: keep it braked
-            return WireMode.OFF
+            return Mode.OFF
         if now - since < self.config.module_hold_time:
-            return WireMode.POSITION
-        return WireMode.OFF
+            return Mode.POSITION
+        return Mode.OFF
 
     def _safe_brake_frame(self, now: float) -> tuple[int, bytes] | None:
         """In the safe state's OFF phase, engage a brake someone released (rate limited)."""
         view = self.module
         if (
-            self.mode is not HostMode.FAULT
-            or view.firmware_mode != WireMode.OFF
+            self.mode is not Mode.FAULT
+            or view.firmware_mode != Mode.OFF
             or view.status & 1  # brake engaged
-            or self._safe_wire_mode(now) is not WireMode.OFF
+            or self._safe_wire_mode(now) is not Mode.OFF
             or now - self._brake_request_at < 0.1
         ):
             return None
@@ -1196,12 +1184,12 @@ class DriverCore:
         rating = self.config.rated_torque
         view = self.module
         wire = None
-        if self.mode is HostMode.POSITION:
-            wire = WireMode.POSITION
+        if self.mode is Mode.POSITION:
+            wire = Mode.POSITION
             signals = {"position_setpoint": self.setpoint}
             self.torque_command = self._clamp_torque(view.motor_torque)
-        elif self.mode is HostMode.TORQUE:
-            wire = WireMode.TORQUE
+        elif self.mode is Mode.TORQUE:
+            wire = Mode.TORQUE
             total = self.setpoint + self.feedforward
             if self.config.torque_friction_assist:
                 # The PASSIVE compensator with the wanted torque as its feed-forward: the
@@ -1215,8 +1203,8 @@ class DriverCore:
                 "rest_leak": 0,
             }
             self.torque_command = total
-        elif self.mode is HostMode.PASSIVE:
-            wire = WireMode.TORQUE
+        elif self.mode is Mode.PASSIVE:
+            wire = Mode.TORQUE
             if self._passive_loop:
                 torque = self.feedforward - self.passive.virtual_damping * view.velocity
             else:
@@ -1227,18 +1215,18 @@ class DriverCore:
             loop = int(self._passive_loop)
             signals = {"torque_setpoint": total, "torque_loop": loop, "rest_leak": loop}
             self.torque_command = total
-        elif self.mode is HostMode.OFF and not self._home_pending():
+        elif self.mode is Mode.OFF and not self._home_pending():
             # a COMMAND, not a heartbeat: it also takes back a command another sender slipped in
             # (not while a HOME request is on its way: COMMAND OFF would abort the homing)
-            wire = WireMode.OFF
+            wire = Mode.OFF
             signals = {}
             self.torque_command = 0.0
-        elif self.mode is HostMode.FAULT:
+        elif self.mode is Mode.FAULT:
             # the safe state: hold, then brake; never only heartbeats (PROTOCOL.md)
             wire = self._safe_wire_mode(now)
-            signals = {"position_setpoint": self.hold_position} if wire is WireMode.POSITION else {}
+            signals = {"position_setpoint": self.hold_position} if wire is Mode.POSITION else {}
             self.torque_command = (
-                self._clamp_torque(view.motor_torque) if wire is WireMode.POSITION else 0.0
+                self._clamp_torque(view.motor_torque) if wire is Mode.POSITION else 0.0
             )
         if wire is None:  # HOMING: the module moves by itself; keep its watchdog fed
             self._heartbeat_counter = (self._heartbeat_counter + 1) & 0xFF
@@ -1248,10 +1236,7 @@ class DriverCore:
         self._sent_at[self._sequence] = now
         self._sent_mode[self._sequence] = int(wire)
         self._recent_sequences.append(self._sequence)
-        if self.mode in (HostMode.PASSIVE, HostMode.FAULT, HostMode.OFF):
-            feedforward = 0.0
-        else:
-            feedforward = self.feedforward
+        feedforward = 0.0 if self.mode in (Mode.PASSIVE, Mode.FAULT, Mode.OFF) else self.feedforward
         return codec.encode(
             Frame.COMMAND,
             node,
@@ -1288,7 +1273,7 @@ class DriverCore:
             status=status,
             fault_code=fault_code,
             fault_message=self.fault_message,
-            passive_strategy=self.passive_strategy if self.mode is HostMode.PASSIVE else "",
+            passive_strategy=self.passive_strategy if self.mode is Mode.PASSIVE else "",
         )
 
     def bus_load(self, now: float, window: float = 1.0) -> float:
@@ -1338,7 +1323,7 @@ class DriverCore:
             "torque_loop": "output torque sensor" if self.config.torque_loop else "open loop",
         }
         values.update({name: str(value) for name, value in vars(c).items()})
-        if self.mode is HostMode.FAULT or self.bus_error:
+        if self.mode is Mode.FAULT or self.bus_error:
             level, summary = 2, self.fault_message or f"bus error: {self.bus_error}"
         elif not self.connected:
             level, summary = 1, self.fault_message
@@ -1351,6 +1336,6 @@ class DriverCore:
 
 def _wire_name(mode: int) -> str:
     try:
-        return WireMode(mode).name
+        return Mode(mode).name
     except ValueError:
         return str(mode)

@@ -33,7 +33,7 @@ from mrr_sim.joint_friction import JointFriction
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.module_firmware import MODULE_TYPES, ModuleFirmware, firmware_config
 
-from mrr_joint_driver.driver_core import DriverConfig, DriverCore, HostMode
+from mrr_joint_driver.driver_core import DriverConfig, DriverCore, Mode
 from mrr_joint_driver.exceptions import DriverError
 from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
@@ -220,15 +220,15 @@ class ModuleBench(PlantReadout):
         )
 
     # ------------------------------------------------------------------ host modes
-    def _switch(self, mode: HostMode, strategy: str = "", trend: int = 0) -> None:
+    def _switch(self, mode: Mode, strategy: str = "", trend: int = 0) -> None:
         ok, message = self.core.set_mode(int(mode), strategy, trend)
         if not ok:
             raise BenchError(f"cannot switch the bench module to {mode.name}: {message}")
 
     def torque_mode(self, torque: float = 0.0) -> None:
         """Host TORQUE mode with motor torque ``torque``, N·m (switches bumplessly if needed)."""
-        if self.core.mode is not HostMode.TORQUE:
-            self._switch(HostMode.TORQUE)
+        if self.core.mode is not Mode.TORQUE:
+            self._switch(Mode.TORQUE)
         ok, message = self.core.command(torque, 0.0)
         if not ok:
             raise BenchError(f"torque command refused: {message}")
@@ -237,7 +237,7 @@ class ModuleBench(PlantReadout):
         """Host PASSIVE mode with ``strategy``, motion ``trend`` and gravity ``feedforward``."""
         # PASSIVE -> PASSIVE changes only the strategy (and trend), bumplessly, as a
         # ~/set_mode call does: the core knows every strategy, the module loop's too.
-        self._switch(HostMode.PASSIVE, strategy, trend)
+        self._switch(Mode.PASSIVE, strategy, trend)
         ok, message = self.core.command(0.0, feedforward)
         if not ok:
             raise BenchError(f"feed-forward refused: {message}")

@@ -19,12 +19,11 @@ from mrr_joint_driver.driver_core import (
     Backoff,
     DriverConfig,
     DriverCore,
-    HostMode,
 )
 from mrr_joint_driver.exceptions import ConfigError
 from mrr_joint_driver.modules import NOMINAL_FRICTION
 from mrr_protocol.bus_timing import worst_case_frame_bits
-from mrr_protocol.codec import FaultCode, Frame, Request, WireMode
+from mrr_protocol.codec import FaultCode, Frame, Mode, Request
 from mrr_protocol.exceptions import ProtocolError
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
@@ -144,8 +143,8 @@ def test_waits_for_module_then_connects(bench):
     bench.run(0.05)
     state = bench.core.state()
     assert not state.status & STATUS_MODULE_LOST
-    assert state.mode == HostMode.OFF
-    assert state.firmware_mode == WireMode.OFF
+    assert state.mode == Mode.OFF
+    assert state.firmware_mode == Mode.OFF
     assert state.fault_message == ""
     assert bench.core.counters.state_frames >= 10
 
@@ -153,11 +152,11 @@ def test_waits_for_module_then_connects(bench):
 def test_position_mode_holds_then_tracks_and_clamps(bench):
     bench.plant.position = 0.3
     bench.run(0.05)
-    ok, message = bench.core.set_mode(HostMode.POSITION)
+    ok, message = bench.core.set_mode(Mode.POSITION)
     assert ok, message
     assert bench.core.setpoint == pytest.approx(0.3, abs=1e-4)  # holds the measured position
     bench.run(0.3)
-    assert bench.fw.mode == WireMode.POSITION
+    assert bench.fw.mode == Mode.POSITION
     assert bench.plant.position == pytest.approx(0.3, abs=2e-3)
     assert bench.core.command(0.8, 0.0) == (True, "")
     bench.run(1.5)
@@ -184,7 +183,7 @@ def _sent_commands(bench):
 
 def test_torque_never_sent_beyond_rating_and_nonfinite_dropped(bench):
     bench.run(0.05)
-    assert bench.core.set_mode(HostMode.TORQUE)[0]
+    assert bench.core.set_mode(Mode.TORQUE)[0]
     bench.spy()
     for setpoint, feedforward in [(100.0, 0.0), (-30.0, -30.0), (10.0, 500.0), (0.0, -1e9)]:
         assert bench.core.command(setpoint, feedforward)[0]
@@ -197,7 +196,7 @@ def test_torque_never_sent_beyond_rating_and_nonfinite_dropped(bench):
     commands = _sent_commands(bench)
     assert commands
     for command in commands:
-        assert command["mode"] == WireMode.TORQUE
+        assert command["mode"] == Mode.TORQUE
         assert abs(command["torque_setpoint"] + command["feedforward_torque"]) <= 40.0 + 0.011
     assert bench.core.counters.clamped_setpoints == 4
     assert abs(bench.fw.motor_torque) <= 40.0
@@ -207,20 +206,20 @@ def test_unknown_mode_and_refusals(bench):
     bench.run(0.05)
     ok, message = bench.core.set_mode(7)
     assert not ok and "unknown mode 7" in message
-    ok, message = bench.core.set_mode(HostMode.HOMING)
+    ok, message = bench.core.set_mode(Mode.HOMING)
     assert not ok and "unknown mode 4" in message
-    ok, message = bench.core.set_mode(HostMode.PASSIVE, strategy="magic")
+    ok, message = bench.core.set_mode(Mode.PASSIVE, strategy="magic")
     assert not ok and "magic" in message
     bench.fw.inject_fault()
     bench.run(0.02)
-    assert bench.core.mode is HostMode.FAULT
-    ok, message = bench.core.set_mode(HostMode.POSITION)
+    assert bench.core.mode is Mode.FAULT
+    ok, message = bench.core.set_mode(Mode.POSITION)
     assert not ok and "clear_fault" in message
     assert bench.core.state().fault_code == FaultCode.INJECTED
     assert bench.request(Request.CLEAR_FAULT)[0]
     bench.run(0.02)
-    assert bench.core.mode is HostMode.OFF
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.mode is Mode.OFF
+    assert bench.core.set_mode(Mode.POSITION)[0]
 
 
 def _switch_steps(bench, to_mode, **kwargs):
@@ -242,35 +241,35 @@ def test_mode_switches_while_moving_are_bumpless():
     bench = Bench(module_type="mrr2")
     try:
         bench.run(0.05)
-        assert bench.core.set_mode(HostMode.POSITION)[0]
+        assert bench.core.set_mode(Mode.POSITION)[0]
         bench.core.command(1.5, 0.0)
         bench.run(0.5)
         assert abs(bench.plant.velocity) > 0.5
-        steps = [_switch_steps(bench, HostMode.TORQUE)]
+        steps = [_switch_steps(bench, Mode.TORQUE)]
         assert abs(bench.plant.velocity) > 0.1
         bench.core.command(bench.core.setpoint, 0.0)
-        steps.append(_switch_steps(bench, HostMode.POSITION))
+        steps.append(_switch_steps(bench, Mode.POSITION))
         bench.core.command(-1.0, 0.0)
         bench.run(0.6)
         assert abs(bench.plant.velocity) > 0.5
-        steps.append(_switch_steps(bench, HostMode.PASSIVE, strategy="model"))
-        steps.append(_switch_steps(bench, HostMode.POSITION))
+        steps.append(_switch_steps(bench, Mode.PASSIVE, strategy="model"))
+        steps.append(_switch_steps(bench, Mode.POSITION))
         for torque_step, position_step in steps:
             assert torque_step <= 1.0
             assert position_step <= 1e-3
-        assert bench.fw.mode == WireMode.POSITION
+        assert bench.fw.mode == Mode.POSITION
     finally:
         bench.close()
 
 
 def test_passive_runs_on_torque_mode_with_feedforward(bench):
     bench.run(0.05)
-    assert bench.core.set_mode(HostMode.PASSIVE, strategy="trend", trend=1)[0]
+    assert bench.core.set_mode(Mode.PASSIVE, strategy="trend", trend=1)[0]
     bench.core.command(0.0, 5.0)
     bench.run(0.3)
     state = bench.core.state()
-    assert state.mode == HostMode.PASSIVE
-    assert state.firmware_mode == WireMode.TORQUE
+    assert state.mode == Mode.PASSIVE
+    assert state.firmware_mode == Mode.TORQUE
     assert state.passive_strategy == "trend"
     assert bench.core.passive.trend == 1
     assert abs(state.torque_command) <= 40.0
@@ -289,7 +288,7 @@ def _torque_run(
     try:
         bench.run(0.05)
         start = bench.plant.position
-        assert bench.core.set_mode(HostMode.TORQUE)[0]
+        assert bench.core.set_mode(Mode.TORQUE)[0]
         bench.core.command(command, feedforward)
         bench.run(seconds)
         return bench.plant.position - start, bench.core.state().torque_command
@@ -347,10 +346,10 @@ def test_torque_loop_flag_is_sent_in_torque_and_never_in_passive():
         bench.run(0.05)
         flags = {}
         for mode, strategy in (
-            (HostMode.TORQUE, ""),
-            (HostMode.PASSIVE, "model"),
-            (HostMode.TORQUE, ""),
-            (HostMode.PASSIVE, "torque_loop"),
+            (Mode.TORQUE, ""),
+            (Mode.PASSIVE, "model"),
+            (Mode.TORQUE, ""),
+            (Mode.PASSIVE, "torque_loop"),
         ):
             assert bench.core.set_mode(mode, strategy)[0]
             bench.spy()
@@ -367,9 +366,9 @@ def test_torque_loop_flag_is_sent_in_torque_and_never_in_passive():
         # TORQUE: the loop without the rest leak; PASSIVE: the host's model, or the loop with
         # the leak (a released joint comes to rest)
         assert flags == {
-            (HostMode.TORQUE, ""): {(1, 0)},
-            (HostMode.PASSIVE, "model"): {(0, 0)},
-            (HostMode.PASSIVE, "torque_loop"): {(1, 1)},
+            (Mode.TORQUE, ""): {(1, 0)},
+            (Mode.PASSIVE, "model"): {(0, 0)},
+            (Mode.PASSIVE, "torque_loop"): {(1, 1)},
         }
         assert bench.core.state().passive_strategy == "torque_loop"
         assert bench.core.diagnostics(bench.t)[2]["torque_loop"] == "output torque sensor"
@@ -386,13 +385,13 @@ def test_torque_loop_and_friction_assist_exclude_each_other():
 
 def test_passive_torque_loop_is_refused_without_the_module_loop(bench):
     bench.run(0.05)
-    ok, message = bench.core.set_mode(HostMode.PASSIVE, "torque_loop")
-    assert not ok and "torque_loop" in message and bench.core.mode is not HostMode.PASSIVE
+    ok, message = bench.core.set_mode(Mode.PASSIVE, "torque_loop")
+    assert not ok and "torque_loop" in message and bench.core.mode is not Mode.PASSIVE
 
 
 def test_module_lost_within_three_cycles_and_recovery(bench):
     bench.run(0.1)
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.set_mode(Mode.POSITION)[0]
     bench.run(0.1)
     bench.module_running = False
     cycles_before = len(bench.states)
@@ -404,7 +403,7 @@ def test_module_lost_within_three_cycles_and_recovery(bench):
     # 250 Hz is 28 ms after the last answered one
     assert (lost_at + 1) * 0.004 <= 3 * 0.004 + 0.020
     state = bench.states[-1]
-    assert state.mode == HostMode.FAULT
+    assert state.mode == Mode.FAULT
     assert state.fault_code == FaultCode.MODULE_LOST
     assert "no state from node 3" in state.fault_message
     assert bench.core.command(0.0, 0.0)[0] is False
@@ -416,12 +415,12 @@ def test_module_lost_within_three_cycles_and_recovery(bench):
     # frames return: still FAULT until cleared (the module's watchdog tripped meanwhile)
     bench.module_running = True
     bench.run(0.1)
-    assert bench.core.mode is HostMode.FAULT
+    assert bench.core.mode is Mode.FAULT
     assert bench.request(Request.CLEAR_FAULT)[0]
     bench.run(0.02)
-    assert bench.core.mode is HostMode.OFF
+    assert bench.core.mode is Mode.OFF
     assert not bench.core.state().status & STATUS_MODULE_LOST
-    assert bench.core.set_mode(HostMode.TORQUE)[0]
+    assert bench.core.set_mode(Mode.TORQUE)[0]
 
 
 def test_garbage_frames_counted_and_ignored(bench):
@@ -454,7 +453,7 @@ def test_garbage_frames_counted_and_ignored(bench):
                 can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=kind == 2)
             )
 
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.set_mode(Mode.POSITION)[0]
     cycles = len(bench.states)
     bench.run(0.5, each_cycle=inject)
     c = bench.core.counters
@@ -462,7 +461,7 @@ def test_garbage_frames_counted_and_ignored(bench):
     assert c.malformed_frames > 50
     assert c.unknown_id_frames > 100
     assert len(bench.states) - cycles == 125
-    assert bench.core.mode is HostMode.POSITION
+    assert bench.core.mode is Mode.POSITION
     assert not bench.states[-1].status & STATUS_MODULE_LOST
 
 
@@ -484,7 +483,7 @@ def test_dropped_and_corrupted_frames_are_counted(bench):
 
 def test_bus_load_from_frames_seen(bench):
     bench.run(0.05)
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.set_mode(Mode.POSITION)[0]
     bench.run(1.2)
     load = bench.core.bus_load(bench.t)
     # per cycle: COMMAND (sent) + STATE + STATUS (received), plus heartbeats at 10 Hz
@@ -504,12 +503,12 @@ def test_homing_service_flow(bench):
     bench.run(0.05)
     ok, message = bench.request(Request.HOME)
     assert ok, message
-    assert bench.core.mode is HostMode.HOMING
-    assert not bench.core.set_mode(HostMode.TORQUE)[0]
+    assert bench.core.mode is Mode.HOMING
+    assert not bench.core.set_mode(Mode.TORQUE)[0]
     token, _, message = bench.core.start_request(Request.HOME, bench.t)
     assert token is None and "HOMING" in message
     bench.run(3.0)
-    assert bench.core.mode is HostMode.POSITION
+    assert bench.core.mode is Mode.POSITION
     assert bench.core.state().status & 2  # STATUS_HOMED
     assert bench.core.setpoint == pytest.approx(bench.core.state().position, abs=0.01)
 
@@ -520,7 +519,7 @@ def test_brake_requests(bench):
     assert ok
     bench.run(0.01)
     assert not bench.core.state().status & 1
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.set_mode(Mode.POSITION)[0]
     bench.run(0.02)
     ok, message = bench.request(Request.SET_BRAKE, 1)
     assert not ok and "OFF" in message
@@ -552,7 +551,7 @@ def test_config_validation():
 
 def test_a_stalled_host_does_not_blame_the_module(bench):
     bench.run(0.1)
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.set_mode(Mode.POSITION)[0]
     bench.run(0.1)
     # the host process stalls for 100 ms (no cycles), the module is fine but was not asked
     for _ in range(100):
@@ -595,22 +594,22 @@ def test_module_rating_below_driver_rating_is_reported():
 
 def test_module_lost_while_off_reconnects_without_a_fault(bench):
     bench.run(0.1)
-    assert bench.core.mode is HostMode.OFF and bench.core.connected
+    assert bench.core.mode is Mode.OFF and bench.core.connected
     bench.module_running = False
     bench.run(0.1)
     state = bench.core.state()
     assert state.status & STATUS_MODULE_LOST
-    assert state.mode == HostMode.OFF and state.fault_code == 0
+    assert state.mode == Mode.OFF and state.fault_code == 0
     assert "not answering" in state.fault_message
     assert bench.core.counters.module_lost == 1
-    assert bench.core.set_mode(HostMode.POSITION)[0] is False  # refused while silent
+    assert bench.core.set_mode(Mode.POSITION)[0] is False  # refused while silent
     level, _, _ = bench.core.diagnostics(bench.t)
     assert level >= 1
     bench.module_running = True
     bench.run(0.1)
     state = bench.core.state()
     assert not state.status & STATUS_MODULE_LOST and state.fault_message == ""
-    assert bench.core.set_mode(HostMode.POSITION)[0]  # no clear_fault needed
+    assert bench.core.set_mode(Mode.POSITION)[0]  # no clear_fault needed
 
 
 # ------------------------------------------------------------------ issue 19: safe by construction
@@ -625,7 +624,7 @@ def _shoulder_bench(torque_loop: bool, seed: int = 2) -> Bench:
     return bench
 
 
-def _switch_effect(bench: Bench, mode: HostMode, strategy: str = "", seconds: float = 0.5):
+def _switch_effect(bench: Bench, mode: Mode, strategy: str = "", seconds: float = 0.5):
     """(largest joint motion, largest output-torque step) over ``seconds`` after a switch.
 
     Both from the plant's truth (the output torque without the sensor's noise), sampled every
@@ -660,14 +659,14 @@ def test_torque_entry_after_a_position_move_does_not_move_the_joint(torque_loop)
     bench = _shoulder_bench(torque_loop)
     try:
         bench.run(0.05)
-        assert bench.core.set_mode(HostMode.POSITION)[0]
+        assert bench.core.set_mode(Mode.POSITION)[0]
         bench.core.command(bench.core.setpoint + 0.05, 0.0)
         bench.run(0.8)
         assert abs(bench.fw.motor_torque) > 5.0  # the drive holds torque in its friction
-        moved, torque_step = _switch_effect(bench, HostMode.TORQUE)
+        moved, torque_step = _switch_effect(bench, Mode.TORQUE)
         assert moved < 1e-2, moved
         assert torque_step < 1.0, torque_step
-        assert bench.core.mode is HostMode.TORQUE and bench.fw.mode == WireMode.TORQUE
+        assert bench.core.mode is Mode.TORQUE and bench.fw.mode == Mode.TORQUE
     finally:
         bench.close()
 
@@ -683,27 +682,27 @@ def test_every_mode_entry_after_homing_is_bumpless(torque_loop):
         ok, message = bench.request(Request.HOME)
         assert ok, message
         bench.run(3.0)
-        assert bench.core.mode is HostMode.POSITION and bench.core.state().status & 2
+        assert bench.core.mode is Mode.POSITION and bench.core.state().status & 2
         bench.core.command(bench.core.setpoint + 0.05, 0.0)
         bench.run(0.8)
         passive = "torque_loop" if torque_loop else "model"
         effects = {}
         for mode, strategy in (
-            (HostMode.TORQUE, ""),
-            (HostMode.POSITION, ""),
-            (HostMode.PASSIVE, passive),
-            (HostMode.POSITION, ""),
+            (Mode.TORQUE, ""),
+            (Mode.POSITION, ""),
+            (Mode.PASSIVE, passive),
+            (Mode.POSITION, ""),
         ):
             effects[len(effects), mode.name] = _switch_effect(bench, mode, strategy)
         for key, (moved, torque_step) in effects.items():
             assert moved < 1e-2, (key, effects)
             assert torque_step < 1.0, (key, effects)
-        assert bench.core.mode is HostMode.POSITION and bench.fw.mode == WireMode.POSITION
+        assert bench.core.mode is Mode.POSITION and bench.fw.mode == Mode.POSITION
     finally:
         bench.close()
 
 
-def _status(sequence, mode=WireMode.OFF, fault=0, command=0, *, motor_torque=0.0, status=1):
+def _status(sequence, mode=Mode.OFF, fault=0, command=0, *, motor_torque=0.0, status=1):
     return codec.encode(
         Frame.STATUS,
         NODE,
@@ -736,7 +735,7 @@ class Scripted:
         for arbitration_id, data in frames:
             self.core.on_frame(arbitration_id, data, self.t)
 
-    def answer(self, position=0.3, mode=WireMode.OFF, fault=0, status=1, motor_torque=0.0):
+    def answer(self, position=0.3, mode=Mode.OFF, fault=0, status=1, motor_torque=0.0):
         """The module's STATE + STATUS reply to the last COMMAND."""
         self.sequence = (self.sequence + 1) & 0xFF
         command = self.core._sequence
@@ -766,22 +765,22 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
     bus.cycle()
     bus.answer(0.3)
     assert bus.core.connected
-    assert bus.core.set_mode(HostMode.POSITION)[0]
+    assert bus.core.set_mode(Mode.POSITION)[0]
     frames = bus.cycle()
     assert frames[0] == codec.encode(
         Frame.COMMAND,
         NODE,
-        mode=int(WireMode.POSITION),
+        mode=int(Mode.POSITION),
         sequence=bus.core._sequence,
         feedforward_torque=0.0,
         position_setpoint=0.3,
     )
-    bus.answer(0.3, WireMode.POSITION, status=0)
+    bus.answer(0.3, Mode.POSITION, status=0)
     # another sender's COMMAND on the module's id: a bus conflict, and the safe state
     foreign = codec.encode(
         Frame.COMMAND,
         NODE,
-        mode=int(WireMode.TORQUE),
+        mode=int(Mode.TORQUE),
         sequence=77,
         feedforward_torque=0.0,
         torque_setpoint=30.0,
@@ -789,7 +788,7 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
         rest_leak=0,
     )
     bus.rx(foreign)
-    assert bus.core.mode is HostMode.FAULT
+    assert bus.core.mode is Mode.FAULT
     state = bus.core.state()
     assert state.fault_code == FaultCode.BUS_CONFLICT
     assert state.status & STATUS_BUS_CONFLICT
@@ -799,15 +798,15 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
     holds = []
     for _ in range(40):  # 0.16 s at 250 Hz: hold for 0.1 s, then brake
         frames = bus.cycle()
-        bus.answer(0.3, WireMode.POSITION, status=0)
+        bus.answer(0.3, Mode.POSITION, status=0)
         holds.append(frames[0])
     for frame in holds:
         assert codec.split_id(frame[0])[0] is Frame.COMMAND  # never a heartbeat
     positions = [_command([f]) for f in holds]
     phases = [(p["mode"], p.get("position_setpoint")) for p in positions]
-    first_off = phases.index((int(WireMode.OFF), None))
-    assert set(phases[:first_off]) == {(int(WireMode.POSITION), 0.3)}
-    assert set(phases[first_off:]) == {(int(WireMode.OFF), None)}
+    first_off = phases.index((int(Mode.OFF), None))
+    assert set(phases[:first_off]) == {(int(Mode.POSITION), 0.3)}
+    assert set(phases[first_off:]) == {(int(Mode.OFF), None)}
     assert 0.1 - 0.005 <= first_off * 0.004 <= 0.1 + 0.005
     assert all(p["feedforward_torque"] == 0.0 for p in positions)
     # the fault is reported once
@@ -822,14 +821,14 @@ def test_spoofed_module_frames_with_impossible_values_are_dropped():
     bus = Scripted()
     bus.cycle()
     bus.answer(0.3)
-    assert bus.core.set_mode(HostMode.POSITION)[0]
+    assert bus.core.set_mode(Mode.POSITION)[0]
     bus.cycle()
-    bus.answer(0.3, WireMode.POSITION, status=0, motor_torque=2.0)
+    bus.answer(0.3, Mode.POSITION, status=0, motor_torque=2.0)
     before = bus.core.state()
     bus.rx(
-        _status(bus.sequence + 1, WireMode.FAULT, 13, bus.core._sequence),  # undefined fault
+        _status(bus.sequence + 1, Mode.FAULT, 13, bus.core._sequence),  # undefined fault
         _status(bus.sequence + 1, 6, 0, bus.core._sequence),  # undefined mode
-        _status(bus.sequence + 1, WireMode.POSITION, 0, bus.core._sequence, motor_torque=315.5),
+        _status(bus.sequence + 1, Mode.POSITION, 0, bus.core._sequence, motor_torque=315.5),
         _state(2132.0),  # far outside the module's range
         _state(0.3, velocity=30.0),  # faster than any joint
         _state(0.3, torque=300.0),  # beyond the sensor's range (2 x 40 N·m)
@@ -837,15 +836,15 @@ def test_spoofed_module_frames_with_impossible_values_are_dropped():
     )
     bus.cycle()
     state = bus.core.state()
-    assert state.mode == HostMode.POSITION
+    assert state.mode == Mode.POSITION
     assert state.position == before.position == pytest.approx(0.3)
     assert state.velocity == 0.0 and state.torque == 0.0
-    assert state.firmware_mode == WireMode.POSITION
+    assert state.firmware_mode == Mode.POSITION
     assert state.torque_command == pytest.approx(2.0)
     assert bus.core.counters.implausible_frames == 7
     # a STATUS whose sequence jumps is another sender's: dropped, and a bus conflict
-    bus.rx(_status(bus.sequence + 100, WireMode.POSITION, 0, bus.core._sequence))
-    assert bus.core.mode is HostMode.FAULT
+    bus.rx(_status(bus.sequence + 100, Mode.POSITION, 0, bus.core._sequence))
+    assert bus.core.mode is Mode.FAULT
     assert bus.core.state().fault_code == FaultCode.BUS_CONFLICT
 
 
@@ -860,7 +859,7 @@ def test_a_module_restart_resynchronises_its_sequence_without_a_conflict():
     bus.sequence = 200
     bus.cycle()
     bus.answer(0.3)
-    assert bus.core.mode is HostMode.OFF and bus.core.counters.bus_conflicts == 0
+    assert bus.core.mode is Mode.OFF and bus.core.counters.bus_conflicts == 0
 
 
 def _garbage_frame(rng: np.random.Generator) -> can.Message:
@@ -884,7 +883,7 @@ def test_garbage_on_the_module_ids_never_drives_the_joint(torque_loop):
     rng = np.random.default_rng(19)
     try:
         bench.run(0.05)
-        assert bench.core.set_mode(HostMode.POSITION)[0]
+        assert bench.core.set_mode(Mode.POSITION)[0]
         bench.run(0.3)
         start = bench.plant.position
         states = len(bench.states)
@@ -900,12 +899,12 @@ def test_garbage_on_the_module_ids_never_drives_the_joint(torque_loop):
             assert cfg.position_min - 0.25 <= s.position <= cfg.position_max + 0.25
             assert abs(s.torque_command) <= cfg.rated_torque
             assert abs(s.torque) <= 2.0 * cfg.rated_torque
-            assert s.firmware_mode in {m.value for m in WireMode}
+            assert s.firmware_mode in {m.value for m in Mode}
             assert s.fault_code in {f.value for f in FaultCode}
         state = bench.core.state()
-        assert state.mode == HostMode.FAULT and state.fault_code == FaultCode.BUS_CONFLICT
+        assert state.mode == Mode.FAULT and state.fault_code == FaultCode.BUS_CONFLICT
         # held: in POSITION at the position held, or braked
-        held = bench.fw.mode == WireMode.POSITION or bench.fw.flags & 1
+        held = bench.fw.mode == Mode.POSITION or bench.fw.flags & 1
         assert held, (bench.fw.mode, bench.fw.flags)
         assert bench.core.counters.bus_conflicts > 0
     finally:
@@ -916,15 +915,15 @@ def test_a_refused_set_mode_changes_nothing(bench):
     """Defect 5 of issue 19: SetMode {PASSIVE, strategy trend, motion_trend 5} was refused,
     yet the strategy became trend."""
     bench.run(0.05)
-    assert bench.core.set_mode(HostMode.POSITION)[0]
+    assert bench.core.set_mode(Mode.POSITION)[0]
     before = (bench.core.mode, bench.core.setpoint, bench.core.passive.strategy)
-    ok, message = bench.core.set_mode(HostMode.PASSIVE, strategy="trend", trend=5)
+    ok, message = bench.core.set_mode(Mode.PASSIVE, strategy="trend", trend=5)
     assert not ok and "trend" in message
     assert (bench.core.mode, bench.core.setpoint, bench.core.passive.strategy) == before
     assert bench.core.passive.trend == 0
-    ok, message = bench.core.set_mode(HostMode.PASSIVE, strategy="magic", trend=1)
+    ok, message = bench.core.set_mode(Mode.PASSIVE, strategy="magic", trend=1)
     assert not ok and bench.core.passive.trend == 0
-    assert bench.core.set_mode(HostMode.PASSIVE)[0]
+    assert bench.core.set_mode(Mode.PASSIVE)[0]
     assert bench.core.state().passive_strategy == "model"
 
 
@@ -950,10 +949,10 @@ def test_late_answers_are_no_module_loss_but_silence_is_found_in_3_cycles_plus_2
     try:
         bench._module_tx = delayed_tx
         bench.run(0.05)
-        ok, message = bench.core.set_mode(HostMode.POSITION)
+        ok, message = bench.core.set_mode(Mode.POSITION)
         assert ok, (message, bench.core.counters)
         bench.run(2.0)
-        assert bench.core.mode is HostMode.POSITION, bench.core.fault_message
+        assert bench.core.mode is Mode.POSITION, bench.core.fault_message
         assert bench.core.counters.module_lost == 0
         bench._module_tx = original
         bench.module_running = False
@@ -970,19 +969,19 @@ def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
     bus = Scripted()
     bus.cycle()
     bus.answer(0.3)
-    assert bus.core.set_mode(HostMode.TORQUE)[0]
+    assert bus.core.set_mode(Mode.TORQUE)[0]
     assert bus.core.command(15.0, 0.0)[0]
     bus.cycle()
-    bus.answer(0.3, WireMode.TORQUE, status=0, motor_torque=15.0)
+    bus.answer(0.3, Mode.TORQUE, status=0, motor_torque=15.0)
     for _ in range(12):  # silent module
         frames = bus.cycle()
     assert bus.core.state().fault_code == FaultCode.MODULE_LOST
     signals = _command(frames)
-    assert signals["mode"] == WireMode.POSITION and signals["position_setpoint"] == 0.3
+    assert signals["mode"] == Mode.POSITION and signals["position_setpoint"] == 0.3
     # it comes back 2 mrad further: it is held where it is now
-    bus.answer(0.302, WireMode.TORQUE, status=0, motor_torque=15.0)
+    bus.answer(0.302, Mode.TORQUE, status=0, motor_torque=15.0)
     signals = _command(bus.cycle())
-    assert signals["mode"] == WireMode.POSITION
+    assert signals["mode"] == Mode.POSITION
     assert signals["position_setpoint"] == pytest.approx(0.302)
     assert signals["feedforward_torque"] == 0.0
 
@@ -995,13 +994,13 @@ def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
         bus = Scripted()
         bus.cycle()
         bus.answer(0.3)
-        assert bus.core.set_mode(HostMode.POSITION)[0]
+        assert bus.core.set_mode(Mode.POSITION)[0]
         for k in range(1300):  # five wraps of the sequence, more than SENT_MEMORY frames
             frames = bus.cycle()
             if k % echo_every == 0:
                 bus.rx(*frames)
-            bus.answer(0.3, WireMode.POSITION, status=0)
-        assert bus.core.mode is HostMode.POSITION, bus.core.fault_message
+            bus.answer(0.3, Mode.POSITION, status=0)
+        assert bus.core.mode is Mode.POSITION, bus.core.fault_message
         assert bus.core.counters.bus_conflicts == 0
         assert bus.core.counters.own_echoes >= 1300 // echo_every
     # the bookkeeping alone: 1300 COMMANDs, each echoed before the next is sent

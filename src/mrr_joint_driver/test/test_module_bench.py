@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY, HostMode
+from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_joint_driver.friction_experiment import (
     MODULE_BENCH,
     ExperimentConfig,
@@ -14,8 +14,8 @@ from mrr_joint_driver.friction_experiment import (
 )
 from mrr_joint_driver.friction_identification import identify_friction
 from mrr_joint_driver.passive import PassiveTuning
+from mrr_protocol.codec import Mode
 from mrr_sim.joint_friction import MODULE_FRICTION, JointFriction
-from mrr_sim.module_firmware import FirmwareMode
 
 REST_BOUND = 1e-3  # rad, as test_passive
 STOP_TIME = 4.0  # s
@@ -41,8 +41,8 @@ def test_passive_runs_on_the_firmware_torque_mode_through_frames():
     b.passive_mode("model")
     rx_before = b.firmware.counters.rx_frames
     b.run(0.2, lambda t: 5.0 * t)
-    assert b.core.mode is HostMode.PASSIVE
-    assert b.firmware.mode is FirmwareMode.TORQUE  # PASSIVE is the driver's, on TORQUE
+    assert b.core.mode is Mode.PASSIVE
+    assert b.firmware.mode is Mode.TORQUE  # PASSIVE is the driver's, on TORQUE
     # 250 Hz of commands against the 1 kHz firmware: 50 COMMAND frames in 0.2 s.
     assert b.firmware.counters.rx_frames - rx_before == pytest.approx(50, abs=1)
     # The driver's view is the decoded STATE: an encoder count (to the frame's 1 µrad LSB) ...
@@ -86,7 +86,7 @@ def test_identification_through_the_firmware_round_trip(module):
     spec = ModuleBenchSpec(**{**MODULE_BENCH[module].__dict__, "sensor_noise": 0.0})
     b = module_bench(module, JointFriction(truth), truth.scaled(15.0), spec=spec)  # noise-free
     result = identify_friction(b, ripple_periods_per_rev=truth.ripple_periods_per_rev)
-    assert b.core.mode is HostMode.TORQUE  # the sweep ran in the driver's TORQUE mode
+    assert b.core.mode is Mode.TORQUE  # the sweep ran in the driver's TORQUE mode
     for direction in ("positive", "negative"):
         found, real = getattr(result.params, direction), getattr(truth, direction)
         for name in ("coulomb", "static", "stribeck_velocity", "viscous"):

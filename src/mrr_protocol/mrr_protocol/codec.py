@@ -24,6 +24,7 @@ from mrr_protocol.exceptions import (
     EncodeFailed,
     InvalidNodeId,
     MalformedFrame,
+    ProtocolError,
     UnknownFrameId,
 )
 
@@ -64,12 +65,19 @@ STATUS_FLAGS = (
 )
 
 
-class WireMode(enum.IntEnum):
-    """Firmware modes as numbered on the wire (equal to ``ModuleState.MODE_*``)."""
+class Mode(enum.IntEnum):
+    """Working modes of a joint module, numbered as ``mrr_msgs/ModuleState.MODE_*``.
+
+    The one definition of the working modes: the drivers, the emulated firmware, the wrist node
+    and the supervisor all use it. Every mode but ``PASSIVE`` is also a firmware mode on the
+    wire (the DBC's ``mode`` value tables, :data:`WIRE_MODES`); ``PASSIVE`` is the host's: the
+    driver runs it on the module's ``TORQUE`` mode with a friction feed-forward (thesis 2.2).
+    """
 
     OFF = 0
     POSITION = 1
     TORQUE = 2
+    PASSIVE = 3
     HOMING = 4
     FAULT = 5
 
@@ -151,6 +159,30 @@ def database() -> Database:
     """The protocol database, loaded once from the package data."""
     text = resources.files("mrr_protocol").joinpath(DBC_RESOURCE).read_text(encoding="utf-8")
     return cantools.database.load_string(text, database_format="dbc")
+
+
+def _value_table(frame: Frame, signal: str) -> dict[int, str]:
+    """The DBC value table of ``signal`` in ``frame``: wire number -> name."""
+    choices = database().get_message_by_name(frame.value).get_signal_by_name(signal).choices
+    return {int(number): str(name) for number, name in (choices or {}).items()}
+
+
+def _wire_modes() -> frozenset[Mode]:
+    """The firmware modes, read from the STATUS frame's ``mode`` value table of the DBC.
+
+    Raises:
+        ProtocolError: the DBC names a mode number or name that :class:`Mode` does not have.
+    """
+    modes = set()
+    for number, name in _value_table(Frame.STATUS, "mode").items():
+        if number not in Mode._value2member_map_ or Mode(number).name != name:
+            raise ProtocolError(f"DBC mode {number} '{name}' is not Mode.{name} = {number}")
+        modes.add(Mode(number))
+    return frozenset(modes)
+
+
+#: Modes a module's firmware runs and reports on the wire (all but the host's PASSIVE).
+WIRE_MODES: frozenset[Mode] = _wire_modes()
 
 
 def dbc_text() -> str:

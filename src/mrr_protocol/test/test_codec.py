@@ -266,9 +266,9 @@ def test_dbc_modes_agree_with_module_state_msg():
     command = DB.get_message_by_name("COMMAND").get_signal_by_name("mode").choices
     for value, name in command.items():
         assert modes[str(name)] == value
-    assert {m.name: m.value for m in codec.WireMode} == {
-        k: v for k, v in modes.items() if k != "PASSIVE"
-    }
+    # the one Mode enum is the .msg's MODE_* set; its wire subset is the DBC's value table
+    assert {m.name: m.value for m in codec.Mode} == modes
+    assert {m.name for m in codec.WIRE_MODES} == set(modes) - {"PASSIVE"}
 
 
 def test_dbc_faults_agree_with_module_state_msg():

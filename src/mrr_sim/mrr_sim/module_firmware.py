@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import numpy as np
-from mrr_protocol.codec import FaultCode, Frame, Parameter, Request, Result
+from mrr_protocol.codec import FaultCode, Frame, Mode, Parameter, Request, Result
 from mrr_protocol.exceptions import ProtocolError
 
 from mrr_protocol import codec
@@ -41,32 +41,22 @@ from mrr_sim.joint_plant import JointMeasurement
 REST_BAND_SIGMAS = 2.0
 
 
-class FirmwareMode(enum.IntEnum):
-    """Firmware working modes; values are the wire numbers (``ModuleState.MODE_*``)."""
-
-    OFF = 0
-    POSITION = 1
-    TORQUE = 2
-    HOMING = 4
-    FAULT = 5
-
-
 #: Modes a COMMAND frame may switch to, from each mode (HOMING is entered by a HOME request,
 #: FAULT by the firmware itself and left only by CLEAR_FAULT). Switching to the same mode is
 #: always allowed. HOMING may be aborted to OFF.
-COMMAND_TRANSITIONS: dict[FirmwareMode, frozenset[FirmwareMode]] = {
-    FirmwareMode.OFF: frozenset({FirmwareMode.POSITION, FirmwareMode.TORQUE}),
-    FirmwareMode.POSITION: frozenset({FirmwareMode.OFF, FirmwareMode.TORQUE}),
-    FirmwareMode.TORQUE: frozenset({FirmwareMode.OFF, FirmwareMode.POSITION}),
-    FirmwareMode.HOMING: frozenset({FirmwareMode.OFF}),
-    FirmwareMode.FAULT: frozenset(),
+COMMAND_TRANSITIONS: dict[Mode, frozenset[Mode]] = {
+    Mode.OFF: frozenset({Mode.POSITION, Mode.TORQUE}),
+    Mode.POSITION: frozenset({Mode.OFF, Mode.TORQUE}),
+    Mode.TORQUE: frozenset({Mode.OFF, Mode.POSITION}),
+    Mode.HOMING: frozenset({Mode.OFF}),
+    Mode.FAULT: frozenset(),
 }
 
 #: Modes in which a HOME request is accepted.
-HOMING_ALLOWED_FROM = frozenset({FirmwareMode.OFF, FirmwareMode.POSITION, FirmwareMode.TORQUE})
+HOMING_ALLOWED_FROM = frozenset({Mode.OFF, Mode.POSITION, Mode.TORQUE})
 
 #: Modes in which the motor is powered (the watchdog is armed in these).
-ACTIVE_MODES = frozenset({FirmwareMode.POSITION, FirmwareMode.TORQUE, FirmwareMode.HOMING})
+ACTIVE_MODES = frozenset({Mode.POSITION, Mode.TORQUE, Mode.HOMING})
 
 
 class Flag(enum.IntFlag):
@@ -226,7 +216,7 @@ class ModuleFirmware:
         self.rng = rng if rng is not None else np.random.default_rng(config.node_id)
         self.injection = FaultInjection()
         self.counters = self.injection.counters
-        self.mode = FirmwareMode.OFF
+        self.mode = Mode.OFF
         self.fault_code = FaultCode.NONE
         self.fault_detail = 0
         self.flags = FLAG_BRAKE_ENGAGED
@@ -324,13 +314,13 @@ class ModuleFirmware:
         self._sense(truth)
         self._supervise(now)
         cfg = self.config
-        if self.mode is FirmwareMode.POSITION:
+        if self.mode is Mode.POSITION:
             tau = self._position_loop(self._clamp_target(self.position_target))
-        elif self.mode is FirmwareMode.TORQUE:
+        elif self.mode is Mode.TORQUE:
             tau = self._torque_loop()
-        elif self.mode is FirmwareMode.HOMING:
+        elif self.mode is Mode.HOMING:
             tau = self._homing_loop()
-        elif self.mode is FirmwareMode.FAULT and self.flags & FLAG_HOLDING:
+        elif self.mode is Mode.FAULT and self.flags & FLAG_HOLDING:
             tau = self._position_loop(self._ref_hold)
         else:
             tau = 0.0
@@ -490,7 +480,7 @@ class ModuleFirmware:
         self._ref_velocity = 0.0
         self.position_target = self.position
         self.flags |= FLAG_HOMED
-        self.mode = FirmwareMode.POSITION
+        self.mode = Mode.POSITION
 
     # ------------------------------------------------------------------ action layer
     def _supervise(self, now: float) -> None:
@@ -499,7 +489,7 @@ class ModuleFirmware:
             silence = now - self._last_host
             if silence > cfg.watchdog_timeout:
                 self._trip_watchdog(silence)
-        holding = self.mode is FirmwareMode.FAULT and self.flags & FLAG_HOLDING
+        holding = self.mode is Mode.FAULT and self.flags & FLAG_HOLDING
         if holding and now - self._trip_time >= cfg.hold_time:
             self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
         if self.mode in ACTIVE_MODES:
@@ -521,7 +511,7 @@ class ModuleFirmware:
 
     def _trip_watchdog(self, silence: float) -> None:
         """Host silent: hold the measured position, brake after ``hold_time``, report why."""
-        self.mode = FirmwareMode.FAULT
+        self.mode = Mode.FAULT
         self.fault_code = FaultCode.HOST_WATCHDOG
         self.fault_detail = round(silence * 1000.0)
         self._trip_time = self._now
@@ -535,7 +525,7 @@ class ModuleFirmware:
 
     def _raise_fault(self, code: FaultCode, detail: int = 0) -> None:
         """Immediate safe stop: motor off, brake on."""
-        self.mode = FirmwareMode.FAULT
+        self.mode = Mode.FAULT
         self.fault_code = code
         self.fault_detail = detail
         self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
@@ -546,23 +536,23 @@ class ModuleFirmware:
         """Test hook: the module reports ``code`` and stops as for a real fault."""
         self._raise_fault(code)
 
-    def _enter(self, mode: FirmwareMode) -> None:
+    def _enter(self, mode: Mode) -> None:
         """Bumpless entry: the position loop starts at the measured state, TORQUE at τ_m.
 
         POSITION's integral starts at the motor torque minus ``self.feedforward``, which the
         caller has set to the entering COMMAND's feed-forward.
         """
-        if mode is FirmwareMode.POSITION:
+        if mode is Mode.POSITION:
             self._ref_position = self.position
             self._ref_velocity = self.velocity
             self._integral = self.motor_torque - self.feedforward
             self.flags &= ~FLAG_BRAKE_ENGAGED
-        elif mode is FirmwareMode.TORQUE:
+        elif mode is Mode.TORQUE:
             self._torque_ref = self.motor_torque
             self._torque_integral = 0.0
             self.torque_loop = False
             self.flags &= ~FLAG_BRAKE_ENGAGED
-        elif mode is FirmwareMode.HOMING:
+        elif mode is Mode.HOMING:
             self._ref_position = self.position
             self._ref_velocity = self.velocity
             self._integral = self.motor_torque
@@ -572,7 +562,7 @@ class ModuleFirmware:
             )
             self._home_switch_was = self.home_switch_active()
             self.flags &= ~FLAG_BRAKE_ENGAGED
-        elif mode is FirmwareMode.OFF:
+        elif mode is Mode.OFF:
             self.flags |= FLAG_BRAKE_ENGAGED
         self.mode = mode
 
@@ -613,7 +603,7 @@ class ModuleFirmware:
 
     def _on_command(self, signals: dict) -> None:
         try:
-            wanted = FirmwareMode(int(signals["mode"]))
+            wanted = Mode(int(signals["mode"]))
         except ValueError:
             self.counters.rx_refused += 1
             return
@@ -630,9 +620,9 @@ class ModuleFirmware:
         self._command_sequence = int(signals["sequence"])
         self.feedforward = float(signals["feedforward_torque"])
         self.flags &= ~FLAG_SETPOINT_CLAMPED
-        if wanted is FirmwareMode.POSITION:
+        if wanted is Mode.POSITION:
             self.position_target = float(signals["position_setpoint"])
-        elif wanted is FirmwareMode.TORQUE:
+        elif wanted is Mode.TORQUE:
             self.torque_setpoint = float(signals["torque_setpoint"])
             loop = bool(signals.get("torque_loop", 0))
             self.rest_leak = loop and bool(signals.get("rest_leak", 0))
@@ -687,11 +677,11 @@ class ModuleFirmware:
             if self.mode not in HOMING_ALLOWED_FROM:
                 self._respond(request, token, Result.REFUSED)
                 return
-            self._enter(FirmwareMode.HOMING)
+            self._enter(Mode.HOMING)
             self._respond(request, token, Result.OK)
         elif request == Request.SET_BRAKE:
             engage = bool(argument)
-            if self.mode is FirmwareMode.OFF or (self.mode is FirmwareMode.FAULT and engage):
+            if self.mode is Mode.OFF or (self.mode is Mode.FAULT and engage):
                 if engage:
                     self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
                 else:
@@ -700,12 +690,12 @@ class ModuleFirmware:
             else:
                 self._respond(request, token, Result.REFUSED)
         elif request == Request.CLEAR_FAULT:
-            if self.mode is FirmwareMode.FAULT:
+            if self.mode is Mode.FAULT:
                 code = self.fault_code
                 self.fault_code = FaultCode.NONE
                 self.fault_detail = 0
                 self.flags &= ~(FLAG_WATCHDOG_TRIPPED | FLAG_HOLDING)
-                self.mode = FirmwareMode.OFF
+                self.mode = Mode.OFF
                 self.flags |= FLAG_BRAKE_ENGAGED
                 self.motor_torque = 0.0
                 if code is not FaultCode.NONE:

@@ -12,7 +12,7 @@ import math
 
 import can
 import pytest
-from mrr_protocol.codec import Frame, WireMode, arbitration_id, decode, encode
+from mrr_protocol.codec import Frame, Mode, arbitration_id, decode, encode
 from mrr_sim.pybullet_sim import ArmSim, Pacer
 from mrr_sim.world import World, WorldParams
 
@@ -75,7 +75,7 @@ def test_position_mode_over_can_holds_the_app_b_pose(rig):
                 arbitration, data = encode(
                     Frame.COMMAND,
                     node,
-                    mode=int(WireMode.POSITION),
+                    mode=int(Mode.POSITION),
                     sequence=(step // period) % 256,
                     position_setpoint=setpoint,
                     feedforward_torque=0.0,

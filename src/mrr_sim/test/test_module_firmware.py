@@ -13,8 +13,8 @@ from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointMeasurement, JointPlant
 from mrr_sim.module_firmware import (
     COMMAND_TRANSITIONS,
-    FirmwareMode,
     Flag,
+    Mode,
     ModuleFirmware,
     firmware_config,
 )
@@ -47,9 +47,9 @@ class Rig:
     def command(self, mode, setpoint=0.0, feedforward=0.0, torque_loop=0):
         self.seq = (self.seq + 1) & 0xFF
         signals = {"mode": int(mode), "sequence": self.seq, "feedforward_torque": feedforward}
-        if mode == FirmwareMode.POSITION:
+        if mode == Mode.POSITION:
             signals["position_setpoint"] = setpoint
-        elif mode == FirmwareMode.TORQUE:
+        elif mode == Mode.TORQUE:
             signals["torque_setpoint"] = setpoint
             signals["torque_loop"] = torque_loop
             signals["rest_leak"] = 0
@@ -93,7 +93,7 @@ def test_off_mode_brakes_and_applies_no_torque():
     rig.plant.external_torque = 20.0
     rig.step(0.2, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=1))
     status = rig.last(Frame.STATUS)
-    assert status["mode"] == FirmwareMode.OFF
+    assert status["mode"] == Mode.OFF
     assert status["status"] & Flag.BRAKE_ENGAGED
     assert status["motor_torque"] == 0.0
     assert rig.plant.position == 0.0
@@ -105,7 +105,7 @@ def test_position_mode_reaches_target_within_rate_limits():
     velocities, references = [], []
 
     def host():
-        rig.command(FirmwareMode.POSITION, 0.6)
+        rig.command(Mode.POSITION, 0.6)
         velocities.append(rig.plant.velocity)
         references.append(rig.fw._ref_velocity)
 
@@ -126,7 +126,7 @@ def test_position_entry_ramps_from_measured_position_not_to_stale_setpoint():
     positions = []
 
     def host():
-        rig.command(FirmwareMode.POSITION, -0.5)  # far away: must ramp, not jump
+        rig.command(Mode.POSITION, -0.5)  # far away: must ramp, not jump
         positions.append(rig.plant.position)
 
     rig.step(0.05, host)
@@ -137,13 +137,13 @@ def test_position_entry_ramps_from_measured_position_not_to_stale_setpoint():
 def test_torque_mode_tracks_setpoint_and_clamps_at_rating():
     rig = Rig()
     rig.plant.hard_stop_max = 0.0  # joint pressed against a stop: motor torque is measurable
-    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 10.0, feedforward=2.0))
+    rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 10.0, feedforward=2.0))
     status = rig.last(Frame.STATUS)
-    assert status["mode"] == FirmwareMode.TORQUE
+    assert status["mode"] == Mode.TORQUE
     assert status["motor_torque"] == pytest.approx(12.0, abs=0.01)
     assert status["motor_current"] == pytest.approx(12.0 / rig.fw.config.torque_per_amp, abs=0.05)
     assert not status["status"] & Flag.SETPOINT_CLAMPED
-    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 1000.0))
+    rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 1000.0))
     status = rig.last(Frame.STATUS)
     assert status["motor_torque"] == pytest.approx(rig.fw.config.rated_torque, abs=0.01)
     assert status["status"] & Flag.SETPOINT_CLAMPED
@@ -152,7 +152,7 @@ def test_torque_mode_tracks_setpoint_and_clamps_at_rating():
 def test_torque_sensor_reads_minus_external_torque_when_stuck():
     rig = Rig(friction=JointFriction(module_friction("mrr2")))
     rig.plant.external_torque = 8.0  # below the 15 N*m breakaway: the joint stays stuck
-    rig.step(0.3, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.3, host=lambda: rig.command(Mode.TORQUE, 0.0))
     torques = [s["torque"] for _, s in rig.of(Frame.STATE)[-200:]]
     assert np.mean(torques) == pytest.approx(-8.0, abs=0.02)
     assert np.std(torques) == pytest.approx(rig.fw.config.torque_noise, rel=0.25)
@@ -169,7 +169,7 @@ def test_torque_loop_makes_the_output_torque_follow_the_command_through_friction
         # settles at a speed where the output torque balances it (inside its range).
         plant = rig.plant
         plant.external_torque = lambda position, time, plant=plant: -20.0 * plant.velocity
-        rig.step(0.8, host=lambda r=rig, on=loop: r.command(FirmwareMode.TORQUE, 25.0, 0.0, on))
+        rig.step(0.8, host=lambda r=rig, on=loop: r.command(Mode.TORQUE, 25.0, 0.0, on))
         torques = [s["torque"] for _, s in rig.of(Frame.STATE)[-200:]]
         results[loop] = (float(np.mean(torques)), rig.plant.velocity, rig.fw.motor_torque)
     open_torque, open_speed, open_motor = results[0]
@@ -188,9 +188,9 @@ def test_torque_loop_leaves_the_rotor_inertia_to_the_joint():
     """The loop observes the friction, tau_f = tau_m - tau_s - J_r qdd; it does not cancel the
     rotor's inertia (which made it ring against the DAUJ's compliant transmission)."""
     rig = Rig(friction=None)  # frictionless drive, no load: 0.05 rotor + 0.3 link, kg*m^2
-    rig.step(0.002, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0, 0.0, 1))
+    rig.step(0.002, host=lambda: rig.command(Mode.TORQUE, 0.0, 0.0, 1))
     v0 = rig.plant.velocity
-    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, 3.5, 0.0, 1))
+    rig.step(0.2, host=lambda: rig.command(Mode.TORQUE, 3.5, 0.0, 1))
     acceleration = (rig.plant.velocity - v0) / 0.2
     # the whole inertia: 3.5 / 0.35 = 10 rad/s^2 (a loop cancelling J_r would reach 11.7)
     assert acceleration == pytest.approx(3.5 / 0.35, rel=0.03)
@@ -207,11 +207,11 @@ def _reversal_time(**overrides):
     rig = Rig(friction=JointFriction(module_friction("mrr2")), **overrides)
     plant = rig.plant
     plant.external_torque = lambda position, time: -20.0 * plant.velocity
-    rig.step(0.5, host=lambda: rig.command(FirmwareMode.TORQUE, 0.5, 0.0, 1))
+    rig.step(0.5, host=lambda: rig.command(Mode.TORQUE, 0.5, 0.0, 1))
     assert plant.velocity > 0.01  # moving positive at about 0.5 / 20 rad/s
     start = rig.t
     while plant.velocity >= 0.0 and rig.t - start < 1.0:
-        rig.step(DT, host=lambda: rig.command(FirmwareMode.TORQUE, -0.5, 0.0, 1))
+        rig.step(DT, host=lambda: rig.command(Mode.TORQUE, -0.5, 0.0, 1))
     return rig.t - start
 
 
@@ -233,9 +233,9 @@ def test_entering_torque_with_the_loop_keeps_the_output_torque_of_a_stuck_drive(
     friction (the output carries none of it). Entering TORQUE with the loop must not hand that
     torque to the output: the loop's reference starts at the output torque the sensor reads."""
     rig = Rig(friction=JointFriction(module_friction("mrr2")))
-    rig.step(0.05, host=lambda: rig.command(FirmwareMode.POSITION, 0.0))
-    rig.step(1.0, host=lambda: rig.command(FirmwareMode.POSITION, 0.3))
-    rig.step(0.5, host=lambda: rig.command(FirmwareMode.POSITION, 0.3))  # there, at rest
+    rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
+    rig.step(1.0, host=lambda: rig.command(Mode.POSITION, 0.3))
+    rig.step(0.5, host=lambda: rig.command(Mode.POSITION, 0.3))  # there, at rest
     # the position loop holds about the drive's breakaway torque (15 N·m), the output none
     assert rig.fw.motor_torque > 10.0
     assert abs(rig.plant.measure().output_torque) < 0.1
@@ -243,7 +243,7 @@ def test_entering_torque_with_the_loop_keeps_the_output_torque_of_a_stuck_drive(
     torques = []
 
     def host():
-        rig.command(FirmwareMode.TORQUE, 0.0, 0.0, 1)
+        rig.command(Mode.TORQUE, 0.0, 0.0, 1)
         torques.append(rig.plant.measure().output_torque)
 
     rig.step(0.3, host=host)
@@ -255,49 +255,49 @@ def test_torque_loop_switches_on_and_off_bumplessly():
     friction = JointFriction(module_friction("mrr2"))
     rig = Rig(friction=friction)
     rig.plant.external_torque = lambda position, time: -20.0 * rig.plant.velocity
-    rig.step(0.3, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0))
+    rig.step(0.3, host=lambda: rig.command(Mode.TORQUE, 25.0))
     before = rig.fw.motor_torque
-    rig.step(0.001, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0, 0.0, 1))
+    rig.step(0.001, host=lambda: rig.command(Mode.TORQUE, 25.0, 0.0, 1))
     assert rig.fw.torque_loop
     step = rig.fw.config.torque_loop_gain * DT * 25.0  # at most one cycle of the integral
     assert abs(rig.fw.motor_torque - before) <= step
-    rig.step(0.3, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0, 0.0, 1))
+    rig.step(0.3, host=lambda: rig.command(Mode.TORQUE, 25.0, 0.0, 1))
     looped = rig.fw.motor_torque
     assert looped > before + 3.0  # the loop took up the friction
-    rig.step(0.001, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0, 0.0, 0))
+    rig.step(0.001, host=lambda: rig.command(Mode.TORQUE, 25.0, 0.0, 0))
     assert not rig.fw.torque_loop
     # switching it off keeps the torque, too: the reference starts there and slews back to
     # the open-loop command at the module's torque rate limit
     slew = rig.fw.config.torque_rate_limit * DT
     assert abs(rig.fw.motor_torque - looped) <= slew + 1e-9
     # and a fresh TORQUE entry starts open loop (OFF brakes, then TORQUE again)
-    rig.step(0.01, host=lambda: rig.command(FirmwareMode.OFF))
-    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.01, host=lambda: rig.command(Mode.OFF))
+    rig.step(0.01, host=lambda: rig.command(Mode.TORQUE, 0.0))
     assert not rig.fw.torque_loop
 
 
 def test_over_torque_needs_a_persistent_overload_not_a_one_cycle_spike():
     rig = Rig()
-    rig.step(0.02, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.02, host=lambda: rig.command(Mode.TORQUE, 0.0))
     limit = rig.fw.config.over_torque_factor * rig.fw.config.rated_torque
 
     def sense(output_torque: float, cycles: int) -> None:
         # the truth the firmware senses, cycle by cycle (the sensor noise rides on it)
         for _ in range(cycles):
-            rig.command(FirmwareMode.TORQUE, 0.0)
+            rig.command(Mode.TORQUE, 0.0)
             rig.fw.control(rig.t, JointMeasurement(0.0, 0.0, output_torque))
             rig.t += DT
 
     sense(1.5 * limit, 2)  # an impact: two cycles of an acceleration spike in the reading
     sense(0.0, 20)
-    assert rig.fw.mode is FirmwareMode.TORQUE and rig.fw.fault_code == FaultCode.NONE
+    assert rig.fw.mode is Mode.TORQUE and rig.fw.fault_code == FaultCode.NONE
     sense(1.5 * limit, 10)  # the same reading, sustained: an overload
-    assert rig.fw.mode is FirmwareMode.FAULT and rig.fw.fault_code == FaultCode.OVER_TORQUE
+    assert rig.fw.mode is Mode.FAULT and rig.fw.fault_code == FaultCode.OVER_TORQUE
 
 
 def test_encoder_is_quantised():
     rig = Rig()
-    rig.step(0.5, host=lambda: rig.command(FirmwareMode.TORQUE, 3.0))
+    rig.step(0.5, host=lambda: rig.command(Mode.TORQUE, 3.0))
     resolution = rig.fw.config.encoder_resolution
     assert resolution <= 1e-5
     for _, state in rig.of(Frame.STATE)[-50:]:
@@ -308,8 +308,8 @@ def test_encoder_is_quantised():
 
 def test_commands_feed_watchdog_and_silence_trips_it():
     rig = Rig()
-    rig.step(0.3, host=lambda: rig.command(FirmwareMode.POSITION, 0.1))
-    assert rig.last(Frame.STATUS)["mode"] == FirmwareMode.POSITION
+    rig.step(0.3, host=lambda: rig.command(Mode.POSITION, 0.1))
+    assert rig.last(Frame.STATUS)["mode"] == Mode.POSITION
     silent_from = rig.t
     rig.step(0.2)  # host silent
     emcy = rig.of(Frame.EMCY)
@@ -327,7 +327,7 @@ def test_commands_feed_watchdog_and_silence_trips_it():
     assert rig.fw.flags & Flag.HOLDING
     rig.step(0.4)  # hold time 0.5 s after the trip has passed
     status = rig.last(Frame.MODULE_HEARTBEAT)
-    assert status["mode"] == FirmwareMode.FAULT
+    assert status["mode"] == Mode.FAULT
     assert status["status"] & Flag.BRAKE_ENGAGED
     assert not status["status"] & Flag.HOLDING
     assert rig.fw.motor_torque == 0.0
@@ -337,31 +337,31 @@ def test_commands_feed_watchdog_and_silence_trips_it():
 
 def test_fault_refuses_commands_until_cleared():
     rig = Rig()
-    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
+    rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 1.0))
     rig.fw.inject_fault()
-    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
+    rig.step(0.01, host=lambda: rig.command(Mode.TORQUE, 1.0))
     assert rig.last(Frame.EMCY)["fault_code"] == FaultCode.INJECTED
-    assert rig.last(Frame.STATUS)["mode"] == FirmwareMode.FAULT
+    assert rig.last(Frame.STATUS)["mode"] == Mode.FAULT
     assert rig.fw.counters.rx_refused >= 5
     assert rig.fw.motor_torque == 0.0
     response = rig.request(Request.CLEAR_FAULT)
     assert response["result"] == Result.OK
     assert rig.last(Frame.EMCY)["fault_code"] == FaultCode.NONE
-    assert rig.fw.mode is FirmwareMode.OFF
-    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
-    assert rig.fw.mode is FirmwareMode.TORQUE
+    assert rig.fw.mode is Mode.OFF
+    rig.step(0.01, host=lambda: rig.command(Mode.TORQUE, 1.0))
+    assert rig.fw.mode is Mode.TORQUE
 
 
 def test_transition_table_is_enforced():
     for source, targets in COMMAND_TRANSITIONS.items():
         assert source not in targets
-    assert COMMAND_TRANSITIONS[FirmwareMode.FAULT] == frozenset()
-    assert FirmwareMode.POSITION not in COMMAND_TRANSITIONS[FirmwareMode.HOMING]
+    assert COMMAND_TRANSITIONS[Mode.FAULT] == frozenset()
+    assert Mode.POSITION not in COMMAND_TRANSITIONS[Mode.HOMING]
 
 
 def test_position_setpoint_beyond_limits_is_clamped_and_flagged():
     rig = Rig(position_max=0.2)
-    rig.step(1.0, host=lambda: rig.command(FirmwareMode.POSITION, 5.0))
+    rig.step(1.0, host=lambda: rig.command(Mode.POSITION, 5.0))
     assert rig.last(Frame.STATE)["position"] == pytest.approx(0.2, abs=2e-3)
     assert rig.last(Frame.STATUS)["status"] & Flag.SETPOINT_CLAMPED
 
@@ -372,29 +372,29 @@ def test_limit_switch_blocks_torque_into_the_limit():
         limit_switch_max=0.1,
         hard_limit_overtravel=0.5,
     )
-    rig.step(1.0, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0))
+    rig.step(1.0, host=lambda: rig.command(Mode.TORQUE, 25.0))
     status = rig.last(Frame.STATUS)
     assert status["status"] & Flag.LIMIT_POSITIVE
     assert status["motor_torque"] == 0.0
     assert rig.plant.position < 0.1 + 0.1  # coasts past the switch, friction stops it
     stopped = rig.plant.position
-    rig.step(0.1, host=lambda: rig.command(FirmwareMode.TORQUE, 25.0))
+    rig.step(0.1, host=lambda: rig.command(Mode.TORQUE, 25.0))
     assert rig.plant.position == stopped
     # torque out of the limit is allowed
-    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, -25.0))
+    rig.step(0.2, host=lambda: rig.command(Mode.TORQUE, -25.0))
     assert rig.last(Frame.STATUS)["motor_torque"] == pytest.approx(-25.0)
 
 
 def test_hard_limit_faults_and_brakes():
     rig = Rig(limit_switch_max=0.1, hard_limit_overtravel=0.02)
     rig.plant.external_torque = 10.0  # the load drags the joint over the limit
-    rig.step(1.0, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(1.0, host=lambda: rig.command(Mode.TORQUE, 0.0))
     emcy = rig.last(Frame.EMCY)
     assert emcy["fault_code"] == FaultCode.HARD_LIMIT
     assert emcy["status"] & Flag.BRAKE_ENGAGED
-    assert rig.fw.mode is FirmwareMode.FAULT
+    assert rig.fw.mode is Mode.FAULT
     stopped = rig.plant.position
-    rig.step(0.1, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.1, host=lambda: rig.command(Mode.TORQUE, 0.0))
     assert rig.plant.position == stopped
 
 
@@ -406,11 +406,11 @@ def test_homing_finds_switch_and_sets_zero(start):
     assert rig.fw.position == pytest.approx(start - 0.7, abs=1e-5)
     response = rig.request(Request.HOME)
     assert response["result"] == Result.OK
-    assert rig.fw.mode is FirmwareMode.HOMING
+    assert rig.fw.mode is Mode.HOMING
     rig.step(8.0, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=0))
     status = rig.last(Frame.STATUS)
     assert status["status"] & Flag.HOMED
-    assert status["mode"] == FirmwareMode.POSITION
+    assert status["mode"] == Mode.POSITION
     # encoder now agrees with the truth: home_position was assigned at the switch edge
     assert rig.fw.position == pytest.approx(rig.plant.position, abs=2e-4)
     assert rig.plant.position == pytest.approx(0.05, abs=0.02)
@@ -419,8 +419,8 @@ def test_homing_finds_switch_and_sets_zero(start):
 def test_homing_refused_in_fault_and_commands_refused_while_homing():
     rig = Rig(home_switch_position=0.3)
     rig.request(Request.HOME)
-    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 1.0))
-    assert rig.fw.mode is FirmwareMode.HOMING
+    rig.step(0.01, host=lambda: rig.command(Mode.TORQUE, 1.0))
+    assert rig.fw.mode is Mode.HOMING
     assert rig.fw.counters.rx_refused > 0
     rig.fw.inject_fault(FaultCode.ENCODER)
     assert rig.request(Request.HOME)["result"] == Result.REFUSED
@@ -433,7 +433,7 @@ def test_brake_requests():
     assert rig.last(Frame.STATUS)["status"] & Flag.BRAKE_ENGAGED == 0
     assert rig.request(Request.SET_BRAKE, 1)["result"] == Result.OK
     assert rig.fw.flags & Flag.BRAKE_ENGAGED
-    rig.step(0.01, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.01, host=lambda: rig.command(Mode.TORQUE, 0.0))
     assert rig.request(Request.SET_BRAKE, 1)["result"] == Result.REFUSED
     assert rig.request(99)["result"] == Result.UNKNOWN_REQUEST
 
@@ -483,18 +483,18 @@ def test_malformed_and_foreign_frames_are_counted_and_ignored():
 def test_injection_silent_and_corrupt():
     rig = Rig()
     rig.fw.injection.silent = True
-    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.2, host=lambda: rig.command(Mode.TORQUE, 0.0))
     assert rig.frames == []
     rig.fw.injection.silent = False
     rig.fw.injection.corrupt_probability = 0.5
-    rig.step(0.2, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.2, host=lambda: rig.command(Mode.TORQUE, 0.0))
     assert rig.fw.counters.tx_corrupted > 50
     assert rig.bad_frames > 10
 
 
 def test_streaming_state_period_and_heartbeat():
     rig = Rig(state_period=0.01, heartbeat_period=0.05)
-    rig.step(0.5, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.5, host=lambda: rig.command(Mode.TORQUE, 0.0))
     states = rig.of(Frame.STATE)
     assert len(states) == pytest.approx(50, abs=2)
     assert len(rig.of(Frame.MODULE_HEARTBEAT)) == pytest.approx(10, abs=1)
@@ -502,7 +502,7 @@ def test_streaming_state_period_and_heartbeat():
 
 def test_state_sequence_increments_and_command_sequence_echoed():
     rig = Rig()
-    rig.step(0.05, host=lambda: rig.command(FirmwareMode.TORQUE, 0.0))
+    rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 0.0))
     statuses = [s for _, s in rig.of(Frame.STATUS)]
     gaps = {
         (b["state_sequence"] - a["state_sequence"]) & 0xFF for a, b in itertools.pairwise(statuses)
@@ -514,17 +514,14 @@ def test_state_sequence_increments_and_command_sequence_echoed():
 def _switch_while_moving(first, second):
     """Move in ``first`` mode, switch to ``second`` bumplessly like the driver does."""
     rig = Rig(friction=JointFriction(module_friction("mrr2")))
-    if first == FirmwareMode.POSITION:
-        rig.step(0.6, host=lambda: rig.command(FirmwareMode.POSITION, 1.5))
+    if first == Mode.POSITION:
+        rig.step(0.6, host=lambda: rig.command(Mode.POSITION, 1.5))
     else:
-        rig.step(0.6, host=lambda: rig.command(FirmwareMode.TORQUE, 18.0))
+        rig.step(0.6, host=lambda: rig.command(Mode.TORQUE, 18.0))
     assert abs(rig.plant.velocity) > 0.2
     before_state = rig.last(Frame.STATE)
     before_status = rig.last(Frame.STATUS)
-    if second == FirmwareMode.TORQUE:
-        setpoint = before_status["motor_torque"]
-    else:
-        setpoint = before_state["position"]
+    setpoint = before_status["motor_torque"] if second == Mode.TORQUE else before_state["position"]
     rig.step(0.001, host=lambda: rig.command(second, setpoint))
     after_state = rig.last(Frame.STATE)
     assert rig.fw.mode is second
@@ -533,7 +530,7 @@ def _switch_while_moving(first, second):
 
 @pytest.mark.parametrize(
     ("first", "second"),
-    [(FirmwareMode.POSITION, FirmwareMode.TORQUE), (FirmwareMode.TORQUE, FirmwareMode.POSITION)],
+    [(Mode.POSITION, Mode.TORQUE), (Mode.TORQUE, Mode.POSITION)],
 )
 def test_mode_switch_while_moving_is_bumpless(first, second):
     before, after = _switch_while_moving(first, second)

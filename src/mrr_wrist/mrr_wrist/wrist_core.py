@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 from typing import Final
+
+from mrr_protocol.codec import FaultCode, Mode
 
 from mrr_wrist import dauj
 from mrr_wrist.exceptions import UnsupportedMode
@@ -37,26 +38,15 @@ MOTOR_PASSIVE_STRATEGIES: Final[tuple[str, ...]] = ("model", "torque_loop")
 TORQUE_SOURCES: Final[tuple[str, str]] = ("torque_command", "torque")
 
 
-class Mode(IntEnum):
-    """Working modes, numbered as ``mrr_msgs/ModuleState.MODE_*``."""
-
-    OFF = 0
-    POSITION = 1
-    TORQUE = 2
-    PASSIVE = 3
-    HOMING = 4
-    FAULT = 5
-
-
 #: Modes a ``set_mode`` request may ask for (``mrr_msgs/srv/SetMode``).
 SETTABLE_MODES: Final[frozenset[Mode]] = frozenset(
     {Mode.OFF, Mode.POSITION, Mode.TORQUE, Mode.PASSIVE}
 )
 
-#: ``ModuleState.STATUS_MODULE_LOST`` and ``FAULT_MODULE_LOST`` (for stale motor states).
+#: ``ModuleState.STATUS_MODULE_LOST`` and the fault codes it reports for stale motor states.
 STATUS_MODULE_LOST: Final[int] = 128
-FAULT_NONE: Final[int] = 0
-FAULT_MODULE_LOST: Final[int] = 7
+FAULT_NONE: Final[int] = int(FaultCode.NONE)
+FAULT_MODULE_LOST: Final[int] = int(FaultCode.MODULE_LOST)
 
 
 def mode_name(mode: int) -> str:
