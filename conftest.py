@@ -31,7 +31,7 @@ def isolated_ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
 @pytest.fixture
 def process_group(tmp_path: Path):
     """A ProcessGroup whose processes are stopped when the test ends, pass or fail."""
-    from mrr_bringup.process_group import ProcessGroup
+    from mrr_ros_common.process_group import ProcessGroup
 
     group = ProcessGroup(log_dir=tmp_path / "logs", env=dict(os.environ))
     try:

@@ -165,7 +165,7 @@ def _bringup(graph: Path, domain: str, log: Path, *extra: str) -> subprocess.Pop
 
 
 def _stop(popen: subprocess.Popen) -> None:
-    from mrr_bringup.process_group import stop_process_groups
+    from mrr_ros_common.process_group import stop_process_groups
 
     stop_process_groups([popen], timeout=15.0)
 

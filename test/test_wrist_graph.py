@@ -172,7 +172,7 @@ def _start_graph(group, port: int) -> list:
         "wrist",
         "--ros-args",
         "-p",
-        "rate:=100.0",
+        "control_rate:=100.0",
         "-p",
         "state_timeout:=0.5",
         "-p",
@@ -214,7 +214,7 @@ def _torque_scenario(observer: Observer, processes=()) -> None:
     cases = [((0.25, 0.15), (12.0, -8.0)), ((-0.20, 0.30), (-10.0, -14.0))]
     for (yaw, pitch), (tau_yaw, tau_pitch) in cases:
         q1, q3 = _module_angles(yaw, pitch)
-        # inside the motor modules' +-90 deg range (mrr_joint_driver.modules)
+        # inside the motor modules' +-90 deg range (mrr_model.modules)
         assert max(abs(q1), abs(q3)) < math.radians(85.0), (q1, q3)
 
         response = observer.set_mode(ModuleState.MODE_POSITION)
@@ -320,7 +320,7 @@ def test_same_chain_in_process_over_a_virtual_bus(observer_factory) -> None:
         wrist = WristNode(
             context=context,
             parameter_overrides=[
-                Parameter("rate", value=100.0),
+                Parameter("control_rate", value=100.0),
                 Parameter("state_timeout", value=0.5),
                 Parameter("service_timeout", value=5.0),
             ],

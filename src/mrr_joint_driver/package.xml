@@ -9,6 +9,8 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>mrr_msgs</exec_depend>
+  <exec_depend>mrr_model</exec_depend>
+  <exec_depend>mrr_description</exec_depend>
   <exec_depend>mrr_ros_common</exec_depend>
   <exec_depend>mrr_protocol</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -21,9 +23,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <!-- cycle: mrr_sim (module_bench.py, friction_experiment.py and tests use the emulated
-       module; mrr_sim depends on this package, so declaring it back would be a cycle) -->
-  <!-- cycle: mrr_bringup (benchmarks/bench_driver_graph.py; mrr_bringup depends on this package) -->
+  <test_depend>mrr_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

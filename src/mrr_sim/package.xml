@@ -9,10 +9,10 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>mrr_msgs</exec_depend>
+  <exec_depend>mrr_model</exec_depend>
   <exec_depend>mrr_ros_common</exec_depend>
   <exec_depend>mrr_protocol</exec_depend>
   <exec_depend>mrr_wrist</exec_depend>
-  <exec_depend>mrr_joint_driver</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -2,12 +2,11 @@
 # An assembly entry overrides any of these. `macro` names the xacro macro (modules/<macro>.xacro)
 # that draws the type; `module_class` is the hardware class of its CAN module(s), "large" or
 # "mrr2", which selects the firmware tuning (mrr_sim.module_firmware), the truth friction
-# (mrr_sim.joint_friction) and the driver's nominal friction (mrr_joint_driver.modules).
+# (mrr_sim.joint_friction) and the driver's nominal friction (mrr_model.modules).
 # Values the thesis does not give are marked "assumption".
 mrr_large:                # the large MRR joint module, base module of Fig. 2-6 (thesis 2.2.2)
   macro: mrr_joint
   module_class: large     # friction of Table 2-1
-  rated_torque: 150.0     # N*m, max output torque (thesis 2.2.2)
   velocity: 1.0           # rad/s, assumption (not in the thesis)
   lower_deg: -120.0
   upper_deg: 120.0
@@ -20,7 +19,6 @@ mrr_large:                # the large MRR joint module, base module of Fig. 2-6 
 mrr2:                     # MRR2 joint module of the arm of Fig. 6-1
   macro: mrr_joint
   module_class: mrr2      # friction of Table 6-1
-  rated_torque: 40.0      # N*m, assumption (as mrr_joint_driver.modules argues)
   velocity: 1.0           # rad/s, assumption
   lower_deg: -120.0       # shoulder / elbow range (thesis 6.2)
   upper_deg: 120.0
@@ -33,7 +31,6 @@ mrr2:                     # MRR2 joint module of the arm of Fig. 6-1
 dauj_wrist:
   macro: dauj_wrist
   module_class: mrr2      # the two wrist motors are MRR2-class modules (assumption)
-  rated_torque: 40.0      # N*m, per wrist motor module, assumption
   velocity: 1.0           # rad/s, assumption
   lower_deg: -30.0        # pitch and yaw range (thesis 6.2)
   upper_deg: 30.0
@@ -45,7 +42,6 @@ dauj_wrist:
 spherical_wrist:          # the rigid spherical wrist of the thesis's model (3.4, 5.4): yaw and
   macro: dauj_wrist       # pitch intersect at the wrist centre as in the DAUJ, each turned by its
   module_class: mrr2      # own MRR2 module (yaw/pitch: name, axis, can_node_id); no DAUJ coupling
-  rated_torque: 40.0      # N*m, assumption (as the DAUJ's motors)
   velocity: 1.0           # rad/s, assumption
   lower_deg: -120.0       # an MRR2 module's range (thesis 6.2), not the DAUJ's +-30 deg
   upper_deg: 120.0
@@ -55,7 +51,6 @@ spherical_wrist:          # the rigid spherical wrist of the thesis's model (3.4
 gripper_roll:
   macro: gripper_roll
   module_class: mrr2      # assumption
-  rated_torque: 40.0      # N*m, assumption
   velocity: 2.0           # rad/s, assumption
   lower_deg: -180.0       # assumption: one full turn, cables limit it
   upper_deg: 180.0

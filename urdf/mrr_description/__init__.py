@@ -17,7 +17,15 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-from mrr_description.assembly import Assembly, CanModule, JointInfo, parse_assembly, rpy_z_to
+from mrr_description.assembly import (
+    Assembly,
+    CanModule,
+    JointInfo,
+    ModuleClass,
+    load_module_classes,
+    parse_assembly,
+    rpy_z_to,
+)
 from mrr_description.exceptions import (
     AssemblyError,
     DescriptionError,
@@ -36,12 +44,14 @@ __all__ = [
     "CanModule",
     "DescriptionError",
     "JointInfo",
+    "ModuleClass",
     "UnknownAssembly",
     "UnknownJoint",
     "assembly_file",
     "get_assembly",
     "list_assemblies",
     "load",
+    "module_classes",
     "rpy_z_to",
     "search_roots",
 ]
@@ -100,6 +110,19 @@ def get_assembly(name: str = DEFAULT_ASSEMBLY) -> Assembly:
     """The assembly ``name`` with its joint and CAN module metadata (see :class:`Assembly`)."""
     path, modules_dir = assembly_file(name)
     return parse_assembly(path, modules_dir)
+
+
+def module_classes() -> dict[str, ModuleClass]:
+    """The hardware classes of joint module (``modules/module_classes.yaml``), by name.
+
+    Raises:
+        UnknownAssembly: no description directory is found.
+        AssemblyError: the file is malformed.
+    """
+    roots = search_roots()
+    if not roots:
+        raise UnknownAssembly("module_classes", [])
+    return load_module_classes(roots[0] / "modules")
 
 
 def load(assembly: str = DEFAULT_ASSEMBLY) -> str:

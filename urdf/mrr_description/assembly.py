@@ -88,6 +88,56 @@ class CanModule:
 
 
 @dataclass(frozen=True)
+class ModuleClass:
+    """A hardware class of joint module (``modules/module_classes.yaml``), SI units.
+
+    Attributes:
+        name: class name, e.g. ``"large"``.
+        rated_torque: rated output torque, N·m.
+        rotor_inertia: motor inertia reflected to the output, J_m, kg·m².
+        bench_load_inertia: link + load inertia on the standalone module bench, J_l, kg·m².
+        nominal_friction: the driver's nominal friction as a plain mapping (``positive`` and
+            ``negative``, each ``coulomb``, ``static``, ``stribeck_velocity``, ``viscous``);
+            ``mrr_model.modules`` turns it into a friction model.
+    """
+
+    name: str
+    rated_torque: float
+    rotor_inertia: float
+    bench_load_inertia: float
+    nominal_friction: Mapping[str, Any]
+
+
+def load_module_classes(modules_dir: Path) -> dict[str, ModuleClass]:
+    """Read ``modules_dir/module_classes.yaml``.
+
+    Raises:
+        AssemblyError: the file is missing or malformed; the message names the class and key.
+    """
+    path = modules_dir / "module_classes.yaml"
+    data = _read_yaml(path)
+    if not isinstance(data, Mapping) or not data:
+        raise AssemblyError(str(path), "expected a mapping of module classes")
+    classes: dict[str, ModuleClass] = {}
+    for name, raw in data.items():
+        if not isinstance(raw, Mapping):
+            raise AssemblyError(str(path), f"class '{name}': expected a mapping")
+        try:
+            classes[str(name)] = ModuleClass(
+                name=str(name),
+                rated_torque=float(raw["rated_torque"]),
+                rotor_inertia=float(raw["rotor_inertia"]),
+                bench_load_inertia=float(raw["bench_load_inertia"]),
+                nominal_friction=dict(raw["nominal_friction"]),
+            )
+        except KeyError as exc:
+            raise AssemblyError(str(path), f"class '{name}': missing {exc.args[0]}") from None
+        except (TypeError, ValueError) as exc:
+            raise AssemblyError(str(path), f"class '{name}': {exc}") from None
+    return classes
+
+
+@dataclass(frozen=True)
 class Assembly:
     """An arm: its module chain and the metadata of its joints and CAN modules.
 
@@ -218,13 +268,24 @@ def rpy_z_to(direction: np.ndarray) -> np.ndarray:
 class _Entry:
     """One module entry with its type defaults merged in, and typed accessors that explain."""
 
-    def __init__(self, source: str, index: int, raw: Mapping[str, Any], defaults: Mapping) -> None:
+    def __init__(
+        self,
+        source: str,
+        index: int,
+        raw: Mapping[str, Any],
+        defaults: Mapping,
+        classes: Mapping[str, ModuleClass],
+    ) -> None:
         self.source = source
+        self.classes = classes
         self.values: dict[str, Any] = {**defaults, **raw}
         self.name = str(self.values.get("name", ""))
         self.type = str(self.values["type"])
         if not self.name:
             raise AssemblyError(source, f"module #{index} ({self.type}) has no 'name'")
+        # the rating is the hardware class's unless the type or the entry sets one
+        if "module_class" in self.values and "rated_torque" not in self.values:
+            self.values["rated_torque"] = classes[self.module_class()].rated_torque
 
     def _fail(self, problem: str) -> AssemblyError:
         return AssemblyError(self.source, f"module '{self.name}' ({self.type}): {problem}")
@@ -262,8 +323,8 @@ class _Entry:
 
     def module_class(self) -> str:
         value = self.get("module_class")
-        if value not in ("large", "mrr2"):
-            raise self._fail(f"module_class must be 'large' or 'mrr2', got {value!r}")
+        if value not in self.classes:
+            raise self._fail(f"module_class must be one of {sorted(self.classes)}, got {value!r}")
         return str(value)
 
     def node_id(self, value: Any = None, *, owner: str | None = None) -> int:
@@ -319,8 +380,8 @@ def _build_dauj_wrist(e: _Entry, mount: _Mount) -> _Built:
     yaw, pitch = e.get("yaw"), e.get("pitch")
     if not isinstance(yaw, Mapping) or not isinstance(pitch, Mapping):
         raise e._fail("'yaw' and 'pitch' must each be a mapping with 'name' and 'axis'")
-    sub_yaw = _Entry(e.source, 0, {"type": e.type, **yaw}, {})
-    sub_pitch = _Entry(e.source, 0, {"type": e.type, **pitch}, {})
+    sub_yaw = _Entry(e.source, 0, {"type": e.type, **yaw}, {}, e.classes)
+    sub_pitch = _Entry(e.source, 0, {"type": e.type, **pitch}, {}, e.classes)
     yaw_axis, pitch_axis = sub_yaw.axis(), sub_pitch.axis()
     xyz = mount.offset + e.vector("origin")
     lower, upper = e.limits()
@@ -490,6 +551,7 @@ def parse_assembly(path: Path, modules_dir: Path) -> Assembly:
     source = str(path)
     data = _read_yaml(path)
     types = _read_yaml(modules_dir / "module_types.yaml")
+    classes = load_module_classes(modules_dir)
     if not isinstance(data, Mapping) or not isinstance(data.get("modules"), list):
         raise AssemblyError(source, "expected a mapping with a 'modules' list")
     base_frame = str(data.get("base_frame", "mrr_base"))
@@ -506,7 +568,7 @@ def parse_assembly(path: Path, modules_dir: Path) -> Assembly:
             raise AssemblyError(
                 source, f"module #{index}: unknown type '{module_type}'; known: {', '.join(known)}"
             )
-        entry = _Entry(source, index, raw, types[module_type])
+        entry = _Entry(source, index, raw, types[module_type], classes)
         part = _BUILDERS[macro](entry, mount)
         built.append(part)
         mount = part.mount

@@ -137,7 +137,7 @@ def _cpu_ticks(pid: int) -> int:
 def bench_live(seconds: float, tmp: Path) -> dict:
     """The recorder executable under a publisher sending as fast as it can."""
     import rclpy
-    from mrr_bringup.ament_run import resolve_executable
+    from mrr_ros_common.ament_run import resolve_executable
     from rclpy.node import Node
     from rclpy.qos import QoSProfile as RclQos
 

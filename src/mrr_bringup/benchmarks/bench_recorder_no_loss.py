@@ -133,9 +133,9 @@ def run(scenario: str, duration: float, out_dir: Path) -> dict:
     import rclpy
     from ament_index_python.packages import get_package_share_directory
     from mcap.reader import make_reader
-    from mrr_bringup.ament_run import resolve_executable
     from mrr_bringup.recording_loss import loss_from_custom_data
     from mrr_bringup.rosbag2_schema import BagMetadata
+    from mrr_ros_common.ament_run import resolve_executable
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
 

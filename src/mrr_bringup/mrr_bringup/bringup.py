@@ -9,7 +9,8 @@ parameters, and extra arguments::
         package: mrr_joint_driver
         executable: joint_driver
         namespace: /mrr                 # optional
-        params_files: [joint_drivers.yaml]   # relative to the graph file's directory
+        params_files: [$(find-pkg-share mrr_joint_driver)/config/arm_modules.yaml]
+                                        # or relative to the graph file's directory
         parameters: {node_id: 2}        # optional, passed as -p name:=value
         arguments: []                   # optional, before --ros-args
         nice: -5                        # optional scheduling niceness (-20..19; < 0 needs root)
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -35,10 +37,10 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
+from mrr_ros_common.ament_run import resolve_executable
+from mrr_ros_common.process_group import stop_process_groups
 
-from mrr_bringup.ament_run import resolve_executable
 from mrr_bringup.exceptions import MrrError
-from mrr_bringup.process_group import stop_process_groups
 
 
 class GraphConfigError(MrrError):
@@ -129,6 +131,24 @@ def _param_text(value: Any) -> str:
     return str(value)
 
 
+_FIND_PKG_SHARE = re.compile(r"^\$\(find-pkg-share ([A-Za-z0-9_]+)\)/(.+)$")
+
+
+def _params_file(graph_file: Path, item: str, where: str) -> Path:
+    """A params file entry: ``$(find-pkg-share <package>)/<path>`` (the package's installed
+    share directory, as in a ROS launch file) or a path relative to the graph file."""
+    match = _FIND_PKG_SHARE.match(item)
+    if match is None:
+        return (graph_file.parent / item).resolve()
+    package, rest = match.groups()
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        return Path(get_package_share_directory(package)) / rest
+    except (PackageNotFoundError, ValueError):
+        raise GraphConfigError(f"{where}: package '{package}' not found for {item}") from None
+
+
 def load_graph(path: Path) -> list[ProcessSpec]:
     """Read and validate a graph file.
 
@@ -168,7 +188,7 @@ def load_graph(path: Path) -> list[ProcessSpec]:
             )
         params_files = []
         for item in entry.get("params_files", []):
-            file = (path.parent / item).resolve()
+            file = _params_file(path, str(item), where)
             if not file.is_file():
                 raise GraphConfigError(f"{where}: params file not found: {file}")
             params_files.append(file)

@@ -14,7 +14,7 @@ import pkgutil
 import sys
 
 from mrr_bringup import commands
-from mrr_bringup.exceptions import MrrError
+from mrr_bringup.exceptions import USER_ERRORS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         args.extra = extra
     try:
         return int(args.func(args) or 0)
-    except MrrError as exc:
+    except USER_ERRORS as exc:
         print(f"mrr {args.command}: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

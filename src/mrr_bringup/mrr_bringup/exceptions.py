@@ -1,29 +1,13 @@
 """Errors of the mrr tool. Each carries a message meant for the user, shown without a traceback."""
 
+from mrr_ros_common.exceptions import ExecutableNotFound, LaunchError, PackageNotFound
+
+__all__ = ["USER_ERRORS", "ExecutableNotFound", "LaunchError", "MrrError", "PackageNotFound"]
+
 
 class MrrError(Exception):
     """Base class: a user-facing error of an ``mrr`` command."""
 
 
-class PackageNotFound(MrrError):
-    """An ament package is not in the index."""
-
-    def __init__(self, package: str, available: list[str]) -> None:
-        self.package = package
-        self.available = available
-        super().__init__(
-            f"package '{package}' not found; available packages: {', '.join(available) or 'none'}"
-        )
-
-
-class ExecutableNotFound(MrrError):
-    """A package has no executable of that name."""
-
-    def __init__(self, package: str, executable: str, available: list[str]) -> None:
-        self.package = package
-        self.executable = executable
-        self.available = available
-        super().__init__(
-            f"package '{package}' has no executable '{executable}'; "
-            f"available: {', '.join(available) or 'none'}"
-        )
+#: Errors below bring-up that an ``mrr`` command shows as its own, without a traceback.
+USER_ERRORS: tuple[type[Exception], ...] = (MrrError, LaunchError)

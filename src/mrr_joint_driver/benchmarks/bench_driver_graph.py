@@ -35,11 +35,11 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
-from mrr_bringup.process_group import ProcessGroup
-from mrr_joint_driver.modules import MODULES
-from mrr_joint_driver.realtime import describe_scheduling, make_realtime, run_periodic
+from mrr_model.modules import MODULES
 from mrr_protocol.bus_timing import worst_case_frame_bits
 from mrr_ros_common.background import BackgroundNode
+from mrr_ros_common.process_group import ProcessGroup
+from mrr_ros_common.realtime import describe_scheduling, make_realtime, run_periodic
 from std_srvs.srv import Trigger
 
 from mrr_msgs.msg import ModuleCommand, ModuleState

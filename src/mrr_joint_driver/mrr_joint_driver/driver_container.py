@@ -15,13 +15,14 @@ services, parameters and diagnostics of the standalone ``joint_driver``; what is
   and the hosted nodes' clocks follow it (:class:`~mrr_ros_common.clock_follower.ClockFollower`),
   and the executor never wakes for /clock.
 
-The container node itself (default name ``joint_drivers``) has one parameter, ``modules``; each
-hosted node reads its own settings from the same params file the standalone drivers use
-(``/mrr/<module>: ros__parameters: ...``)::
+The container node itself (default name ``joint_drivers``) has two parameters: ``assembly``
+(the robot description) and ``modules`` (default: every CAN module of the assembly). Each
+hosted node reads its settings from the same params file the standalone drivers use (its
+``/**:`` block, or a ``/mrr/<module>:`` block)::
 
     ros2 run mrr_joint_driver joint_driver_container --ros-args -r __ns:=/mrr
         -r __node:=joint_drivers --params-file config/arm_modules.yaml
-        -p "modules:=[waist, shoulder, elbow]"  (one line)
+        -p "modules:=[waist, shoulder, elbow]"  (one line; omit for the whole arm)
 """
 
 from __future__ import annotations
@@ -33,10 +34,19 @@ from collections.abc import Sequence
 from typing import Any
 
 import rclpy
+import mrr_description
+from mrr_model.modules import module_table
 from mrr_protocol.exceptions import UnknownFrameId
 from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.executors import quiet_shutdown
+from mrr_ros_common.realtime import (
+    SWITCH_INTERVAL,
+    StallMonitor,
+    describe_scheduling,
+    make_realtime,
+    run_periodic,
+)
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -45,13 +55,6 @@ from mrr_joint_driver.bus_link import BusLink, Received
 from mrr_joint_driver.driver_core import BusMeter
 from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_joint_driver.joint_driver_node import JointDriverNode
-from mrr_joint_driver.realtime import (
-    SWITCH_INTERVAL,
-    StallMonitor,
-    describe_scheduling,
-    make_realtime,
-    run_periodic,
-)
 from mrr_protocol import codec
 
 #: Remapping rules that name or place a node: the container's own, not its hosted nodes'.
@@ -274,6 +277,18 @@ class DriverContainer:
         self._destroy_nodes()
 
 
+def assembly_modules(assembly: str) -> list[str]:
+    """The CAN modules of ``assembly``, base to tip.
+
+    Raises:
+        ConfigError: the assembly is unknown or malformed.
+    """
+    try:
+        return list(module_table(assembly))
+    except mrr_description.DescriptionError as exc:
+        raise ConfigError("assembly", assembly, f"a known assembly ({exc})") from None
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point ``joint_driver_container``."""
     argv = list(sys.argv if args is None else args)
@@ -294,11 +309,16 @@ def main(args: list[str] | None = None) -> None:
                 read_only=True,
             ),
         ).value
-        drivers = DriverContainer(
-            container_node,
-            [m for m in modules if m],
-            hosted_node_args(argv),
-        )
+        assembly = container_node.declare_parameter(
+            "assembly",
+            mrr_description.DEFAULT_ASSEMBLY,
+            ParameterDescriptor(
+                description="robot description; with no `modules`, host all its CAN modules",
+                read_only=True,
+            ),
+        ).value
+        hosted = [m for m in modules if m] or assembly_modules(str(assembly))
+        drivers = DriverContainer(container_node, hosted, hosted_node_args(argv))
         executor.add_node(container_node)
         for node in drivers.nodes:
             executor.add_node(node)

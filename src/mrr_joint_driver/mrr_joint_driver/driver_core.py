@@ -28,12 +28,12 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from mrr_model.friction import FrictionParams
 from mrr_protocol.bus_timing import frame_bits_many
 from mrr_protocol.codec import WIRE_MODES, FaultCode, Frame, Mode, Parameter, Request, Result
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
 
 from mrr_joint_driver.exceptions import ConfigError
-from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator
 from mrr_joint_driver.strategies import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_protocol import codec

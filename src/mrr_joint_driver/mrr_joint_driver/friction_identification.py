@@ -2,11 +2,11 @@
 
 Procedure (works on anything with the cycle-level :class:`TorqueBench` API: a torque command in
 TORQUE mode and the position/velocity the driver sees, once per driver cycle). The emulated module
-is :class:`~mrr_joint_driver.module_bench.ModuleBench`: the driver core's TORQUE mode at 250 Hz,
+is :class:`~mrr_experiments.module_bench.ModuleBench`: the driver core's TORQUE mode at 250 Hz,
 DBC frames to the emulated firmware (1 kHz torque loop, encoder quantisation, its velocity
 estimate) and the plant with the truth friction; the sweep's velocity loop closes on the STATE
 frames' velocity, exactly as it would through the driver on a real module. (The idealised
-:class:`~mrr_joint_driver.friction_experiment.FrictionBench` has the same API, with the truth.)
+:class:`~mrr_experiments.friction_experiment.FrictionBench` has the same API, with the truth.)
 
 1. Breakaway: from rest, ramp the motor torque slowly in TORQUE mode until the joint moves (the
    measured position leaves rest by a few encoder counts); the torque of the last cycle at rest
@@ -19,7 +19,7 @@ frames' velocity, exactly as it would through the driver on a real module. (The 
    E = exp(-(v / f_t)^2) is linear in (f_c, b) for a given f_t; f_t is found by a golden-section
    search (after a log grid) on the least-squares residual.
 
-The result is a :class:`~mrr_joint_driver.friction.FrictionParams` written to a params YAML that
+The result is a :class:`~mrr_model.friction.FrictionParams` written to a params YAML that
 the driver loads as its nominal model. With the drive's ripple periods per revolution
 given, the position ripple is separated first (its amplitude is identified, its phase is
 reported in the YAML).
@@ -34,9 +34,8 @@ from typing import Protocol
 
 import numpy as np
 import yaml
-
-from mrr_joint_driver.friction import STRIBECK_EXPONENT, DirectionalFriction, FrictionParams
-from mrr_joint_driver.friction_experiment import DIRECTIONS
+from mrr_experiments.friction_experiment import DIRECTIONS
+from mrr_model.friction import STRIBECK_EXPONENT, DirectionalFriction, FrictionParams
 
 #: Default sweep speeds, rad/s (dense at low speed, where the Stribeck term lives).
 DEFAULT_SPEEDS: tuple[float, ...] = (

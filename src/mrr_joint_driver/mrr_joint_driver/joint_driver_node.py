@@ -19,14 +19,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mrr_description
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mrr_model.friction import FrictionParams
+from mrr_model.modules import module_class, module_classes, module_table
 from mrr_protocol.codec import FaultCode, Request
 from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
+from mrr_ros_common.realtime import (
+    SWITCH_INTERVAL,
+    StallMonitor,
+    describe_scheduling,
+    make_realtime,
+    make_threads_realtime,
+    run_periodic,
+)
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -37,16 +48,6 @@ from std_srvs.srv import SetBool, Trigger
 from mrr_joint_driver.bus_link import BusLink, Received
 from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, DriverConfig, DriverCore
 from mrr_joint_driver.exceptions import ConfigError, DriverError
-from mrr_joint_driver.friction import FrictionParams
-from mrr_joint_driver.modules import MODULE_RATING, MODULES, NOMINAL_FRICTION
-from mrr_joint_driver.realtime import (
-    SWITCH_INTERVAL,
-    StallMonitor,
-    describe_scheduling,
-    make_realtime,
-    make_threads_realtime,
-    run_periodic,
-)
 from mrr_msgs.msg import ModuleCommand, ModuleState
 from mrr_msgs.srv import SetMode
 from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT
@@ -84,16 +85,24 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
 
     The one place the driver's parameters are declared: the standalone ``joint_driver`` and the
     nodes hosted by ``joint_driver_container`` both call it. Defaults come from the module table
-    (``modules.MODULES``) looked up by the ``module`` parameter (default: the node's name).
+    (:func:`mrr_model.modules.module_table`, read from the ``assembly`` description) looked up
+    by the ``module`` parameter (default: the node's name).
 
     Raises:
         ConfigError: a parameter value is invalid (the message names it).
     """
-    name = node.get_name()
-    spec = MODULES.get(name)
     p = node.declare_parameter
-    module = p("module", name, _descriptor("module name", read_only=True)).value
-    spec = MODULES.get(module, spec)
+    assembly = p(
+        "assembly",
+        mrr_description.DEFAULT_ASSEMBLY,
+        _descriptor("robot description (assembly) the module defaults come from", read_only=True),
+    ).value
+    try:
+        table = module_table(str(assembly))
+    except mrr_description.DescriptionError as exc:
+        raise ConfigError("assembly", assembly, f"a known assembly ({exc})") from None
+    module = p("module", node.get_name(), _descriptor("module name", read_only=True)).value
+    spec = table.get(module)
     node_id = p(
         "node_id",
         spec.node_id if spec else 1,
@@ -133,7 +142,12 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
             int_range=(0, 65535),
         ),
     ).value
-    rating_default = spec.rated_torque if spec else MODULE_RATING.get(module_type, 40.0)
+    if spec is not None:
+        rating_default = spec.rated_torque
+    elif module_type in module_classes():
+        rating_default = module_class(module_type).rated_torque
+    else:
+        rating_default = 40.0  # refused below: the module class is checked with the friction
     rated_torque = p(
         "rated_torque",
         rating_default,
@@ -294,9 +308,9 @@ def _nominal_friction(module_type: str, friction_file: str) -> FrictionParams:
             raise ConfigError(
                 "friction_file", friction_file, f"a readable friction YAML ({exc})"
             ) from exc
-    if module_type not in NOMINAL_FRICTION:
-        raise ConfigError("module_type", module_type, f"one of {sorted(NOMINAL_FRICTION)}")
-    return NOMINAL_FRICTION[module_type]
+    if module_type not in module_classes():
+        raise ConfigError("module_type", module_type, f"one of {sorted(module_classes())}")
+    return module_class(module_type).nominal_friction
 
 
 class JointDriverNode(Node):

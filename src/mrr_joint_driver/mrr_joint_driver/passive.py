@@ -38,8 +38,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mrr_model.friction import FrictionParams
+
 from mrr_joint_driver.exceptions import UnknownStrategy
-from mrr_joint_driver.friction import FrictionParams
 from mrr_joint_driver.strategies import HOST_STRATEGIES
 
 #: The host compensator's strategies (the one list: :mod:`mrr_joint_driver.strategies`).

@@ -5,12 +5,13 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
+import mrr_description
 import pytest
 import rclpy
 import yaml
 from mrr_joint_driver.driver_core import DriverConfig
 from mrr_joint_driver.joint_driver_node import JointDriverNode
-from mrr_joint_driver.modules import MODULE_RATING, MODULES
+from mrr_model.modules import module_class, module_table
 from rclpy.parameter import Parameter
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -18,30 +19,52 @@ ARM = CONFIG / "arm_modules.yaml"
 _channels = itertools.count()
 
 
-def test_arm_yaml_covers_the_six_modules_with_valid_values():
+#: Facts of a module that only the robot description may state.
+DESCRIPTION_FACTS = {
+    "module",
+    "node_id",
+    "module_type",
+    "rated_torque",
+    "position_min",
+    "position_max",
+}
+
+
+def test_arm_yaml_holds_only_shared_settings_and_no_module_facts():
+    """One source for each fact: the params file has one ``/**:`` block and repeats nothing of
+    the description (node ids, classes, ratings, limits)."""
     data = yaml.safe_load(ARM.read_text())
-    names = {key.split("/")[-1] for key in data}
-    assert names == {"waist", "shoulder", "elbow", "wrist_m1", "wrist_m3", "gripper_roll"}
-    node_ids = []
-    for key, block in data.items():
-        params = block["ros__parameters"]
-        assert key == f"/mrr/{params['module']}"
-        spec = MODULES[params["module"]]
-        assert params["node_id"] == spec.node_id
-        assert params["rated_torque"] == MODULE_RATING[params["module_type"]]
-        assert params["can"]["interface"] == "udp_multicast"
-        node_ids.append(params["node_id"])
-        DriverConfig(  # raises on an invalid value
-            module=params["module"],
-            node_id=params["node_id"],
-            rated_torque=params["rated_torque"],
-            position_min=params["position_min"],
-            position_max=params["position_max"],
-            control_rate=params["control_rate"],
-            passive_strategy=params["passive_strategy"],
+    assert list(data) == ["/**"]
+    params = data["/**"]["ros__parameters"]
+    assert not DESCRIPTION_FACTS & set(params)
+    assert params["assembly"] == "thesis_arm"
+    assert params["can"]["interface"] == "udp_multicast"
+    DriverConfig(  # raises on an invalid value
+        module="shoulder",
+        node_id=2,
+        rated_torque=150.0,
+        position_min=-1.0,
+        position_max=1.0,
+        control_rate=params["control_rate"],
+        passive_strategy=params["passive_strategy"],
+    )
+
+
+def test_the_module_table_is_the_description():
+    arm = mrr_description.get_assembly("thesis_arm")
+    table = module_table("thesis_arm")
+    assert list(table) == ["waist", "shoulder", "elbow", "wrist_m1", "wrist_m3", "gripper_roll"]
+    for m in arm.can_modules:
+        spec = table[m.name]
+        assert (spec.node_id, spec.module_type, spec.rated_torque) == (
+            m.node_id,
+            m.module_class,
+            m.rated_torque,
         )
-    assert len(set(node_ids)) == 6
-    assert MODULES["waist"].rated_torque == MODULES["shoulder"].rated_torque == 150.0
+        assert (spec.position_min, spec.position_max) == (m.lower, m.upper)
+    assert table["waist"].rated_torque == table["shoulder"].rated_torque == 150.0
+    assert module_class("large").rated_torque == 150.0
+    assert module_class("mrr2").nominal_friction.direction(-1).static == pytest.approx(19.6)
 
 
 @pytest.mark.parametrize("module", ["shoulder", "gripper_roll"])
@@ -66,7 +89,7 @@ def test_node_loads_the_params_file(module):
                 Parameter("can.channel", value=f"test_driver_config_yaml_{next(_channels)}"),
             ],
         )
-        spec = MODULES[module]
+        spec = module_table()[module]
         assert node.config.node_id == spec.node_id
         assert node.config.rated_torque == spec.rated_torque
         assert node.config.position_max == pytest.approx(spec.position_max, abs=1e-8)
@@ -78,21 +101,21 @@ def test_node_loads_the_params_file(module):
 
 
 def test_one_timeout_policy_for_the_readme_pair_and_the_demo():
-    """Defect 6 of issue 19: arm_modules.yaml allowed 6 ms (1.5 cycles). Now it sets no
-    timeout (the driver's defaults apply), and the demo's graph sets only its documented
-    exception (0.5 s for both watchdogs, until the real-time controller issue lands)."""
+    """arm_modules.yaml once allowed 6 ms (1.5 cycles). Now it sets no timeout (the driver's
+    defaults apply), and the demo's graphs set only their documented exception (0.5 s for both
+    watchdogs, until the force loop runs in one process)."""
     bringup = Path(__file__).resolve().parents[2] / "mrr_bringup" / "config"
     defaults = DriverConfig("shoulder", 2, 150.0, -2.0, 2.0)
     # a silent module within 3 cycles + 20 ms; its own watchdog within 60 ms
     assert defaults.effective_module_timeout + defaults.period <= 3 * defaults.period + 0.020
     assert defaults.module_watchdog_timeout <= 0.060 - 0.002
-    for path in (ARM, bringup / "joint_drivers.yaml", bringup / "joint_drivers_spherical.yaml"):
-        for key, block in yaml.safe_load(path.read_text()).items():
-            params = block["ros__parameters"]
-            assert "module_timeout_cycles" not in params, (path.name, key)
-            assert "module_hold_time" not in params, (path.name, key)
-            if path is ARM:
-                assert "module_timeout" not in params, key
-                assert "module_watchdog_timeout" not in params, key
-            else:
-                assert params["module_timeout"] == params["module_watchdog_timeout"] == 0.5
+    params = yaml.safe_load(ARM.read_text())["/**"]["ros__parameters"]
+    for key in ("module_timeout_cycles", "module_hold_time", "module_timeout"):
+        assert key not in params, key
+    assert "module_watchdog_timeout" not in params
+    for graph in ("graph.yaml", "graph_spherical.yaml"):
+        processes = yaml.safe_load((bringup / graph).read_text())["processes"]
+        (drivers,) = [p for p in processes if p["executable"] == "joint_driver_container"]
+        overrides = drivers["parameters"]
+        assert overrides["module_timeout"] == overrides["module_watchdog_timeout"] == 0.5, graph
+        assert "module_timeout_cycles" not in overrides and "module_hold_time" not in overrides

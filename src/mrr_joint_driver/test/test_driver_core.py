@@ -21,7 +21,7 @@ from mrr_joint_driver.driver_core import (
     DriverCore,
 )
 from mrr_joint_driver.exceptions import ConfigError
-from mrr_joint_driver.modules import NOMINAL_FRICTION
+from mrr_model.modules import module_class
 from mrr_protocol.bus_timing import worst_case_frame_bits
 from mrr_protocol.codec import FaultCode, Frame, Mode, Request
 from mrr_protocol.exceptions import ProtocolError
@@ -46,7 +46,7 @@ class Bench:
         rating = 40.0 if module_type == "mrr2" else 150.0
         self.core = DriverCore(
             DriverConfig("elbow", NODE, rating, -2.0, 2.0, control_rate=rate, **(driver or {})),
-            NOMINAL_FRICTION[module_type],
+            module_class(module_type).nominal_friction,
         )
         self.fw = ModuleFirmware(
             firmware_config(module_type, NODE, **fw_overrides), np.random.default_rng(3)
@@ -297,7 +297,7 @@ def _torque_run(
 
 
 def test_torque_friction_assist_lets_a_command_below_breakaway_move_the_joint():
-    coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
+    coulomb = module_class("mrr2").nominal_friction.direction(1).coulomb
     command = 0.5 * coulomb  # below the drive's breakaway: friction alone holds the joint
     moved_without, sent_without = _torque_run(False, command)
     moved_with, sent_with = _torque_run(True, command)
@@ -310,7 +310,7 @@ def test_torque_friction_assist_lets_a_command_below_breakaway_move_the_joint():
 
 
 def test_torque_friction_assist_treats_setpoint_and_feedforward_alike():
-    coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
+    coulomb = module_class("mrr2").nominal_friction.direction(1).coulomb
     # The wanted torque is setpoint + feed-forward: a feed-forward alone moves the joint too
     # (on the arm the feed-forward balances gravity, and the link sees only what is left).
     moved, sent = _torque_run(True, 0.0, feedforward=0.5 * coulomb)
@@ -328,7 +328,7 @@ def test_torque_friction_assist_never_moves_the_joint_by_itself():
 
 
 def test_torque_loop_moves_the_joint_below_breakaway_and_only_in_torque_frames():
-    coulomb = NOMINAL_FRICTION["mrr2"].direction(1).coulomb
+    coulomb = module_class("mrr2").nominal_friction.direction(1).coulomb
     command = 0.5 * coulomb  # open loop, friction alone holds the joint
     # 0.3 s: the loop accelerates the joint into its hard limit within 0.5 s
     moved, sent = _torque_run(False, command, 0.3, torque_loop=True)
@@ -725,7 +725,8 @@ class Scripted:
 
     def __init__(self, **driver):
         self.core = DriverCore(
-            DriverConfig("elbow", NODE, 40.0, -2.0, 2.0, **driver), NOMINAL_FRICTION["mrr2"]
+            DriverConfig("elbow", NODE, 40.0, -2.0, 2.0, **driver),
+            module_class("mrr2").nominal_friction,
         )
         self.t = 0.0
         self.sequence = 0

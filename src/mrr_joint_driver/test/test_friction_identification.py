@@ -1,5 +1,5 @@
 import pytest
-from mrr_joint_driver.friction_experiment import (
+from mrr_experiments.friction_experiment import (
     MODULE_BENCH,
     ExperimentConfig,
     FrictionBench,

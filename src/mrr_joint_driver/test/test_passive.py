@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
-from mrr_joint_driver.exceptions import DriverError, UnknownStrategy
-from mrr_joint_driver.friction_experiment import (
+from mrr_experiments.friction_experiment import (
     MODULE_BENCH,
     FrictionBench,
     run_closed_loop,
 )
+from mrr_joint_driver.exceptions import DriverError, UnknownStrategy
 from mrr_joint_driver.passive import STRATEGIES, PassiveCompensator, PassiveTuning
 from mrr_sim.joint_friction import MODULE_FRICTION, JointFriction
 

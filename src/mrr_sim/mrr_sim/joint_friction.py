@@ -1,6 +1,6 @@
 """Truth friction of the emulated joint modules, with stick-slip (thesis ch. 2.2, 6.3).
 
-The equations are the driver's (``mrr_joint_driver.friction``, eq. (2-3), asymmetric, with
+The equations are the driver's (``mrr_model.friction``, eq. (2-3), asymmetric, with
 position ripple and optional drift); the parameters here are the plant's truth, which the driver
 never reads. ``MODULE_FRICTION`` holds the two module types of the thesis, chosen so that the
 slow-ramp back-drive experiment measures the uncompensated breakaway torques of Table 2-1
@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from mrr_joint_driver.friction import DirectionalFriction, FrictionParams
+from mrr_model.friction import DirectionalFriction, FrictionParams
 
 #: Truth friction per module type. The breakaway levels at rest (``static``) are the thesis's
 #: uncompensated back-drive torques; the rest (Coulomb/Stribeck/viscous split, ripple) is a

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import numpy as np
+from mrr_model.modules import module_class
 from mrr_protocol.codec import FaultCode, Frame, Mode, Parameter, Request, Result
 from mrr_protocol.exceptions import ProtocolError
 
@@ -138,11 +139,12 @@ class FirmwareConfig:
     over_torque_time: float = 0.005  # ... for this long, s (a one-sample transient does not)
 
 
-#: Per module type: rating, motor constant and loop tuning. The large module is the thesis's
-#: 150 N·m base joint (2.2.2; -1.5 A compensated about 28.7 N·m, so ~20 N·m/A at the output).
+#: Per module class: motor constant and loop tuning. The rating and the rotor inertia are the
+#: description's (``module_classes.yaml``, through :func:`mrr_model.modules.module_class`).
+#: The large module is the thesis's 150 N·m base joint (2.2.2; -1.5 A compensated about
+#: 28.7 N·m, so ~20 N·m/A at the output).
 MODULE_TYPES: dict[str, dict[str, float]] = {
     "large": {
-        "rated_torque": 150.0,
         "torque_per_amp": 20.0,
         "kp": 4000.0,
         "ki": 16000.0,
@@ -150,10 +152,8 @@ MODULE_TYPES: dict[str, dict[str, float]] = {
         "velocity_limit": 1.0,
         "acceleration_limit": 4.0,
         "torque_noise": 0.1,
-        "rotor_inertia": 0.20,
     },
     "mrr2": {
-        "rated_torque": 40.0,
         "torque_per_amp": 6.0,
         "kp": 1500.0,
         "ki": 6000.0,
@@ -161,7 +161,6 @@ MODULE_TYPES: dict[str, dict[str, float]] = {
         "velocity_limit": 1.5,
         "acceleration_limit": 6.0,
         "torque_noise": 0.05,
-        "rotor_inertia": 0.05,
     },
 }
 
@@ -170,7 +169,11 @@ def firmware_config(module_type: str, node_id: int, **overrides: float) -> Firmw
     """A :class:`FirmwareConfig` for ``module_type`` ("large" or "mrr2") with overrides."""
     if module_type not in MODULE_TYPES:
         raise KeyError(f"unknown module type '{module_type}'; known: {sorted(MODULE_TYPES)}")
-    return replace(FirmwareConfig(node_id=node_id), **{**MODULE_TYPES[module_type], **overrides})
+    facts = module_class(module_type)
+    described = {"rated_torque": facts.rated_torque, "rotor_inertia": facts.rotor_inertia}
+    return replace(
+        FirmwareConfig(node_id=node_id), **{**described, **MODULE_TYPES[module_type], **overrides}
+    )
 
 
 class _HomingPhase(enum.Enum):

@@ -28,10 +28,10 @@ from typing import Any
 
 import can
 import numpy as np
-from mrr_joint_driver.modules import MODULES
-from mrr_joint_driver.realtime import SWITCH_INTERVAL, make_realtime
+from mrr_model.modules import module_class, module_classes, module_table
 from mrr_protocol.can_io import FrameReader, RawFrame
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
+from mrr_ros_common.realtime import SWITCH_INTERVAL, make_realtime
 
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
@@ -42,10 +42,6 @@ from mrr_sim.module_firmware import ModuleFirmware, firmware_config
 #: (58): at normal priority, a process of higher priority on this 2-core host held the serve
 #: loop off long enough for the driver to declare its module lost (issue 19).
 DEFAULT_REALTIME_PRIORITY = 70
-
-#: Plant inertias per module class: (J_m reflected motor inertia, J_l link + load), kg·m². The
-#: firmware knows its own J_m (``FirmwareConfig.rotor_inertia``, the same numbers).
-PLANT_INERTIA = {"large": (0.20, 1.5), "mrr2": (0.05, 0.3)}
 
 
 @dataclass
@@ -60,8 +56,8 @@ class EmulatedModule:
 def build_module(
     name: str, node_id: int, module_type: str, seed: int, overrides: dict[str, float] | None = None
 ) -> EmulatedModule:
-    """Firmware and plant of one module; limits from ``mrr_joint_driver.modules`` when known."""
-    spec = MODULES.get(name)
+    """Firmware and plant of one module; limits from ``mrr_model.modules`` when known."""
+    spec = module_table().get(name)
     settings: dict[str, float] = {}
     if spec is not None:
         settings = {
@@ -75,7 +71,8 @@ def build_module(
     settings.update(overrides or {})
     config = firmware_config(module_type, node_id, **settings)
     rng = np.random.default_rng(seed)
-    motor, link = PLANT_INERTIA[module_type]
+    facts = module_class(module_type)
+    motor, link = facts.rotor_inertia, facts.bench_load_inertia
     start = min(max(0.0, config.position_min), config.position_max)
     plant = JointPlant(
         motor,
@@ -100,9 +97,10 @@ def parse_module(text: str) -> tuple[str, int, str]:
         raise argparse.ArgumentTypeError(
             f"'{text}': node id '{parts[1]}' is not a number"
         ) from None
-    default_type = MODULES[name].module_type if name in MODULES else "mrr2"
+    table = module_table()
+    default_type = table[name].module_type if name in table else "mrr2"
     module_type = parts[2] if len(parts) == 3 else default_type
-    if module_type not in PLANT_INERTIA:
+    if module_type not in module_classes():
         raise argparse.ArgumentTypeError(f"'{text}': module type must be large or mrr2")
     return name, node_id, module_type
 
@@ -249,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
     modules_wanted = list(args.module)
     if args.arm:
-        modules_wanted += [(s.name, s.node_id, s.module_type) for s in MODULES.values()]
+        modules_wanted += [(s.name, s.node_id, s.module_type) for s in module_table().values()]
     if not modules_wanted:
         print("module_sim: no modules; use --arm or --module name:node_id[:type]", file=sys.stderr)
         return 2

@@ -41,10 +41,10 @@ from collections.abc import Sequence
 
 import numpy as np
 import pybullet as pb
+from mrr_model.modules import module_class as module_class_model
 
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
-from mrr_sim.module_sim_node import PLANT_INERTIA
 from mrr_sim.sim_errors import SimConfigError
 from mrr_wrist import dauj
 
@@ -92,7 +92,7 @@ class DaujWrist:
         self.body = body
         self.indices = [yaw_index, pitch_index]
         self.phi = dauj.validate_phi(phi)
-        rotor = PLANT_INERTIA[module_class][0]
+        rotor = module_class_model(module_class).rotor_inertia
         self.motors = [
             JointPlant(
                 rotor,

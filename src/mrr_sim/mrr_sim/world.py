@@ -12,7 +12,7 @@ the drive's friction (``mrr_sim.joint_friction`` truth, where the description na
 acts as a velocity motor with target 0 whose force limit is the friction level: that is
 Coulomb friction with stiction, solved implicitly with the rest of the dynamics. An engaged
 brake locks the joint with a stiff position motor. The drive's reflected rotor inertia J_m (the
-plant contract's, ``mrr_sim.module_sim_node.PLANT_INERTIA``) is added to the driven link about
+plant contract's, ``module_classes.yaml``'s ``rotor_inertia``) is added to the driven link about
 the joint axis, since PyBullet has no joint armature; the URDF keeps the masses of 5.4.1. To
 keep the link's tensor physical (PyBullet ignores one that is not), one transverse moment rises
 with it: up to J_m across the axis of a light link, which a real rotor geared 1:100 has about
@@ -33,11 +33,11 @@ import mrr_description
 import numpy as np
 import pybullet as pb
 from mrr_description import Assembly
+from mrr_model.modules import module_class as module_class_model
 
 from mrr_sim.door import Door, DoorParams
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointMeasurement, JointPlant
-from mrr_sim.module_sim_node import PLANT_INERTIA
 from mrr_sim.pybullet_wrist import DaujWrist
 from mrr_sim.sim_errors import GraspError, SimConfigError
 
@@ -334,7 +334,7 @@ class World:
         self.plants: dict[str, BulletJointPlant] = {}
         for name, index in zip(self.joint_names, self._indices, strict=True):
             module_class = None if name in self._dauj_joints else self._module_class_for(name)
-            rotor = PLANT_INERTIA[module_class][0] if module_class else 0.0
+            rotor = module_class_model(module_class).rotor_inertia if module_class else 0.0
             friction = None
             if module_class and self.params.joint_friction:
                 friction = JointFriction(module_friction(module_class))

@@ -93,7 +93,11 @@ class WristNode(Node):
             read_only=True,
         )
         rate = self._declare_float(
-            "rate", 250.0, "cycle rate: state publication and motor commands, Hz", 1.0, 1000.0
+            "control_rate",
+            250.0,
+            "cycle rate: state publication and motor commands, Hz",
+            1.0,
+            1000.0,
         )
         self._state_timeout = self._declare_float(
             "state_timeout", 0.1, "a motor state older than this is stale, s", 1e-3, 10.0
@@ -254,7 +258,7 @@ class WristNode(Node):
                 self._reliable_condition = float(param.value)
             elif param.name == "torque_source":
                 self._torque_source = str(param.value)
-            elif param.name == "rate":
+            elif param.name == "control_rate":
                 if self._follower is not None:
                     self._follower.period = 1.0 / float(param.value)
                 elif self._cycle_timer is not None:

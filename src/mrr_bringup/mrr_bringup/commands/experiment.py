@@ -111,7 +111,7 @@ def _run(
     source: str = "truth with mismatch",
     uncertainty_pct: float | None = None,
 ) -> object:
-    from mrr_joint_driver.friction_experiment import (
+    from mrr_experiments.friction_experiment import (
         ExperimentConfig,
         ExperimentError,
         run_experiment,
@@ -142,7 +142,7 @@ def _run(
 
 
 def _friction(args: argparse.Namespace) -> int:
-    from mrr_joint_driver.friction_experiment import format_table
+    from mrr_experiments.friction_experiment import format_table
     from mrr_joint_driver.friction_identification import IdentificationError, load_params_yaml
 
     _check_output(args.json)
@@ -178,7 +178,7 @@ def _friction(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from mrr_joint_driver.friction_experiment import (
+    from mrr_experiments.friction_experiment import (
         DIRECTIONS,
         MODULE_BENCH,
         ModuleBenchSpec,
@@ -278,7 +278,7 @@ def plot_friction(result: object, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mrr_joint_driver.friction_experiment import DIRECTIONS, THESIS_REFERENCE
+    from mrr_experiments.friction_experiment import DIRECTIONS, THESIS_REFERENCE
 
     ref = THESIS_REFERENCE[result.config.module]
     strategies = list(result.config.strategies)
@@ -325,7 +325,7 @@ def plot_identification(ident: object, truth: object, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
-    from mrr_joint_driver.friction_experiment import DIRECTIONS
+    from mrr_experiments.friction_experiment import DIRECTIONS
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, direction in zip(axes, DIRECTIONS, strict=True):

@@ -101,7 +101,7 @@ def recorder_arguments(args: argparse.Namespace) -> list[str]:
 
 
 def _record(args: argparse.Namespace) -> int:
-    from mrr_bringup.ament_run import resolve_executable
+    from mrr_ros_common.ament_run import resolve_executable
 
     ros_args = recorder_arguments(args)
     path = resolve_executable("mrr_bringup", "recorder")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from mrr_bringup.ament_run import resolve_executable
+from mrr_ros_common.ament_run import resolve_executable
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

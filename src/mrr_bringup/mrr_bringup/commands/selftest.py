@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import subprocess
 
-from mrr_bringup.ament_run import resolve_executable
+from mrr_ros_common.ament_run import resolve_executable
+
 from mrr_bringup.exceptions import MrrError
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mrr_joint_driver.friction import (
+from mrr_model.friction import (
     DirectionalFriction,
     FrictionParams,
     FrictionParamsError,

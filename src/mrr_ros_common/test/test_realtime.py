@@ -6,7 +6,7 @@ import threading
 import time
 
 import pytest
-from mrr_joint_driver.realtime import (
+from mrr_ros_common.realtime import (
     StallMonitor,
     describe_scheduling,
     make_realtime,

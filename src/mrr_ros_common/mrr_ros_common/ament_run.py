@@ -17,7 +17,7 @@ from ament_index_python.packages import (
     get_packages_with_prefixes,
 )
 
-from mrr_bringup.exceptions import ExecutableNotFound, PackageNotFound
+from mrr_ros_common.exceptions import ExecutableNotFound, PackageNotFound
 
 
 def list_packages() -> list[str]:

@@ -29,14 +29,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from mrr_joint_driver.driver_core import DriverConfig, DriverCore, Mode
+from mrr_joint_driver.exceptions import DriverError
+from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
+from mrr_model.friction import FrictionParams
 from mrr_sim.joint_friction import JointFriction
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.module_firmware import MODULE_TYPES, ModuleFirmware, firmware_config
-
-from mrr_joint_driver.driver_core import DriverConfig, DriverCore, Mode
-from mrr_joint_driver.exceptions import DriverError
-from mrr_joint_driver.friction import FrictionParams
-from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
 
 #: CAN node id of the module on the bench.
 BENCH_NODE_ID = 1

@@ -8,7 +8,7 @@ compensation and for each strategy, in both directions, at several seeded start 
 thesis rotated over 0..360 deg), and compared with the uncompensated case:
 reduction = 1 - with / without (the thesis's ratio b/a).
 
-The physics takes the driver's real path (:class:`~mrr_joint_driver.module_bench.ModuleBench`):
+The physics takes the driver's real path (:class:`~mrr_experiments.module_bench.ModuleBench`):
 the driver core at 250 Hz, running PASSIVE on the module's TORQUE mode with its
 ``PassiveCompensator`` fed from decoded STATE frames, exchanges DBC-encoded frames with the emulated
 module firmware (``mrr_sim.module_firmware``: modes, 1 kHz torque loop clamped to the rating,
@@ -30,13 +30,13 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
+from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
+from mrr_model.friction import FrictionParams
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 
-from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
-from mrr_joint_driver.friction import FrictionParams
-from mrr_joint_driver.module_bench import BenchPhysics, ModuleBench, PlantReadout
-from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
+from mrr_experiments.module_bench import BenchPhysics, ModuleBench, PlantReadout
 
 #: "none" (no compensation: the joint in TORQUE mode with a zero command) and the strategies.
 EXPERIMENT_STRATEGIES: tuple[str, ...] = ("none", *DRIVER_STRATEGIES)
@@ -96,7 +96,7 @@ class FrictionBench(PlantReadout):
     """Idealised bench: the plant's 1 kHz physics plus a noisy torque sensor, no firmware.
 
     For unit tests of the compensator's law in isolation (the experiment itself runs on
-    :class:`~mrr_joint_driver.module_bench.ModuleBench`, through the firmware). The dynamics are
+    :class:`~mrr_experiments.module_bench.ModuleBench`, through the firmware). The dynamics are
     ``mrr_sim.joint_plant.JointPlant`` (contract: (J_m + J_l) qdd = tau_m - tau_f + tau_ext,
     tau_s = tau_m - tau_f - J_m qdd) with the truth friction; the motor torque is the commanded
     torque clamped to the rated torque, and the controller sees the true position and velocity.

@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mrr_bringup.ament_run import resolve_executable
+from mrr_ros_common.ament_run import resolve_executable
 
 
 def stop_process_groups(popens: list[subprocess.Popen], timeout: float) -> None:

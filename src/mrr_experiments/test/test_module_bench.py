@@ -4,14 +4,14 @@ import math
 
 import numpy as np
 import pytest
-from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
-from mrr_joint_driver.friction_experiment import (
+from mrr_experiments.friction_experiment import (
     MODULE_BENCH,
     ExperimentConfig,
     ModuleBenchSpec,
     module_bench,
     run_experiment,
 )
+from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_joint_driver.friction_identification import identify_friction
 from mrr_joint_driver.passive import PassiveTuning
 from mrr_protocol.codec import Mode
