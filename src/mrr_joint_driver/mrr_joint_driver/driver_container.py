@@ -33,8 +33,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import rclpy
 import mrr_description
+import rclpy
 from mrr_model.modules import module_table
 from mrr_protocol.exceptions import UnknownFrameId
 from mrr_ros_common.clock_follower import clock_followed
