@@ -135,8 +135,10 @@ _FIND_PKG_SHARE = re.compile(r"^\$\(find-pkg-share ([A-Za-z0-9_]+)\)/(.+)$")
 
 
 def _params_file(graph_file: Path, item: str, where: str) -> Path:
-    """A params file entry: ``$(find-pkg-share <package>)/<path>`` (the package's installed
-    share directory, as in a ROS launch file) or a path relative to the graph file.
+    """The file of a ``params_files`` entry.
+
+    ``$(find-pkg-share <package>)/<path>`` is in the package's installed share directory, as
+    in a ROS launch file; any other entry is relative to the graph file.
     """
     match = _FIND_PKG_SHARE.match(item)
     if match is None:
