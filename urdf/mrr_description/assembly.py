@@ -361,7 +361,7 @@ def _build_mrr_joint(e: _Entry, mount: _Mount) -> _Built:
         "housing_rpy": _vec(rpy_z_to(axis)),
         "tube_mass": _fmt(e.number("tube_mass")),
         "tube_radius": _fmt(e.number("tube_radius")),
-        "tube_length": _fmt(np.linalg.norm(tube)),
+        "tube_length": _fmt(float(np.linalg.norm(tube))),
         "tube_center": _vec(0.5 * tube),
         "tube_rpy": _vec(rpy_z_to(tube)),
     }

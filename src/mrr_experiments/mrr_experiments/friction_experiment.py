@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
-from mrr_model.friction import FrictionParams
+from mrr_model.friction import DIRECTIONS, FrictionParams
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 
@@ -40,7 +40,6 @@ from mrr_experiments.module_bench import BenchPhysics, ModuleBench, PlantReadout
 
 #: "none" (no compensation: the joint in TORQUE mode with a zero command) and the strategies.
 EXPERIMENT_STRATEGIES: tuple[str, ...] = ("none", *DRIVER_STRATEGIES)
-DIRECTIONS: tuple[str, ...] = ("positive", "negative")
 
 #: The thesis's measured values (typed in, reference only): external torque to rotate, N·m.
 THESIS_REFERENCE: dict[str, dict[str, object]] = {
@@ -234,9 +233,10 @@ class ExperimentResult:
         values = [
             t.torque_nm for t in self.trials if t.strategy == strategy and t.direction == direction
         ]
-        if not values or any(v is None for v in values):
+        measured = [v for v in values if v is not None]
+        if not values or len(measured) < len(values):
             return None
-        return float(np.mean(values))
+        return float(np.mean(measured))
 
     def reduction_pct(self, strategy: str, direction: str) -> float | None:
         """Reduction relative to "none" in the same direction, percent."""

@@ -594,7 +594,11 @@ class DriverCore:
                 or last is None
                 or now - last > RESYNC_SILENCE
             )
-            if not rebase and not self._continuous(position, view.position, now - last):
+            if (
+                not rebase
+                and last is not None
+                and not self._continuous(position, view.position, now - last)
+            ):
                 # a jump: another sender's, unless a steady run of states agrees with it (the
                 # first state of a module can precede its first encoder reading)
                 candidate = self._state_candidate

@@ -34,8 +34,7 @@ from typing import Protocol
 
 import numpy as np
 import yaml
-from mrr_experiments.friction_experiment import DIRECTIONS
-from mrr_model.friction import STRIBECK_EXPONENT, DirectionalFriction, FrictionParams
+from mrr_model.friction import DIRECTIONS, STRIBECK_EXPONENT, DirectionalFriction, FrictionParams
 
 #: Default sweep speeds, rad/s (dense at low speed, where the Stribeck term lives).
 DEFAULT_SPEEDS: tuple[float, ...] = (
@@ -410,13 +409,13 @@ def identify_friction(
     # The model's ripple is A sin(n q): its amplitude is the mean fitted one over directions.
     amplitude = float(np.mean([math.hypot(f.ripple_sin, f.ripple_cos) for f in fits.values()]))
     amplitude = min(amplitude, fits["positive"].params.coulomb, fits["negative"].params.coulomb)
-    params = FrictionParams(
+    model = FrictionParams(
         positive=fits["positive"].params,
         negative=fits["negative"].params,
         ripple_amplitude=amplitude if ripple_periods_per_rev else 0.0,
         ripple_periods_per_rev=ripple_periods_per_rev,
     )
-    return IdentificationResult(params=params, fits=fits)
+    return IdentificationResult(params=model, fits=fits)
 
 
 def write_params_yaml(result: IdentificationResult, path: Path, module: str | None = None) -> None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -30,6 +30,10 @@ STRIBECK_EXPONENT = 2.0
 
 #: Lowest drift factor: friction never drops below 10 % of its initial level.
 _MIN_DRIFT_FACTOR = 0.1
+
+
+#: The two directions of motion, in the order the models and the experiments list them.
+DIRECTIONS: tuple[str, ...] = ("positive", "negative")
 
 
 class FrictionParamsError(ValueError):
@@ -175,7 +179,7 @@ class FrictionParams:
             unknown = set(extra) - {f.name for f in fields(cls)}
             if unknown:
                 raise FrictionParamsError(f"unknown friction parameter keys: {sorted(unknown)}")
-            return cls(**directional, **extra)
+            return cls(**cast("dict[str, Any]", {**directional, **extra}))
         except (KeyError, TypeError) as exc:
             raise FrictionParamsError(f"malformed friction parameters {data!r}: {exc}") from exc
 

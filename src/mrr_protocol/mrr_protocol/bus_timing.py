@@ -192,7 +192,7 @@ def frame_bits_many(arbitration_ids: Sequence[int], payloads: Sequence[bytes]) -
         header = (ids[rows] << 7) | n
         bits = ((header[:, None] >> np.arange(18, -1, -1)) & 1).astype(np.uint8)
         if n:
-            data = np.frombuffer(b"".join(payloads[i] for i in rows), dtype=np.uint8)
+            data = np.frombuffer(b"".join(payloads[int(i)] for i in rows), dtype=np.uint8)
             bits = np.concatenate([bits, np.unpackbits(data.reshape(len(rows), n), axis=1)], 1)
         crc = _crc15_rows(bits)
         crc_bits = ((crc[:, None] >> np.arange(14, -1, -1)) & 1).astype(np.uint8)

@@ -33,7 +33,7 @@ try:  # python-can's udp_multicast needs msgpack; without it the interface canno
     from can.interfaces.udp_multicast import UdpMulticastBus
 except ImportError:  # pragma: no cover - msgpack is in the lock
     msgpack = None
-    UdpMulticastBus = None
+    UdpMulticastBus = None  # type: ignore[misc,assignment]
 
 #: struct timespec as the kernel delivers it with SO_TIMESTAMPNS (see socket(7)).
 _TIMESPEC = struct.Struct("@ll")

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
-from typing import Any
+from typing import Any, cast
 
 import cantools
 from cantools.database.can import Database, Message
@@ -158,7 +159,10 @@ class Decoded:
 def database() -> Database:
     """The protocol database, loaded once from the package data."""
     text = resources.files("mrr_protocol").joinpath(DBC_RESOURCE).read_text(encoding="utf-8")
-    return cantools.database.load_string(text, database_format="dbc")
+    db = cantools.database.load_string(text, database_format="dbc")
+    if not isinstance(db, Database):  # a DBC file always loads as a CAN database
+        raise ProtocolError(f"{DBC_RESOURCE} is not a CAN database")
+    return db
 
 
 def _value_table(frame: Frame, signal: str) -> dict[int, str]:
@@ -387,7 +391,7 @@ def decode(arbitration_id: int, data: bytes, is_extended_id: bool = False) -> De
         values = message.decode(payload, decode_choices=False, scaling=True)
     except (cantools.database.DecodeError, KeyError, ValueError) as exc:
         raise MalformedFrame(frame.value, node_id, payload, str(exc)) from exc
-    signals = dict(values)
+    signals: dict[str, Any] = dict(cast("Mapping[str, Any]", values))
     if _has_flags(frame):
         signals["status"] = flags_to_status(signals)
         for flag in STATUS_FLAGS:
@@ -399,6 +403,8 @@ def decode(arbitration_id: int, data: bytes, is_extended_id: bool = False) -> De
 def signal_range(frame: Frame, name: str) -> tuple[float, float]:
     """(minimum, maximum) physical value of a signal as the DBC declares it."""
     signal = _message(frame).get_signal_by_name(name)
+    if signal.minimum is None or signal.maximum is None:
+        raise ProtocolError(f"the DBC gives {frame.value}.{name} no range")
     return float(signal.minimum), float(signal.maximum)
 
 
@@ -416,6 +422,8 @@ def per_node_database(node_ids: list[int]) -> Database:
     for node_id in node_ids:
         _check_node(node_id)
         copy = cantools.database.load_string(dbc_text(), database_format="dbc")
+        if not isinstance(copy, Database):  # a DBC file always loads as a CAN database
+            raise ProtocolError(f"{DBC_RESOURCE} is not a CAN database")
         for message in copy.messages:
             message.frame_id = message.frame_id + node_id
             message.name = f"{message.name}_{node_id}"

@@ -26,7 +26,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from mrr_model.modules import module_class
@@ -171,9 +171,8 @@ def firmware_config(module_type: str, node_id: int, **overrides: float) -> Firmw
         raise KeyError(f"unknown module type '{module_type}'; known: {sorted(MODULE_TYPES)}")
     facts = module_class(module_type)
     described = {"rated_torque": facts.rated_torque, "rotor_inertia": facts.rotor_inertia}
-    return replace(
-        FirmwareConfig(node_id=node_id), **{**described, **MODULE_TYPES[module_type], **overrides}
-    )
+    settings: dict[str, Any] = {**described, **MODULE_TYPES[module_type], **overrides}
+    return replace(FirmwareConfig(node_id=node_id), **settings)
 
 
 class _HomingPhase(enum.Enum):
@@ -659,7 +658,7 @@ class ModuleFirmware:
         parameter: Parameter = Parameter.NONE,
         value: float | None = None,
     ) -> None:
-        signals = {
+        signals: dict[str, float] = {
             "request": request,
             "token": token,
             "result": int(result),

@@ -278,7 +278,8 @@ def plot_friction(result: object, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from mrr_experiments.friction_experiment import DIRECTIONS, THESIS_REFERENCE
+    from mrr_experiments.friction_experiment import THESIS_REFERENCE
+    from mrr_model.friction import DIRECTIONS
 
     ref = THESIS_REFERENCE[result.config.module]
     strategies = list(result.config.strategies)
@@ -325,7 +326,7 @@ def plot_identification(ident: object, truth: object, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
-    from mrr_experiments.friction_experiment import DIRECTIONS
+    from mrr_model.friction import DIRECTIONS
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, direction in zip(axes, DIRECTIONS, strict=True):
