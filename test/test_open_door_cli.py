@@ -137,7 +137,7 @@ def _open_door(*args: str) -> subprocess.Popen:
 
 @pytest.mark.parametrize("stand_ins", ["succeed"], indirect=True)
 def test_open_door_sends_the_goal_and_shows_the_feedback(stand_ins) -> None:
-    from mrr_bringup.demo import knob_pose_in_base
+    from mrr_sim.scenario import knob_pose_in_base
 
     proc = _open_door(
         "--strategy", "multimode", "--pull-force", "20", "--target-deg", "10",

@@ -41,6 +41,7 @@
   <!-- pip: websockets (the Foxglove protocol client of the view's tests) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-msgpack</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
 
   <export>

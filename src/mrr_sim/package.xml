@@ -28,7 +28,6 @@
   <test_depend>python3-pytest</test_depend>
 
   <test_depend>pinocchio</test_depend>
-  <!-- cycle: mrr_bringup (test_description.py; mrr_bringup depends on this package) -->
 
   <export>
     <build_type>ament_python</build_type>

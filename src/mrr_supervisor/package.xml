@@ -19,17 +19,14 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>mrr_description</exec_depend>
+  <!-- placement_study.py only (an experiment on the sim's scene, mrr_sim.scenario) -->
+  <exec_depend>mrr_sim</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
   <test_depend>mrr_protocol</test_depend>
-  <test_depend>mrr_sim</test_depend>
   <test_depend>mrr_wrist</test_depend>
-  <test_depend>python3-msgpack</test_depend>
-  <test_depend>python3-yaml</test_depend>
-  <!-- cycle: mrr_bringup (test_door_graph.py and the benchmarks; mrr_bringup depends on this
-       package) -->
 
   <export>
     <build_type>ament_python</build_type>

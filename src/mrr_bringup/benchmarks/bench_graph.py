@@ -28,8 +28,9 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 from mrr_bringup.bringup import Graph
-from mrr_bringup.demo import RunSpec, _can_port, cart_placement, default_graph, graph_for_run
+from mrr_bringup.demo import RunSpec, _can_port, default_graph, graph_for_run
 from mrr_ros_common.background import BackgroundNode
+from mrr_sim.scenario import cart_placement
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 

@@ -32,9 +32,10 @@ from pathlib import Path
 
 from mrr_bringup.bringup import Graph
 from mrr_bringup.commands.view import view_spec
-from mrr_bringup.demo import RunSpec, cart_placement, default_graph, graph_for_run
+from mrr_bringup.demo import RunSpec, default_graph, graph_for_run
 from mrr_bringup.foxglove_client import FoxgloveClient
 from mrr_bringup.foxglove_layout import LAYOUT_TOPICS
+from mrr_sim.scenario import cart_placement
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_graph import cpu_seconds

@@ -2,7 +2,7 @@
 # (urdf/assemblies/thesis_arm_spherical.yaml): the same sim, drivers, supervisor and recorder on
 # the assembly whose wrist yaw and pitch are each an MRR2 module, and so no wrist node (its joints
 # are served by their own drivers). Thesis 5.4.2's initial-placement study runs on it:
-#   ./mrr exec -- python src/mrr_supervisor/benchmarks/sweep.py --only placement \
+#   ./mrr exec -- python src/mrr_bringup/benchmarks/sweep.py --only placement \
 #       --config src/mrr_bringup/config/graph_spherical.yaml -o results/placement_spherical
 processes:
   - name: sim

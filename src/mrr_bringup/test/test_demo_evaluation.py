@@ -1,4 +1,4 @@
-"""The demo's evaluation of a run (mrr_bringup.demo.evaluate): steady pulling and its figures."""
+"""The demo's evaluation of a run (mrr_bringup.evaluation.evaluate): steady pulling, figures."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from mrr_bringup.demo import MOVING_SPEED_DEG, STEADY_AFTER, RunRecord, evaluate, steady_mask
+from mrr_bringup.evaluation import MOVING_SPEED_DEG, STEADY_AFTER, RunRecord, evaluate, steady_mask
 
 
 def _record(along: float, internal: float, commanded: float | None) -> RunRecord:
@@ -80,7 +80,7 @@ def test_a_run_that_commands_no_force_has_no_verdict_against_it():
 
 def test_the_commanded_pull_and_the_joint_torques_are_read_from_the_bag(tmp_path) -> None:
     from geometry_msgs.msg import WrenchStamped
-    from mrr_bringup.demo import read_bag_series
+    from mrr_bringup.evaluation import read_bag_series
     from mrr_bringup.recorder import BagWriter
     from mrr_bringup.rosbag2_schema import QosProfile
     from rclpy.serialization import serialize_message

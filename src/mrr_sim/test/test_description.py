@@ -362,20 +362,3 @@ def test_malformed_assemblies_explain(tmp_path, modules, message):
     path.write_text("modules:\n" + textwrap.indent(modules, "  ") + "\n")
     with pytest.raises(AssemblyError, match=message):
         mrr_description.get_assembly(str(path))
-
-
-def test_mrr_urdf_command(capsys, tmp_path):
-    from mrr_bringup.cli import main
-
-    assert main(["urdf", "--assembly", "three_module"]) == 0
-    out = capsys.readouterr().out
-    assert pin.buildModelFromXML(out).nq == 3
-    assert main(["urdf", "--assembly", "no_such_arm"]) == 1
-    err = capsys.readouterr().err
-    assert "unknown assembly 'no_such_arm'" in err and "thesis_arm" in err
-    assert main(["urdf", "--modules"]) == 0
-    table = capsys.readouterr().out
-    assert "wrist_m1" in table and "node_id=4" in table
-    target = tmp_path / "arm.urdf"
-    assert main(["urdf", "-o", str(target)]) == 0
-    assert pin.buildModelFromXML(target.read_text()).nq == 6

@@ -23,11 +23,11 @@ import math
 import sys
 
 import numpy as np
-from mrr_bringup.demo import WAIST_START_DEG, DoorCase, cart_placement, knob_pose_in_base
 from mrr_protocol.codec import Frame
 from mrr_sim.door import DoorParams
 from mrr_sim.module_firmware import FirmwareMode
 from mrr_sim.pybullet_sim import ArmSim
+from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement, knob_pose_in_base
 from mrr_sim.world import CartPose, World, WorldParams
 from mrr_supervisor.ik import offset_along_tool, solve_ik
 from mrr_supervisor.model import ArmModel

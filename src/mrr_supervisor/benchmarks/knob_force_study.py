@@ -20,7 +20,7 @@ drives turn slowly and reverse during the pull; their torque loop's gain while s
 ``torque_loop_rest_gain`` in ``mrr_sim.module_firmware``, sets how long each reversal takes).
 ``--waist-start-deg`` places the cart as the demo does (thesis 5.4.2; default the demo's
 ``WAIST_START_DEG``, -25 deg; 0 is the thesis's App. B).
-Steady pulling is as in ``mrr_bringup.demo``: from 1 s after the door began to move.
+Steady pulling is as in the demo's evaluation: from 1 s after the door began to move.
 """
 
 from __future__ import annotations
@@ -33,11 +33,11 @@ import sys
 
 import mrr_description
 import numpy as np
-from mrr_bringup.demo import WAIST_START_DEG, DoorCase, cart_placement
 from mrr_sim.door import DoorParams
 from mrr_sim.joint_plant import JointPlant, NoFriction
 from mrr_sim.module_firmware import FirmwareMode
 from mrr_sim.pybullet_sim import ArmSim
+from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement
 from mrr_sim.world import CartPose, World, WorldParams
 from mrr_supervisor.force_control import (
     ForceController,

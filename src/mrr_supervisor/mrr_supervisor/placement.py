@@ -11,14 +11,18 @@ measure that, and they rank the placements differently:
   waist's share of tau = J_b^T F_b (5.4), (5.5) starts at zero instead of about 10 N·m.
 
 Both are computed from the same samples of tau, whichever source gives them: the model's walk
-(``benchmarks/placement_study.py``) or the measured joint torques of the graph in steady
-pulling (``mrr_bringup.demo``). Pure numpy, no ROS.
+(:mod:`mrr_supervisor.placement_study`) or the measured joint torques of the graph in steady
+pulling (the demo's evaluation, whose entries :func:`placement_figures` and
+:func:`placement_table` read). The torques compared are the MRR joints' only: the wrist joints'
+are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (its J2 J1 is singular
+at pitch 0). Pure numpy, no ROS.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -102,3 +106,68 @@ def rank(figures: Mapping[float, float]) -> list[float]:
 def ranking_text(order: Sequence[float]) -> str:
     """``0 < -30 < +30`` for the ranking ``[0, -30, 30]``: best first."""
     return " < ".join(f"{w:+.0f}" if w else "0" for w in order)
+
+
+def placement_figures(entry: Mapping[str, Any]) -> dict[str, float | None]:
+    """Thesis 5.4.2's two criteria of a placement run of the graph, from its joint torques.
+
+    ``mrr_torque_p2p_sum_nm`` (fluctuation) and ``mrr_torque_peak_sum_nm`` (size) summed over
+    :data:`MRR_JOINTS` in steady pulling, and the summed std beside them; None where the
+    run has no steady samples of a joint.
+    """
+    out: dict[str, float | None] = {}
+    for key, source in (
+        ("mrr_torque_p2p_sum_nm", "torque_fluctuation_nm"),
+        ("mrr_torque_peak_sum_nm", "torque_peak_nm"),
+        ("mrr_torque_std_sum_nm", "torque_std_nm"),
+    ):
+        values = [(entry.get(source) or {}).get(j) for j in MRR_JOINTS]
+        out[key] = None if None in values else round(float(sum(values)), 3)
+    return out
+
+
+def placement_table(entries: Sequence[Mapping[str, Any]]) -> str:
+    """The placement table: both criteria of thesis 5.4.2, ranked, and the internal knob force.
+
+    Fluctuation (peak-to-peak) and size (peak |tau|) of the MRR joints in steady pulling, each
+    with its rank among the runs that reached the target, and the summed std; the internal
+    force beside the commanded pull.
+    """
+    joints = MRR_JOINTS
+    figures = [placement_figures(e) for e in entries]
+    ranks: dict[str, list[float]] = {}
+    for key in CRITERIA:
+        done = {
+            e.get("waist_start_deg"): f[key]
+            for e, f in zip(entries, figures, strict=True)
+            if e.get("success") and f[key] is not None
+        }
+        ranks[key] = rank(done)
+    head = "| waist start deg | reached | " + " | ".join(f"{j} p-p / peak N·m" for j in joints)
+    lines = [
+        head + " | p-p sum N·m (rank) | peak sum N·m (rank) | sum of std N·m | F cmd N | "
+        "internal peak / p95 N | internal peak % | message |",
+        "|---" * (len(joints) + 9) + "|",
+    ]
+    for e, f in zip(entries, figures, strict=True):
+        fl = e.get("torque_fluctuation_nm") or {}
+        pk = e.get("torque_peak_nm") or {}
+        cells = []
+        for key in CRITERIA:
+            w = e.get("waist_start_deg")
+            place = ranks[key].index(w) + 1 if w in ranks[key] else "-"
+            cells.append(f"{f[key]} ({place})")
+        message = "" if e.get("success") else str(e.get("message", ""))[:90]
+        lines.append(
+            f"| {e.get('waist_start_deg')} | {'yes' if e.get('success') else 'NO'} | "
+            + " | ".join(f"{fl.get(j)} / {pk.get(j)}" for j in joints)
+            + f" | {' | '.join(cells)} | {f['mrr_torque_std_sum_nm']}"
+            + f" | {e.get('mean_commanded_force_n')}"
+            + f" | {e.get('peak_internal_force_n')} / {e.get('internal_force_p95_n')}"
+            + f" | {e.get('internal_force_pct')} | {message} |"
+        )
+    lines.append("")
+    for key, ranked in ranks.items():
+        text = ranking_text(ranked) if ranked else "no placement reached the target"
+        lines.append(f"- {CRITERIA[key]}: {text}")
+    return "\n".join(lines)

@@ -1,27 +1,20 @@
-"""The thesis-5.4.2 walk of ``benchmarks/placement_study.py``: what it reports and refuses."""
+"""The thesis-5.4.2 walk of :mod:`mrr_supervisor.placement_study` (the command line of
+``benchmarks/placement_study.py``), and the placement table of the graph's runs: what they
+report and refuse."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import mrr_description
 import pytest
 from mrr_supervisor.model import ArmModel
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "placement_study.py"
+from mrr_supervisor import placement
+from mrr_supervisor import placement_study as study
 
 
-@pytest.fixture(scope="module")
-def study():
-    spec = importlib.util.spec_from_file_location("placement_study", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_spherical_wrist_follows_the_door_from_the_thesis_placements(study) -> None:
+def test_the_spherical_wrist_follows_the_door_from_the_thesis_placements() -> None:
     model = ArmModel(mrr_description.get_assembly("thesis_arm_spherical").urdf())
     for waist in (0.0, 30.0):
         out = study.walk(model, "thesis_arm_spherical", waist, step_deg=2.0)
@@ -36,14 +29,14 @@ def test_the_spherical_wrist_follows_the_door_from_the_thesis_placements(study) 
         assert 20.0 < out["angle_range_deg"]["waist"] < 90.0
 
 
-def test_the_dauj_cannot_start_from_30_deg_and_says_why(study) -> None:
+def test_the_dauj_cannot_start_from_30_deg_and_says_why() -> None:
     model = ArmModel(mrr_description.get_assembly("thesis_arm").urdf())
     out = study.walk(model, "thesis_arm", 30.0, step_deg=2.0)
     assert not out["reached"] and out["door_reached_deg"] is None
     assert "cannot follow the knob" in out["message"]
 
 
-def test_the_command_line_writes_json_and_refuses_bad_input(study, tmp_path, capsys) -> None:
+def test_the_command_line_writes_json_and_refuses_bad_input(tmp_path, capsys) -> None:
     code = study.main(
         ["-o", str(tmp_path), "--assembly", "thesis_arm_spherical", "--waist-start-deg", "0",
          "--step-deg", "5"]
@@ -64,7 +57,7 @@ def test_the_command_line_writes_json_and_refuses_bad_input(study, tmp_path, cap
     assert "--step-deg" in capsys.readouterr().err
 
 
-def test_app_b_pull_ranks_the_thesis_order_by_size_not_by_fluctuation(study, tmp_path) -> None:
+def test_app_b_pull_ranks_the_thesis_order_by_size_not_by_fluctuation(tmp_path) -> None:
     """Thesis 5.4.2 with App. B's 40 N over 0-14 deg: size gives 0 < -30 < +30 (its plots),
     fluctuation (the criterion its text names) -30 < 0 < +30."""
     code = study.main(
@@ -92,16 +85,7 @@ def test_app_b_pull_ranks_the_thesis_order_by_size_not_by_fluctuation(study, tmp
     assert "largest |torque|: 0 < -30 < +30" in md
 
 
-@pytest.fixture(scope="module")
-def sweep():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "sweep.py"
-    spec = importlib.util.spec_from_file_location("sweep", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_graph_placement_runs_report_and_rank_both_criteria(sweep) -> None:
+def test_the_graph_placement_runs_report_and_rank_both_criteria() -> None:
     def run(w, fl, pk, success=True):
         joints = ("waist", "shoulder", "elbow")
         return {
@@ -118,16 +102,16 @@ def test_the_graph_placement_runs_report_and_rank_both_criteria(sweep) -> None:
         run(-30.0, (2.0, 1.5, 1.0), (6.0, 20.0, 9.0)),  # p-p 4.5, peak 35
         run(15.0, (0.1, 0.1, 0.1), (1.0, 1.0, 1.0), success=False),  # not ranked
     ]
-    assert sweep.placement_figures(entries[0]) == {
+    assert placement.placement_figures(entries[0]) == {
         "mrr_torque_p2p_sum_nm": 6.0,
         "mrr_torque_peak_sum_nm": 32.0,
         "mrr_torque_std_sum_nm": 0.6,
     }
     assert (
-        sweep.placement_figures({"torque_peak_nm": {"waist": 1.0}})["mrr_torque_peak_sum_nm"]
+        placement.placement_figures({"torque_peak_nm": {"waist": 1.0}})["mrr_torque_peak_sum_nm"]
         is None
     )
-    md = sweep.placement_table(entries)
+    md = placement.placement_table(entries)
     assert "peak-to-peak torque: +30 < -30 < 0" in md
     assert "largest |torque|: 0 < -30 < +30" in md
     assert "| 6.0 (3) | 32.0 (1) |" in md

@@ -97,10 +97,9 @@ def _sim_knob_pose(cli, timeout: float) -> list[float]:
     """The knob's grasp pose in mrr_base from the sim's door parameters and cart pose."""
     import pinocchio as pin
     from geometry_msgs.msg import PoseStamped
+    from mrr_sim.scenario import knob_pose_in_base
     from rcl_interfaces.srv import GetParameters
     from rclpy.qos import qos_profile_sensor_data
-
-    from mrr_bringup.demo import knob_pose_in_base
 
     client = cli.node.create_client(GetParameters, "/sim/get_parameters")
     if not client.wait_for_service(timeout_sec=timeout):

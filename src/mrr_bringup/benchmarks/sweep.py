@@ -1,10 +1,10 @@
-"""The door sweep of issue 7: 18 runs, the position baseline, and the initial-placement study.
+"""The door sweep: 18 runs, the position baseline, and the initial-placement study.
 
 Every run is a fresh bring-up of the whole graph (:func:`mrr_bringup.demo.run_case`) with the
 supervisor's configuration identical in all of them (``config/supervisor.yaml``); only the sim's
 door (r, M_f) and the cart placement change. Run it inside the ROS environment::
 
-    ./mrr exec -- python src/mrr_supervisor/benchmarks/sweep.py -o results/sweep [--only sweep]
+    ./mrr exec -- python src/mrr_bringup/benchmarks/sweep.py -o results/sweep [--only sweep]
 
 Outputs ``results/sweep/sweep.json`` (every run's figures) and ``results/sweep/sweep.md`` (the
 tables), and prints the JSON.
@@ -16,9 +16,9 @@ pull with; the supervisor (``task.pull_speed``, the same in every run) pulls wit
 force up to it that keeps the knob moving at its pull speed, so the commanded force of a run is
 what its door needs, found online (it knows neither r nor M_f).
 
-Criteria (issue 7): the door reaches the target in all 18 runs; in steady pulling the mean
+Criteria: the door reaches the target in all 18 runs; in steady pulling the mean
 knob force along the pull is within 15 % of the mean commanded force and the peak orthogonal
-(internal) force under 20 % of it (``mrr_bringup.demo`` defines steady pulling). Multimode
+(internal) force under 20 % of it (``mrr_bringup.evaluation`` defines steady pulling). Multimode
 commands no force (its ACTIVE joint runs at a set speed), so for it the table gives the forces
 and no verdict. The ``position`` baseline tracks the arc of a radius 10 % too long
 (r_est = 1.1 r) and reports its peak internal force beside them.
@@ -32,8 +32,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from mrr_bringup.demo import DemoError, DoorCase, RunSpec, default_graph, run_case
-from mrr_supervisor.placement import CRITERIA, rank, ranking_text
+from mrr_bringup.demo import DemoError, RunSpec, default_graph, run_case
+from mrr_sim.scenario import DoorCase
+from mrr_supervisor.placement import placement_figures, placement_table
 
 RADII = (0.6, 0.8, 1.0)
 FRICTIONS = (12.0, 18.0, 24.0)
@@ -44,14 +45,11 @@ RADIUS_ERROR = 0.10
 #: Waist start angles, deg: thesis 5.4.2's 0, +30 and -30, and +-15, +-25. The tool faces the
 #: door, so the wrist yaw starts at minus the waist angle: at +-30 deg it sits on the DAUJ's
 #: +-30 deg limit (thesis 6.2) and no pre-grasp pose is reachable, so +-25 deg is run beside
-#: them (and the sweep's runs use -25 deg, ``mrr_bringup.demo.WAIST_START_DEG``). The thesis's
+#: them (and the sweep's runs use -25 deg, ``mrr_sim.scenario.WAIST_START_DEG``). The thesis's
 #: own model has a rigid spherical wrist; ``--config src/mrr_bringup/config/graph_spherical.yaml``
 #: runs the study on that arm (``thesis_arm_spherical``: yaw and pitch each an MRR2 module over
 #: +-120 deg), where +-30 deg is reachable.
 PLACEMENTS = (0.0, 30.0, -30.0, 15.0, -15.0, 25.0, -25.0)
-#: The MRR joints whose torque fluctuation the thesis compares (5.4.2); the wrist joints' torques
-#: are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (DIGEST erratum 4).
-PLACEMENT_JOINTS = ("waist", "shoulder", "elbow")
 
 
 def sweep_runs() -> list[RunSpec]:
@@ -131,71 +129,6 @@ def table(entries: list[dict]) -> str:
             f"{e.get('latency_p50_ms')}/{e.get('latency_p99_ms')} | "
             f"{_verdict(within)} | {_verdict(low)} |"
         )
-    return "\n".join(lines)
-
-
-def placement_figures(entry: dict) -> dict[str, float | None]:
-    """Thesis 5.4.2's two criteria of a placement run, from its measured joint torques.
-
-    ``mrr_torque_p2p_sum_nm`` (fluctuation) and ``mrr_torque_peak_sum_nm`` (size) summed over
-    :data:`PLACEMENT_JOINTS` in steady pulling, and the summed std beside them; None where the
-    run has no steady samples of a joint.
-    """
-    out: dict[str, float | None] = {}
-    for key, source in (
-        ("mrr_torque_p2p_sum_nm", "torque_fluctuation_nm"),
-        ("mrr_torque_peak_sum_nm", "torque_peak_nm"),
-        ("mrr_torque_std_sum_nm", "torque_std_nm"),
-    ):
-        values = [(entry.get(source) or {}).get(j) for j in PLACEMENT_JOINTS]
-        out[key] = None if None in values else round(float(sum(values)), 3)
-    return out
-
-
-def placement_table(entries: list[dict]) -> str:
-    """The placement table: both criteria of thesis 5.4.2, ranked, and the internal knob force.
-
-    Fluctuation (peak-to-peak) and size (peak |tau|) of the MRR joints in steady pulling, each
-    with its rank among the runs that reached the target, and the summed std; the internal
-    force beside the commanded pull.
-    """
-    joints = PLACEMENT_JOINTS
-    figures = [placement_figures(e) for e in entries]
-    ranks: dict[str, list[float]] = {}
-    for key in CRITERIA:
-        done = {
-            e.get("waist_start_deg"): f[key]
-            for e, f in zip(entries, figures, strict=True)
-            if e.get("success") and f[key] is not None
-        }
-        ranks[key] = rank(done)
-    head = "| waist start deg | reached | " + " | ".join(f"{j} p-p / peak N·m" for j in joints)
-    lines = [
-        head + " | p-p sum N·m (rank) | peak sum N·m (rank) | sum of std N·m | F cmd N | "
-        "internal peak / p95 N | internal peak % | message |",
-        "|---" * (len(joints) + 9) + "|",
-    ]
-    for e, f in zip(entries, figures, strict=True):
-        fl = e.get("torque_fluctuation_nm") or {}
-        pk = e.get("torque_peak_nm") or {}
-        cells = []
-        for key in CRITERIA:
-            w = e.get("waist_start_deg")
-            place = ranks[key].index(w) + 1 if w in ranks[key] else "-"
-            cells.append(f"{f[key]} ({place})")
-        message = "" if e.get("success") else str(e.get("message", ""))[:90]
-        lines.append(
-            f"| {e.get('waist_start_deg')} | {'yes' if e.get('success') else 'NO'} | "
-            + " | ".join(f"{fl.get(j)} / {pk.get(j)}" for j in joints)
-            + f" | {' | '.join(cells)} | {f['mrr_torque_std_sum_nm']}"
-            + f" | {e.get('mean_commanded_force_n')}"
-            + f" | {e.get('peak_internal_force_n')} / {e.get('internal_force_p95_n')}"
-            + f" | {e.get('internal_force_pct')} | {message} |"
-        )
-    lines.append("")
-    for key, ranked in ranks.items():
-        text = ranking_text(ranked) if ranked else "no placement reached the target"
-        lines.append(f"- {CRITERIA[key]}: {text}")
     return "\n".join(lines)
 
 

@@ -20,14 +20,8 @@ import pytest
 import rclpy
 import yaml
 from mrr_bringup.bringup import Graph, load_graph
-from mrr_bringup.demo import (
-    WAIST_START_DEG,
-    DoorCase,
-    RunSpec,
-    cart_placement,
-    graph_for_run,
-    knob_pose_in_base,
-)
+from mrr_bringup.demo import RunSpec, graph_for_run
+from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement, knob_pose_in_base
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
