@@ -24,7 +24,7 @@ import numpy as np
 #: tried: the force run's internal knob force did not improve (p95 32 N against 22-52 N).
 PLACEMENT_THETA1_DEG = 63.0
 #: Default initial placement (thesis 5.4.2 Phi_0), deg: the best of the placement study
-#: (the sweep's ``--only placement``, run by bring-up). The gripper faces the door, so the
+#: (the graph sweep's ``--only placement``). The gripper faces the door, so the
 #: wrist yaw starts at minus the waist angle, here +25 deg, and turns toward 0 as the door opens:
 #: the DAUJ stays clear of its straight-wrist singularity (its J2 J1 is singular at pitch 0),
 #: where its Jacobian (condition number up to 9) magnifies the motors' residual friction and

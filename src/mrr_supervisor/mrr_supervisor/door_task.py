@@ -1,12 +1,13 @@
 """The door-opening task of thesis 5.3.1 as a state machine with one call per control cycle.
 
-Stages (thesis 5.3.1; the issue numbers them 1..5):
+Stages (thesis 5.3.1, numbered 1..5 as there):
 
 1. ``APPROACH``: every joint in POSITION; IK (damped least squares) to a pre-grasp pose, set
    back along the gripper axis, then to the grasp pose, interpolated within velocity limits.
 2. ``GRASP``: close the gripper on the knob (a service of the sim standing in for it).
-3. ``PULL``: pull with the chosen strategy (:class:`Strategy`) until the door angle reaches the
-   target, or the repositioning angle.
+3. ``PULL``: pull with the chosen strategy (:class:`Strategy`; each one a class of
+   :mod:`mrr_supervisor.door_strategies`) until the door angle reaches the target, or the
+   repositioning angle.
 4. ``REPOSITION``: every joint PASSIVE with gravity feed-forward; the cart moves (and turns)
    so that the tool is again where it was, relative to the cart, at the grasp: the arm is
    back in its grasp posture, having followed the knob passively; then pull again. The move
@@ -49,23 +50,18 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mrr_supervisor.exceptions import ConfigError, IllegalTransition
-from mrr_supervisor.force_control import (
-    DEFAULT_DAMPING_TIME_CONSTANT,
-    PULL_AXIS_TOOL,
-    ForceController,
-    PullForceRegulator,
-    default_damping,
-    door_pull_wrench,
-    estimate_tool_wrench,
-    pull_speed,
-)
-from mrr_supervisor.ik import IkOptions, offset_along_tool, plan_joint_path, solve_ik
+from mrr_supervisor.exceptions import ConfigError, IllegalTransition, PullAborted
+from mrr_supervisor.force_control import DEFAULT_DAMPING_TIME_CONSTANT, estimate_tool_wrench
+from mrr_supervisor.ik import offset_along_tool, plan_joint_path, solve_ik
 from mrr_supervisor.model import ArmModel, FloatArray, KinematicsSample
+
+if TYPE_CHECKING:
+    from mrr_supervisor.door_strategies import PullStrategy
 
 
 class Stage(Enum):
@@ -157,14 +153,16 @@ def stage_modes(
     if stage is Stage.REPOSITION:
         return dict.fromkeys(joint_names, JointMode.PASSIVE)
     if stage is Stage.PULL:
-        if strategy is Strategy.FORCE:
-            return dict.fromkeys(joint_names, JointMode.TORQUE)
-        if strategy is Strategy.MULTIMODE:
-            return {
-                j: JointMode.POSITION if j == active_joint else JointMode.PASSIVE
-                for j in joint_names
-            }
+        return _strategy_class(strategy).pull_modes(joint_names, active_joint)
     return dict.fromkeys(joint_names, JointMode.POSITION)
+
+
+def _strategy_class(strategy: Strategy) -> type[PullStrategy]:
+    """The class of :mod:`mrr_supervisor.door_strategies` registered for ``strategy``."""
+    # imported here: the strategies module builds on this one's types (JointMode, DoorGoal)
+    from mrr_supervisor.door_strategies import strategy_class
+
+    return strategy_class(strategy.value)
 
 
 def vertical_rotation_angle(R_rel: ArrayLike) -> float:
@@ -515,8 +513,7 @@ class DoorTask:
         self.config = config or DoorTaskConfig()
         self._validate()
         self.active_joint = goal.active_joint or MULTIMODE_DEFAULT_ACTIVE_JOINT
-        if goal.strategy is Strategy.MULTIMODE:
-            self._active_index = model.joint_index(self.active_joint)
+        self._strategy = _strategy_class(goal.strategy)(model, goal, self.config)
         self.stage = Stage.APPROACH
         self.estimator = DoorAngleEstimator(self.config.opening_sign)
         self._names = model.joint_names
@@ -540,14 +537,8 @@ class DoorTask:
         self._last_reposition_angle = 0.0
         #: each joint's room to its nearer limit when the pull (segment) began, rad
         self._pull_limit_room = np.full(model.dof, np.inf)
-        self._controller: ForceController | None = None
-        self._regulator: PullForceRegulator | None = None
-        self._last_pull_cycle: float | None = None
         self._next_reposition = self.config.reposition_angle
         self._progress = (0.0, 0.0)
-        self._multimode_sign = 0.0
-        self._arc: tuple[FloatArray, FloatArray, float] | None = None
-        self._q_cmd: FloatArray | None = None
         self._first_missing: dict[str, float] = {}
 
     # -------------------------------------------------------------------------- validation
@@ -564,12 +555,7 @@ class DoorTask:
             raise ConfigError(
                 f"target_angle must be in (0, 90) deg, got {math.degrees(g.target_angle):.1f} deg"
             )
-        if g.strategy is Strategy.POSITION and not g.radius_estimate > 0.0:
-            raise ConfigError("the position strategy needs radius_estimate > 0 m")
-        if g.strategy is not Strategy.MULTIMODE and g.active_joint:
-            raise ConfigError(
-                f"active_joint is only for the multimode strategy ({g.strategy.value})"
-            )
+        _strategy_class(g.strategy).check_goal(g)
         if c.hinge_side not in (1, -1):
             raise ConfigError(f"hinge_side must be +1 or -1, got {c.hinge_side}")
         if not 0.0 < c.torque_limit_fraction <= 1.0:
@@ -856,50 +842,11 @@ class DoorTask:
         self.estimator.reference(sample.tool_pose[:3, :3])
         self._pull_limit_room = self._limit_room(sample.q)
         self._progress = (self.estimator.angle, self._now)
-        self._last_pull_cycle = None
-        strategy = self.goal.strategy
-        if strategy is Strategy.FORCE and self._controller is None:
-            assert self._grasp_q is not None
-            damping = default_damping(self.model, self._grasp_q, self.config.damping_time_constant)
-            for name, value in self.config.damping.items():
-                damping[self.model.joint_index(name)] = value
-            self._controller = ForceController(
-                self.model,
-                damping,
-                self.model.effort_limits * self.config.torque_limit_fraction,
-            )
-            if self.config.pull_speed > 0.0:
-                self._regulator = PullForceRegulator(
-                    self.config.pull_speed,
-                    self.goal.pull_force,
-                    self.config.pull_speed_ki,
-                    self.config.pull_speed_kp,
-                )
-        elif strategy is Strategy.FORCE and self._regulator is not None:
-            self._regulator.restart()
-        elif strategy is Strategy.MULTIMODE:
-            # The joint motion that pulls the tool straight back (-y_tool) without turning it.
-            twist = np.zeros(6)
-            twist[:3] = PULL_AXIS_TOOL
-            dq = np.linalg.lstsq(sample.body_jacobian, twist, rcond=1e-6)[0]
-            a = self._active_index
-            if abs(dq[a]) < 1e-3 * np.max(np.abs(dq)):
-                self.abort(
-                    f"multimode: joint '{self.active_joint}' cannot pull the knob in this "
-                    "posture (it does not move the tool along the pull axis)",
-                    self.active_joint,
-                )
-                return
-            self._multimode_sign = float(np.sign(dq[a]))
-        elif strategy is Strategy.POSITION:
-            g0 = sample.tool_pose
-            x_axis = g0[:3, 0].copy()
-            x_axis[2] = 0.0
-            x_axis /= np.linalg.norm(x_axis)
-            pivot = g0[:3, 3] + self.config.hinge_side * self.goal.radius_estimate * x_axis
-            pivot[2] = 0.0
-            self._arc = (g0.copy(), pivot, self.estimator.angle)
-            self._q_cmd = sample.q.copy()
+        assert self._grasp_q is not None
+        try:
+            self._strategy.begin(sample, self.estimator.angle, self._grasp_q)
+        except PullAborted as exc:
+            self.abort(exc.reason, exc.failed_module)
 
     def _pull(self, sample: KinematicsSample, qdot: FloatArray, confirmed: bool) -> None:
         c, goal = self.config, self.goal
@@ -911,36 +858,17 @@ class DoorTask:
                 return
         angle = self.estimator.update(sample.tool_pose[:3, :3])
         t = self._now - self._modes_confirmed_at
-        if goal.strategy is Strategy.FORCE:
-            assert self._controller is not None
-            if self._regulator is not None:
-                last = self._last_pull_cycle
-                dt = 0.0 if last is None else self._now - last
-                force = self._regulator.update(pull_speed(sample, qdot), dt)
-            else:
-                ramp = min(1.0, t / c.force_ramp_time) if c.force_ramp_time > 0 else 1.0
-                force = goal.pull_force * ramp
-            self._last_pull_cycle = self._now
-            wrench = door_pull_wrench(force)
-            terms = self._controller.compute(sample.q, qdot, wrench, sample)
-            self._task_torque = terms.tau - terms.gravity
-            self._wrench_command = wrench * terms.task_scale
-        elif goal.strategy is Strategy.MULTIMODE:
-            a = self._active_index
-            target = self._hold.copy() if self._hold is not None else sample.q.copy()
-            lim = self.model.limits[a]
-            target[a] = float(
-                np.clip(
-                    target[a] + self._multimode_sign * c.multimode_joint_speed * t,
-                    lim.lower,
-                    lim.upper,
-                )
-            )
-            self._position_target = target
-        else:
-            self._track_arc(sample, t)
-            if self.stage is not Stage.PULL:
-                return
+        try:
+            command = self._strategy.command(sample, qdot, t, self._now, self._hold)
+        except PullAborted as exc:
+            self.abort(exc.reason, exc.failed_module)
+            return
+        if command.task_torque is not None:
+            self._task_torque = command.task_torque
+        if command.wrench is not None:
+            self._wrench_command = command.wrench
+        if command.position_target is not None:
+            self._position_target = command.position_target
         # Progress, reposition and end of the pull.
         if angle >= self._progress[0] + c.stall_angle:
             self._progress = (angle, self._now)
@@ -972,31 +900,6 @@ class DoorTask:
             self._next_reposition = angle + c.reposition_angle
             self._last_reposition_angle = angle
             self._goto(Stage.REPOSITION)
-
-    def _track_arc(self, sample: KinematicsSample, t: float) -> None:
-        """Position baseline: the tool pose on the arc of the estimated radius, by IK."""
-        assert self._arc is not None and self._q_cmd is not None
-        g0, pivot, angle0 = self._arc
-        commanded = min(
-            self.goal.target_angle + math.radians(1.0), angle0 + self.config.position_door_rate * t
-        )
-        turn = self.config.hinge_side * (commanded - angle0)
-        Rz = np.array(
-            [
-                [math.cos(turn), -math.sin(turn), 0.0],
-                [math.sin(turn), math.cos(turn), 0.0],
-                [0.0, 0.0, 1.0],
-            ]
-        )
-        target = np.eye(4)
-        target[:3, :3] = Rz @ g0[:3, :3]
-        target[:3, 3] = pivot + Rz @ (g0[:3, 3] - pivot)
-        result = solve_ik(self.model, target, self._q_cmd, IkOptions(max_iterations=15, restarts=0))
-        if result.position_error > 5e-3:
-            self.abort(f"position baseline: the arc leaves the arm's workspace: {result.message}")
-            return
-        self._q_cmd = result.q
-        self._position_target = result.q
 
     def _reposition(self, sample: KinematicsSample, qdot: FloatArray, confirmed: bool) -> None:
         if not confirmed:

@@ -70,3 +70,26 @@ class IllegalTransition(SupervisorError):
             f"illegal stage transition {source} -> {target}; from {source} the task may go to: "
             f"{', '.join(self.allowed) or 'nothing (terminal stage)'}"
         )
+
+
+class UnknownStrategy(ConfigError):
+    """A pull strategy name that no strategy is registered as."""
+
+    def __init__(self, name: str, known: Sequence[str]) -> None:
+        self.name = name
+        self.known = sorted(known)
+        super().__init__(f"unknown strategy '{name}'; one of {', '.join(self.known)}")
+
+
+class PullAborted(SupervisorError):
+    """A pull strategy cannot go on pulling; the door task aborts with this reason.
+
+    Args:
+        reason: why, for the result's message.
+        failed_module: the joint (module) at fault, "" when none.
+    """
+
+    def __init__(self, reason: str, failed_module: str = "") -> None:
+        super().__init__(reason)
+        self.reason = reason
+        self.failed_module = failed_module
