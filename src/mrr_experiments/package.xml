@@ -11,6 +11,8 @@
   <exec_depend>mrr_protocol</exec_depend>
   <exec_depend>mrr_joint_driver</exec_depend>
   <exec_depend>mrr_sim</exec_depend>
+  <exec_depend>mrr_supervisor</exec_depend>
+  <exec_depend>mrr_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

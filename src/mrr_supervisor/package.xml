@@ -19,13 +19,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>mrr_description</exec_depend>
-  <!-- placement_study.py only (an experiment on the sim's scene, mrr_sim.scenario) -->
-  <exec_depend>mrr_sim</exec_depend>
+  <exec_depend>mrr_protocol</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
-  <test_depend>mrr_protocol</test_depend>
   <test_depend>mrr_wrist</test_depend>
 
   <export>

@@ -26,12 +26,12 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from mrr_protocol.codec import Mode
 
 from mrr_supervisor.door_task import (
     MULTIMODE_DEFAULT_ACTIVE_JOINT,
     DoorGoal,
     DoorTaskConfig,
-    JointMode,
 )
 from mrr_supervisor.exceptions import ConfigError, PullAborted, UnknownStrategy
 from mrr_supervisor.force_control import (
@@ -90,7 +90,7 @@ class PullStrategy(ABC):
 
     @classmethod
     @abstractmethod
-    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, JointMode]:
+    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, Mode]:
         """The working mode of each joint during ``PULL``.
 
         Args:
@@ -152,9 +152,9 @@ class ForcePull(PullStrategy):
         self._last_cycle: float | None = None
 
     @classmethod
-    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, JointMode]:
+    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, Mode]:
         """Every joint TORQUE."""
-        return dict.fromkeys(joint_names, JointMode.TORQUE)
+        return dict.fromkeys(joint_names, Mode.TORQUE)
 
     def begin(self, sample: KinematicsSample, door_angle: float, grasp_q: FloatArray) -> None:
         """The force law at the first pull (damping at the grasp posture); later, a restart."""
@@ -226,11 +226,9 @@ class MultimodePull(PullStrategy):
         """Every goal will do (``active_joint`` "" is the thesis default)."""
 
     @classmethod
-    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, JointMode]:
+    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, Mode]:
         """The ACTIVE joint POSITION, every other PASSIVE."""
-        return {
-            j: JointMode.POSITION if j == active_joint else JointMode.PASSIVE for j in joint_names
-        }
+        return {j: Mode.POSITION if j == active_joint else Mode.PASSIVE for j in joint_names}
 
     def begin(self, sample: KinematicsSample, door_angle: float, grasp_q: FloatArray) -> None:
         """The sense in which the ACTIVE joint pulls the knob, from the body Jacobian."""
@@ -296,9 +294,9 @@ class PositionPull(PullStrategy):
         super().check_goal(goal)
 
     @classmethod
-    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, JointMode]:
+    def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, Mode]:
         """Every joint POSITION."""
-        return dict.fromkeys(joint_names, JointMode.POSITION)
+        return dict.fromkeys(joint_names, Mode.POSITION)
 
     def begin(self, sample: KinematicsSample, door_angle: float, grasp_q: FloatArray) -> None:
         """The arc of this segment: the tool pose, the assumed pivot and the door angle."""

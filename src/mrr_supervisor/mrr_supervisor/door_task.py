@@ -49,15 +49,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from enum import Enum, IntEnum
+from enum import Enum
 from typing import TYPE_CHECKING
 
 import numpy as np
+from mrr_protocol.codec import FaultCode, Mode
 from numpy.typing import ArrayLike
 
 from mrr_supervisor.exceptions import ConfigError, IllegalTransition, PullAborted
 from mrr_supervisor.force_control import DEFAULT_DAMPING_TIME_CONSTANT, estimate_tool_wrench
-from mrr_supervisor.ik import offset_along_tool, plan_joint_path, solve_ik
+from mrr_supervisor.ik import JointTrajectory, offset_along_tool, plan_joint_path, solve_ik
 from mrr_supervisor.model import ArmModel, FloatArray, KinematicsSample
 
 if TYPE_CHECKING:
@@ -103,17 +104,6 @@ class Strategy(Enum):
     POSITION = "position"  # baseline: every joint POSITION along an arc from a radius estimate
 
 
-class JointMode(IntEnum):
-    """Working modes, numbered as ``mrr_msgs/ModuleState`` MODE_*."""
-
-    OFF = 0
-    POSITION = 1
-    TORQUE = 2
-    PASSIVE = 3
-    HOMING = 4
-    FAULT = 5
-
-
 #: Thesis 6.4: "only one joint is in active mode, the elbow and wrist joints are in passive
 #: mode", and 7: "only one MRR joint is actively controlled, another MRR joint and the
 #: spherical wrist are in passive mode". Of the thesis arm's MRR joints (waist, shoulder,
@@ -121,24 +111,17 @@ class JointMode(IntEnum):
 #: the shoulder; the waist follows the knob's sideways motion passively.
 MULTIMODE_DEFAULT_ACTIVE_JOINT = "shoulder"
 
-#: ModuleState fault codes (mrr_msgs), for messages.
+#: Fault codes (``mrr_protocol.codec.FaultCode``), as words for messages.
 FAULT_NAMES: dict[int, str] = {
-    1: "host watchdog",
-    2: "hard limit",
-    3: "over torque",
-    4: "encoder",
-    5: "torque sensor",
-    6: "over temperature",
-    7: "module lost",
-    8: "bus error",
-    9: "injected",
-    10: "bus conflict",
+    int(code): code.name.lower().replace("_", " ")
+    for code in FaultCode
+    if code is not FaultCode.NONE
 }
 
 
 def stage_modes(
     strategy: Strategy, stage: Stage, joint_names: Sequence[str], active_joint: str
-) -> dict[str, JointMode]:
+) -> dict[str, Mode]:
     """The working mode each joint must be in during ``stage``.
 
     Args:
@@ -151,15 +134,15 @@ def stage_modes(
         joint name -> mode.
     """
     if stage is Stage.REPOSITION:
-        return dict.fromkeys(joint_names, JointMode.PASSIVE)
+        return dict.fromkeys(joint_names, Mode.PASSIVE)
     if stage is Stage.PULL:
         return _strategy_class(strategy).pull_modes(joint_names, active_joint)
-    return dict.fromkeys(joint_names, JointMode.POSITION)
+    return dict.fromkeys(joint_names, Mode.POSITION)
 
 
 def _strategy_class(strategy: Strategy) -> type[PullStrategy]:
     """The class of :mod:`mrr_supervisor.door_strategies` registered for ``strategy``."""
-    # imported here: the strategies module builds on this one's types (JointMode, DoorGoal)
+    # imported here: the strategies module builds on this one's types (DoorGoal, the config)
     from mrr_supervisor.door_strategies import strategy_class
 
     return strategy_class(strategy.value)
@@ -269,7 +252,7 @@ class JointReading:
     position: float
     velocity: float
     torque: float
-    mode: JointMode
+    mode: Mode
     stamp: float
     fault_code: int = 0
     fault_message: str = ""
@@ -378,7 +361,7 @@ class JointCommand:
         feedforward: N·m added in TORQUE and PASSIVE (gravity g_i(q)).
     """
 
-    mode: JointMode
+    mode: Mode
     setpoint: float
     feedforward: float = 0.0
 
@@ -388,7 +371,7 @@ class ModeRequest:
     """Ask the joint's driver (``set_mode``) to switch ``joint`` to ``mode``."""
 
     joint: str
-    mode: JointMode
+    mode: Mode
 
 
 @dataclass(frozen=True)
@@ -437,7 +420,7 @@ class TaskFeedback:
     wrench_command: FloatArray
     wrench_estimate: FloatArray
     joint_names: tuple[str, ...]
-    joint_modes: tuple[JointMode, ...]
+    joint_modes: tuple[Mode, ...]
 
 
 @dataclass(frozen=True)
@@ -521,7 +504,7 @@ class DoorTask:
         self._stage_start = 0.0
         self._now = 0.0
         self._requests: list[Request] = []
-        self._pending_modes: dict[str, tuple[JointMode, float]] = {}
+        self._pending_modes: dict[str, tuple[Mode, float]] = {}
         self._pending_service: tuple[str, float] | None = None
         self._cart_move: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the requested move
         self._service_reply: tuple[str, bool, str] | None = None
@@ -531,7 +514,7 @@ class DoorTask:
         self._task_torque = np.zeros(model.dof)
         self._wrench_command = np.zeros(6)
         self._modes_confirmed_at: float | None = None
-        self._trajectory = None
+        self._trajectory: JointTrajectory | None = None
         self._grasp_q: FloatArray | None = None
         self._grasp_tool: FloatArray | None = None
         self._last_reposition_angle = 0.0
@@ -690,7 +673,7 @@ class DoorTask:
                     self.abort(f"no state from module '{name}' since the task started", name)
                     return
                 continue
-            if r.fault_code or r.mode is JointMode.FAULT or r.module_lost:
+            if r.fault_code or r.mode is Mode.FAULT or r.module_lost:
                 what = FAULT_NAMES.get(r.fault_code, f"code {r.fault_code}")
                 detail = f": {r.fault_message}" if r.fault_message else ""
                 lost = " (module lost)" if r.module_lost else ""
@@ -707,21 +690,21 @@ class DoorTask:
 
     def _unpack(
         self, readings: Mapping[str, JointReading]
-    ) -> tuple[FloatArray, FloatArray, FloatArray, list[JointMode]]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, list[Mode]]:
         n = self.model.dof
         q = np.zeros(n) if self._hold is None else self._hold.copy()
         qdot = np.zeros(n)
         tau = np.zeros(n)
-        modes = [JointMode.OFF] * n
+        modes = [Mode.OFF] * n
         for i, name in enumerate(self._names):
             r = readings.get(name)
             if r is None:
                 continue
             q[i], qdot[i], tau[i] = r.position, r.velocity, r.torque
-            modes[i] = JointMode(r.mode)
+            modes[i] = Mode(r.mode)
         return q, qdot, tau, modes
 
-    def _manage_modes(self, desired: Mapping[str, JointMode], modes: Sequence[JointMode]) -> bool:
+    def _manage_modes(self, desired: Mapping[str, Mode], modes: Sequence[Mode]) -> bool:
         """Request missing mode changes once each; True when every joint is in its mode."""
         all_ok = True
         for name, mode in zip(self._names, modes, strict=True):
@@ -762,22 +745,20 @@ class DoorTask:
             return False, f"no reply to the {kind} request within {timeout:.1f} s"
         return None
 
-    def _commands(
-        self, sample: KinematicsSample, modes: Sequence[JointMode]
-    ) -> dict[str, JointCommand]:
+    def _commands(self, sample: KinematicsSample, modes: Sequence[Mode]) -> dict[str, JointCommand]:
         hold = self._hold if self._hold is not None else sample.q
         target = self._position_target if self._position_target is not None else hold
         out: dict[str, JointCommand] = {}
         for i, (name, mode) in enumerate(zip(self._names, modes, strict=True)):
             g = float(sample.gravity[i])
-            if mode is JointMode.TORQUE:
+            if mode is Mode.TORQUE:
                 out[name] = JointCommand(mode, float(self._task_torque[i]), g)
-            elif mode is JointMode.PASSIVE:
+            elif mode is Mode.PASSIVE:
                 out[name] = JointCommand(mode, 0.0, g)
-            elif mode is JointMode.POSITION:
+            elif mode is Mode.POSITION:
                 out[name] = JointCommand(mode, float(target[i]), 0.0)
             else:
-                out[name] = JointCommand(JointMode.POSITION, float(sample.q[i]), 0.0)
+                out[name] = JointCommand(Mode.POSITION, float(sample.q[i]), 0.0)
         return out
 
     # ------------------------------------------------------------------------------- stages

@@ -11,7 +11,7 @@ measure that, and they rank the placements differently:
   waist's share of tau = J_b^T F_b (5.4), (5.5) starts at zero instead of about 10 N·m.
 
 Both are computed from the same samples of tau, whichever source gives them: the model's walk
-(:mod:`mrr_supervisor.placement_study`) or the measured joint torques of the graph in steady
+(:mod:`mrr_experiments.placement_study`) or the measured joint torques of the graph in steady
 pulling (the demo's evaluation, whose entries :func:`placement_figures` and
 :func:`placement_table` read). The torques compared are the MRR joints' only: the wrist joints'
 are the DAUJ's (4-30) estimate, which the near-straight wrist amplifies (its J2 J1 is singular
@@ -122,7 +122,8 @@ def placement_figures(entry: Mapping[str, Any]) -> dict[str, float | None]:
         ("mrr_torque_std_sum_nm", "torque_std_nm"),
     ):
         values = [(entry.get(source) or {}).get(j) for j in MRR_JOINTS]
-        out[key] = None if None in values else round(float(sum(values)), 3)
+        known = [float(v) for v in values if v is not None]
+        out[key] = None if len(known) < len(values) else round(sum(known), 3)
     return out
 
 
@@ -137,10 +138,10 @@ def placement_table(entries: Sequence[Mapping[str, Any]]) -> str:
     figures = [placement_figures(e) for e in entries]
     ranks: dict[str, list[float]] = {}
     for key in CRITERIA:
-        done = {
-            e.get("waist_start_deg"): f[key]
+        done: dict[float, float] = {
+            e["waist_start_deg"]: figure
             for e, f in zip(entries, figures, strict=True)
-            if e.get("success") and f[key] is not None
+            if e.get("success") and (figure := f[key]) is not None
         }
         ranks[key] = rank(done)
     head = "| waist start deg | reached | " + " | ".join(f"{j} p-p / peak N·m" for j in joints)

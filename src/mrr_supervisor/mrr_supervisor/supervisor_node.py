@@ -45,6 +45,7 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
+from mrr_protocol.codec import Mode
 from mrr_ros_common.clock_follower import ClockFollower, clock_followed
 from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
@@ -81,7 +82,6 @@ from mrr_supervisor.door_task import (
     DoorTaskConfig,
     GraspRequest,
     JointCommand,
-    JointMode,
     JointReading,
     ModeRequest,
     ReleaseRequest,
@@ -183,10 +183,10 @@ class _EndpointState:
     readings: dict[str, JointReading] = field(default_factory=dict)
     received_mono: float | None = None  # time.monotonic() of the latest state
     modules_faulted: str = ""  # for the wrist: the faulted motor's module name
-    mode_in_flight: JointMode | None = None  # a set_mode call is running for this mode
-    mode_next: JointMode | None = None  # requested while another call was in flight
+    mode_in_flight: Mode | None = None  # a set_mode call is running for this mode
+    mode_next: Mode | None = None  # requested while another call was in flight
     mode_waiters: list[str] = field(default_factory=list)  # joints told when it answers
-    await_mode: JointMode | None = None  # hold commands until a state shows this mode
+    await_mode: Mode | None = None  # hold commands until a state shows this mode
 
 
 @dataclass
@@ -528,11 +528,11 @@ class SupervisorNode(Node):
             mode = self._mode(msg.mode)
             state = self._ep[e.node]
             switching = state.mode_in_flight is not None or state.await_mode is not None
-            if mode is JointMode.FAULT and not msg.fault_code and switching:
+            if mode is Mode.FAULT and not msg.fault_code and switching:
                 # The wrist switches its two motors one after the other and reports FAULT
                 # ("motor modes disagree") in between; during our own mode change that is
                 # the switch in progress, not a fault: the joints are in no mode yet.
-                mode = JointMode.OFF
+                mode = Mode.OFF
             readings = {}
             for k, name in enumerate(names[:2]):
                 if name not in e.joints:
@@ -554,11 +554,11 @@ class SupervisorNode(Node):
         return callback
 
     @staticmethod
-    def _mode(value: int) -> JointMode:
+    def _mode(value: int) -> Mode:
         try:
-            return JointMode(int(value))
+            return Mode(int(value))
         except ValueError:
-            return JointMode.FAULT
+            return Mode.FAULT
 
     def _store(
         self, e: Endpoint, readings: dict[str, JointReading], faulted: str, info: dict
@@ -682,7 +682,7 @@ class SupervisorNode(Node):
         self._call_set_mode(active, state, request.mode, [request.joint])
 
     def _call_set_mode(
-        self, active: _ActiveGoal, state: _EndpointState, mode: JointMode, joints: list[str]
+        self, active: _ActiveGoal, state: _EndpointState, mode: Mode, joints: list[str]
     ) -> None:
         client = self._mode_clients[state.endpoint.node]
         if not client.service_is_ready():
@@ -702,7 +702,7 @@ class SupervisorNode(Node):
         future.add_done_callback(lambda f: self._on_mode_reply(active, state, mode, f))
 
     def _on_mode_reply(
-        self, active: _ActiveGoal, state: _EndpointState, mode: JointMode, future: Future
+        self, active: _ActiveGoal, state: _EndpointState, mode: Mode, future: Future
     ) -> None:
         with self._lock:
             if future.cancelled() or future.exception() is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mrr_protocol.codec import Mode
 from mrr_supervisor.door_strategies import (
     STRATEGIES,
     ForcePull,
@@ -12,7 +13,7 @@ from mrr_supervisor.door_strategies import (
     PullStrategy,
     strategy_class,
 )
-from mrr_supervisor.door_task import DoorGoal, DoorTask, JointMode, Stage, Strategy, stage_modes
+from mrr_supervisor.door_task import DoorGoal, DoorTask, Stage, Strategy, stage_modes
 from mrr_supervisor.exceptions import ConfigError, UnknownStrategy
 
 NAMES = ["waist", "shoulder", "elbow", "wrist_yaw", "wrist_pitch", "gripper_roll"]
@@ -37,11 +38,11 @@ def test_an_unknown_strategy_name_lists_the_known_ones() -> None:
 
 
 def test_each_strategy_declares_the_pull_modes_stage_modes_uses() -> None:
-    assert set(ForcePull.pull_modes(NAMES, "").values()) == {JointMode.TORQUE}
-    assert set(PositionPull.pull_modes(NAMES, "").values()) == {JointMode.POSITION}
+    assert set(ForcePull.pull_modes(NAMES, "").values()) == {Mode.TORQUE}
+    assert set(PositionPull.pull_modes(NAMES, "").values()) == {Mode.POSITION}
     multimode = MultimodePull.pull_modes(NAMES, "elbow")
-    assert multimode.pop("elbow") is JointMode.POSITION
-    assert set(multimode.values()) == {JointMode.PASSIVE}
+    assert multimode.pop("elbow") is Mode.POSITION
+    assert set(multimode.values()) == {Mode.PASSIVE}
     for strategy in Strategy:
         cls = STRATEGIES[strategy.value]
         assert stage_modes(strategy, Stage.PULL, NAMES, "elbow") == cls.pull_modes(NAMES, "elbow")

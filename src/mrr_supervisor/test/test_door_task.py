@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mrr_protocol.codec import Mode
 from mrr_supervisor.door_task import (
     MULTIMODE_DEFAULT_ACTIVE_JOINT,
     TRANSITIONS,
@@ -25,7 +26,6 @@ from mrr_supervisor.door_task import (
     DoorTask,
     DoorTaskConfig,
     GraspRequest,
-    JointMode,
     JointReading,
     ModeRequest,
     ReleaseRequest,
@@ -99,9 +99,9 @@ class KinematicDoorPlant:
         self.door = 0.0
         start = offset_along_tool(self.knob0, -0.25)
         self.q = solve_ik(model, start, READY).q
-        self.modes = dict.fromkeys(model.joint_names, JointMode.POSITION)
+        self.modes = dict.fromkeys(model.joint_names, Mode.POSITION)
         self.mode_delay = mode_delay
-        self.scheduled: list[tuple[float, str, JointMode]] = []
+        self.scheduled: list[tuple[float, str, Mode]] = []
         self.grasped = False
         self.faults: dict[str, int] = {}
         self.frozen_stamps: dict[str, float] = {}
@@ -188,9 +188,7 @@ class KinematicDoorPlant:
         commands = out.commands
         if not self.grasped:
             for i, name in enumerate(self.model.joint_names):
-                if commands[name].mode is JointMode.POSITION and self.modes[name] is (
-                    JointMode.POSITION
-                ):
+                if commands[name].mode is Mode.POSITION and self.modes[name] is (Mode.POSITION):
                     self.q[i] = commands[name].setpoint
         elif task.stage is Stage.PULL:
             self._open_door(commands)
@@ -198,11 +196,9 @@ class KinematicDoorPlant:
     def _open_door(self, commands: dict) -> None:
         names = self.model.joint_names
         # A module acts on a command only if it was meant for the mode the module is in.
-        modes = [
-            self.modes[n] if commands[n].mode is self.modes[n] else JointMode.OFF for n in names
-        ]
+        modes = [self.modes[n] if commands[n].mode is self.modes[n] else Mode.OFF for n in names]
         strategy = self.task.goal.strategy
-        if strategy is Strategy.FORCE and all(m is JointMode.TORQUE for m in modes):
+        if strategy is Strategy.FORCE and all(m is Mode.TORQUE for m in modes):
             tau = np.array([commands[n].setpoint + commands[n].feedforward for n in names])
             wrench = estimate_tool_wrench(self.model.evaluate(self.q), tau)
             pull = -wrench[1]
@@ -212,7 +208,7 @@ class KinematicDoorPlant:
             self.follow_door(previous)
         elif strategy is Strategy.MULTIMODE:
             a = self.model.joint_index(self.task.active_joint)
-            if commands[names[a]].mode is not JointMode.POSITION:
+            if commands[names[a]].mode is not Mode.POSITION:
                 return
             want = commands[names[a]].setpoint
             for _ in range(20):  # the passive chain lets the door turn until joint a is there
@@ -221,7 +217,7 @@ class KinematicDoorPlant:
                 if not r.success or abs(r.q[a] - want) >= abs(self.q[a] - want):
                     break
                 self.door, self.q = trial, r.q
-        elif strategy is Strategy.POSITION and all(m is JointMode.POSITION for m in modes):
+        elif strategy is Strategy.POSITION and all(m is Mode.POSITION for m in modes):
             q_cmd = np.array([commands[n].setpoint for n in names])
             commanded = self.model.tool_pose(q_cmd)
             grasp = self.knob_in_base(0.0)
@@ -272,19 +268,13 @@ def test_modes_per_strategy_and_stage(arm: ArmModel) -> None:
     assert MULTIMODE_DEFAULT_ACTIVE_JOINT == "shoulder"
     for strategy in Strategy:
         for stage in (Stage.APPROACH, Stage.GRASP, Stage.RELEASE, Stage.DONE, Stage.ABORTED):
-            assert set(stage_modes(strategy, stage, names, "shoulder").values()) == {
-                JointMode.POSITION
-            }
-        assert set(stage_modes(strategy, Stage.REPOSITION, names, "").values()) == {
-            JointMode.PASSIVE
-        }
-    assert set(stage_modes(Strategy.FORCE, Stage.PULL, names, "").values()) == {JointMode.TORQUE}
-    assert set(stage_modes(Strategy.POSITION, Stage.PULL, names, "").values()) == {
-        JointMode.POSITION
-    }
+            assert set(stage_modes(strategy, stage, names, "shoulder").values()) == {Mode.POSITION}
+        assert set(stage_modes(strategy, Stage.REPOSITION, names, "").values()) == {Mode.PASSIVE}
+    assert set(stage_modes(Strategy.FORCE, Stage.PULL, names, "").values()) == {Mode.TORQUE}
+    assert set(stage_modes(Strategy.POSITION, Stage.PULL, names, "").values()) == {Mode.POSITION}
     multimode = stage_modes(Strategy.MULTIMODE, Stage.PULL, names, "shoulder")
-    assert multimode.pop("shoulder") is JointMode.POSITION
-    assert set(multimode.values()) == {JointMode.PASSIVE}
+    assert multimode.pop("shoulder") is Mode.POSITION
+    assert set(multimode.values()) == {Mode.PASSIVE}
 
 
 # ------------------------------------------------------------------ door angle, cart moves
@@ -476,7 +466,7 @@ def test_force_strategy_commands_the_pull_wrench_and_gravity(arm: ArmModel) -> N
     while now < 60.0 and task.result is None:
         readings = plant.readings(now)
         out = task.step(now, readings)
-        in_torque = all(m is JointMode.TORQUE for m in out.feedback.joint_modes)
+        in_torque = all(m is Mode.TORQUE for m in out.feedback.joint_modes)
         ramped = np.allclose(out.feedback.wrench_command, [0, -40.0, 0, 0, 0, 0])
         if out.feedback.stage is Stage.PULL and in_torque and ramped:
             q = np.array([readings[n].position for n in arm.joint_names])
@@ -540,9 +530,7 @@ def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:
     run(task, plant, hook=hook)
     assert task.result is not None and task.result.success, task.result
     assert task.active_joint == "shoulder"
-    expected = tuple(
-        JointMode.POSITION if n == "shoulder" else JointMode.PASSIVE for n in arm.joint_names
-    )
+    expected = tuple(Mode.POSITION if n == "shoulder" else Mode.PASSIVE for n in arm.joint_names)
     assert expected in modes_in_pull
     assert plant.door >= goal.target_angle
 
@@ -586,8 +574,8 @@ def test_module_fault_aborts_and_holds(arm: ArmModel) -> None:
     out = task.step(1e3, plant.readings(1e3))
     assert np.all(out.feedback.wrench_command == 0.0)
     for cmd in out.commands.values():
-        assert cmd.mode in (JointMode.POSITION, JointMode.TORQUE)
-        if cmd.mode is JointMode.TORQUE:
+        assert cmd.mode in (Mode.POSITION, Mode.TORQUE)
+        if cmd.mode is Mode.TORQUE:
             assert cmd.setpoint == 0.0  # stop pulling, carry gravity only, until in POSITION
     wanted = {r.joint for r in plant.requests[-arm.dof :] if isinstance(r, ModeRequest)}
     assert wanted == set(arm.joint_names)

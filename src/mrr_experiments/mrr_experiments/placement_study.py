@@ -41,7 +41,6 @@ from pathlib import Path
 import mrr_description
 import numpy as np
 from mrr_sim.scenario import DoorCase, cart_placement, knob_pose_on_arc, start_posture
-
 from mrr_supervisor.force_control import door_pull_wrench
 from mrr_supervisor.ik import IkOptions, solve_ik
 from mrr_supervisor.model import ArmModel
@@ -115,13 +114,12 @@ def walk(
         out["torque_p2p_nm"] = {n: round(v, 3) for n, v in figures.p2p.items()}
         out["torque_peak_nm"] = {n: round(v, 3) for n, v in figures.peak.items()}
         out.update({k: round(v, 3) for k, v in figures.sums().items()})
-        out["angle_range_deg"] = {
+        ranges = {
             n: round(math.degrees(float(v)), 2)
             for n, v in zip(names, qs.max(axis=0) - qs.min(axis=0), strict=True)
         }
-        out["mrr_angle_range_sum_deg"] = round(
-            float(sum(out["angle_range_deg"][j] for j in MRR_JOINTS)), 2
-        )
+        out["angle_range_deg"] = ranges
+        out["mrr_angle_range_sum_deg"] = round(float(sum(ranges[j] for j in MRR_JOINTS)), 2)
     return out
 
 

@@ -1,4 +1,4 @@
-"""The thesis-5.4.2 walk of :mod:`mrr_supervisor.placement_study` (the command line of
+"""The thesis-5.4.2 walk of :mod:`mrr_experiments.placement_study` (the command line of
 ``benchmarks/placement_study.py``), and the placement table of the graph's runs: what they
 report and refuse."""
 
@@ -10,8 +10,8 @@ import mrr_description
 import pytest
 from mrr_supervisor.model import ArmModel
 
+from mrr_experiments import placement_study as study
 from mrr_supervisor import placement
-from mrr_supervisor import placement_study as study
 
 
 def test_the_spherical_wrist_follows_the_door_from_the_thesis_placements() -> None:
