@@ -19,6 +19,8 @@
   <exec_depend>mrr_description</exec_depend>
   <exec_depend>mrr_joint_driver</exec_depend>
   <exec_depend>mrr_sim</exec_depend>
+  <exec_depend>mrr_model</exec_depend>
+  <exec_depend>mrr_experiments</exec_depend>
   <exec_depend>mrr_supervisor</exec_depend>
   <exec_depend>mrr_wrist</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

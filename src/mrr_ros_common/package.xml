@@ -11,6 +11,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>mrr_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <exec_depend>rosgraph_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>

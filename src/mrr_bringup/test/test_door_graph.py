@@ -28,7 +28,6 @@ from sensor_msgs.msg import JointState
 
 REPO = Path(__file__).resolve().parents[3]
 CONFIG = REPO / "src" / "mrr_bringup" / "config"
-CLASS_TO_TYPE = {"large": "large", "mrr2": "mrr2"}
 #: The graph config of each assembly that has one.
 GRAPHS = {"thesis_arm": "graph.yaml", "thesis_arm_spherical": "graph_spherical.yaml"}
 
@@ -38,39 +37,32 @@ def _params(path: Path) -> dict[str, dict]:
     return {node: section["ros__parameters"] for node, section in data.items()}
 
 
-@pytest.mark.parametrize(
-    ("assembly", "files"),
-    [
-        ("thesis_arm", ("joint_drivers.yaml",)),
-        ("thesis_arm_spherical", ("joint_drivers.yaml", "joint_drivers_spherical.yaml")),
-    ],
-)
-def test_driver_params_match_the_description(assembly: str, files: tuple[str, ...]) -> None:
-    arm = mrr_description.get_assembly(assembly)
-    params: dict[str, dict] = {}
-    for name in files:
-        params.update(_params(CONFIG / name))
+#: What only the robot description says about a module.
+DESCRIPTION_FACTS = {"node_id", "module_type", "rated_torque", "position_min", "position_max"}
+
+
+@pytest.mark.parametrize("assembly", sorted(GRAPHS))
+def test_each_node_reads_its_own_package_params_file_and_no_module_facts(assembly: str) -> None:
+    """One params file per node, in its own package; the graph repeats no module fact."""
     graph = {s.executable: s for s in load_graph(CONFIG / GRAPHS[assembly])}
-    hosted = dict(graph["joint_driver_container"].parameters)["modules"]
-    assert sorted(hosted) == sorted(m.name for m in arm.can_modules)
-    assert [p.name for p in graph["joint_driver_container"].params_files] == list(files)
-    assert {f"/mrr/{m.name}" for m in arm.can_modules} <= set(params)
-    for m in arm.can_modules:
-        p = params[f"/mrr/{m.name}"]
-        assert p["node_id"] == m.node_id, m.name
-        assert p["module_type"] == CLASS_TO_TYPE[m.module_class], m.name
-        assert p["rated_torque"] == pytest.approx(m.rated_torque), m.name
-        assert p["position_min"] == pytest.approx(m.lower), m.name
-        assert p["position_max"] == pytest.approx(m.upper), m.name
-
-
-def test_bringup_copies_of_package_params_agree() -> None:
-    assert _params(CONFIG / "supervisor.yaml") == _params(
-        REPO / "src" / "mrr_supervisor" / "config" / "supervisor.yaml"
-    )
-    assert _params(CONFIG / "wrist.yaml") == _params(
-        REPO / "src" / "mrr_wrist" / "config" / "wrist.yaml"
-    )
+    owners = {
+        "sim": "mrr_sim",
+        "joint_driver_container": "mrr_joint_driver",
+        "wrist": "mrr_wrist",
+        "supervisor": "mrr_supervisor",
+    }
+    for executable, package in owners.items():
+        if executable not in graph:
+            continue  # the spherical arm has no wrist node
+        (params_file,) = graph[executable].params_files
+        assert params_file.resolve() == (REPO / "src" / package / "config" / params_file.name)
+    drivers = graph["joint_driver_container"]
+    overrides = dict(drivers.parameters)
+    assert not DESCRIPTION_FACTS & set(overrides)
+    assert "modules" not in overrides  # the container hosts the assembly's CAN modules
+    assert overrides.get("assembly", "thesis_arm") == assembly
+    for section in _params(drivers.params_files[0]).values():
+        assert not DESCRIPTION_FACTS & set(section)
 
 
 def test_knob_pose_is_reachable_and_normal_to_the_door() -> None:

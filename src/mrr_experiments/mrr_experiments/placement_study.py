@@ -19,7 +19,7 @@ the criterion 5.4.2 names) and the size (``mrr_torque_peak_sum_nm``, each joint'
 what its torque plots show), and each joint's angle range beside them. The table ranks the
 placements of each assembly by each criterion, best (smallest) first.
 
-    ./mrr exec -- python src/mrr_supervisor/benchmarks/placement_study.py [-o DIR]
+    ./mrr exec -- python src/mrr_experiments/benchmarks/placement_study.py [-o DIR]
         [--assembly NAME ...] [--waist-start-deg DEG ...] [--pull-force N] [--target-deg DEG]
 
 (the script is this module's :func:`main`). An experiment on the sim's scene: unlike the rest

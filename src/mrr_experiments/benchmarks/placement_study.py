@@ -3,7 +3,7 @@
 The command line of :mod:`mrr_experiments.placement_study` (what the walk computes and reports
 is described there)::
 
-    ./mrr exec -- python src/mrr_supervisor/benchmarks/placement_study.py [-o DIR]
+    ./mrr exec -- python src/mrr_experiments/benchmarks/placement_study.py [-o DIR]
         [--assembly NAME ...] [--waist-start-deg DEG ...] [--pull-force N] [--target-deg DEG]
 """
 
