@@ -304,3 +304,94 @@ def test_an_overrun_recorder_counts_its_loss_in_metadata_and_bag_info(
     text = capsys.readouterr().out
     assert f"Lost:              {lost} messages" in text
     assert f"{lost:>8} lost: missed 0, queue overflow {lost}, write errors 0" in text
+
+
+def test_mrr_record_bags_carry_decodable_transforms(tmp_path: Path):
+    """`mrr record` adds /mrr/tf and /mrr/tf_static when it closes, as the demo's bags have."""
+    import math
+    import subprocess
+
+    import mrr_description
+    from geometry_msgs.msg import PoseStamped
+    from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoder
+    from mrr_bringup.rosbag2_schema import BagMetadata
+    from rclpy.qos import DurabilityPolicy
+
+    root = Path(__file__).resolve().parent.parent
+    bag = tmp_path / "recorded"
+    log = (tmp_path / "record.log").open("w")
+    topics = ["/robot_description", "/joint_states", "/sim/cart_pose", "/sim/door"]
+    proc = subprocess.Popen(
+        [str(root / "mrr"), "record", "-o", str(bag), *topics],
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        env=dict(os.environ, MRR_SKIP_SETUP="1"),
+    )  # fmt: skip
+    context = Context()
+    rclpy.init(context=context)
+    node = Node("record_frames_peer", context=context)
+    try:
+        arm = mrr_description.get_assembly("thesis_arm")
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        pubs = {
+            "/robot_description": node.create_publisher(String, "/robot_description", latched),
+            "/joint_states": node.create_publisher(JointState, "/joint_states", RELIABLE),
+            "/sim/cart_pose": node.create_publisher(PoseStamped, "/sim/cart_pose", RELIABLE),
+            "/sim/door": node.create_publisher(DoorState, "/sim/door", RELIABLE),
+        }
+        pubs["/robot_description"].publish(String(data=arm.urdf()))
+        deadline = time.monotonic() + 30.0
+        while not all(p.get_subscription_count() for p in pubs.values()):
+            assert time.monotonic() < deadline and proc.poll() is None, (
+                tmp_path / "record.log"
+            ).read_text()
+            time.sleep(0.1)
+        time.sleep(0.5)
+        names = list(arm.joint_names)
+        for i in range(100):  # 1 s at 100 Hz
+            joints = JointState(name=names, position=[0.01 * i] * len(names))
+            cart = PoseStamped()
+            cart.header.frame_id = "world"
+            cart.pose.position.x = 0.002 * i
+            cart.pose.orientation.z, cart.pose.orientation.w = math.sin(0.1), math.cos(0.1)
+            door = DoorState(angle=0.001 * i)
+            pubs["/joint_states"].publish(joints)
+            pubs["/sim/cart_pose"].publish(cart)
+            pubs["/sim/door"].publish(door)
+            time.sleep(0.01)
+        time.sleep(1.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+        code = proc.wait(timeout=60)
+        log.close()
+    output = (tmp_path / "record.log").read_text()
+    assert code == 0, output
+    assert "transform messages added" in output, output
+    (path,) = bag_files(bag)
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[ProtobufDecoder(), DecoderFactory()])
+        summary = reader.get_summary()
+        counts = {
+            c.topic: summary.statistics.channel_message_counts.get(i, 0)
+            for i, c in summary.channels.items()
+        }
+        assert counts["/joint_states"] == counts["/sim/cart_pose"] == 100
+        assert counts["/mrr/tf"] == 300 and counts["/mrr/tf_static"] == 1
+        pairs = {"/mrr/tf": set(), "/mrr/tf_static": set()}
+        for _s, channel, _m, msg in reader.iter_decoded_messages(
+            topics=["/mrr/tf", "/mrr/tf_static"]
+        ):
+            pairs[channel.topic] |= {(t.parent_frame_id, t.child_frame_id) for t in msg.transforms}
+    # the cart is the mobile base: world -> cart -> mrr_base
+    assert {("world", "cart"), ("world", "door"), ("cart", "waist_link")} <= pairs["/mrr/tf"]
+    assert ("cart", "mrr_base") in pairs["/mrr/tf_static"]
+    assert ("mrr_base", "cart") not in pairs["/mrr/tf_static"]
+    # metadata.yaml was rebuilt with the new channels
+    meta = BagMetadata.from_yaml((bag / "metadata.yaml").read_text())
+    assert {t.name for t in meta.topics} >= {"/mrr/tf", "/mrr/tf_static", *topics}

@@ -118,11 +118,17 @@ async def _scenario(port: int, proc: subprocess.Popen, log: Path) -> None:
                 assert "<robot" in msg.data and 'name="thesis_arm"' in msg.data
             else:
                 assert -0.1 < msg.angle < 2.0
-        # joint-driven transforms come at the control rate
+        # the transforms come at the view's rate (50 Hz: a viewer's, not the control rate),
+        # the joint-driven ones, the cart (world -> cart) and the door together
         n0 = sum(r.topic == "/mrr/tf" for r in client.received)
         await asyncio.sleep(2.0)
         rate = (sum(r.topic == "/mrr/tf" for r in client.received) - n0) / 2.0
-        assert rate > 100.0, f"/mrr/tf at {rate:.0f} Hz"
+        assert 30.0 < rate < 70.0, f"/mrr/tf at {rate:.0f} Hz"
+        tf = decoder_for(client.channels["/mrr/tf"])(
+            [r for r in client.received if r.topic == "/mrr/tf"][-1].payload
+        )
+        moving = {(t.parent_frame_id, t.child_frame_id) for t in tf.transforms}
+        assert {("world", "cart"), ("world", "door"), ("cart", "waist_link")} <= moving
         # mode switching through the server's services: a bad request is refused with the reason
         await client.wait_for(lambda: "/mrr/waist/set_mode" in client.services, 5.0)
         reply = await client.call("/mrr/waist/set_mode", {"mode": "fly"})
@@ -142,7 +148,8 @@ async def _scenario(port: int, proc: subprocess.Popen, log: Path) -> None:
         assert await late.wait_for(lambda: all(late.first(t) for t in topics), 5.0)
         static = decoder_for(late.channels["/mrr/tf_static"])(late.first("/mrr/tf_static").payload)
         pairs = {(t.parent_frame_id, t.child_frame_id) for t in static.transforms}
-        assert ("mrr_base", "cart") in pairs and ("gripper_roll_link", "tool") in pairs
+        assert ("cart", "mrr_base") in pairs and ("gripper_roll_link", "tool") in pairs
+        assert ("mrr_base", "cart") not in pairs  # the cart hangs from world, mrr_base from it
         urdf = decoder_for(late.channels["/robot_description"])(
             late.first("/robot_description").payload
         )

@@ -3,10 +3,10 @@
 ``tf2_msgs`` has no wheel here, so the graph publishes no ``/tf``. A bag gets the transforms
 afterwards, from what it recorded: for every ``/joint_states`` message the link transforms of
 the URDF in ``/robot_description`` (:class:`mrr_bringup.frames.LinkTransforms`), the cart
-(``/sim/cart_pose``: ``world -> mrr_base``) and the door (``/sim/door``: ``world -> door``),
-each stamped with the log time of the message it comes from. They go on two channels of
-schema ``foxglove.FrameTransforms`` (protobuf, the schema the Foxglove SDK ships; Foxglove and
-``mcap-protobuf-support`` read it):
+(``/sim/cart_pose``: ``world -> cart``, the mobile base; ``cart -> mrr_base`` is static) and the
+door (``/sim/door``: ``world -> door``), each stamped with the log time of the message it
+comes from. They go on two channels of schema ``foxglove.FrameTransforms`` (protobuf, the
+schema the Foxglove SDK ships; Foxglove and ``mcap-protobuf-support`` read it):
 
 * ``/mrr/tf``: the moving transforms;
 * ``/mrr/tf_static``: the URDF's fixed joints, once, at the bag's first message.
@@ -28,7 +28,6 @@ from mrr_bringup.frames import (
     DescriptionError,
     LinkTransforms,
     Transform,
-    cart_transform,
     door_transform,
 )
 from mrr_bringup.recorder import BagError, bag_files, is_finalised
@@ -74,11 +73,10 @@ def _transforms_of(path: Path) -> tuple[list[tuple[int, list[Transform]]], list[
             elif channel.topic == "/sim/cart_pose":
                 p, o = msg.pose.position, msg.pose.orientation
                 try:
-                    moving.append(
-                        (message.log_time, [cart_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))])
-                    )
+                    cart = links.base_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
                 except DescriptionError:
                     continue
+                moving.append((message.log_time, [cart]))
             else:
                 moving.append((message.log_time, [door_transform(msg.angle)]))
     return moving, links.static(), start
@@ -177,6 +175,8 @@ def add_frames(path: Path) -> FramesAdded:
 def add_frames_to_bag(bag: Path) -> list[FramesAdded]:
     """:func:`add_frames` on every file of a bag directory (or one file); metadata.yaml rebuilt.
 
+    metadata.yaml keeps its ``custom_data`` (the recorder's loss report).
+
     Raises:
         BagError: not a bag, or a file not finalised.
     """
@@ -186,8 +186,9 @@ def add_frames_to_bag(bag: Path) -> list[FramesAdded]:
         raise BagError(f"'{bag}' is not a bag directory or .mcap file")
     results = [add_frames(f) for f in files]
     if bag.is_dir() and (bag / "metadata.yaml").exists():
-        from mrr_bringup.recorder import metadata_from_files
+        from mrr_bringup.recorder import _previous_custom_data, metadata_from_files
 
         metadata = metadata_from_files(bag, files)
+        metadata.custom_data = _previous_custom_data(bag / "metadata.yaml")
         (bag / "metadata.yaml").write_text(metadata.metadata_yaml(), encoding="utf-8")
     return results

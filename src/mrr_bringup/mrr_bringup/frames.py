@@ -9,8 +9,13 @@ Pinocchio model of the same URDF the sim and the supervisor load (one descriptio
 
 Frames beyond the URDF, from the sim (the case study's world, see :mod:`mrr_sim.door`):
 
-* ``world -> mrr_base``: the cart pose (``/sim/cart_pose``, the pose of ``mrr_base`` in the
-  world; the URDF itself hangs ``cart`` under ``mrr_base``, so a frame can keep one parent);
+* ``world -> cart -> mrr_base``: the cart is the mobile base. ``/sim/cart_pose`` is the pose of
+  ``mrr_base`` (the URDF's root) in the world; the view and the bags publish it as
+  ``world -> cart`` (the cart's link, :data:`CART_FRAME`) with ``cart -> mrr_base`` as the inverse
+  of the URDF's fixed ``cart_joint`` (identity in the shipped assemblies: the cart's origin is
+  on the waist axis at ground level, ``urdf/modules/lla_cart.xacro``). The published tree is
+  re-rooted at the cart; the URDF is not changed, so a full-ROS ``robot_state_publisher`` on the
+  same description still publishes its own ``mrr_base -> cart``;
 * ``world -> door``: the door panel's hinge frame, turned by the door angle rho about -z (the
   door opens towards +x, :mod:`mrr_sim.door`).
 
@@ -33,6 +38,8 @@ from mrr_bringup.exceptions import MrrError
 WORLD_FRAME = "world"
 #: The door panel's hinge frame.
 DOOR_FRAME = "door"
+#: The mobile base's link (the lla_cart module of the assemblies): the child of ``world``.
+CART_FRAME = "cart"
 
 
 class DescriptionError(MrrError):
@@ -125,17 +132,29 @@ def _transform(parent: str, child: str, se3: pin.SE3) -> Transform:
     )
 
 
+def _inverse(t: Transform) -> Transform:
+    """The same transform read the other way: ``child -> parent``."""
+    x, y, z, w = t.rotation
+    inverse = (0.0 - x, 0.0 - y, 0.0 - z, w)  # 0.0 - 0.0 is +0.0, where -0.0 would print
+    tx, ty, tz = _rotate(inverse, t.translation)
+    return Transform(t.child, t.parent, (0.0 - tx, 0.0 - ty, 0.0 - tz), inverse)
+
+
 class LinkTransforms:
     """Parent-to-child transforms of every URDF joint (see the module docstring).
 
     Args:
         urdf_xml: the robot description.
+        mobile_base: the link that hangs from ``world`` (:data:`CART_FRAME`). When it is a link
+            below the URDF's root through fixed joints only, those joints are published reversed
+            (child -> parent, inverted), so the tree reads ``world -> cart -> mrr_base``; when it
+            is missing, is the root or sits behind a movable joint, ``world`` holds the root.
 
     Raises:
         DescriptionError: the URDF does not parse or Pinocchio cannot build a model from it.
     """
 
-    def __init__(self, urdf_xml: str) -> None:
+    def __init__(self, urdf_xml: str, mobile_base: str = CART_FRAME) -> None:
         self.joints = parse_joints(urdf_xml)
         try:
             self.model = pin.buildModelFromXML(urdf_xml)
@@ -156,13 +175,55 @@ class LinkTransforms:
         if unsupported:
             raise DescriptionError(f"joints of unsupported type: {', '.join(unsupported)}")
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
-        self._static = [self._relative(j) for j in self.fixed]
+        reversed_joints = self._path_from_root(mobile_base)
+        #: the frame whose parent is ``world`` (:meth:`base_transform`)
+        self.base_frame = mobile_base if reversed_joints else self.root
+        self._static = [
+            _inverse(self._relative(j)) if j.name in reversed_joints else self._relative(j)
+            for j in self.fixed
+        ]
+        o = self.data.oMf
+        root_to_base = o[self._frame[self.root]].actInv(o[self._frame[self.base_frame]])
+        self._root_to_base: pin.SE3 | None = (
+            None if root_to_base.isIdentity(1e-12) else root_to_base
+        )
         # A movable joint's child in its parent is T_origin * motion(q) (URDF joint semantics):
         # T_origin is the relative pose at q = 0, from the Pinocchio model; the motion is a turn
         # about, or a slide along, the joint's axis in the child frame.
         self._origin = {j.name: self._relative(j) for j in self.movable}
         self._axis = _axes(urdf_xml)
         self._positions: dict[str, float] = {j.name: 0.0 for j in self.movable}
+
+    def _path_from_root(self, link: str) -> set[str]:
+        """The fixed joints from the root down to ``link``; empty if there is no such path."""
+        by_child = {j.child: j for j in self.joints}
+        if link == self.root or link not in by_child:
+            return set()
+        path = set()
+        while link in by_child:
+            joint = by_child[link]
+            if joint.kind != "fixed":
+                return set()
+            path.add(joint.name)
+            link = joint.parent
+        return path
+
+    def base_transform(self, position: Sequence[float], orientation: Sequence[float]) -> Transform:
+        """``world -> base_frame`` from the pose of the URDF's root in the world.
+
+        The sim's cart pose is that pose (position m, quaternion x, y, z, w).
+
+        Raises:
+            DescriptionError: the pose is not finite or the quaternion has no length.
+        """
+        root = cart_transform(position, orientation, base_frame=self.base_frame)
+        if self._root_to_base is None:
+            return root
+        x, y, z, w = root.rotation
+        world_root = pin.SE3(
+            pin.Quaternion(w, x, y, z).toRotationMatrix(), np.array(root.translation)
+        )
+        return _transform(WORLD_FRAME, self.base_frame, world_root * self._root_to_base)
 
     def _relative(self, joint: UrdfJoint) -> Transform:
         o = self.data.oMf
@@ -173,7 +234,10 @@ class LinkTransforms:
         )
 
     def static(self) -> list[Transform]:
-        """The transforms of the fixed joints (constant: computed once)."""
+        """The transforms of the fixed joints (constant: computed once).
+
+        Those from the root to :attr:`base_frame` are reversed (see the class).
+        """
         return list(self._static)
 
     def moving(self, positions: Mapping[str, float] | None = None) -> list[Transform]:
@@ -223,7 +287,10 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
 def cart_transform(
     position: Sequence[float], orientation: Sequence[float], base_frame: str = "mrr_base"
 ) -> Transform:
-    """``world -> mrr_base`` from the sim's cart pose (position m, quaternion x, y, z, w).
+    """``world -> base_frame`` at a pose (position m, quaternion x, y, z, w), as given.
+
+    The sim's cart pose is that of ``mrr_base``; :meth:`LinkTransforms.base_transform` turns it
+    into ``world -> cart``.
 
     Raises:
         DescriptionError: the quaternion is not finite or has no length.

@@ -198,6 +198,15 @@ class RecorderNode(Node):
             param("timestamp", "send", "message time: send (publisher) or receive", read_only=True)
         )
         recording = bool(param("recording", True, "true: recording; set false to stop"))
+        self._add_frames = bool(
+            param(
+                "add_frames",
+                False,
+                "add /mrr/tf and /mrr/tf_static (foxglove.FrameTransforms) to each bag when it "
+                "closes, from its /joint_states, /sim/cart_pose, /sim/door, /robot_description",
+                read_only=True,
+            )
+        )
         if timestamp not in ("send", "receive"):
             raise MrrError(f"parameter timestamp must be 'send' or 'receive', not '{timestamp}'")
         self._use_send_time = timestamp == "send"
@@ -295,6 +304,25 @@ class RecorderNode(Node):
         else:
             text += "nothing lost"
         self._report(text, level="warning" if lost else "info")
+        if self._add_frames:
+            text += "; " + self._frames_into(writer.bag_dir)
+        return text
+
+    def _frames_into(self, bag_dir: Path) -> str:
+        """The link transforms into the closed bag (:mod:`mrr_bringup.bag_frames`)."""
+        from mrr_bringup.bag_frames import add_frames_to_bag
+
+        try:
+            done = add_frames_to_bag(Path(bag_dir))
+        except (BagError, OSError) as exc:
+            text = f"no transforms added to {bag_dir}: {exc}"
+            self._report(text, level="warning")
+            return text
+        parts = [
+            f"{d.path.name}: {d.skipped or f'{d.moving} transform messages added'}" for d in done
+        ]
+        text = "transforms: " + "; ".join(parts)
+        self._report(text)
         return text
 
     def _report(self, text: str, *, level: str = "info") -> None:

@@ -3,16 +3,18 @@
 Thin wiring around :mod:`mrr_bringup.foxglove_bridge` and :mod:`mrr_bringup.frames`:
 
 * every topic the view bridges (:data:`BRIDGED`) is forwarded as its CDR bytes with the
-  ``ros2msg`` schema text rosbag2 writes (Foxglove decodes both). ``/joint_states``,
-  ``/diagnostics``, ``/robot_description`` and the stage go through message by message; the
-  other 250 Hz states (module states, wrench command, door estimate) and the sim's truth at
-  their latest value once per view cycle (``rate``, 50 Hz): a viewer sees no more. The module
-  states, the wrench command and the door estimate are subscribed only while a client
-  subscribes to them (or to the arrow), as ``foxglove_bridge`` does;
-* ``/mrr/tf`` (foxglove.FrameTransforms) carries the link transforms for every
-  ``/joint_states`` message (the control rate) and the cart and door frames;
-  ``/mrr/tf_static`` the URDF's fixed joints. The robot description, the static transforms and
-  the stage are re-sent whenever a client subscribes to them (latched);
+  ``ros2msg`` schema text rosbag2 writes (Foxglove decodes both). ``/diagnostics``,
+  ``/robot_description`` and the stage go through message by message; the 250 Hz states
+  (``/joint_states``, module states, wrench command, door estimate, the sim's truth) at their
+  latest value once per view cycle (``rate``, 50 Hz): a viewer draws at 30-60 Hz and sees no
+  more (the bags keep every message). The module states, the wrench command and the door
+  estimate are subscribed only while a client subscribes to them (or to the arrow), as
+  ``foxglove_bridge`` does; nothing is decoded or encoded for a channel no client subscribes to;
+* ``/mrr/tf`` (foxglove.FrameTransforms) carries, once per cycle, the link transforms from the
+  latest ``/joint_states``, ``world -> cart`` from the cart pose and ``world -> door``;
+  ``/mrr/tf_static`` the URDF's fixed joints (with ``cart -> mrr_base``, see
+  :mod:`mrr_bringup.frames`). The robot description, the static transforms and the stage are
+  re-sent whenever a client subscribes to them (latched);
 * ``/mrr/view/wrench_arrow``, ``/mrr/view/knob_force`` and ``/mrr/view/modes`` (the modes
   from the nodes' /diagnostics; see :mod:`mrr_bringup.foxglove_bridge`);
 * services ``/mrr/<node>/set_mode`` (JSON) that call the nodes' own ``~/set_mode``.
@@ -47,7 +49,7 @@ from mrr_bringup.exceptions import MrrError
 from mrr_bringup.frames import (
     DescriptionError,
     LinkTransforms,
-    cart_transform,
+    Transform,
     door_transform,
 )
 from mrr_bringup.rosbag2_schema import DefinitionNotFound, MessageDefinitionSource
@@ -57,7 +59,7 @@ from mrr_ros_common import DIAGNOSTICS_QOS, LATCHED_RELIABLE, LATEST_BEST_EFFORT
 #: and whether the view subscribes only while a client does ("on demand", as foxglove_bridge
 #: does); the others feed the transforms, the knob force or the mode table and are always taken.
 BRIDGED: tuple[tuple[re.Pattern[str], str, bool], ...] = (
-    (re.compile(r"^/joint_states$"), "all", False),
+    (re.compile(r"^/joint_states$"), "latest", False),
     (re.compile(r"^/diagnostics$"), "all", False),
     (re.compile(r"^/robot_description$"), "latched", False),
     (re.compile(r"^/mrr/supervisor/stage$"), "latched", False),
@@ -279,20 +281,13 @@ class ViewNode(Node):
 
     # ---------------------------------------------------------------- the cycle
     def _take(self, entry: _Bridged, raw: bytes) -> None:
-        now = time.time_ns()
         if entry.how == "latest":
             entry.latest, entry.fresh = raw, True
             return
+        now = time.time_ns()
         entry.channel.log(raw, log_time=now)
         entry.latest = raw
-        if entry.topic == "/joint_states" and self._links is not None and self.tf.has_sinks():
-            msg = deserialize_message(raw, entry.cls)
-            try:
-                positions = self._links.positions_from(msg.name, msg.position)
-            except DescriptionError:
-                return  # a malformed joint state: nothing to draw from it
-            self.tf.log(fb.frame_transforms(self._links.moving(positions), now), log_time=now)
-        elif entry.topic == "/robot_description":
+        if entry.topic == "/robot_description":
             self._load_description(deserialize_message(raw, entry.cls).data, now)
         elif entry.topic == "/diagnostics":
             msg = deserialize_message(raw, entry.cls)
@@ -318,32 +313,48 @@ class ViewNode(Node):
         self._follow_clients()
         self._inputs.take()
         now = time.time_ns()
-        extra = []
+        links = self._links
+        tf_wanted = self.tf.has_sinks()
+        frames: list[Transform] = []
         for entry in self._bridged.values():
             if not entry.fresh:
                 continue
             entry.fresh = False
-            entry.channel.log(entry.latest, log_time=now)
+            if entry.channel.has_sinks():
+                entry.channel.log(entry.latest, log_time=now)
             topic = entry.topic
-            if topic == "/sim/cart_pose":
+            if topic == "/joint_states":
+                if links is None or not tf_wanted:
+                    continue
+                msg = deserialize_message(entry.latest, entry.cls)
+                # a malformed joint state: nothing to draw from it
+                with contextlib.suppress(DescriptionError):
+                    frames.extend(links.moving(links.positions_from(msg.name, msg.position)))
+            elif topic == "/sim/cart_pose":
+                if links is None or not tf_wanted:
+                    continue
                 pose = deserialize_message(entry.latest, entry.cls).pose
                 p, o = pose.position, pose.orientation
                 # not a pose: the cart frame stays where it was
                 with contextlib.suppress(DescriptionError):
-                    extra.append(cart_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w)))
+                    frames.append(links.base_transform((p.x, p.y, p.z), (o.x, o.y, o.z, o.w)))
             elif topic == "/sim/door":
+                knob_wanted = self.knob.has_sinks()
+                if not (tf_wanted or knob_wanted):
+                    continue
                 msg = deserialize_message(entry.latest, entry.cls)
-                extra.append(door_transform(msg.angle))
-                f = msg.knob_wrench.force
-                stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                self.knob.log(fb.knob_force((f.x, f.y, f.z), stamp_s, msg.angle), log_time=now)
-            elif topic == "/mrr/supervisor/wrench_command":
+                frames.append(door_transform(msg.angle))
+                if knob_wanted:
+                    f = msg.knob_wrench.force
+                    stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                    self.knob.log(fb.knob_force((f.x, f.y, f.z), stamp_s, msg.angle), log_time=now)
+            elif topic == "/mrr/supervisor/wrench_command" and self.arrow.has_sinks():
                 msg = deserialize_message(entry.latest, entry.cls)
                 f = msg.wrench.force
                 frame = msg.header.frame_id or "tool"
                 self.arrow.log(fb.wrench_arrow((f.x, f.y, f.z), frame, now), log_time=now)
-        if extra:
-            self.tf.log(fb.frame_transforms(extra, now), log_time=now)
+        if frames and tf_wanted:
+            self.tf.log(fb.frame_transforms(frames, now), log_time=now)
         self._resend_latched(now)
 
     def _resend_latched(self, now: int) -> None:

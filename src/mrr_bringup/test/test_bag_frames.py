@@ -94,6 +94,11 @@ def test_the_bag_keeps_everything_and_gains_decodable_transforms(arm_bag: Path, 
     pose = chain(list(latest.values()), "world", "mrr_base")
     assert np.isclose(pose[0, 3], 1.3, atol=1e-3) and np.isclose(pose[1, 3], 0.5)
     assert {"world", "door", "mrr_base", "tool"} <= {t.child for t in latest.values()} | {"world"}
+    # the cart is the mobile base: world -> cart -> mrr_base, the cart's link on the waist axis
+    assert (latest["cart"].parent, latest["mrr_base"].parent) == ("world", "cart")
+    np.testing.assert_allclose(
+        chain(list(latest.values()), "cart", "mrr_base"), np.eye(4), atol=1e-12
+    )
 
 
 def test_a_second_pass_changes_nothing(arm_bag: Path) -> None:

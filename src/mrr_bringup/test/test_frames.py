@@ -40,10 +40,16 @@ def test_every_urdf_joint_is_one_transform_fixed_ones_static() -> None:
     links = LinkTransforms(urdf)
     static, moving = links.static(), links.moving()
     assert len(static) + len(moving) == len(joints)
-    assert {t.child for t in static} == {j.child for j in joints if j.kind == "fixed"}
-    # each child frame has one parent: a tree, rooted at mrr_base
+    # the cart is the mobile base: the URDF's mrr_base -> cart is published as cart -> mrr_base
+    fixed = {(j.parent, j.child) for j in joints if j.kind == "fixed"}
+    assert ("mrr_base", "cart") in fixed and links.base_frame == "cart"
+    assert {(t.parent, t.child) for t in static} == fixed - {("mrr_base", "cart")} | {
+        ("cart", "mrr_base")
+    }
+    # each child frame has one parent: a tree, rooted at the cart (world above it)
     children = [t.child for t in static + moving]
     assert len(children) == len(set(children)) and links.root == "mrr_base"
+    assert "cart" not in children
     # the fixed transforms are the ones Pinocchio gives at any joint position
     _check_against_pinocchio(urdf, {name: 0.4 for name in links.joint_names})
 
@@ -120,6 +126,35 @@ def test_cart_and_door_frames() -> None:
     np.testing.assert_allclose(pose[:3, 3], [r * math.sin(rho), r * math.cos(rho), 1.0], atol=1e-12)
     with pytest.raises(DescriptionError, match="not a finite pose"):
         cart_transform((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+
+
+def test_the_cart_is_the_mobile_base_between_world_and_mrr_base() -> None:
+    """world -> cart from the sim's pose of mrr_base, through the URDF's cart offset."""
+    base = '<robot name="r"><link name="base"/><link name="cart"/><link name="arm"/>'
+    cart_joint = (
+        '<joint name="c" type="fixed"><parent link="base"/><child link="cart"/>'
+        '<origin xyz="0.1 -0.2 0.3" rpy="0 0 0.5"/></joint>'
+    )
+    arm_joint = (
+        '<joint name="a" type="revolute"><parent link="cart"/><child link="arm"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    )
+    links = LinkTransforms(base + cart_joint + arm_joint + "</robot>")
+    pose_of_base = ((1.0, 2.0, 0.0), (0.0, 0.0, math.sin(0.25), math.cos(0.25)))
+    world_cart = links.base_transform(*pose_of_base)
+    assert (world_cart.parent, world_cart.child) == ("world", "cart")
+    tree = [world_cart, *links.static(), *links.moving({"a": 0.3})]
+    # mrr_base (here "base") sits where the sim says, the cart at the URDF's offset from it
+    np.testing.assert_allclose(
+        chain(tree, "world", "base"), matrix(cart_transform(*pose_of_base)), atol=1e-12
+    )
+    offset = chain(tree, "base", "cart")
+    np.testing.assert_allclose(offset[:3, 3], [0.1, -0.2, 0.3], atol=1e-12)
+    assert math.isclose(math.atan2(offset[1, 0], offset[0, 0]), 0.5, abs_tol=1e-12)
+    # a mobile base that is not in the URDF: world holds the root
+    plain = LinkTransforms(base + cart_joint + arm_joint + "</robot>", mobile_base="nothing")
+    assert plain.base_frame == "base" and plain.base_transform(*pose_of_base).child == "base"
+    assert ("base", "cart") in {(t.parent, t.child) for t in plain.static()}
 
 
 def test_unconnected_frames_are_reported() -> None:

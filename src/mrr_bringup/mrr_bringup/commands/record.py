@@ -2,6 +2,9 @@
 
 Runs the recorder node (``mrr_bringup recorder``, resolved through the ament index like
 ``ros2 run``) in place of this process, so Ctrl-C/SIGTERM reach it and the bag is finalised.
+When the bag closes the recorder adds the link transforms to it (``add_frames``,
+:mod:`mrr_bringup.bag_frames`), as ``mrr demo`` does for its bags; ``--no-frames`` leaves the
+bag as recorded.
 """
 
 from __future__ import annotations
@@ -52,6 +55,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "5,000 msgs/s); what overflows it is counted and reported as lost",
     )
     parser.add_argument("--use-sim-time", action="store_true", help="stamp with /clock time")
+    parser.add_argument(
+        "--no-frames",
+        action="store_true",
+        help="do not add the link transforms (/mrr/tf, /mrr/tf_static as foxglove.FrameTransforms, "
+        "computed from the recorded /joint_states, /sim/cart_pose, /sim/door and "
+        "/robot_description) to the bag when it closes",
+    )
     parser.set_defaults(func=_record)
 
 
@@ -97,6 +107,8 @@ def recorder_arguments(args: argparse.Namespace) -> list[str]:
         p("queue_depth", str(args.queue_depth))
     if args.use_sim_time:
         p("use_sim_time", "true")
+    if not getattr(args, "no_frames", False):
+        p("add_frames", "true")
     return ros
 
 
