@@ -118,12 +118,12 @@ async def _scenario(port: int, proc: subprocess.Popen, log: Path) -> None:
                 assert "<robot" in msg.data and 'name="thesis_arm"' in msg.data
             else:
                 assert -0.1 < msg.angle < 2.0
-        # the transforms come at the view's rate (50 Hz: a viewer's, not the control rate),
+        # the transforms come at the view's rate (30 Hz: a viewer's, not the control rate),
         # the joint-driven ones, the cart (world -> cart) and the door together
         n0 = sum(r.topic == "/mrr/tf" for r in client.received)
         await asyncio.sleep(2.0)
         rate = (sum(r.topic == "/mrr/tf" for r in client.received) - n0) / 2.0
-        assert 30.0 < rate < 70.0, f"/mrr/tf at {rate:.0f} Hz"
+        assert 20.0 < rate < 45.0, f"/mrr/tf at {rate:.0f} Hz"
         tf = decoder_for(client.channels["/mrr/tf"])(
             [r for r in client.received if r.topic == "/mrr/tf"][-1].payload
         )

@@ -295,17 +295,13 @@ def cart_transform(
     Raises:
         DescriptionError: the quaternion is not finite or has no length.
     """
-    q = np.asarray(orientation, dtype=float)
-    norm = float(np.linalg.norm(q))
-    if not math.isfinite(norm) or norm < 1e-9 or not np.all(np.isfinite(position)):
+    qx, qy, qz, qw = (float(v) for v in orientation)
+    p = tuple(float(v) for v in position)
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not math.isfinite(norm) or norm < 1e-9 or not all(math.isfinite(v) for v in p):
         raise DescriptionError(f"cart pose is not a finite pose: {position}, {orientation}")
-    q = q / norm
-    p = [float(v) for v in position]
     return Transform(
-        WORLD_FRAME,
-        base_frame,
-        (p[0], p[1], p[2]),
-        (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+        WORLD_FRAME, base_frame, (p[0], p[1], p[2]), (qx / norm, qy / norm, qz / norm, qw / norm)
     )
 
 

@@ -6,8 +6,10 @@ Thin wiring around :mod:`mrr_bringup.foxglove_bridge` and :mod:`mrr_bringup.fram
   ``ros2msg`` schema text rosbag2 writes (Foxglove decodes both). ``/diagnostics``,
   ``/robot_description`` and the stage go through message by message; the 250 Hz states
   (``/joint_states``, module states, wrench command, door estimate, the sim's truth) at their
-  latest value once per view cycle (``rate``, 50 Hz): a viewer draws at 30-60 Hz and sees no
-  more (the bags keep every message). The module states, the wrench command and the door
+  latest value once per view cycle (``rate``, :data:`DEFAULT_RATE` = 30 Hz): a viewer draws
+  at 30-60 Hz and a person sees no more of an arm that opens a door in seconds; the bags keep
+  every message at the control rate. The view node's ``rate`` parameter (``-p rate:=250.0``)
+  forwards at the control rate, at a higher cost. The module states, the wrench command and the door
   estimate are subscribed only while a client subscribes to them (or to the arrow), as
   ``foxglove_bridge`` does; nothing is decoded or encoded for a channel no client subscribes to;
 * ``/mrr/tf`` (foxglove.FrameTransforms) carries, once per cycle, the link transforms from the
@@ -74,6 +76,8 @@ QOS = {
     "latest": LATEST_BEST_EFFORT,
     "latched": LATCHED_RELIABLE,
 }
+#: The view's cycle, Hz: what it forwards of the 250 Hz states and how often the transforms go.
+DEFAULT_RATE = 30.0
 #: Diagnostics are published reliably, ten deep: take them all.
 SERVICE_TIMEOUT = 3.0
 
@@ -133,7 +137,9 @@ class ViewNode(Node):
         super().__init__("view")
         self.host = self._param("host", "127.0.0.1", "address the server binds to")
         self.port = int(self._param("port", 8765, "WebSocket port (0: any free one)"))
-        rate = float(self._param("rate", 50.0, "view cycle, Hz (topics taken, latest forwarded)"))
+        rate = float(
+            self._param("rate", DEFAULT_RATE, "view cycle, Hz (topics taken, latest forwarded)")
+        )
         self._definitions = MessageDefinitionSource()
         self._bridged: dict[str, _Bridged] = {}
         self._by_channel: dict[int, _Bridged] = {}
