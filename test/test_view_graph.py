@@ -44,7 +44,9 @@ def _graph_file(tmp_path: Path) -> Path:
     for entry in graph["processes"]:
         if entry["executable"] == "recorder":
             continue
-        entry["params_files"] = [str(config / f) for f in entry.get("params_files", [])]
+        entry["params_files"] = [
+            f if f.startswith("$(") else str(config / f) for f in entry.get("params_files", [])
+        ]
         params = entry.setdefault("parameters", {})
         if entry["package"] == "mrr_sim":
             params["can.extra_args"] = "'" + json.dumps({"hop_limit": 0, "port": CAN_PORT}) + "'"

@@ -150,12 +150,27 @@ def build_inputs() -> list[Path]:
     return files
 
 
+def remove_dangling_links() -> None:
+    """Drop symlinks of the last build whose source file is gone (a deleted config or asset).
+
+    ``colcon build --symlink-install`` links data files into build/ and install/; when the
+    source is deleted the link dangles, and the next build fails copying it.
+    """
+    for base in (ROOT / "build", ROOT / "install"):
+        if not base.is_dir():
+            continue
+        for path in base.rglob("*"):
+            if path.is_symlink() and not path.exists():
+                path.unlink()
+
+
 def build_workspace(python: Path, force: bool, quiet: bool) -> None:
     """Run colcon build when the build inputs changed."""
     want = sha256_of(build_inputs(), extra=PIP_STAMP.read_text())
     if not force and BUILD_STAMP.exists() and BUILD_STAMP.read_text().strip() == want:
         return
     say("building the workspace with colcon", quiet)
+    remove_dangling_links()
     env = dict(os.environ)
     venv_bin = str(VENV / "bin")
     env["PATH"] = f"{venv_bin}:{env.get('PATH', '')}"

@@ -93,6 +93,46 @@ def with_can_port(specs: list[ProcessSpec], port: int) -> list[ProcessSpec]:
     ]
 
 
+#: Processes that take the robot description from an ``assembly`` parameter.
+_DESCRIPTION_USERS = frozenset(
+    {
+        ("mrr_sim", "sim"),
+        ("mrr_joint_driver", "joint_driver_container"),
+        ("mrr_joint_driver", "joint_driver"),
+        ("mrr_supervisor", "supervisor"),
+        ("mrr_bringup", "robot_description"),
+    }
+)
+
+
+def with_assembly(specs: list[ProcessSpec], assembly: str) -> list[ProcessSpec]:
+    """The graph on another arm: every process that loads the description loads ``assembly``.
+
+    The drivers' container then hosts that arm's CAN modules, the sim builds it, and the wrist
+    node is left out when the arm has no DAUJ wrist (its joints then have drivers of their own).
+
+    Raises:
+        GraphConfigError: the assembly is unknown or malformed (the message lists the known ones).
+    """
+    import mrr_description
+
+    try:
+        arm = mrr_description.get_assembly(assembly)
+    except mrr_description.DescriptionError as exc:
+        raise GraphConfigError(f"--assembly: {exc}") from None
+    has_dauj = any(m.module_type == "dauj_wrist" for m in arm.can_modules)
+    out = []
+    for spec in specs:
+        if spec.package == "mrr_wrist" and not has_dauj:
+            continue
+        if (spec.package, spec.executable) in _DESCRIPTION_USERS:
+            kept = tuple((k, v) for k, v in spec.parameters if k not in ("assembly", "modules"))
+            out.append(replace(spec, parameters=(*kept, ("assembly", arm.name))))
+        else:
+            out.append(spec)
+    return out
+
+
 @dataclass(frozen=True)
 class ProcessSpec:
     """One process of the graph."""

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from mrr_bringup.bringup import Graph, GraphConfigError, ProcessSpec, load_graph
+from mrr_bringup.bringup import Graph, GraphConfigError, ProcessSpec, load_graph, with_assembly
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -189,3 +189,42 @@ def test_bringup_reports_an_unknown_executable_before_starting_anything(tmp_path
     assert result.returncode == 1
     assert "has no executable 'nope'" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+GRAPH = Path(__file__).resolve().parents[1] / "config" / "graph.yaml"
+
+
+def _params(spec: ProcessSpec) -> dict:
+    return dict(spec.parameters)
+
+
+def test_the_graph_runs_on_another_assembly_from_its_file_alone() -> None:
+    """`mrr bringup --assembly`: a new arm is one YAML file; the graph follows it."""
+    specs = {s.executable: s for s in with_assembly(load_graph(GRAPH), "thesis_arm_no_wrist")}
+    assert "wrist" not in specs  # no DAUJ motors: no wrist node
+    for executable in ("sim", "joint_driver_container", "supervisor", "robot_description"):
+        assert _params(specs[executable])["assembly"] == "thesis_arm_no_wrist", executable
+    assert "modules" not in _params(specs["joint_driver_container"])
+    # the DAUJ arm keeps its wrist node
+    dauj = {s.executable for s in with_assembly(load_graph(GRAPH), "thesis_arm")}
+    assert "wrist" in dauj
+
+
+def test_an_unknown_assembly_is_refused_with_the_known_ones() -> None:
+    with pytest.raises(GraphConfigError, match="thesis_arm_no_wrist"):
+        with_assembly(load_graph(GRAPH), "no_such_arm")
+
+
+def test_params_files_resolve_in_their_own_package(tmp_path: Path) -> None:
+    graph = tmp_path / "g.yaml"
+    graph.write_text(
+        "processes:\n  - {package: mrr_wrist, executable: wrist,"
+        " params_files: ['$(find-pkg-share mrr_wrist)/config/wrist.yaml']}\n"
+        "  - {package: mrr_wrist, executable: wrist, name: w2,"
+        " params_files: ['$(find-pkg-share no_such_package)/config/wrist.yaml']}\n"
+    )
+    with pytest.raises(GraphConfigError, match="no_such_package"):
+        load_graph(graph)
+    graph.write_text(graph.read_text().split("  - {package: mrr_wrist, executable: wrist, name")[0])
+    (spec,) = load_graph(graph)
+    assert spec.params_files[0].name == "wrist.yaml" and spec.params_files[0].is_file()

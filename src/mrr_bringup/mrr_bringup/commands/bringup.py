@@ -7,7 +7,14 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 
-from mrr_bringup.bringup import Graph, can_port_for_domain, domain_id, load_graph, with_can_port
+from mrr_bringup.bringup import (
+    Graph,
+    can_port_for_domain,
+    domain_id,
+    load_graph,
+    with_assembly,
+    with_can_port,
+)
 
 
 def default_config() -> Path:
@@ -25,6 +32,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--config", type=Path, default=None, help="graph YAML (default: the full arm)"
+    )
+    parser.add_argument(
+        "--assembly",
+        default=None,
+        help="run the graph on this arm (an assembly name or YAML file; see `mrr urdf --list`)",
     )
     parser.add_argument("--log-dir", type=Path, default=None, help="also write one log per process")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many s")
@@ -47,7 +59,11 @@ def _bringup(args: argparse.Namespace) -> int:
     domain = domain_id()
     port = can_port_for_domain(domain) if args.can_port is None else args.can_port
     print(f"[bringup] ROS_DOMAIN_ID {domain}, emulated CAN bus on UDP port {port}", flush=True)
-    specs = with_can_port(load_graph(config), port)
+    specs = load_graph(config)
+    if args.assembly:
+        specs = with_assembly(specs, args.assembly)
+        print(f"[bringup] assembly {args.assembly}", flush=True)
+    specs = with_can_port(specs, port)
     if args.view:
         from mrr_bringup.commands.view import check_port, view_spec
 
