@@ -33,6 +33,7 @@ import numpy as np
 from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, LOOP_STRATEGY
 from mrr_joint_driver.passive import PassiveCompensator, PassiveTuning
 from mrr_model.friction import DIRECTIONS, FrictionParams
+from mrr_model.modules import module_class as module_class_model
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 
@@ -77,13 +78,21 @@ class ModuleBenchSpec:
     ramp_rate: float
 
 
+def _bench_spec(module_class: str, sensor_noise: float, ramp_rate: float) -> ModuleBenchSpec:
+    """The bench of one module class: its inertias and rating are the description's."""
+    facts = module_class_model(module_class)
+    return ModuleBenchSpec(
+        motor_inertia=facts.rotor_inertia,
+        link_inertia=facts.bench_load_inertia,
+        rated_torque=facts.rated_torque,
+        sensor_noise=sensor_noise,
+        ramp_rate=ramp_rate,
+    )
+
+
 MODULE_BENCH: dict[str, ModuleBenchSpec] = {
-    "large": ModuleBenchSpec(
-        motor_inertia=0.25, link_inertia=1.2, rated_torque=150.0, sensor_noise=0.15, ramp_rate=6.0
-    ),
-    "mrr2": ModuleBenchSpec(
-        motor_inertia=0.06, link_inertia=0.3, rated_torque=40.0, sensor_noise=0.05, ramp_rate=3.0
-    ),
+    "large": _bench_spec("large", sensor_noise=0.15, ramp_rate=6.0),
+    "mrr2": _bench_spec("mrr2", sensor_noise=0.05, ramp_rate=3.0),
 }
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -100,7 +100,8 @@ class FirmwareConfig:
     """
 
     node_id: int
-    rated_torque: float = 40.0
+    rated_torque: float  # N·m, the module class's (module_classes.yaml)
+    rotor_inertia: float  # kg·m², J_m at the output: the torque loop leaves it to the joint
     position_min: float = -math.radians(120.0)
     position_max: float = math.radians(120.0)
     velocity_limit: float = 1.5
@@ -111,7 +112,6 @@ class FirmwareConfig:
     torque_loop_rest_velocity: float = 1e-3  # rad/s: below this the joint counts as at rest
     torque_loop_rest_gain: float = 3000.0  # 1/s, the integral gain while stuck (no rest_leak)
     torque_loop_rest_dwell: float = 0.005  # s below the rest velocity before it counts as stuck
-    rotor_inertia: float = 0.05  # kg·m², output side: the torque loop leaves it to the joint
     watchdog_timeout: float = 0.050
     hold_time: float = 0.500
     state_period: float = 0.0  # 0: reply to every host frame
@@ -172,7 +172,7 @@ def firmware_config(module_type: str, node_id: int, **overrides: float) -> Firmw
     facts = module_class(module_type)
     described = {"rated_torque": facts.rated_torque, "rotor_inertia": facts.rotor_inertia}
     settings: dict[str, Any] = {**described, **MODULE_TYPES[module_type], **overrides}
-    return replace(FirmwareConfig(node_id=node_id), **settings)
+    return FirmwareConfig(node_id=node_id, **settings)
 
 
 class _HomingPhase(enum.Enum):

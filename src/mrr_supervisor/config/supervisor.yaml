@@ -32,8 +32,10 @@
       hinge_side: -1                # position baseline only (the thesis door, App. B)
       opening_sign: 0               # 0: latch the opening sense from the motion
       cart_speed: 0.1               # m/s
-      stale_timeout: 0.75           # s: a ROS-side gap this long aborts (the drivers and the
-                                    # modules watch their own links at 0.25 s and 0.2 s)
+      stale_timeout: 0.75           # s: a ROS-side gap this long aborts. The drivers and the
+                                    # modules watch their own links: by default a module is lost
+                                    # after 3 cycles + 20 ms and its watchdog trips at 50 ms; the
+                                    # demo graph raises both to 0.5 s (graph.yaml), hence 0.75 here
       mode_switch_timeout: 1.0      # s
       service_timeout: 5.0          # s
       cart_timeout: 30.0            # s
