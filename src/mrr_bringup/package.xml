@@ -20,6 +20,7 @@
   <exec_depend>mrr_joint_driver</exec_depend>
   <exec_depend>mrr_sim</exec_depend>
   <exec_depend>mrr_model</exec_depend>
+  <exec_depend>mrr_protocol</exec_depend>
   <exec_depend>mrr_experiments</exec_depend>
   <exec_depend>mrr_supervisor</exec_depend>
   <exec_depend>mrr_wrist</exec_depend>

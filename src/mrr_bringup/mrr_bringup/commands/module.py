@@ -12,14 +12,15 @@ import sys
 import time
 from dataclasses import dataclass
 
+from mrr_protocol.codec import Mode
+
 from mrr_bringup.exceptions import MrrError
 
-# ModuleState's numbers (mrr_msgs/msg/ModuleState.msg), kept here so the pure part below needs
-# no ROS; test_module_cli.py checks them against the message.
-MODE_POSITION = 1
-MODE_HOMING = 4
-MODE_FAULT = 5
-STATUS_HOMED = 2
+# The one mode enum (ModuleState's numbers), so the pure part below needs no ROS.
+MODE_POSITION = Mode.POSITION
+MODE_HOMING = Mode.HOMING
+MODE_FAULT = Mode.FAULT
+STATUS_HOMED = 2  # ModuleState.STATUS_HOMED; test_module_cli.py checks it against the message
 #: Homing may take this long before ``home`` gives up waiting, s (about 25 s on the arm).
 HOME_TIMEOUT = 120.0
 
