@@ -1,4 +1,4 @@
-"""The user-facing commands against real processes (issue 20): module_sim and joint drivers.
+"""The user-facing commands against real processes: module_sim and joint drivers.
 
 Every test starts its own module_sim and driver on the emulated bus of its ROS domain (the port
 `./mrr bringup` derives from it), runs `./mrr ...` as a user types it, and stops everything.
@@ -80,7 +80,7 @@ def shoulder(process_group, isolated_ros_env):
 
 @pytest.mark.graph
 def test_names_strategies_state_echo_and_topics(shoulder) -> None:
-    # problem 3: the strategy the README recommends, through the full node name (problem 4)
+    # the strategy the README recommends, through the full node name
     passive = _mrr("mode", "/mrr/shoulder", "passive", "--strategy", "torque_loop")
     assert passive.returncode == 0, passive.stderr
     assert passive.stdout.strip() == "shoulder: POSITION -> PASSIVE (strategy torque_loop)"
@@ -89,7 +89,7 @@ def test_names_strategies_state_echo_and_topics(shoulder) -> None:
     unknown = _mrr("mode", "elbow", "position", "--timeout", "4")
     assert unknown.returncode == 1
     assert "module 'elbow' is not running; running modules: shoulder" in unknown.stderr
-    # problem 1: the state, as a table
+    # the state, as a table
     table = _mrr("state", "--once")
     assert table.returncode == 0, table.stderr
     header, _rule, row = table.stdout.splitlines()[:3]

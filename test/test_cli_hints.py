@@ -1,4 +1,4 @@
-"""Every command the tool suggests works when pasted (issue 20, problems 5 and 6).
+"""Every command the tool suggests works when pasted.
 
 Each test provokes the message, takes the suggested command out of it as printed, runs it in
 a shell from the checkout as a user pasting it would, and checks that it does what it says.

@@ -305,7 +305,7 @@ def test_garbage_at_1khz_for_5s(process_group, observer_factory):
     assert delta("unknown_id_frames") > 0.3 * sent["n"]
 
 
-# ------------------------------------------------------------------ issue 19: safe by construction
+# ------------------------------------------------------------------ safe by construction
 class ModuleSpy:
     """The module's own STATUS/EMCY/heartbeat frames of one node, read off the bus."""
 
@@ -337,7 +337,7 @@ class ModuleSpy:
 
 
 def test_a_paused_module_is_commanded_to_hold_when_it_comes_back(process_group, observer_factory):
-    """Defect 3 of issue 19: after MODULE_LOST the module stayed in TORQUE at 15 N·m until
+    """Regression: after MODULE_LOST the module stayed in TORQUE at 15 N·m until
     someone called clear_fault (the driver sent only heartbeats)."""
     from mrr_msgs.msg import ModuleCommand
 
@@ -375,7 +375,7 @@ def test_a_paused_module_is_commanded_to_hold_when_it_comes_back(process_group, 
 
 
 def test_one_bus_off_error_frame_does_not_trip_the_module(process_group, observer_factory):
-    """Defect 4 of issue 19: one spoofed error frame made the driver close its bus for the
+    """Regression: one spoofed error frame made the driver close its bus for the
     0.1 s back-off; the module's 50 ms watchdog tripped and it braked."""
     port = _port()
     _start_module_sim(process_group, port, ["shoulder:2"])
@@ -412,7 +412,7 @@ def _garbage_on_ids(rng: random.Random, node_id: int) -> can.Message:
 
 
 def test_garbage_on_the_module_ids_leaves_it_held(process_group, observer_factory):
-    """Issue 19: 5 s of ~1 kHz garbage, half on the shoulder's ids: the joint moves < 0.05 rad,
+    """Hostile bus: 5 s of ~1 kHz garbage, half on the shoulder's ids: the joint moves < 0.05 rad,
     ends held, and ~/state never shows a value outside the plausibility limits."""
     port = _port()
     _start_module_sim(process_group, port, ["shoulder:2"])

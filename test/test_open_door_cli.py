@@ -1,4 +1,4 @@
-"""`mrr open-door` against a stand-in supervisor and sim (issue 20, problem 2).
+"""`mrr open-door` against a stand-in supervisor and sim.
 
 The stand-ins run in this process: a node ``/sim`` with the door parameters and
 ``/sim/cart_pose``, and an ``/mrr/open_door`` action server that reports a few stages and then

@@ -1,4 +1,4 @@
-"""Every import of every package is declared in its package.xml (problem 10 of issue 20).
+"""Every import of every package is declared in its package.xml.
 
 Each ament_python package's imports (``ast``, every module of the package for ``exec_depend``,
 its ``test/`` and ``benchmarks/`` for ``test_depend``) are mapped to rosdep keys: a ROS package

@@ -1,4 +1,4 @@
-"""Workspace-level checks of issue 2: two real processes talk, `./mrr run` errors, the lint gate."""
+"""Workspace-level checks: two real processes talk, `./mrr run` errors, the lint gate."""
 
 from __future__ import annotations
 

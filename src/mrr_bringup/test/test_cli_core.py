@@ -1,4 +1,4 @@
-"""The pure parts of the user-facing commands (issue 20): names, strategies, tables, rates,
+"""The pure parts of the user-facing commands: names, strategies, tables, rates,
 progress, the bus port of a bring-up, the demo's output and provenance. No graph, no rclpy.init.
 """
 
@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "src" / "mrr_bringup" / "config"
 
 
-# ------------------------------------------------------------------ problem 4: names
+# ------------------------------------------------------------------ names
 @pytest.mark.parametrize("text", ["shoulder", "/mrr/shoulder", "mrr/shoulder", "/mrr/shoulder/"])
 def test_every_spelling_of_a_module_resolves_to_it(text: str) -> None:
     assert module_name(text) == "shoulder"
@@ -67,7 +67,7 @@ def test_running_modules_are_the_servers_not_the_clients() -> None:
     assert "is `./mrr bringup` running?" in str(UnknownModule("x", "is not running", []))
 
 
-# ------------------------------------------------------------------ problem 3: strategies
+# ------------------------------------------------------------------ strategies
 def _comment_strategies(path: Path, field: str) -> set[str]:
     line = next(ln for ln in path.read_text().splitlines() if re.match(rf"string {field}\b", ln))
     return set(re.findall(r'"([a-z_]+)"', line.split("#", 1)[1]))
@@ -105,7 +105,7 @@ def test_mode_accepts_torque_loop() -> None:
     assert (args.node, args.mode, args.strategy) == ("/mrr/shoulder", "passive", "torque_loop")
 
 
-# ------------------------------------------------------------------ problem 1: state table
+# ------------------------------------------------------------------ state table
 def _module_state(**kw):
     base = dict(
         module="shoulder", mode=1, firmware_mode=1, position=0.5, velocity=-0.25, torque=3.0,
@@ -211,7 +211,7 @@ def test_topic_names_and_hidden_topics() -> None:
     assert is_hidden("/mrr/open_door/_action/feedback") and not is_hidden("/mrr/shoulder/state")
 
 
-# ------------------------------------------------------------------ problem 7: home
+# ------------------------------------------------------------------ home
 def test_module_numbers_match_the_message() -> None:
     from mrr_msgs.msg import ModuleState
 
@@ -231,7 +231,7 @@ def test_homing_is_judged_when_it_ends() -> None:
     assert not judge(0, 0, "", True, 3.0).ok  # ended in OFF without the homed flag
 
 
-# ------------------------------------------------------------------ problem 2: open-door
+# ------------------------------------------------------------------ open-door
 def test_open_door_offers_the_goals_strategies_and_refuses_bad_goals() -> None:
     from mrr_msgs.action import OpenDoor
 
@@ -248,7 +248,7 @@ def test_open_door_offers_the_goals_strategies_and_refuses_bad_goals() -> None:
     assert open_door.yaw_of(0.0, 0.0, 0.3826834, 0.9238795) == pytest.approx(0.7853982, abs=1e-6)
 
 
-# ------------------------------------------------------------------ problem 8: progress
+# ------------------------------------------------------------------ progress
 def test_plain_progress_prints_stage_changes_and_angle_steps() -> None:
     out = io.StringIO()
     progress = DoorProgress(30.0, label="[demo] force ", stream=out, tty=False)
@@ -279,7 +279,7 @@ def test_stage_log_ignores_a_missing_angle() -> None:
     assert log.stage_line("", 0.0) is None
 
 
-# ------------------------------------------------------------------ problem 9: bus port
+# ------------------------------------------------------------------ bus port
 def test_the_bus_port_follows_the_domain() -> None:
     assert domain_id({}) == 0
     assert domain_id({"ROS_DOMAIN_ID": "32"}) == 32
@@ -299,7 +299,7 @@ def test_every_bus_user_of_the_graph_gets_the_port() -> None:
     assert command[-2:] == ["-p", "can.port:=48005"]  # after the params file: it wins
 
 
-# ------------------------------------------------------------------ problem 8: demo output
+# ------------------------------------------------------------------ demo output
 def test_demo_output_is_per_assembly_and_summary_says_what_ran() -> None:
     from mrr_bringup.demo import default_output, run_provenance
 

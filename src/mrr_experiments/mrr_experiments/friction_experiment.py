@@ -247,7 +247,11 @@ class ExperimentResult:
         return 100.0 * (1.0 - with_comp / without)
 
     def to_json(self) -> dict[str, object]:
-        """The JSON document (shape required by the issue plus details)."""
+        """The JSON document of the experiment.
+
+        Module, mismatch, seed, one result per strategy and direction (mean torque, reduction,
+        trials), the settings, and the true and nominal friction models.
+        """
         results = []
         for strategy in self.config.strategies:
             for direction in DIRECTIONS:

@@ -1051,7 +1051,7 @@ class DriverCore:
         Not the motor torque at rest: after a position move the stuck drive holds up to its
         breakaway torque in its friction (36 N·m on the shoulder), none of it on the output.
         Commanded as an output torque (the module's torque loop), it drove the joint into its
-        hard limit (issue 19); commanded open loop, it let the joint creep. While the joint
+        hard limit; commanded open loop, it let the joint creep. While the joint
         moves, an open-loop command is a motor torque, part of it carrying the kinetic
         friction: there the motor torque is the one the output feels no step from.
         """

@@ -140,7 +140,7 @@ def test_bus_off_error_frame_triggers_reopen(channel):
 
 
 def test_one_error_frame_is_counted_not_a_reopen_and_bus_off_reopens_at_once(channel):
-    """Defect 4 of issue 19: one spoofed error frame closed the bus for the 0.1 s back-off."""
+    """Regression: one spoofed error frame used to close the bus for the 0.1 s back-off."""
     errors, opened = [], []
 
     def factory(**kwargs):

@@ -612,7 +612,7 @@ def test_module_lost_while_off_reconnects_without_a_fault(bench):
     assert bench.core.set_mode(Mode.POSITION)[0]  # no clear_fault needed
 
 
-# ------------------------------------------------------------------ issue 19: safe by construction
+# ------------------------------------------------------------------ safe by construction
 def _shoulder_bench(torque_loop: bool, seed: int = 2) -> Bench:
     """The README's shoulder (large module, 150 N·m) as module_sim --arm builds it."""
     from mrr_sim.module_sim_node import build_module
@@ -654,7 +654,7 @@ def _switch_effect(bench: Bench, mode: Mode, strategy: str = "", seconds: float 
 
 @pytest.mark.parametrize("torque_loop", [True, False], ids=["torque_loop", "open_loop"])
 def test_torque_entry_after_a_position_move_does_not_move_the_joint(torque_loop):
-    """Defect 1 of issue 19: ~/set_mode TORQUE started from the motor torque (36 N·m held in
+    """Regression: ~/set_mode TORQUE started from the motor torque (36 N·m held in
     the drive's friction after a move); with the module's torque loop the joint ran away."""
     bench = _shoulder_bench(torque_loop)
     try:
@@ -673,7 +673,7 @@ def test_torque_entry_after_a_position_move_does_not_move_the_joint(torque_loop)
 
 @pytest.mark.parametrize("torque_loop", [True, False], ids=["torque_loop", "open_loop"])
 def test_every_mode_entry_after_homing_is_bumpless(torque_loop):
-    """Issue 19: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION on the shoulder after
+    """Bumpless: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION on the shoulder after
     homing, the module's torque loop on and off: < 1e-2 rad and < 1 N·m at each switch."""
     bench = _shoulder_bench(torque_loop)
     try:
@@ -760,7 +760,7 @@ def _command(frames):
 
 
 def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats():
-    """Defect 2 of issue 19: in FAULT the driver sent HOST_HEARTBEATs only, which fed the
+    """Regression: in FAULT the driver sent HOST_HEARTBEATs only, which fed the
     module's watchdog while another sender's COMMANDs drove it. Byte-exact frames."""
     bus = Scripted(module_hold_time=0.1)
     bus.cycle()
@@ -817,7 +817,7 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
 
 
 def test_spoofed_module_frames_with_impossible_values_are_dropped():
-    """Defect 2 of issue 19: a spoofed STATUS (mode 5, fault code 13) latched FAULT, and ~/state
+    """Regression: a spoofed STATUS (mode 5, fault code 13) latched FAULT, and ~/state
     republished 2132 rad, 315.5 N·m and firmware modes 6-15 unchecked."""
     bus = Scripted()
     bus.cycle()
@@ -878,8 +878,9 @@ def _garbage_frame(rng: np.random.Generator) -> can.Message:
 
 @pytest.mark.parametrize("torque_loop", [False, True], ids=["open_loop", "torque_loop"])
 def test_garbage_on_the_module_ids_never_drives_the_joint(torque_loop):
-    """Defect 2 of issue 19: 5 s of ~1 kHz random frames, half on the module's ids (host-to-
-    module included). The module moves < 0.05 rad and ends held; ~/state stays plausible."""
+    """Garbage once drove the module into its hard limit. 5 s of ~1 kHz random frames, half
+    on the module's ids (host-to-module included). The module moves < 0.05 rad and ends held;
+    ~/state stays plausible."""
     bench = _shoulder_bench(torque_loop)
     rng = np.random.default_rng(19)
     try:
@@ -913,7 +914,7 @@ def test_garbage_on_the_module_ids_never_drives_the_joint(torque_loop):
 
 
 def test_a_refused_set_mode_changes_nothing(bench):
-    """Defect 5 of issue 19: SetMode {PASSIVE, strategy trend, motion_trend 5} was refused,
+    """Regression: SetMode {PASSIVE, strategy trend, motion_trend 5} was refused,
     yet the strategy became trend."""
     bench.run(0.05)
     assert bench.core.set_mode(Mode.POSITION)[0]
@@ -929,7 +930,7 @@ def test_a_refused_set_mode_changes_nothing(bench):
 
 
 def test_late_answers_are_no_module_loss_but_silence_is_found_in_3_cycles_plus_20_ms():
-    """Defect 6 of issue 19: with 6 ms (1.5 cycles) module_sim's 8-10 ms late answers faulted
+    """Regression: with 6 ms (1.5 cycles) module_sim's 8-10 ms late answers faulted
     the README's example. The defaults now allow them and still find a silent module fast."""
     bench = Bench(module_type="large")
     late = []  # the module's replies, held back
@@ -966,7 +967,7 @@ def test_late_answers_are_no_module_loss_but_silence_is_found_in_3_cycles_plus_2
 
 
 def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
-    """Defect 3 of issue 19: after MODULE_LOST the module kept its 15 N·m of TORQUE."""
+    """Regression: after MODULE_LOST the module kept its 15 N·m of TORQUE."""
     bus = Scripted()
     bus.cycle()
     bus.answer(0.3)
@@ -989,8 +990,8 @@ def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
 
 def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
     """udp_multicast loops every frame back to its sender: those are no second sender. A
-    COMMAND's bytes repeat every 256 sequence numbers (the soak of issue 19 found its echoes
-    taken for another sender's after 768 cycles)."""
+    COMMAND's bytes repeat every 256 sequence numbers (a soak found the first echo
+    bookkeeping taking them for another sender's after 768 cycles)."""
     for echo_every in (1, 3):  # every echo back; or only some (SocketCAN sends none back)
         bus = Scripted()
         bus.cycle()

@@ -166,7 +166,7 @@ def test_home_and_clear_fault_services(graph):
 
 
 def test_a_fault_is_logged_once_at_error_and_diagnosed_at_once(graph, capfd):
-    """Defect 6 of issue 19: the driver logged nothing when its module entered FAULT, and
+    """Regression: the driver logged nothing when its module entered FAULT, and
     /diagnostics showed it only at the next 1 Hz tick."""
     graph.wait_for(lambda s: not s.status & ModuleState.STATUS_MODULE_LOST)
     response = graph.call(

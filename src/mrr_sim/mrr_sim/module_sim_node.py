@@ -40,7 +40,7 @@ from mrr_sim.module_firmware import ModuleFirmware, firmware_config
 #: SCHED_FIFO priority of the serve loop by default: the firmware it stands in for is real-time.
 #: Above the standalone drivers' (60, config/arm_modules.yaml) and the demo graph's supervisor
 #: (58): at normal priority, a process of higher priority on this 2-core host held the serve
-#: loop off long enough for the driver to declare its module lost (issue 19).
+#: loop off long enough for the driver to declare its module lost.
 DEFAULT_REALTIME_PRIORITY = 70
 
 

@@ -15,8 +15,8 @@ rigid either): in the URDF joints' coordinates it applies
 
 to the two URDF joints and, by the principle of virtual work (4-28), [tau1, tau3] =
 -J1^T J2^T tau_c to the motors. (4-28) stays finite at the straight wrist where (4-30) is
-singular (DIGEST erratum 4); there the motors' common rotation, which does not move the output,
-meets no spring, as in the real mechanism.
+singular (J2 J1 loses rank at beta = 0, which the thesis does not note); there the motors'
+common rotation, which does not move the output, meets no spring, as in the real mechanism.
 
 Why a compliant transmission and not a rigid one: both sides are integrated one step at a time,
 each under the coupling torque of the start of the step. The rigid coupling this replaced (the

@@ -3,7 +3,7 @@
 Thesis (5.4) gives tau = J^T F for a spatial wrench and (5.5) moves a body wrench with the
 adjoint: F_s = Ad_{g^-1}^T F_b, so tau = J_s^T Ad_{g^-1}^T F_b = (Ad_{g^-1} J_s)^T F_b =
 J_b^T F_b with J_b the body (Pinocchio LOCAL) Jacobian of ``tool``. App. B's elbow2.m applies
-Ad_{g^-1} instead of its transpose (DIGEST erratum 3); this module uses J_b^T F_b directly.
+Ad_{g^-1} instead of its transpose, a mistake; this module uses J_b^T F_b directly.
 
 Conventions (stated once, used everywhere in the supervisor):
 

@@ -8,11 +8,11 @@ Conventions are the thesis's (Murray, Li, Sastry): twists are ``xi = (v, w)`` wi
 part first, wrenches ``F = (f, tau)`` with the force first, and the spatial frame S is
 ``mrr_base`` (on the waist axis at ground level). Lengths in m, angles in rad.
 
-Errata. Re-deriving (3-63)..(3-68) from (3-70) and checking numerically against the adjoint
+Misprints. Re-deriving (3-63)..(3-68) from (3-70) and checking numerically against the adjoint
 form (3-47) shows that some printed expanded forms are wrong. The functions below implement
 the corrected forms; each correction is listed in :data:`ERRATA` and marked where it is used:
 
-* (3-65), second form, y entry: ``-c1 l0 + c1 s2 l1`` (DIGEST erratum 1).
+* (3-65), second form, y entry: should read ``-c1 l0 + c1 s2 l1`` (the first form is right).
 * (3-66), first form, x entry: ``l1 c1 c2`` should read ``l1 c1 c2 c23``.
 * (3-67), first form, y entry: ``l1 s1 c2 s4 c23`` should read ``l1 s1 c2 s4 s23``.
 * (3-68), second form, x entry: the ``l1`` bracket's ``c1 s2 s5 c23`` should read
@@ -33,7 +33,7 @@ FloatArray = NDArray[np.float64]
 
 #: Misprints found in ch. 3 and App. B when re-deriving; see the module docstring.
 ERRATA: tuple[str, ...] = (
-    "(3-65) second form, y entry: -c1 l0 + c1 s2 l1 (DIGEST erratum 1)",
+    "(3-65) second form, y entry: -c1 l0 + c1 s2 l1, as the first form -c1 (l0 - l1 s2) has it",
     "(3-66) first form, x entry: l1 c1 c2 c23, not l1 c1 c2",
     "(3-67) first form, y entry: l1 s1 c2 s4 s23, not l1 s1 c2 s4 c23",
     "(3-68) second form, x entry: c1 s2 s5 s23 in the l1 bracket, not c1 s2 s5 c23",
@@ -266,7 +266,7 @@ def spatial_jacobian_inspection(
 def spatial_jacobian_closed_form(
     theta: ArrayLike, geometry: ElbowArmGeometry = THESIS_GEOMETRY
 ) -> FloatArray:
-    """Spatial Jacobian from the expanded columns (3-63)..(3-68), with the errata applied.
+    """Spatial Jacobian from the expanded columns (3-63)..(3-68), misprints corrected.
 
     Args:
         theta: joint angles, rad.
@@ -279,7 +279,7 @@ def spatial_jacobian_closed_form(
     l0, l1, l2 = geometry.l0, geometry.l1, geometry.l2
     xi1 = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # (3-63)
     xi2 = [l0 * s1, -l0 * c1, 0.0, -c1, -s1, 0.0]  # (3-64)
-    xi3 = [  # (3-65), second form; y entry per erratum 1
+    xi3 = [  # (3-65), second form; y entry corrected (see ERRATA)
         s1 * l0 - s1 * s2 * l1,
         -c1 * l0 + c1 * s2 * l1,
         l1 * c2,

@@ -2,9 +2,10 @@
 
 ``thesis_urdf`` is the project's description (``mrr_description.load("thesis_arm")``), the one
 the sim loads. ``synthetic_urdf`` is a small URDF written here from the fixed conventions of
-the thesis arm (issue 5, section 1) with deliberately awkward extras (a root link above
-``mrr_base`` with a movable joint, a continuous waist, finger joints), so that the model's
-chain extraction and coordinate handling are tested on something the description does not do.
+the thesis arm (mrr_base on the waist axis at ground level, zero pose extended along +y, the
+joint axes of (3-3)) with deliberately awkward extras (a root link above ``mrr_base`` with a
+movable joint, a continuous waist, finger joints), so that the model's chain extraction and
+coordinate handling are tested on something the description does not do.
 """
 
 from __future__ import annotations

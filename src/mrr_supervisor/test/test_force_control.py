@@ -69,7 +69,7 @@ def test_wrench_term_is_virtual_work(arm: ArmModel) -> None:
 
 def test_wrench_term_is_the_thesis_route_5_4_5_5_with_the_transpose(arm: ArmModel) -> None:
     """tau = J_s^T F_s with F_s = Ad_{g^-1}^T F_b (thesis J_s from the PoE); elbow2.m's
-    Ad_{g^-1} F_b (no transpose, DIGEST erratum 3) gives different torques."""
+    Ad_{g^-1} F_b (no transpose, a mistake) gives different torques."""
     controller = ForceController(arm, damping=0.0, torque_limits=np.full(arm.dof, 1e9))
     F_b = door_pull_wrench(40.0)
     for q in configurations(arm, 10, seed=13):

@@ -16,12 +16,13 @@ Conventions (all angles in rad, torques in N·m, velocities in rad/s):
   S = (X_s, Y_s, Z_s) is the output link's end point in the DAUJ base frame Σ0, whose z axis
   runs along the wrist link (the straight wrist has S on +z). To first order pitch is a
   rotation about +y of Σ0 and yaw a rotation about -x of Σ0.
-- Erratum 2 of the DIGEST: (4-17b) and (4-18) print theta2 where theta3 is meant. Here J1 maps
+- The thesis's (4-17b) and (4-18) print theta2 where theta3 is meant. Here J1 maps
   [theta1_dot, theta3_dot] and beta_dot = -Omega (theta1_dot - theta3_dot), which is what
   differentiating (4-12) gives.
-- Erratum 4: the wrist is singular when straight (beta = 0). There J2 loses rank (its
-  determinant is -tan(beta) sec^2(beta) / ((1 + tan^2 beta cos^2 alpha)(1 + tan^2 beta sin^2
-  alpha)), which vanishes with beta), so (4-30) blows up while (4-28) stays finite.
+- The wrist is singular when straight (beta = 0), which the thesis does not note. There J2
+  loses rank (its determinant is -tan(beta) sec^2(beta) / ((1 + tan^2 beta cos^2 alpha)
+  (1 + tan^2 beta sin^2 alpha)), which vanishes with beta), so (4-30) blows up while (4-28)
+  stays finite.
   :func:`output_torques` therefore uses a damped inverse and reports a conditioning figure
   (see :func:`estimate_output_torques`).
 - The workspace boundary beta = +-2 phi (theta1 = theta3 modulo 2 pi) is a second singularity
@@ -32,11 +33,11 @@ Motor angles are periodic: adding 2 pi to one motor angle moves (alpha, beta) to
 multi-turn motor angles and :func:`inverse` returns angles wrapped to [-pi, pi).
 
 The arm sees the wrist as two serial joints, ``wrist_yaw`` (+z of ``mrr_base`` at the zero pose)
-and ``wrist_pitch`` (-x), issue 5. Their joint coordinates are the DAUJ's (4-15) angles:
-``wrist_pitch`` = delta and ``wrist_yaw`` = gamma, with the axes related by the fixed rotation
-:data:`R_ARM_DAUJ` (see :func:`dauj_to_arm_joints`). Because both sides use the same
-generalized coordinates, the torques of (4-28)/(4-30) are the joint torques of the two URDF
-joints without any further mapping.
+and ``wrist_pitch`` (-x), as in ``urdf/assemblies/thesis_arm.yaml``. Their joint coordinates
+are the DAUJ's (4-15) angles: ``wrist_pitch`` = delta and ``wrist_yaw`` = gamma, with the axes
+related by the fixed rotation :data:`R_ARM_DAUJ` (see :func:`dauj_to_arm_joints`). Because both
+sides use the same generalized coordinates, the torques of (4-28)/(4-30) are the joint torques
+of the two URDF joints without any further mapping.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def minimum_phi(limit: float = PITCH_YAW_LIMIT) -> float:
 
     At a corner |delta| = |gamma| = ``limit``, (4-16) gives tan(beta) = sqrt(2) tan(limit), and
     (4-12) reaches |beta| <= 2 phi, so phi >= atan(sqrt(2) tan(limit)) / 2. For the +-30 deg
-    wrist this is 19.616 deg (the DIGEST's 19.6 deg).
+    wrist this is 19.616 deg.
 
     Args:
         limit: half-width of the square pitch/yaw workspace, rad, in (0, pi/2).
@@ -99,7 +100,7 @@ DAMPING_CONDITION: Final[float] = 100.0
 #: Columns are Σ0's axes in arm coordinates: x0 = -z, y0 = -x, z0 = +y. It is the rotation
 #: that sends the DAUJ's pitch axis (+y0) onto the ``wrist_pitch`` axis (-x) and the yaw axis
 #: (-x0) onto the ``wrist_yaw`` axis (+z); the link direction z0 then lies along +y, where the
-#: arm is extended at its zero pose (issue 5 conventions).
+#: arm is extended at its zero pose.
 R_ARM_DAUJ: Final[np.ndarray] = np.array(
     [
         [0.0, -1.0, 0.0],
@@ -113,9 +114,9 @@ R_ARM_DAUJ.setflags(write=False)
 DAUJ_PITCH_AXIS: Final[np.ndarray] = np.array([0.0, 1.0, 0.0])
 #: First-order rotation axis of the yaw gamma in Σ0: tilting S from +z towards +y (4-15b).
 DAUJ_YAW_AXIS: Final[np.ndarray] = np.array([-1.0, 0.0, 0.0])
-#: ``wrist_pitch`` axis in the arm link frame at the zero pose (issue 5: -x of mrr_base).
+#: ``wrist_pitch`` axis in the arm link frame at the zero pose (-x of mrr_base).
 ARM_WRIST_PITCH_AXIS: Final[np.ndarray] = np.array([-1.0, 0.0, 0.0])
-#: ``wrist_yaw`` axis in the arm link frame at the zero pose (issue 5: +z of mrr_base).
+#: ``wrist_yaw`` axis in the arm link frame at the zero pose (+z of mrr_base).
 ARM_WRIST_YAW_AXIS: Final[np.ndarray] = np.array([0.0, 0.0, 1.0])
 for _axis in (DAUJ_PITCH_AXIS, DAUJ_YAW_AXIS, ARM_WRIST_PITCH_AXIS, ARM_WRIST_YAW_AXIS):
     _axis.setflags(write=False)
@@ -384,8 +385,8 @@ def check_workspace(
 def jacobian_motor_to_ab(theta1: float, theta3: float, phi: float) -> np.ndarray:
     """J1 of (4-19): [alpha_dot, beta_dot] = J1 [theta1_dot, theta3_dot].
 
-    With erratum 2 applied: beta_dot = -Omega (theta1_dot - theta3_dot), (4-17b), and Omega of
-    (4-17c).
+    With theta3 for the thesis's misprinted theta2: beta_dot = -Omega (theta1_dot - theta3_dot),
+    (4-17b), and Omega of (4-17c).
 
     Args:
         theta1: angle of motor J1, rad.
@@ -410,7 +411,7 @@ def jacobian_ab_to_pitch_yaw(alpha: float, beta: float) -> np.ndarray:
         beta: latitudinal angle, rad, |beta| < pi/2.
 
     Returns:
-        The 2x2 Jacobian, dimensionless; singular at beta = 0 (erratum 4).
+        The 2x2 Jacobian, dimensionless; singular at beta = 0.
     """
     tan_b = math.tan(beta)
     sec2_b = 1.0 / math.cos(beta) ** 2

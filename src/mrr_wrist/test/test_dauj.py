@@ -204,7 +204,8 @@ def test_j1_against_finite_differences() -> None:
 
 
 def test_j1_uses_theta3_not_theta2() -> None:
-    """Erratum 2: beta depends on theta1 - theta3, so d beta/d theta3 = +Omega = -d/d theta1."""
+    """beta depends on theta1 - theta3 (the thesis's (4-17b) prints theta2), so
+    d beta/d theta3 = +Omega = -d/d theta1."""
     j1 = dauj.jacobian_motor_to_ab(0.3, -1.1, PHI)
     assert j1[1, 1] == pytest.approx(-j1[1, 0])
     assert abs(j1[1, 1]) > 0.1
@@ -354,7 +355,7 @@ def _rx(q: float) -> np.ndarray:
 
 
 def _chain_direction(wrist_yaw: float, wrist_pitch: float) -> np.ndarray:
-    """Gripper axis of the URDF chain (issue 5): yaw about +z, then pitch about -x, link +y."""
+    """Gripper axis of the URDF chain: yaw about +z, then pitch about -x, link +y."""
     return _rz(wrist_yaw) @ _rx(-wrist_pitch) @ np.array([0.0, 1.0, 0.0])
 
 
