@@ -55,6 +55,11 @@ TRANSMISSION_STIFFNESS = 2000.0
 #: Damping of the transmission, N·m·s/rad: about 0.2 of critical on the wrist links with the
 #: gripper roll's rotor (0.05 kg·m²) outboard; B dt / J stays below 2 on the lightest side.
 TRANSMISSION_DAMPING = 6.0
+#: Stability bounds of the explicit transmission at the physics step dt, on the inertia J the
+#: link sees about its joint: omega dt = sqrt(K / J) dt and B dt / J. A wrist with nothing
+#: outboard (no gripper roll) has J ~ 1e-3 kg·m², where the nominal K and B above diverge.
+STIFFNESS_STEP_BOUND = 0.65
+DAMPING_STEP_BOUND = 1.2
 #: Hard stops of the motors beyond the module's position limits, rad.
 HARD_STOP_MARGIN = math.radians(8.0)
 #: Inertia of the wrist mechanism seen by each motor in the 1-DoF model, kg·m² (the arm's
@@ -105,6 +110,35 @@ class DaujWrist:
             for _ in range(2)
         ]
         self.load = np.zeros(2)  # transmission torque on (wrist_yaw, wrist_pitch), N·m
+        self.stiffness = np.full(2, TRANSMISSION_STIFFNESS)  # per (yaw, pitch), N·m/rad
+        self.damping = np.full(2, TRANSMISSION_DAMPING)  # N·m·s/rad
+
+    def fit_transmission(self, dt: float) -> None:
+        """Lower K and B where the links are too light for the explicit step ``dt``.
+
+        The inertia each URDF joint sees (the diagonal of the arm's joint-space mass matrix
+        at the present pose, outboard links and rotors included) bounds the stiffness to
+        (STIFFNESS_STEP_BOUND / dt)² J and the damping to DAMPING_STEP_BOUND J / dt. On the
+        thesis arm neither binds (J = 5.1e-3 and 5.4e-2 kg·m² at its start, with the gripper
+        roll); a wrist at the end of the chain is softer than the nominal transmission
+        instead of diverging.
+        """
+        c, body = self.client, self.body
+        movable = [
+            i
+            for i in range(pb.getNumJoints(body, physicsClientId=c))
+            if pb.getJointInfo(body, i, physicsClientId=c)[2] != pb.JOINT_FIXED
+        ]
+        q = [pb.getJointState(body, i, physicsClientId=c)[0] for i in movable]
+        mass = np.array(pb.calculateMassMatrix(body, q, physicsClientId=c))
+        offset = mass.shape[0] - len(movable)  # a floating base's six rows come first
+        inertia = np.array(
+            [mass[offset + movable.index(i)][offset + movable.index(i)] for i in self.indices]
+        )
+        self.stiffness = np.minimum(
+            TRANSMISSION_STIFFNESS, (STIFFNESS_STEP_BOUND / dt) ** 2 * inertia
+        )
+        self.damping = np.minimum(TRANSMISSION_DAMPING, DAMPING_STEP_BOUND * inertia / dt)
 
     # ------------------------------------------------------------------ kinematics
     def joints_from_modules(self, q1: float, q3: float) -> tuple[float, float]:
@@ -158,8 +192,8 @@ class DaujWrist:
         theta1, theta3 = dauj.module_to_motor_angles(*(m.position for m in self.motors))
         targets = np.array(self.joints_from_modules(*(m.position for m in self.motors)))
         rates = np.array(self._joint_rates())
-        self.load = TRANSMISSION_STIFFNESS * (targets - np.asarray(positions)) + (
-            TRANSMISSION_DAMPING * (rates - np.asarray(velocities))
+        self.load = self.stiffness * (targets - np.asarray(positions)) + (
+            self.damping * (rates - np.asarray(velocities))
         )
         pitch_load, yaw_load = dauj.arm_joints_to_dauj(float(self.load[0]), float(self.load[1]))
         # The transmission pushes the links with `load`; the motors feel the reaction, mapped

@@ -340,6 +340,8 @@ class World:
                 friction = JointFriction(module_friction(module_class))
             self.plants[name] = BulletJointPlant(self, name, index, friction, rotor)
             self._add_rotor_inertia(index, rotor)
+        if self.wrist is not None:
+            self.wrist.fit_transmission(self.params.time_step)
         self._torque_plants = [p for n, p in self.plants.items() if n not in self._dauj_joints]
         self._wrist_plants = [self.plants[j] for j in self._dauj_joints]  # (yaw, pitch)
         # Disable PyBullet's default joint motors: the drives are torque-controlled.

@@ -298,3 +298,25 @@ def test_dauj_motors_carry_the_wrist_load_by_eq_4_28(world):
     assert -wrist.motors[0].external_torque == pytest.approx(tau1, abs=0.05 + 0.05 * abs(tau1))
     assert -wrist.motors[1].external_torque == pytest.approx(tau3, abs=0.05 + 0.05 * abs(tau3))
     assert abs(tau1) + abs(tau3) > 0.05  # a real load, not zero against zero
+
+
+@pytest.mark.parametrize("assembly", ["thesis_arm", "thesis_arm_no_roll"])
+def test_a_braked_arm_stays_put_whatever_sits_outboard_of_the_wrist(assembly):
+    """A DAUJ wrist at the end of the chain (nothing outboard) once diverged: the explicit
+    transmission's nominal K and B are too stiff for its 1e-3 kg·m² links at the 1 ms step, and
+    the braked arm read over 1000 N·m. The transmission is fitted to the links it drives."""
+    w = World(WorldParams(assembly=assembly))
+    try:
+        start = {n: p.measure().position for n, p in w.plants.items()}
+        for plant in w.plants.values():
+            plant.apply(0.0, True)
+        w.step(1000)
+        for name, plant in w.plants.items():
+            m = plant.measure()
+            assert abs(m.position - start[name]) < 1e-3, name
+            assert abs(m.output_torque) < 40.0, name  # gravity only: tens of N·m at most
+        if assembly == "thesis_arm":  # the nominal transmission where the links allow it
+            assert list(w.wrist.stiffness) == [2000.0, 2000.0]
+            assert list(w.wrist.damping) == [6.0, 6.0]
+    finally:
+        w.close()
