@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
-from mrr_model.modules import MODULES
+from mrr_model.modules import module_table
 from mrr_protocol.bus_timing import worst_case_frame_bits
 from mrr_ros_common.background import BackgroundNode
 from mrr_ros_common.process_group import ProcessGroup
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(reference_loop(args.rate, args.duration, args.realtime_priority)))
         return 0
 
-    modules = list(MODULES)
+    modules = list(module_table())
     port = args.port or random.randrange(20000, 50000)
     log_dir = Path(tempfile.mkdtemp(prefix="bench_driver_graph_"))
     group = ProcessGroup(log_dir=log_dir, env=dict(os.environ))
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             while not stop.is_set():
                 t = time.monotonic() - start
                 for i, module in enumerate(modules):
-                    spec = MODULES[module]
+                    spec = module_table()[module]
                     centre = 0.5 * (spec.position_min + spec.position_max)
                     setpoint = centre + 0.2 * math.sin(2 * math.pi * 0.2 * t + i)
                     monitor.publishers[module].publish(ModuleCommand(setpoint=setpoint))

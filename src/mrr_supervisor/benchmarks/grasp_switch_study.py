@@ -23,9 +23,8 @@ import math
 import sys
 
 import numpy as np
-from mrr_protocol.codec import Frame
+from mrr_protocol.codec import Frame, Mode
 from mrr_sim.door import DoorParams
-from mrr_sim.module_firmware import FirmwareMode
 from mrr_sim.pybullet_sim import ArmSim
 from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement, knob_pose_in_base
 from mrr_sim.world import CartPose, World, WorldParams
@@ -50,7 +49,7 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
     modules = {m.name: m.firmware for m in sim.modules}
     sequence = 0
 
-    def send(name: str, mode: FirmwareMode, **signals: float) -> None:
+    def send(name: str, mode: Mode, **signals: float) -> None:
         nonlocal sequence
         sequence = (sequence + 1) & 0xFF
         fw = modules[name]
@@ -66,7 +65,7 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
             out["wrist_m1"], out["wrist_m3"] = world.wrist.modules_from_joints(yaw, pitch)
         return out
 
-    def cycle(command: dict[str, tuple[FirmwareMode, dict]]) -> float:
+    def cycle(command: dict[str, tuple[Mode, dict]]) -> float:
         """One host cycle: the commands, then the physics; the largest knob force in it."""
         for name, (mode, signals) in command.items():
             send(name, mode, **signals)
@@ -76,11 +75,11 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
             peak = max(peak, float(np.linalg.norm(world.knob_wrench()[0])))
         return peak
 
-    def position(q: np.ndarray) -> dict[str, tuple[FirmwareMode, dict]]:
+    def position(q: np.ndarray) -> dict[str, tuple[Mode, dict]]:
         g = model.gravity(q)
         return {
             n: (
-                FirmwareMode.POSITION,
+                Mode.POSITION,
                 {
                     "position_setpoint": t,
                     "feedforward_torque": g[names.index(n)] if n in names else 0,
@@ -107,7 +106,7 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
         g = model.gravity(q_grasp)
         torque = {
             n: (
-                FirmwareMode.TORQUE,
+                Mode.TORQUE,
                 {
                     "torque_setpoint": 0.0,
                     "feedforward_torque": g[names.index(n)] if n in names else 0.0,

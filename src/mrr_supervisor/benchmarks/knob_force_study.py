@@ -33,9 +33,9 @@ import sys
 
 import mrr_description
 import numpy as np
+from mrr_protocol.codec import Mode
 from mrr_sim.door import DoorParams
 from mrr_sim.joint_plant import JointPlant, NoFriction
-from mrr_sim.module_firmware import FirmwareMode
 from mrr_sim.pybullet_sim import ArmSim
 from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement
 from mrr_sim.world import CartPose, World, WorldParams
@@ -116,7 +116,7 @@ def run(
     dauj = coupled and wrist == "dauj"
     for firmware in modules.values():
         # driven directly, as COMMAND frames with mode TORQUE and torque_loop 1 would
-        firmware._enter(FirmwareMode.TORQUE)
+        firmware._enter(Mode.TORQUE)
         firmware.torque_loop = True
     world.grasp()
     q0 = np.array([world.joint_positions()[n] for n in names])
