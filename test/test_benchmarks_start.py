@@ -24,6 +24,7 @@ def test_there_are_benchmarks():
 def test_the_benchmark_starts(script: Path):
     done = subprocess.run(
         [sys.executable, str(script), "--help"],
+        check=False,
         capture_output=True,
         text=True,
         timeout=120,
