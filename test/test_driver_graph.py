@@ -453,3 +453,97 @@ def test_garbage_on_the_module_ids_leaves_it_held(process_group, observer_factor
         last.status & ModuleState.STATUS_BRAKE_ENGAGED
     )
     assert held, last
+
+
+def _switch_effect(observer, module: str, mode: int, strategy: str, seconds: float = 0.5):
+    """(largest joint motion, largest output-torque step) over ``seconds`` after a switch.
+
+    From ``~/state`` (the sensed output torque, 250 Hz): a step is the change of the torque's
+    10-sample mean (40 ms) against the 10 samples before the switch, so the sensor's noise
+    (0.1 N·m on the large module) stays far below the 1 N·m bound.
+    """
+    states = observer.states[module]
+    first = len(states)
+    response = observer.call(
+        SetMode, f"/mrr/{module}/set_mode", SetMode.Request(mode=mode, passive_strategy=strategy)
+    )
+    assert response.success, response.message
+    observer.wait_for(module, lambda s: s.mode == mode, 2.0)
+    switched = next(i for i in range(first, len(states)) if states[i].mode == mode)
+    before = states[switched - 10 : switched]
+    start_position = before[-1].position
+    start_torque = sum(s.torque for s in before) / len(before)
+    end = _stamp(states[switched]) + seconds
+    while not states or _stamp(states[-1]) < end + 0.05:
+        time.sleep(0.05)
+    after = [s for s in states[switched:] if _stamp(s) <= end]
+    assert all(s.mode == mode for s in after), [(s.mode, s.fault_message) for s in after][-3:]
+    moved = max(abs(s.position - start_position) for s in after)
+    means = [sum(s.torque for s in after[i : i + 10]) / 10 for i in range(len(after) - 9)]
+    return moved, max(abs(m - start_torque) for m in means)
+
+
+@pytest.mark.parametrize("torque_loop", [True, False], ids=["torque_loop", "open_loop"])
+def test_every_mode_switch_after_homing_is_bumpless(process_group, observer_factory, torque_loop):
+    """Issue 19: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION on the shoulder after
+    homing and a 0.05 rad move, with the module's torque loop on and off, between module_sim
+    --arm and one joint_driver as the README starts them: each switch moves the joint < 1e-2
+    rad over 0.5 s and steps the output torque < 1 N·m. Each mode is held 2 s first: a joint
+    that creeps in TORQUE (the torque loop integrating the entry estimate's few hundredths of a
+    N·m) then moves on between the ~/set_mode call and the module's entry."""
+    from mrr_msgs.msg import ModuleCommand
+
+    port = _port()
+    _start_module_sim(process_group, port, [], "--arm")
+    params = os.path.join(
+        os.path.dirname(__file__), "..", "src", "mrr_joint_driver", "config", "arm_modules.yaml"
+    )
+    passive = "torque_loop" if torque_loop else "model"
+    process_group.start(
+        "mrr_joint_driver",
+        "joint_driver",
+        "--ros-args",
+        "-r",
+        "__ns:=/mrr",
+        "-r",
+        "__node:=shoulder",
+        "--params-file",
+        os.path.abspath(params),
+        "-p",
+        f"can.port:={port}",
+        "-p",
+        f"torque_loop:={'true' if torque_loop else 'false'}",
+        "-p",
+        f"passive_strategy:={passive}",
+        name="driver_shoulder",
+    )
+    observer = observer_factory(["shoulder"])
+    observer.wait_for("shoulder", lambda s: "waiting for the first frame" not in s.fault_message)
+    time.sleep(1.0)
+    home = observer.call(Trigger, "/mrr/shoulder/home", Trigger.Request())
+    assert home.success, home.message
+    homed = ModuleState.STATUS_HOMED
+    observer.wait_for(
+        "shoulder",
+        lambda s: s.mode == ModuleState.MODE_POSITION and s.status & homed,
+        15.0,
+    )
+    command = observer.node.create_publisher(ModuleCommand, "/mrr/shoulder/command", 10)
+    target = observer.states["shoulder"][-1].position + 0.05
+    for _ in range(5):
+        command.publish(ModuleCommand(setpoint=target))
+        time.sleep(0.05)
+    observer.wait_for("shoulder", lambda s: abs(s.position - target) < 1e-3, 3.0)
+    effects = {}
+    for mode, strategy in (
+        (ModuleState.MODE_TORQUE, ""),
+        (ModuleState.MODE_POSITION, ""),
+        (ModuleState.MODE_PASSIVE, passive),
+        (ModuleState.MODE_POSITION, ""),
+    ):
+        time.sleep(2.0)
+        effects[len(effects), mode] = _switch_effect(observer, "shoulder", mode, strategy)
+    print({key: (f"{moved:.2e} rad", f"{step:.3f} N·m") for key, (moved, step) in effects.items()})
+    for key, (moved, torque_step) in effects.items():
+        assert moved < 1e-2, (key, effects)
+        assert torque_step < 1.0, (key, effects)

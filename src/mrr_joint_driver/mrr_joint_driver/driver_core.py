@@ -408,6 +408,8 @@ class DriverCore:
         self.setpoint = 0.0
         self.feedforward = 0.0
         self.torque_command = 0.0
+        #: a POSITION entry the module has not confirmed yet: its hold target follows the joint
+        self._position_entry = False
         self._passive_loop = config.passive_strategy == LOOP_STRATEGY
         host_strategy = "model" if self._passive_loop else config.passive_strategy
         self.passive = compensator_factory(
@@ -915,6 +917,7 @@ class DriverCore:
             limited = setpoint
         clamped = clamped or limited != setpoint
         self.setpoint = limited
+        self._position_entry = False  # the caller's target replaces the entry's hold
         self.feedforward = feedforward
         self.clamped = clamped
         if clamped:
@@ -965,6 +968,7 @@ class DriverCore:
             # (PROTOCOL.md, COMMAND), and the feed-forward keeps what the joint carries
             self.setpoint = view.position
             self.feedforward = self._clamp_torque(view.mean_torque)
+            self._position_entry = True
         elif wanted is Mode.POSITION:
             self.setpoint = view.position
         elif wanted is Mode.TORQUE and self.mode is not Mode.TORQUE:
@@ -1183,6 +1187,28 @@ class DriverCore:
             argument=1,
         )
 
+    def _follow_entry(self, now: float) -> None:
+        """Until the module reports POSITION, hold where the joint is when the COMMAND lands.
+
+        A joint that creeps in TORQUE (the module's torque loop integrating the few hundredths
+        of a N·m between the entry's torque estimate and the true load) moves on between the
+        ~/set_mode call and the module's entry. A hold target taken at the call lies behind it
+        by the velocity times that delay (0.7 mrad on the shoulder), and the position loop's
+        pull back to it stepped the output torque by 1.6-2.6 N·m. Each cycle until the module
+        confirms the entry the target is the last measured position carried forward by the
+        measured velocity over the measurement's age plus the one-way bus latency, so the
+        loop starts at the joint and only has to stop it.
+        """
+        view = self.module
+        if view.firmware_mode == Mode.POSITION:
+            self._position_entry = False  # entered: the target sent last is the hold
+            return
+        age = now - view.last_state if view.last_state is not None else 0.0
+        one_way = 0.5 * sum(self.latencies) / len(self.latencies) if self.latencies else 0.0
+        ahead = view.position + view.velocity * max(0.0, min(age + one_way, 0.05))
+        cfg = self.config
+        self.setpoint = min(max(ahead, cfg.position_min), cfg.position_max)
+
     def _cycle_frame(self, now: float, dt: float) -> tuple[int, bytes]:
         node = self.config.node_id
         rating = self.config.rated_torque
@@ -1190,6 +1216,8 @@ class DriverCore:
         wire = None
         if self.mode is Mode.POSITION:
             wire = Mode.POSITION
+            if self._position_entry:
+                self._follow_entry(now)
             signals = {"position_setpoint": self.setpoint}
             self.torque_command = self._clamp_torque(view.motor_torque)
         elif self.mode is Mode.TORQUE:

@@ -702,6 +702,30 @@ def test_every_mode_entry_after_homing_is_bumpless(torque_loop):
         bench.close()
 
 
+@pytest.mark.parametrize("seed", [7, 11, 12, 13])
+def test_torque_to_position_after_two_seconds_in_torque_is_bumpless(seed):
+    """Issue 19, torque loop on: with 2 s in TORQUE before the switch back (the CLI's pace),
+    the loop integrated the entry estimate's offset until the drive broke away; the joint
+    crept at up to 0.06 rad/s and TORQUE -> POSITION stepped the output by 1.8-7.4 N·m with
+    these module seeds (the firmware's stuck band, and the hold target carried to the joint)."""
+    bench = _shoulder_bench(True, seed)
+    try:
+        bench.plant.position = 0.2
+        bench.run(0.05)
+        assert bench.request(Request.HOME)[0]
+        bench.run(3.0)
+        bench.core.command(bench.core.setpoint + 0.05, 0.0)
+        bench.run(0.8)
+        _switch_effect(bench, Mode.TORQUE)
+        bench.run(2.0)
+        assert abs(bench.plant.velocity) < 1e-3  # no creep in TORQUE
+        moved, torque_step = _switch_effect(bench, Mode.POSITION)
+        assert moved < 1e-2, moved
+        assert torque_step < 1.0, torque_step
+    finally:
+        bench.close()
+
+
 def _status(sequence, mode=Mode.OFF, fault=0, command=0, *, motor_torque=0.0, status=1):
     return codec.encode(
         Frame.STATUS,

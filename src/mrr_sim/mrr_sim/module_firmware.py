@@ -36,10 +36,15 @@ from mrr_protocol.exceptions import ProtocolError
 from mrr_protocol import codec
 from mrr_sim.joint_plant import JointMeasurement
 
-#: While stuck, the torque loop integrates at its rest gain only the part of the error beyond
-#: this many standard deviations of the torque sensor's noise (the rest stays at the moving
-#: gain): the sensor's noise alone then does not random-walk x across the friction band.
+#: While stuck, the torque loop integrates (at its rest gain) only the part of the filtered
+#: error beyond this many standard deviations of the torque sensor's noise: the sensor's noise
+#: and the few hundredths of a N·m by which a host's estimate of the load misses it then do
+#: not walk x across the friction band (a creep that TORQUE -> POSITION had to stop).
 REST_BAND_SIGMAS = 2.0
+#: Time constant of the first-order filter on the torque loop's error while stuck, s: the noise
+#: on the filtered error is 0.3 of the sensor's, far inside the band, and a real push (a
+#: reversal's several N·m) crosses the band within a millisecond.
+REST_ERROR_FILTER_TIME = 0.005
 
 
 #: Modes a COMMAND frame may switch to, from each mode (HOMING is entered by a HOME request,
@@ -244,6 +249,7 @@ class ModuleFirmware:
         self.torque_loop = False  # COMMAND.torque_loop: track the output torque sensor
         self.rest_leak = False  # COMMAND.rest_leak: the loop's integral decays at rest
         self._rest_time = 0.0
+        self._rest_error = 0.0  # the torque loop's filtered error while stuck, N·m
         self._torque_integral = 0.0  # x of the torque-sensor loop, N·m
         self._over_torque_since: float | None = None  # when |tau_s| went above the limit
         self.motor_torque = 0.0
@@ -407,11 +413,15 @@ class ModuleFirmware:
         lightest door (``knob_force_study.py --radius 1.0 --friction 12``); at 3000 1/s, 1.6 N.
         The dwell keeps a joint that creeps about zero speed (a PyBullet joint's friction
         motor) on the moving gain, where a high gain chatters; without rest_leak only
-        (PASSIVE's leak sets its dead band from the moving gain). Only the error beyond
-        :data:`REST_BAND_SIGMAS` of the sensor's noise gets the rest gain: on the whole error
-        the noise alone random-walked x by about 5 N·m in a second and slipped a stuck MRR2
-        drive held at its breakaway torque by 0.75 mrad in 0.3 s (0.06 mrad with the band).
-        That costs the lightest door some of the gain (internal peak 1.3 -> 1.6 N in the study).
+        (PASSIVE's leak sets its dead band from the moving gain). While stuck only the error
+        filtered over :data:`REST_ERROR_FILTER_TIME`, and only its part beyond
+        :data:`REST_BAND_SIGMAS` of the sensor's noise, moves x: on the whole error the noise
+        alone random-walked x by about 5 N·m in a second and slipped a stuck MRR2 drive held at
+        its breakaway torque by 0.75 mrad in 0.3 s, and the moving gain on the error inside the
+        band integrated a host's 0.03-0.06 N·m estimate offset through the large module's
+        breakaway within 2 s. The band costs the lightest door some of the gain (internal peak
+        1.3 -> 1.6 N in the study), and a stuck drive does not answer a command within the band
+        (0.2 N·m on the large module, 0.1 N·m on an MRR2): the loop's resolution at rest.
         """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
@@ -428,12 +438,26 @@ class ModuleFirmware:
         self._rest_time = self._rest_time + cfg.control_period if at_rest else 0.0
         stuck = self._rest_time >= cfg.torque_loop_rest_dwell
         error = self._torque_ref - self.torque - inertial
-        x += cfg.torque_loop_gain * cfg.control_period * error
         if stuck and not self.rest_leak:
+            # The stuck drive holds whatever x stays below its breakaway and the sensor reads
+            # the load whatever the motor does: the error carries no news of x. Integrating it
+            # whole integrated the sensor's noise and any offset between the reference and the
+            # load (the 0.03-0.06 N·m by which a host's 8-sample estimate misses it) until the
+            # drive broke away, and a joint meant to stay put crept off at up to 0.06 rad/s
+            # within 2 s. Only a filtered error beyond the sensor's noise band moves x, at the
+            # rest gain: below the band a stuck drive stays stuck (the loop's resolution).
+            alpha = cfg.control_period / (REST_ERROR_FILTER_TIME + cfg.control_period)
+            self._rest_error += alpha * (error - self._rest_error)
             band = REST_BAND_SIGMAS * cfg.torque_noise
-            excess = max(0.0, abs(error) - band)
-            extra = cfg.torque_loop_rest_gain - cfg.torque_loop_gain
-            x += extra * cfg.control_period * math.copysign(excess, error)
+            excess = max(0.0, abs(self._rest_error) - band)
+            x += (
+                cfg.torque_loop_rest_gain
+                * cfg.control_period
+                * math.copysign(excess, self._rest_error)
+            )
+        else:
+            self._rest_error = error
+            x += cfg.torque_loop_gain * cfg.control_period * error
         if self.rest_leak and at_rest:
             # At rest the stuck drive holds whatever x pushes below its breakaway, and the
             # sensor cannot tell: x would keep the kinetic friction of the last motion pressed

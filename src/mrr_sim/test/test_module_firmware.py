@@ -251,6 +251,34 @@ def test_entering_torque_with_the_loop_keeps_the_output_torque_of_a_stuck_drive(
     assert max(abs(t) for t in torques) < 1.0  # nor did the output carry the held 15 N·m (4.5)
 
 
+@pytest.mark.parametrize("offset", [-0.06, 0.06])
+def test_torque_loop_does_not_creep_a_stuck_drive_on_an_offset_below_the_sensor_noise(offset):
+    """A host's estimate of the load misses it by a few hundredths of a N·m (8 noisy samples).
+    The stuck drive hides x from the sensor; integrating that offset pushed x through the
+    large module's 36 N·m breakaway within 2 s and the joint crept off at up to 0.06 rad/s,
+    which TORQUE -> POSITION then had to stop (a 1.6-2.6 N·m step of the output torque)."""
+    rig = Rig("large", friction=JointFriction(module_friction("large")))
+    rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
+    rig.step(0.5, host=lambda: rig.command(Mode.POSITION, 0.05))
+    rig.step(0.5, host=lambda: rig.command(Mode.POSITION, 0.05))  # there, at rest
+    before = rig.plant.position
+    rig.step(3.0, host=lambda: rig.command(Mode.TORQUE, offset, 0.0, 1))
+    assert rig.fw.torque_loop and rig.fw.mode is Mode.TORQUE
+    assert abs(rig.plant.position - before) < 1e-4, rig.plant.position - before
+    assert abs(rig.fw._torque_integral) < 5.0  # x stays far from the breakaway
+
+
+def test_torque_loop_breaks_a_stuck_drive_away_on_a_push_beyond_the_noise():
+    """The other side of the band: a command 0.5 N·m above the load still starts the joint."""
+    rig = Rig("large", friction=JointFriction(module_friction("large")))
+    rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
+    rig.step(0.5, host=lambda: rig.command(Mode.POSITION, 0.0))
+    before = rig.plant.position
+    rig.step(1.0, host=lambda: rig.command(Mode.TORQUE, 0.5, 0.0, 1))
+    assert rig.plant.position - before > 1e-3
+    assert rig.plant.velocity > 0.0
+
+
 def test_torque_loop_switches_on_and_off_bumplessly():
     friction = JointFriction(module_friction("mrr2"))
     rig = Rig(friction=friction)
