@@ -483,14 +483,22 @@ def _switch_effect(observer, module: str, mode: int, strategy: str, seconds: flo
     return moved, max(abs(m - start_torque) for m in means)
 
 
-@pytest.mark.parametrize("torque_loop", [True, False], ids=["torque_loop", "open_loop"])
-def test_every_mode_switch_after_homing_is_bumpless(process_group, observer_factory, torque_loop):
+@pytest.mark.parametrize(
+    ("torque_loop", "offset"),
+    [(True, 0.0), (True, 0.06), (False, 0.0)],
+    ids=["torque_loop", "torque_loop_estimate_off_by_0.06", "open_loop"],
+)
+def test_every_mode_switch_after_homing_is_bumpless(
+    process_group, observer_factory, torque_loop, offset
+):
     """Issue 19: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION on the shoulder after
     homing and a 0.05 rad move, with the module's torque loop on and off, between module_sim
     --arm and one joint_driver as the README starts them: each switch moves the joint < 1e-2
-    rad over 0.5 s and steps the output torque < 1 N·m. Each mode is held 2 s first: a joint
+    rad over 0.5 s and steps the output torque < 1 N·m. Each mode is held 3 s first: a joint
     that creeps in TORQUE (the torque loop integrating the entry estimate's few hundredths of a
-    N·m) then moves on between the ~/set_mode call and the module's entry."""
+    N·m) then moves on between the ~/set_mode call and the module's entry. ``offset``: in TORQUE
+    the setpoint is moved 0.06 N·m off the entry's estimate of the load (1.7 times the spread
+    of that 8-sample estimate), the case in which the joint used to creep off every time."""
     from mrr_msgs.msg import ModuleCommand
 
     port = _port()
@@ -541,8 +549,13 @@ def test_every_mode_switch_after_homing_is_bumpless(process_group, observer_fact
         (ModuleState.MODE_PASSIVE, passive),
         (ModuleState.MODE_POSITION, ""),
     ):
-        time.sleep(2.0)
+        time.sleep(3.0)
         effects[len(effects), mode] = _switch_effect(observer, "shoulder", mode, strategy)
+        if offset and mode == ModuleState.MODE_TORQUE:
+            entry = observer.states["shoulder"][-1].torque_command
+            for _ in range(5):
+                command.publish(ModuleCommand(setpoint=entry + offset))
+                time.sleep(0.05)
     print({key: (f"{moved:.2e} rad", f"{step:.3f} N·m") for key, (moved, step) in effects.items()})
     for key, (moved, torque_step) in effects.items():
         assert moved < 1e-2, (key, effects)
