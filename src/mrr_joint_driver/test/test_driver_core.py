@@ -726,6 +726,34 @@ def test_torque_to_position_after_two_seconds_in_torque_is_bumpless(seed):
         bench.close()
 
 
+def test_position_entry_holds_where_the_moving_joint_is_when_the_module_enters():
+    """The hold target of a POSITION entry is where the joint is when the COMMAND lands, not
+    where it was at the ~/set_mode call: at 0.06 rad/s that lay 0.3 mrad behind the joint, and
+    the position loop pulled it back (the last measured position is carried forward by the
+    measured velocity over its age plus the one-way latency, until the module reports)."""
+    bench = _shoulder_bench(True)
+    try:
+        bench.plant.position = 0.2
+        bench.run(0.05)
+        assert bench.request(Request.HOME)[0]
+        bench.run(3.0)
+        _switch_effect(bench, Mode.TORQUE)
+        base = bench.core.setpoint
+        bench.core.command(base + 0.4, 0.0)
+        bench.run(0.3)
+        bench.core.command(base, 0.0)  # coasting on the loop's friction compensation
+        bench.run(0.4)
+        velocity = bench.plant.velocity
+        assert velocity > 0.03
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        while bench.fw.mode is not Mode.POSITION:
+            bench.run(0.001)
+        lag = abs(bench.fw.position_target - bench.fw.position)
+        assert lag < 0.5 * velocity * bench.core.config.period, (lag, velocity)
+    finally:
+        bench.close()
+
+
 def _status(sequence, mode=Mode.OFF, fault=0, command=0, *, motor_torque=0.0, status=1):
     return codec.encode(
         Frame.STATUS,
