@@ -41,10 +41,12 @@ from mrr_sim.joint_plant import JointMeasurement
 #: and the few hundredths of a N·m by which a host's estimate of the load misses it then do
 #: not walk x across the friction band (a creep that TORQUE -> POSITION had to stop).
 REST_BAND_SIGMAS = 2.0
-#: Time constant of the first-order filter on the torque loop's error while stuck, s: the noise
-#: on the filtered error is 0.3 of the sensor's, far inside the band, and a real push (a
-#: reversal's several N·m) crosses the band within a millisecond.
-REST_ERROR_FILTER_TIME = 0.005
+#: Time constant of the first-order filter on the torque loop's error while stuck, s (one
+#: cycle): the noise on the filtered error is 0.58 of the sensor's, so the band lies 3.5 of its
+#: deviations out and the noise's tails no longer walk x (on the raw error an offset of 0.06
+#: N·m still did); a reversal's several N·m cross the band within a cycle. At 5 ms the lag
+#: raised the lightest door's internal peak force to 2.4 N (``knob_force_study.py``).
+REST_ERROR_FILTER_TIME = 0.001
 
 
 #: Modes a COMMAND frame may switch to, from each mode (HOMING is entered by a HOME request,
@@ -420,8 +422,9 @@ class ModuleFirmware:
         its breakaway torque by 0.75 mrad in 0.3 s, and the moving gain on the error inside the
         band integrated a host's 0.03-0.06 N·m estimate offset through the large module's
         breakaway within 2 s. The band costs the lightest door some of the gain (internal peak
-        1.3 -> 1.6 N in the study), and a stuck drive does not answer a command within the band
-        (0.2 N·m on the large module, 0.1 N·m on an MRR2): the loop's resolution at rest.
+        1.3 -> 1.6 N in the study with the band on the raw error and the moving gain inside it;
+        1.9 N, p95 1.5 N, with neither), and a stuck drive does not answer a command within the
+        band (0.2 N·m on the large module, 0.1 N·m on an MRR2): the loop's resolution at rest.
         """
         cfg = self.config
         wanted = self.torque_setpoint + self.feedforward
