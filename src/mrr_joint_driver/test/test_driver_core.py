@@ -704,7 +704,7 @@ def test_every_mode_entry_after_homing_is_bumpless(torque_loop):
 
 @pytest.mark.parametrize("seed", [7, 11, 12, 13])
 def test_torque_to_position_after_two_seconds_in_torque_is_bumpless(seed):
-    """Issue 19, torque loop on: with 2 s in TORQUE before the switch back (the CLI's pace),
+    """Bumpless, torque loop on: with 2 s in TORQUE before the switch back (the CLI's pace),
     the loop integrated the entry estimate's offset until the drive broke away; the joint
     crept at up to 0.06 rad/s and TORQUE -> POSITION stepped the output by 1.8-7.4 N·m with
     these module seeds (the firmware's stuck band, and the hold target carried to the joint)."""
