@@ -491,14 +491,15 @@ def _switch_effect(observer, module: str, mode: int, strategy: str, seconds: flo
 def test_every_mode_switch_after_homing_is_bumpless(
     process_group, observer_factory, torque_loop, offset
 ):
-    """Bumpless between real processes: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION
-    on the shoulder after homing and a 0.05 rad move, with the module's torque loop on and
-    off, between module_sim --arm and one joint_driver as the README starts them: each switch moves the joint < 1e-2
-    rad over 0.5 s and steps the output torque < 1 N·m. Each mode is held 3 s first: a joint
-    that creeps in TORQUE (the torque loop integrating the entry estimate's few hundredths of a
-    N·m) then moves on between the ~/set_mode call and the module's entry. ``offset``: in TORQUE
-    the setpoint is moved 0.06 N·m off the entry's estimate of the load (1.7 times the spread
-    of that 8-sample estimate), the case in which the joint used to creep off every time."""
+    """Bumpless between real processes: POSITION -> TORQUE -> POSITION -> PASSIVE -> POSITION on the
+    shoulder after homing and a 0.05 rad move, with the module's torque loop on and off, between
+    module_sim --arm and one joint_driver as the README starts them: each switch moves the joint
+    < 1e-2 rad over 0.5 s and steps the output torque < 1 N·m. Each mode is held 3 s first: a
+    joint that creeps in TORQUE (the torque loop integrating the entry estimate's few hundredths
+    of a N·m) then moves on between the ~/set_mode call and the module's entry. ``offset``: in
+    TORQUE the setpoint is moved 0.06 N·m off the entry's estimate of the load (1.7 times the
+    spread of that 8-sample estimate), the case in which the joint used to creep off every time.
+    """
     from mrr_msgs.msg import ModuleCommand
 
     port = _port()
