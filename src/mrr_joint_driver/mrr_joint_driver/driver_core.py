@@ -74,10 +74,10 @@ RECENT_COMMANDS = 4
 #: Host-to-module frames remembered as sent, to tell their echoes from another sender's frames.
 SENT_MEMORY = 512
 
-# Host-only status bits (above the module's bits 0..6), = ModuleState.STATUS_*.
-STATUS_SETPOINT_CLAMPED = 64
-STATUS_MODULE_LOST = 128
-STATUS_BUS_CONFLICT = 256
+# Status bits of ~/state (ModuleState.STATUS_*), from the codec's one table.
+STATUS_SETPOINT_CLAMPED = codec.STATUS_BITS["setpoint_clamped"]
+STATUS_MODULE_LOST = codec.STATUS_BITS["module_lost"]
+STATUS_BUS_CONFLICT = codec.STATUS_BITS["bus_conflict"]
 #: ``STATUS_BUS_CONFLICT`` stays set this long (s) after the last conflicting frame.
 CONFLICT_SHOW_TIME = 1.0
 

@@ -64,6 +64,13 @@ STATUS_FLAGS = (
     "holding",
     "setpoint_clamped",
 )
+#: Status bits the host adds above the module's own (``ModuleState.STATUS_*``): no state from
+#: the module in time, and another sender on its ids.
+HOST_STATUS_FLAGS = ("module_lost", "bus_conflict")
+#: ``ModuleState.STATUS_<NAME>`` of every status bit, module's and host's, by lower-case name.
+STATUS_BITS: dict[str, int] = {
+    name: 1 << bit for bit, name in enumerate((*STATUS_FLAGS, *HOST_STATUS_FLAGS))
+}
 
 
 class Mode(enum.IntEnum):

@@ -285,6 +285,7 @@ def test_dbc_status_flags_agree_with_module_state_msg():
         assert flags[name.upper()] == 1 << bit
     # host-only flags sit above the module's bits
     assert flags["MODULE_LOST"] >= 1 << len(codec.STATUS_FLAGS)
+    assert {name.upper(): bit for name, bit in codec.STATUS_BITS.items()} == flags
     for frame in (Frame.STATUS, Frame.EMCY, Frame.MODULE_HEARTBEAT):
         message = DB.get_message_by_name(frame.value)
         starts = [message.get_signal_by_name(name).start for name in codec.STATUS_FLAGS]

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import Final
 
-from mrr_protocol.codec import FaultCode, Mode
+from mrr_protocol.codec import STATUS_BITS, FaultCode, Mode
 
 from mrr_wrist import dauj
 from mrr_wrist.exceptions import UnsupportedMode
@@ -44,7 +44,7 @@ SETTABLE_MODES: Final[frozenset[Mode]] = frozenset(
 )
 
 #: ``ModuleState.STATUS_MODULE_LOST`` and the fault codes it reports for stale motor states.
-STATUS_MODULE_LOST: Final[int] = 128
+STATUS_MODULE_LOST: Final[int] = STATUS_BITS["module_lost"]
 FAULT_NONE: Final[int] = int(FaultCode.NONE)
 FAULT_MODULE_LOST: Final[int] = int(FaultCode.MODULE_LOST)
 

@@ -12,7 +12,7 @@ import sys
 import time
 from dataclasses import dataclass
 
-from mrr_protocol.codec import Mode
+from mrr_protocol.codec import STATUS_BITS, Mode
 
 from mrr_bringup.exceptions import MrrError
 
@@ -20,7 +20,7 @@ from mrr_bringup.exceptions import MrrError
 MODE_POSITION = Mode.POSITION
 MODE_HOMING = Mode.HOMING
 MODE_FAULT = Mode.FAULT
-STATUS_HOMED = 2  # ModuleState.STATUS_HOMED; test_module_cli.py checks it against the message
+STATUS_HOMED = STATUS_BITS["homed"]
 #: Homing may take this long before ``home`` gives up waiting, s (about 25 s on the arm).
 HOME_TIMEOUT = 120.0
 
