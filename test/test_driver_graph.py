@@ -14,6 +14,7 @@ import random
 import signal
 import threading
 import time
+from pathlib import Path
 
 import can
 import pytest
@@ -67,25 +68,21 @@ def _start_module_sim(group, port, modules, *extra):
     return group.start("mrr_sim", "module_sim", *args, *extra, name="module_sim")
 
 
-def _start_driver(group, port, module, *params):
-    args = [
-        "--ros-args",
-        "-r",
-        "__ns:=/mrr",
-        "-r",
-        f"__node:={module}",
-        "-p",
-        f"can.port:={port}",
-        "-p",
-        f"control_rate:={RATE}",
-    ]
-    for param in params:
+def _start_driver(group, port, module, *params, params_file=None, renice=True):
+    """One joint_driver on ``port``: at RATE unless ``params_file`` (then its control_rate)."""
+    args = ["--ros-args", "-r", "__ns:=/mrr", "-r", f"__node:={module}"]
+    if params_file is not None:
+        args += ["--params-file", str(params_file)]
+    else:
+        params = (f"control_rate:={RATE}", *params)
+    for param in (f"can.port:={port}", *params):
         args += ["-p", param]
     proc = group.start("mrr_joint_driver", "joint_driver", *args, name=f"driver_{module}")
-    # Priority for the processes under test (set before they start their threads, which
-    # inherit it): the 3-cycle loss detection is a real-time property, and these two cores are
-    # shared with other engineers' builds and tests.
-    os.setpriority(os.PRIO_PROCESS, proc.popen.pid, -5)
+    if renice:
+        # Priority for the processes under test (set before they start their threads, which
+        # inherit it): the 3-cycle loss detection is a real-time property, and these two cores
+        # are shared with other engineers' builds and tests.
+        os.setpriority(os.PRIO_PROCESS, proc.popen.pid, -5)
     return proc
 
 
@@ -504,27 +501,16 @@ def test_every_mode_switch_after_homing_is_bumpless(
 
     port = _port()
     _start_module_sim(process_group, port, [], "--arm")
-    params = os.path.join(
-        os.path.dirname(__file__), "..", "src", "mrr_joint_driver", "config", "arm_modules.yaml"
-    )
+    params = Path(__file__).resolve().parents[1] / "src/mrr_joint_driver/config/arm_modules.yaml"
     passive = "torque_loop" if torque_loop else "model"
-    process_group.start(
-        "mrr_joint_driver",
-        "joint_driver",
-        "--ros-args",
-        "-r",
-        "__ns:=/mrr",
-        "-r",
-        "__node:=shoulder",
-        "--params-file",
-        os.path.abspath(params),
-        "-p",
-        f"can.port:={port}",
-        "-p",
+    _start_driver(
+        process_group,
+        port,
+        "shoulder",
         f"torque_loop:={'true' if torque_loop else 'false'}",
-        "-p",
         f"passive_strategy:={passive}",
-        name="driver_shoulder",
+        params_file=params,
+        renice=False,
     )
     observer = observer_factory(["shoulder"])
     observer.wait_for("shoulder", lambda s: "waiting for the first frame" not in s.fault_message)

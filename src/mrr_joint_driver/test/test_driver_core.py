@@ -43,7 +43,7 @@ class Bench:
         self.host_bus = can.Bus(interface="virtual", channel=channel)
         self.module_bus = can.Bus(interface="virtual", channel=channel)
         self.spy_bus = can.Bus(interface="virtual", channel=channel)
-        rating = 40.0 if module_type == "mrr2" else 150.0
+        rating = module_class(module_type).rated_torque
         self.core = DriverCore(
             DriverConfig("elbow", NODE, rating, -2.0, 2.0, control_rate=rate, **(driver or {})),
             module_class(module_type).nominal_friction,
