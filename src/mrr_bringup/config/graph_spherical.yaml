@@ -9,34 +9,25 @@ processes:
     package: mrr_sim
     executable: sim
     params_files: [$(find-pkg-share mrr_sim)/config/sim.yaml]
-    parameters: {assembly: thesis_arm_spherical}
+    parameters: {assembly: thesis_arm_spherical, clock_rate: 50.0}   # as in graph.yaml
     nice: -10          # the stand-in hardware: its firmware and physics must keep real time
   # The six joint drivers in one process (composition, mrr_joint_driver.driver_container): still
   # one node /mrr/<module> each, with the standalone driver's topics, services and parameters
   # (same params file), but one CAN socket, one receive thread and one 250 Hz control thread on
   # this 2-core host. The modules hosted are the assembly's CAN modules.
-  - name: joint_drivers
-    package: mrr_joint_driver
-    executable: joint_driver_container
+  - name: arm_controller
+    package: mrr_arm_controller
+    executable: arm_controller
     namespace: /mrr
     nice: -8
-    params_files: [$(find-pkg-share mrr_joint_driver)/config/arm_modules.yaml]
-    parameters:   # as in graph.yaml, on this assembly
+    params_files:
+      - $(find-pkg-share mrr_joint_driver)/config/arm_modules.yaml
+      - $(find-pkg-share mrr_supervisor)/config/supervisor.yaml
+    parameters:   # as in graph.yaml, on this assembly (no DAUJ wrist: no wrist node)
       use_sim_time: true
       assembly: thesis_arm_spherical
       passive_strategy: torque_loop
       torque_loop: true
-      module_timeout: 0.5
-      module_watchdog_timeout: 0.5
-      realtime_priority: 0
-  - name: supervisor
-    package: mrr_supervisor
-    executable: supervisor
-    namespace: /mrr
-    nice: -5
-    realtime_priority: 58   # as in graph.yaml
-    params_files: [$(find-pkg-share mrr_supervisor)/config/supervisor.yaml]
-    parameters: {use_sim_time: true, assembly: thesis_arm_spherical}
   - name: recorder
     package: mrr_bringup
     executable: recorder

@@ -57,6 +57,7 @@ _BUS_USERS = {
     ("mrr_sim", "sim"),
     ("mrr_joint_driver", "joint_driver"),
     ("mrr_joint_driver", "joint_driver_container"),
+    ("mrr_arm_controller", "arm_controller"),
 }
 
 
@@ -100,6 +101,7 @@ _DESCRIPTION_USERS = frozenset(
         ("mrr_joint_driver", "joint_driver_container"),
         ("mrr_joint_driver", "joint_driver"),
         ("mrr_supervisor", "supervisor"),
+        ("mrr_arm_controller", "arm_controller"),
         ("mrr_bringup", "robot_description"),
     }
 )

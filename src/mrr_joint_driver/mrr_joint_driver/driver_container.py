@@ -152,6 +152,8 @@ class DriverContainer:
         container: Node,
         modules: Sequence[str],
         node_args: list[str],
+        *,
+        commands_in_cycle: bool = True,
     ) -> None:
         if not modules:
             raise ConfigError("modules", list(modules), "a non-empty list of module names")
@@ -165,6 +167,7 @@ class DriverContainer:
                     JointDriverNode(
                         module,
                         send=self._send,
+                        commands_in_cycle=commands_in_cycle,
                         context=container.context,
                         namespace=container.get_namespace(),
                         cli_args=node_args,
@@ -247,11 +250,19 @@ class DriverContainer:
             self.container.get_logger().warning(report)
 
     def _step_drivers(self) -> None:
+        for node in self.nodes:
+            node.take_inputs()
+        self.read()
+        self.write(time.monotonic())
+
+    def read(self) -> None:
+        """Drain the bus and hand every hosted driver its frames (the cycle's first step)."""
         frames = self.link.drain()
         undecodable = self.link.take_undecodable()
         if undecodable:
             for node in self.nodes:
-                node.core.note_malformed(undecodable)
+                with node.lock:
+                    node.core.note_malformed(undecodable)
         own, broadcast, foreign = split_frames(frames, list(self._by_id))
         meter = self.meter
         for frame in foreign:
@@ -261,7 +272,18 @@ class DriverContainer:
             mine = own[node_id]
             # what a standalone driver counts as foreign: every valid frame of another node
             node.core.note_foreign_frames(valid - len(mine))
-            node.step(mine + broadcast if broadcast else mine)
+            node.read(mine + broadcast if broadcast else mine)
+
+    def write(self, now: float, publish_state: bool = True) -> int:
+        """Every hosted driver's frames of this cycle, sent in one burst (the last step).
+
+        Returns how many frames went out.
+        """
+        burst = [frame for node in self.nodes for frame in node.write(now, publish_state)]
+        send = self.link.send
+        for arbitration_id, data in burst:
+            send(arbitration_id, data)
+        return len(burst)
 
     def _destroy_nodes(self) -> None:
         for node in self.nodes:

@@ -46,7 +46,12 @@ from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
 from mrr_joint_driver.bus_link import BusLink, Received
-from mrr_joint_driver.driver_core import DRIVER_STRATEGIES, DriverConfig, DriverCore
+from mrr_joint_driver.driver_core import (
+    DRIVER_STRATEGIES,
+    DriverConfig,
+    DriverCore,
+    StateSnapshot,
+)
 from mrr_joint_driver.exceptions import ConfigError, DriverError
 from mrr_msgs.msg import ModuleCommand, ModuleState
 from mrr_msgs.srv import SetMode
@@ -290,6 +295,10 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
     return DriverSettings(config, str(module_type), nominal, bus_kwargs, int(realtime_priority))
 
 
+def _run_now(work: Callable[[], object]) -> object:
+    return work()
+
+
 def _fault_name(code: int) -> str:
     try:
         return FaultCode(code).name
@@ -317,9 +326,10 @@ class JointDriverNode(Node):
     """Driver node of one joint module.
 
     Standalone (``send`` not given) the node owns its python-can bus (:class:`BusLink`) and its
-    control thread. Hosted by a container (``send`` given) it owns neither: the container's
-    control thread reads the bus at every deadline and passes this module's frames to
-    :meth:`step`, and frames go out through ``send``.
+    control thread. Hosted by a container or the arm controller (``send`` given) it owns
+    neither: the host's control thread reads the bus at every deadline and passes this module's
+    frames to :meth:`step` (or :meth:`read`, then :meth:`write`), and frames go out through
+    ``send`` (or in the host's burst).
 
     Args:
         node_name: default node name (overridden by ``-r __node:=...``).
@@ -332,6 +342,7 @@ class JointDriverNode(Node):
         node_name: str = "joint_driver",
         *,
         send: Callable[[int, bytes], bool] | None = None,
+        commands_in_cycle: bool = True,
         **kwargs: Any,
     ) -> None:
         super().__init__(node_name, **kwargs)
@@ -345,16 +356,23 @@ class JointDriverNode(Node):
             )
             send = self.link.send
         self._send = send
+        #: runs the cycle's publications: at once here; the arm controller hands them off
+        self.deliver: Callable[[Callable[[], object]], object] = _run_now
         self.state_pub = self.create_publisher(ModuleState, "~/state", STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         # Commands are taken by the control cycle (step), not dispatched by the executor: at
         # 250 Hz per driver the executor's per-message wake cost more than the command itself.
+        # In the arm controller (``commands_in_cycle`` false) the controller's own nodes command
+        # the core within its loop, and a command from outside arrives on the executor.
         self._inputs = CycleInputs(self)
-        self._inputs.subscribe(ModuleCommand, "~/command", self._on_command, COMMAND_QOS)
+        if commands_in_cycle:
+            self._inputs.subscribe(ModuleCommand, "~/command", self.on_command, COMMAND_QOS)
+        else:
+            self.create_subscription(ModuleCommand, "~/command", self.on_command, COMMAND_QOS)
         # The request services await the module's answer (completed by the control thread):
         # a reentrant group, so one waiting request never holds up other callbacks.
         services = ReentrantCallbackGroup()
-        self.create_service(SetMode, "~/set_mode", self._on_set_mode)
+        self.create_service(SetMode, "~/set_mode", self.on_set_mode)
         self.create_service(Trigger, "~/home", self._on_home, callback_group=services)
         self.create_service(Trigger, "~/clear_fault", self._on_clear_fault, callback_group=services)
         self.create_service(SetBool, "~/set_brake", self._on_set_brake, callback_group=services)
@@ -430,9 +448,23 @@ class JointDriverNode(Node):
 
         Called from the control thread only (the node's own, or its container's).
         """
-        self._inputs.take()  # the commands that arrived since the last cycle, in order
+        self.take_inputs()
+        self.read(received)
+        for arbitration_id, data in self.write(time.monotonic()):
+            self._send(arbitration_id, data)
+
+    def take_inputs(self) -> None:
+        """The commands that arrived on ~/command since the last cycle, in order."""
+        self._inputs.take()
+
+    @property
+    def lock(self) -> threading.Lock:
+        """The lock of the core, shared by the control thread and the executor's callbacks."""
+        return self._lock
+
+    def read(self, received: Iterable[Received]) -> None:
+        """The cycle's first step: this module's frames into the core (the control thread)."""
         core = self.core
-        completed = []
         with self._lock:
             for frame in received:
                 core.on_frame(
@@ -442,28 +474,47 @@ class JointDriverNode(Node):
                     is_extended_id=frame.is_extended_id,
                     is_error_frame=frame.is_error_frame,
                 )
-            now = time.monotonic()
+
+    def write(self, now: float, publish_state: bool = True) -> list[tuple[int, bytes]]:
+        """The cycle's last step: the core's frames for this cycle (returned, not sent).
+
+        Publishes ~/state (unless ``publish_state`` is false: the arm controller publishes the
+        state it read), completes answered requests and reports fault transitions, through
+        :attr:`deliver` (at once, or the arm controller's hand-off).
+        """
+        core = self.core
+        completed = []
+        with self._lock:
             frames = core.cycle(now)
             for token in list(self._waiting):
                 result = core.poll_request(token, now)
                 if result is not None:
                     completed.append((self._waiting.pop(token), result))
-            msg = self._state_msg()
+            snapshot = core.state() if publish_state else None
             faults = core.take_fault_events() if core.fault_events else []
-        for arbitration_id, data in frames:
-            self._send(arbitration_id, data)
-        self._publish(self.state_pub, msg)
+        if snapshot is not None:
+            msg = self.state_msg(snapshot)
+            self.deliver(lambda: self._publish(self.state_pub, msg))
+        if faults or completed:
+            self.deliver(lambda: self._report(faults, completed))
+        return frames
+
+    def _report(self, faults: list[tuple[int, str]], completed: list) -> None:
+        for code, message in faults:
+            self.get_logger().error(
+                f"module '{self.config.module}' (node {self.config.node_id}) FAULT, "
+                f"code {code} ({_fault_name(code)}): {message}"
+            )
         if faults:
-            for code, message in faults:
-                self.get_logger().error(
-                    f"module '{self.config.module}' (node {self.config.node_id}) FAULT, "
-                    f"code {code} ({_fault_name(code)}): {message}"
-                )
             self._diagnostics_now.trigger()
+        for future, result in completed:
+            future.set_result(result)
         if completed:
-            for future, result in completed:
-                future.set_result(result)
             self._wake.trigger()
+
+    def publish_state(self, msg: ModuleState) -> None:
+        """Publish ``msg`` on ~/state (from any thread)."""
+        self._publish(self.state_pub, msg)
 
     def _publish(self, publisher: Publisher, msg: object) -> None:
         # A SIGINT shuts the context down while the control thread may be publishing: that
@@ -471,10 +522,13 @@ class JointDriverNode(Node):
         with ignore_shutdown_race(self.context):
             publisher.publish(msg)
 
-    def _state_msg(self) -> ModuleState:
-        snapshot = self.core.state()
+    def state_msg(self, snapshot: StateSnapshot, stamp: Any = None) -> ModuleState:
+        """~/state of ``snapshot`` (the core's :meth:`~DriverCore.state`).
+
+        Stamped ``stamp`` (a builtin_interfaces/Time; None: now).
+        """
         msg = ModuleState()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         msg.header.frame_id = snapshot.module
         for field in (
             "module",
@@ -494,9 +548,14 @@ class JointDriverNode(Node):
             setattr(msg, field, getattr(snapshot, field))
         return msg
 
-    def _on_command(self, msg: ModuleCommand) -> None:
+    def on_command(self, msg: ModuleCommand) -> None:
+        """A ~/command message (its topic)."""
+        self.command_values(msg.setpoint, msg.feedforward_torque)
+
+    def command_values(self, setpoint: float, feedforward: float) -> None:
+        """A command's values (~/command, or a node of the same process: no message)."""
         with self._lock:
-            accepted, reason = self.core.command(msg.setpoint, msg.feedforward_torque)
+            accepted, reason = self.core.command(setpoint, feedforward)
         if not accepted:
             # Throttled here: rclpy's own throttle looks up the caller's source file on every
             # call, about 1 ms each in a py-spy profile: a quarter of a core at 250 refusals/s.
@@ -505,9 +564,8 @@ class JointDriverNode(Node):
                 self._last_refusal_log = now
                 self.get_logger().warn(reason)
 
-    def _on_set_mode(
-        self, request: SetMode.Request, response: SetMode.Response
-    ) -> SetMode.Response:
+    def on_set_mode(self, request: SetMode.Request, response: SetMode.Response) -> SetMode.Response:
+        """~/set_mode (its service, or a node of the same process): answered at once."""
         try:
             with self._lock:
                 response.success, response.message = self.core.set_mode(

@@ -39,6 +39,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -50,6 +51,7 @@ from mrr_ros_common.clock_follower import ClockFollower, clock_followed
 from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
+from mrr_ros_common.handoff import DeferredPublisher, HandOff
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -175,6 +177,40 @@ def _time_msg(seconds: float) -> TimeMsg:
     return Time(nanoseconds=round(seconds * 1e9)).to_msg()
 
 
+class CommandTopic:
+    """An endpoint's ~/command topic, fed with values (the standalone supervisor).
+
+    ``publish_values(setpoint, feedforward)``: floats for a module (ModuleCommand), lists of
+    its joints' values for the wrist (WristCommand).
+    """
+
+    def __init__(self, node: Node, publisher: Any, msg_type: Any) -> None:
+        self._node = node
+        self._publisher = publisher
+        self._msg_type = msg_type
+
+    def publish_values(self, setpoint: Any, feedforward: Any) -> None:
+        """Publish one command, stamped now."""
+        msg = self._msg_type()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.setpoint = setpoint
+        msg.feedforward_torque = feedforward
+        self._publisher.publish(msg)
+
+
+@dataclass(frozen=True)
+class EndpointPort:
+    """A joint endpoint in the same process, for the arm controller.
+
+    ``command.publish_values(setpoint, feedforward)`` takes a module's values, or lists of the
+    wrist's joints' values; ``set_mode`` is a client
+    (``service_is_ready``, ``call_async``) answered within the call.
+    """
+
+    command: Any
+    set_mode: Any
+
+
 @dataclass
 class _EndpointState:
     """What the node knows about one endpoint between cycles."""
@@ -209,7 +245,21 @@ class _ActiveGoal:
 class SupervisorNode(Node):
     """ROS wiring of the door task (see the module docstring)."""
 
-    def __init__(self, **kwargs: object) -> None:
+    def __init__(
+        self,
+        *,
+        ports: dict[str, EndpointPort] | None = None,
+        handoff: HandOff | None = None,
+        **kwargs: object,
+    ) -> None:
+        """Create the node; ``kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``).
+
+        Standalone (``ports`` None) it reads and commands the joints over their topics and
+        services and runs its own cycle timer. Hosted by the arm controller, ``ports`` maps each
+        endpoint's node (``/mrr/<module>``, ``/mrr/wrist``) to its driver in the same process:
+        the controller calls :meth:`run_cycle` with the states on its loop, and ``handoff``
+        publishes what the cycle publishes.
+        """
         kwargs.setdefault("namespace", "/mrr")
         super().__init__("supervisor", **kwargs)
         p = self.declare_parameter
@@ -286,15 +336,29 @@ class SupervisorNode(Node):
         self._control_group = MutuallyExclusiveCallbackGroup()
         self._client_group = ReentrantCallbackGroup()
         self._action_group = ReentrantCallbackGroup()
-        self._module_pubs: dict[str, rclpy.publisher.Publisher] = {}
-        self._mode_clients: dict[str, rclpy.client.Client] = {}
+        self._module_pubs: dict[str, Any] = {}
+        self._mode_clients: dict[str, Any] = {}
         # The joints' states are taken at the start of each control cycle, not dispatched by
         # the executor: six 250 Hz topics woke it 1,500 times a second.
         self._inputs = CycleInputs(self)
+        #: endpoint node -> callback(state, info) taking its state (the arm controller's feed)
+        self.state_sinks: dict[str, Callable[..., None]] = {}
         for e in self.endpoints:
+            self.state_sinks[e.node] = (
+                self._module_state_callback(e)
+                if e.kind is EndpointKind.MODULE
+                else self._wrist_state_callback(e)
+            )
+            if ports is not None:
+                port = ports[e.node]
+                self._module_pubs[e.node] = port.command
+                self._mode_clients[e.node] = port.set_mode
+                continue
             if e.kind is EndpointKind.MODULE:
-                self._module_pubs[e.node] = self.create_publisher(
-                    ModuleCommand, e.topic("command"), MODULE_COMMAND_QOS
+                self._module_pubs[e.node] = CommandTopic(
+                    self,
+                    self.create_publisher(ModuleCommand, e.topic("command"), MODULE_COMMAND_QOS),
+                    ModuleCommand,
                 )
                 self._inputs.subscribe(
                     ModuleState,
@@ -304,8 +368,10 @@ class SupervisorNode(Node):
                     with_info=True,
                 )
             else:
-                self._module_pubs[e.node] = self.create_publisher(
-                    WristCommand, e.topic("command"), WRIST_COMMAND_QOS
+                self._module_pubs[e.node] = CommandTopic(
+                    self,
+                    self.create_publisher(WristCommand, e.topic("command"), WRIST_COMMAND_QOS),
+                    WristCommand,
                 )
                 self._inputs.subscribe(
                     WristState,
@@ -323,12 +389,17 @@ class SupervisorNode(Node):
         self._release_client = self.create_client(
             Trigger, release_srv, callback_group=self._client_group
         )
-        self._cart_pub = self.create_publisher(Twist, cart_topic, CART_QOS)
-        self._joint_pub = self.create_publisher(JointState, "/joint_states", OUTPUT_QOS)
-        self._wrench_pub = self.create_publisher(WrenchStamped, "~/wrench_command", OUTPUT_QOS)
-        self._estimate_pub = self.create_publisher(DoorState, "~/door_estimate", ESTIMATE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self._stage_pub = self.create_publisher(String, "~/stage", STAGE_QOS)
+
+        def publisher(msg_type: Any, topic: str, qos: Any) -> Any:
+            created = self.create_publisher(msg_type, topic, qos)
+            return created if handoff is None else DeferredPublisher(created, handoff)
+
+        self._cart_pub = publisher(Twist, cart_topic, CART_QOS)
+        self._joint_pub = publisher(JointState, "/joint_states", OUTPUT_QOS)
+        self._wrench_pub = publisher(WrenchStamped, "~/wrench_command", OUTPUT_QOS)
+        self._estimate_pub = publisher(DoorState, "~/door_estimate", ESTIMATE_QOS)
+        self._diag_pub = publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self._stage_pub = publisher(String, "~/stage", STAGE_QOS)
         self._published_stage = ""
         self._action = ActionServer(
             self,
@@ -339,9 +410,11 @@ class SupervisorNode(Node):
             cancel_callback=self._on_cancel,
             callback_group=self._action_group,
         )
-        self._cycle_timer: Timer | None = self.create_timer(
-            1.0 / self.rate, self._cycle, callback_group=self._control_group
-        )
+        self._cycle_timer: Timer | None = None
+        if ports is None:
+            self._cycle_timer = self.create_timer(
+                1.0 / self.rate, self._cycle, callback_group=self._control_group
+            )
         # wakes the executor when the cycle, on another thread, ends a goal
         self._wake = self.create_guard_condition(lambda: None)
         self.create_timer(1.0, self._publish_diagnostics, callback_group=self._control_group)
@@ -593,6 +666,19 @@ class SupervisorNode(Node):
         with self._lock, ignore_shutdown_race(self.context):
             self._control_cycle()
 
+    def run_cycle(self, states: dict[str, Any]) -> None:
+        """One control cycle on ``states`` (endpoint node -> its state message, just read).
+
+        The arm controller's loop calls it; the states are ModuleState / WristState messages
+        as the endpoints publish them.
+        """
+        with self._lock:
+            for node, msg in states.items():
+                sink = self.state_sinks.get(node)
+                if sink is not None:
+                    sink(msg, {})
+            self._cycle()
+
     def _control_cycle(self) -> None:
         start = time.monotonic()
         self._inputs.take()
@@ -784,7 +870,6 @@ class SupervisorNode(Node):
     # ------------------------------------------------------------------ outputs
     def _send_commands(self, out: TaskOutput) -> float | None:
         """Publish every endpoint's command; returns the state-to-command latency, s."""
-        stamp = self.get_clock().now().to_msg()
         oldest: float | None = None
         for e in self.endpoints:
             state = self._ep[e.node]
@@ -795,18 +880,13 @@ class SupervisorNode(Node):
                 continue
             if e.kind is EndpointKind.MODULE:
                 c: JointCommand = commands[0]
-                msg = ModuleCommand()
-                msg.header.stamp = stamp
-                msg.setpoint = float(c.setpoint)
-                msg.feedforward_torque = float(c.feedforward)
+                self._module_pubs[e.node].publish_values(float(c.setpoint), float(c.feedforward))
             else:
                 if len({c.mode for c in commands}) != 1:
                     continue  # the wrist has one mode; never send a mixed command
-                msg = WristCommand()
-                msg.header.stamp = stamp
-                msg.setpoint = [float(c.setpoint) for c in commands]
-                msg.feedforward_torque = [float(c.feedforward) for c in commands]
-            self._module_pubs[e.node].publish(msg)
+                self._module_pubs[e.node].publish_values(
+                    [float(c.setpoint) for c in commands], [float(c.feedforward) for c in commands]
+                )
             sent_mono = time.monotonic()
             if state.received_mono is not None:
                 oldest = state.received_mono if oldest is None else min(oldest, state.received_mono)

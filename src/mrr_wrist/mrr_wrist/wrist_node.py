@@ -22,7 +22,9 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -30,9 +32,9 @@ from mrr_ros_common.clock_follower import ClockFollower, clock_followed
 from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
+from mrr_ros_common.handoff import DeferredPublisher, HandOff
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -55,6 +57,47 @@ WRIST_STATE_QOS = LATEST_RELIABLE
 COMMAND_QOS = QUEUED_RELIABLE
 
 
+@dataclass
+class Sensed:
+    """What :meth:`WristNode.sense` found.
+
+    The state message, and what :meth:`~WristNode.act` needs (None when the motor states were
+    stale or the state not computable).
+    """
+
+    msg: WristState
+    samples: tuple[core.MotorSample, core.MotorSample] | None = None
+    state: core.WristJointState | None = None
+
+
+class MotorCommandTopic:
+    """A motor driver's ~/command topic, fed with values (the standalone wrist node)."""
+
+    def __init__(self, node: Node, publisher: Any) -> None:
+        self._node = node
+        self._publisher = publisher
+
+    def publish_values(self, setpoint: float, feedforward: float) -> None:
+        """Publish one ModuleCommand, stamped now."""
+        out = ModuleCommand()
+        out.header.stamp = self._node.get_clock().now().to_msg()
+        out.setpoint = setpoint
+        out.feedforward_torque = feedforward
+        self._publisher.publish(out)
+
+
+@dataclass(frozen=True)
+class MotorPort:
+    """A motor driver in the same process, for the arm controller.
+
+    ``command.publish_values(setpoint, feedforward)``, and a ``set_mode`` client
+    (``service_is_ready``, ``call_async``) answered within the call.
+    """
+
+    command: Any
+    set_mode: Any
+
+
 def _sample(msg: ModuleState) -> core.MotorSample:
     return core.MotorSample(
         position=float(msg.position),
@@ -73,8 +116,24 @@ def _sample(msg: ModuleState) -> core.MotorSample:
 class WristNode(Node):
     """ROS wiring of :mod:`mrr_wrist.wrist_core` (see the module docstring)."""
 
-    def __init__(self, **kwargs: object) -> None:
-        """Create the node; ``kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``)."""
+    def __init__(
+        self,
+        *,
+        motor_ports: tuple[MotorPort, MotorPort] | None = None,
+        handoff: HandOff | None = None,
+        motor_msg: Callable[[Any], ModuleState] | None = None,
+        **kwargs: object,
+    ) -> None:
+        """Create the node; ``kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``).
+
+        Standalone (``motor_ports`` None) the node talks to its two motor drivers over their
+        topics and services and runs its own cycle timer. Hosted by the arm controller,
+        ``motor_ports`` are the two drivers in the same process: the controller feeds their
+        states (:meth:`on_motor_state`), runs :meth:`sense` and :meth:`act` on its loop, and
+        ``handoff`` publishes what the cycle publishes. Their states may then be driver
+        snapshots (the same fields as ModuleState): ``motor_msg`` makes them messages for
+        ``~/state``'s ``motors``, on the hand-off's thread.
+        """
         super().__init__("wrist", namespace="/mrr", **kwargs)
         self._phi = self._declare_float(
             "phi",
@@ -195,28 +254,51 @@ class WristNode(Node):
 
         self._client_group = ReentrantCallbackGroup()
         self._service_group = ReentrantCallbackGroup()
-        self._motor_cmd_pubs = [
-            self.create_publisher(ModuleCommand, f"{node}/command", COMMAND_QOS)
-            for node in self._motor_nodes
-        ]
-        self._mode_clients: list[Client] = [
-            self.create_client(SetMode, f"{node}/set_mode", callback_group=self._client_group)
-            for node in self._motor_nodes
-        ]
+        self._hosted = motor_ports is not None
+        self._handoff = handoff
+        #: hosted: makes a motor's state (a driver snapshot) a ModuleState, on the hand-off
+        self._motor_msg = motor_msg if motor_ports is not None and handoff is not None else None
+        self._motor_cmd_pubs: list[Any]
+        self._mode_clients: list[Any]
         # The motor states and the joint command are taken at the start of each cycle, not
         # dispatched by the executor: three 250 Hz topics woke it 750 times a second.
         self._inputs = CycleInputs(self)
-        for index, node in enumerate(self._motor_nodes):
-            self._inputs.subscribe(
-                ModuleState, f"{node}/state", self._make_state_callback(index), MOTOR_STATE_QOS
-            )
-        self._state_pub = self.create_publisher(WristState, "~/state", WRIST_STATE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self._inputs.subscribe(WristCommand, "~/command", self._on_command, COMMAND_QOS)
-        self.create_service(
-            SetMode, "~/set_mode", self._on_set_mode, callback_group=self._service_group
+        self._state_pub: Any = self.create_publisher(WristState, "~/state", WRIST_STATE_QOS)
+        self._diag_pub: Any = self.create_publisher(
+            DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS
         )
-        self._cycle_timer: Timer | None = self.create_timer(1.0 / rate, self._on_cycle)
+        self._cycle_timer: Timer | None = None
+        if motor_ports is not None:
+            self._motor_cmd_pubs = [port.command for port in motor_ports]
+            self._mode_clients = [port.set_mode for port in motor_ports]
+            if handoff is not None:
+                self._state_pub = DeferredPublisher(self._state_pub, handoff)
+                self._diag_pub = DeferredPublisher(self._diag_pub, handoff)
+            # a joint command from outside the controller: the executor's thread, locked
+            self.create_subscription(WristCommand, "~/command", self.on_command, COMMAND_QOS)
+        else:
+            self._motor_cmd_pubs = [
+                MotorCommandTopic(
+                    self, self.create_publisher(ModuleCommand, f"{node}/command", COMMAND_QOS)
+                )
+                for node in self._motor_nodes
+            ]
+            self._mode_clients = [
+                self.create_client(SetMode, f"{node}/set_mode", callback_group=self._client_group)
+                for node in self._motor_nodes
+            ]
+            for index, node in enumerate(self._motor_nodes):
+                self._inputs.subscribe(
+                    ModuleState,
+                    f"{node}/state",
+                    self._make_state_callback(index),
+                    MOTOR_STATE_QOS,
+                )
+            self._inputs.subscribe(WristCommand, "~/command", self._on_command, COMMAND_QOS)
+            self._cycle_timer = self.create_timer(1.0 / rate, self._on_cycle)
+        self.create_service(
+            SetMode, "~/set_mode", self.on_set_mode, callback_group=self._service_group
+        )
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"DAUJ wrist on {self._motor_nodes[0]} and {self._motor_nodes[1]}, "
@@ -269,11 +351,23 @@ class WristNode(Node):
 
     def _make_state_callback(self, index: int) -> Callable[[ModuleState], None]:
         def callback(msg: ModuleState) -> None:
-            self._samples[index] = _sample(msg)
-            self._raw[index] = msg
-            self._received[index] = time.monotonic()
+            self.on_motor_state(index, msg)
 
         return callback
+
+    @property
+    def lock(self) -> threading.RLock:
+        """What the cycle shares with the executor's callbacks is taken under this lock."""
+        return self._lock
+
+    def on_motor_state(self, index: int, msg: Any) -> None:
+        """The state of motor ``index`` (0: J1, 1: J3), just read (the cycle's thread).
+
+        A ModuleState, or (hosted) a driver snapshot with the same fields.
+        """
+        self._samples[index] = _sample(msg)
+        self._raw[index] = msg
+        self._received[index] = time.monotonic()
 
     def _fresh_samples(self) -> tuple[core.MotorSample, core.MotorSample] | str:
         """Both motor samples, or the reason they cannot be used."""
@@ -297,10 +391,23 @@ class WristNode(Node):
         self._last_rejection = reason
         self.get_logger().warning(f"wrist command rejected: {reason}", throttle_duration_sec=1.0)
 
+    def on_command(self, msg: WristCommand) -> None:
+        """A ~/command message (its topic, or a node of the same process)."""
+        with self._lock:
+            self._on_command(msg)
+
     def _on_command(self, msg: WristCommand) -> None:
+        self._command_values(msg.setpoint, msg.feedforward_torque)
+
+    def command_values(self, setpoint: Sequence[float], feedforward: Sequence[float]) -> None:
+        """A joint command's values (a node of the same process: no message)."""
+        with self._lock:
+            self._command_values(setpoint, feedforward)
+
+    def _command_values(self, setpoint: Sequence[float], feedforward: Sequence[float]) -> None:
         command = core.JointCommand(
-            setpoint=(float(msg.setpoint[0]), float(msg.setpoint[1])),
-            feedforward=(float(msg.feedforward_torque[0]), float(msg.feedforward_torque[1])),
+            setpoint=(float(setpoint[0]), float(setpoint[1])),
+            feedforward=(float(feedforward[0]), float(feedforward[1])),
         )
         if not all(math.isfinite(v) for v in (*command.setpoint, *command.feedforward)):
             self._reject(f"non-finite value in {command}")
@@ -344,11 +451,20 @@ class WristNode(Node):
 
     def _cycle(self) -> None:
         self._inputs.take()  # motor states, then the joint command, in arrival order per topic
+        self.act(self.sense())
+
+    def sense(self) -> Sensed:
+        """The joint state from the two motor states (the cycle's first half).
+
+        Returns what :meth:`act` completes; its ``msg`` (mode, positions, velocities, torques)
+        is what the supervisor reads in the same cycle.
+        """
         self._counters["cycles"] += 1
         msg = WristState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.joint_names = list(core.JOINT_NAMES)
-        msg.motors = list(self._raw)
+        if self._motor_msg is None:
+            msg.motors = list(self._raw)
         samples = self._fresh_samples()
         if isinstance(samples, str):
             self._counters["stale_cycles"] += 1
@@ -358,8 +474,7 @@ class WristNode(Node):
             msg.fault_message = samples
             msg.torque_reliable = False
             self._last_state = None
-            self._state_pub.publish(msg)
-            return
+            return Sensed(msg)
         m1, m3 = samples
         try:
             state = core.joint_state(
@@ -376,27 +491,47 @@ class WristNode(Node):
             msg.mode = int(core.Mode.FAULT)
             msg.fault_message = f"wrist state not computable: {exc}"
             self.get_logger().error(msg.fault_message, throttle_duration_sec=1.0)
-            self._state_pub.publish(msg)
-            return
+            return Sensed(msg)
         self._last_state = state
-        setpoint = core.held_setpoint(state.mode, m1, m3, self._phi, self._zero)
-        joint_torque = (0.0, 0.0)
-        plan = self._forward_command(state.mode, m1, m3)
-        if plan is not None:
-            setpoint, joint_torque = plan.joint_setpoint, plan.joint_torque
         msg.mode = state.mode
         msg.position = list(state.position)
         msg.velocity = list(state.velocity)
         msg.torque = list(state.torque)
         msg.torque_reliable = state.torque_reliable
         msg.condition_number = min(state.condition_number, 1e300)
-        msg.setpoint = [float(v) for v in setpoint]
-        msg.torque_command = [float(v) for v in joint_torque]
         msg.status = state.status
         msg.fault_code = state.fault_code
         msg.fault_message = state.fault_message
         msg.passive_strategy = state.passive_strategy
-        self._state_pub.publish(msg)
+        return Sensed(msg, (m1, m3), state)
+
+    def act(self, sensed: Sensed) -> None:
+        """Send the held joint command to the motors, then publish the state (second half)."""
+        msg = sensed.msg
+        if sensed.samples is not None and sensed.state is not None:
+            m1, m3 = sensed.samples
+            mode = sensed.state.mode
+            setpoint = core.held_setpoint(mode, m1, m3, self._phi, self._zero)
+            joint_torque = (0.0, 0.0)
+            plan = self._forward_command(mode, m1, m3)
+            if plan is not None:
+                setpoint, joint_torque = plan.joint_setpoint, plan.joint_torque
+            msg.setpoint = [float(v) for v in setpoint]
+            msg.torque_command = [float(v) for v in joint_torque]
+        convert = self._motor_msg
+        if convert is None:
+            self._state_pub.publish(msg)
+            return
+        # hosted: the motors' states are driver snapshots, made messages on the hand-off
+        raw = list(self._raw)
+        publish = self._state_pub.publisher.publish
+
+        def complete_and_publish() -> None:
+            msg.motors = [convert(r) for r in raw]
+            publish(msg)
+
+        assert self._handoff is not None
+        self._handoff.post(complete_and_publish)
 
     def _forward_command(
         self, mode: int, m1: core.MotorSample, m3: core.MotorSample
@@ -421,13 +556,10 @@ class WristNode(Node):
             return None
         if plan is None:
             return None
-        stamp = self.get_clock().now().to_msg()
-        for pub, motor_command in zip(self._motor_cmd_pubs, plan.motors, strict=True):
-            out = ModuleCommand()
-            out.header.stamp = stamp
-            out.setpoint = float(motor_command.setpoint)
-            out.feedforward_torque = float(motor_command.feedforward_torque)
-            pub.publish(out)
+        for port, motor_command in zip(self._motor_cmd_pubs, plan.motors, strict=True):
+            port.publish_values(
+                float(motor_command.setpoint), float(motor_command.feedforward_torque)
+            )
         return plan
 
     # ------------------------------------------------------------------ modes
@@ -446,6 +578,11 @@ class WristNode(Node):
         request.passive_strategy = strategy
         request.motion_trend = 0
         call = client.call_async(request)
+        if call.done():  # a driver in the same process answers within the call
+            response = call.result()
+            outcome = "ok" if response.success else "refused"
+            result.set_result(core.MotorModeResult(outcome, str(response.message)))
+            return result
         timeout = self._service_timeout
 
         def on_timeout() -> None:
@@ -475,9 +612,10 @@ class WristNode(Node):
         call.add_done_callback(on_done)
         return result
 
-    async def _on_set_mode(
+    async def on_set_mode(
         self, request: SetMode.Request, response: SetMode.Response
     ) -> SetMode.Response:
+        """~/set_mode (its service, or the supervisor in the same process)."""
         try:
             mode, strategy = core.validate_mode_request(
                 int(request.mode),

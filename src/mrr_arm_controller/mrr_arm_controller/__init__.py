@@ -1,0 +1,1 @@
+"""The arm controller: one process, one real-time loop (read -> update -> write) for the arm."""
