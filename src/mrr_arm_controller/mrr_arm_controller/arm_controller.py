@@ -45,7 +45,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_joint_driver.driver_container import DriverContainer, assembly_modules, hosted_node_args
 from mrr_joint_driver.exceptions import DriverError
 from mrr_joint_driver.joint_driver_node import JointDriverNode
-from mrr_ros_common.control_process import set_switch_interval
+from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.handoff import HandOff
 from mrr_ros_common.periodic import run_periodic
@@ -275,23 +275,8 @@ class ArmController:
         run_periodic(self.period, self._guarded_cycle, self._stop, self.node.context.ok)
 
     def _guarded_cycle(self) -> None:
-        import os
-
-        if os.environ.get("MRR_PROFILE") and not hasattr(self, "_prof"):
-            import cProfile
-
-            self._prof = cProfile.Profile()
-            self._prof_n = 0
-        prof = getattr(self, "_prof", None)
-        if prof is not None:
-            prof.enable()
         with ignore_shutdown_race(self.node.context):
             self.cycle()
-        if prof is not None:
-            prof.disable()
-            self._prof_n += 1
-            if self._prof_n == 5000:
-                prof.dump_stats(os.environ["MRR_PROFILE"])
 
     def cycle(self) -> None:
         """One cycle: read, update, write (the module docstring), then hand off the states."""
@@ -317,7 +302,7 @@ class ArmController:
         if supervisor is not None:
             endpoint_states: dict[str, Any] = dict(states)
             if sensed is not None and wrist is not None:
-                endpoint_states[wrist.get_fully_qualified_name()] = sensed.msg
+                endpoint_states[wrist.get_fully_qualified_name()] = sensed.view
             supervisor.run_cycle(endpoint_states)
         if sensed is not None and wrist is not None:
             with wrist.lock:
@@ -470,8 +455,10 @@ def main(args: list[str] | None = None) -> None:
         executor = SingleThreadedExecutor()
         for hosted_node in controller.hosted_nodes():
             executor.add_node(hosted_node)
-        # a thread that wakes on time gets the interpreter lock within 0.5 ms, not 5 ms
+        # a thread that wakes on time gets the interpreter lock within 0.5 ms, not 5 ms; and
+        # what start-up built stays out of the collector's full passes (control_process)
         set_switch_interval(SWITCH_INTERVAL)
+        freeze_startup()
         controller.start()
         clock_thread.start()
         with quiet_shutdown():

@@ -331,7 +331,8 @@ class BusMeter:
         self._pending: list[tuple[float, int, bytes]] = []
         self._bits: deque[tuple[float, int]] = deque()
         self._sum = 0
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # the queue of frames not yet counted
+        self._read_lock = threading.Lock()  # the counted frames (readers only)
 
     def add(self, now: float, arbitration_id: int, data: bytes) -> None:
         """Count one base-format frame seen (or sent) at ``now``, s; invalid frames are ignored."""
@@ -343,7 +344,11 @@ class BusMeter:
                 self._count_pending()
 
     def _count_pending(self) -> None:
+        # under self._lock: only a full queue gets here (add), a rare case
         pending, self._pending = self._pending, []
+        self._count(pending)
+
+    def _count(self, pending: list[tuple[float, int, bytes]]) -> None:
         if not pending:
             return
         stamps, ids, payloads = zip(*pending, strict=True)
@@ -352,9 +357,15 @@ class BusMeter:
         self._sum += sum(bits)
 
     def load(self, now: float, window: float = 1.0) -> float:
-        """Fraction of bus time used by the frames of the last ``window`` s."""
+        """Fraction of bus time used by the frames of the last ``window`` s.
+
+        The queued frames are counted outside the lock that :meth:`add` takes: a control
+        thread adding a frame never waits for this count.
+        """
         with self._lock:
-            self._count_pending()
+            pending, self._pending = self._pending, []
+        with self._read_lock:
+            self._count(pending)
             while self._bits and self._bits[0][0] < now - window:
                 self._sum -= self._bits.popleft()[1]
             return self._sum / (self.bitrate * window)
@@ -1319,24 +1330,38 @@ class DriverCore:
             return 0.0
         return (len(times) - 1) / (times[-1] - times[0])
 
-    def latency_percentiles(self) -> tuple[float, float]:
-        """Command-to-state latency (p50, p99), s; NaN before any sample."""
-        if not self.latencies:
+    def latency_percentiles(self, samples: list[float] | None = None) -> tuple[float, float]:
+        """Command-to-state latency (p50, p99), s; NaN before any sample.
+
+        ``samples``: a copy of :attr:`latencies` taken earlier (default: the latencies now).
+        """
+        samples = list(self.latencies) if samples is None else samples
+        if not samples:
             return math.nan, math.nan
-        ordered = sorted(self.latencies)
+        ordered = sorted(samples)
 
         def pick(q: float) -> float:
             return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
         return pick(0.50), pick(0.99)
 
-    def diagnostics(self, now: float) -> tuple[int, str, dict[str, str]]:
-        """(level 0 OK / 1 WARN / 2 ERROR, summary, key/values) for /diagnostics."""
+    def diagnostics(
+        self,
+        now: float,
+        bus_load: float | None = None,
+        latency: tuple[float, float] | None = None,
+    ) -> tuple[int, str, dict[str, str]]:
+        """(level 0 OK / 1 WARN / 2 ERROR, summary, key/values) for /diagnostics.
+
+        ``bus_load`` and ``latency`` (p50, p99 in s) may be computed beforehand, outside the
+        lock a node shares with its control thread; default: computed here.
+        """
         view = self.module
         c = self.counters
         heartbeat_age = math.inf if view.last_heartbeat is None else now - view.last_heartbeat
         state_age = math.inf if view.last_state is None else now - view.last_state
-        p50, p99 = self.latency_percentiles()
+        p50, p99 = self.latency_percentiles() if latency is None else latency
+        load = self.bus_load(now) if bus_load is None else bus_load
         values = {
             "node_id": str(self.config.node_id),
             "mode": self.mode.name,
@@ -1345,7 +1370,7 @@ class DriverCore:
             "fault_message": self.fault_message,
             "heartbeat_age_s": f"{heartbeat_age:.3f}",
             "state_age_s": f"{state_age:.4f}",
-            "bus_load": f"{self.bus_load(now):.4f}",
+            "bus_load": f"{load:.4f}",
             "cycle_rate_hz": f"{self.cycle_rate():.2f}",
             "latency_p50_ms": f"{p50 * 1e3:.3f}",
             "latency_p99_ms": f"{p99 * 1e3:.3f}",

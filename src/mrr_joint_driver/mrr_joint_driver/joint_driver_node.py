@@ -615,8 +615,14 @@ class JointDriverNode(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
+        # the dear parts outside the lock the control thread takes every cycle
+        now = time.monotonic()
+        load = self.core.bus_load(now)
         with self._lock:
-            level, summary, values = self.core.diagnostics(time.monotonic())
+            samples = list(self.core.latencies)
+        latency = self.core.latency_percentiles(samples)
+        with self._lock:
+            level, summary, values = self.core.diagnostics(now, load, latency)
         status = DiagnosticStatus()
         status.level = bytes([level])
         status.name = f"mrr/{self.config.module}: joint driver"

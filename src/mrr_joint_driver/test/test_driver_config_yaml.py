@@ -101,21 +101,22 @@ def test_node_loads_the_params_file(module):
 
 
 def test_one_timeout_policy_for_the_readme_pair_and_the_demo():
-    """arm_modules.yaml once allowed 6 ms (1.5 cycles). Now it sets no timeout (the driver's
-    defaults apply), and the demo's graphs set only their documented exception (0.5 s for both
-    watchdogs, until the force loop runs in one process)."""
+    """arm_modules.yaml once allowed 6 ms (1.5 cycles), and the demo's graphs 0.5 s for both
+    watchdogs while the force loop ran over three processes. Now neither sets a timeout: the
+    driver's defaults apply to the README's pair and to the arm controller of the demo."""
     bringup = Path(__file__).resolve().parents[2] / "mrr_bringup" / "config"
     defaults = DriverConfig("shoulder", 2, 150.0, -2.0, 2.0)
     # a silent module within 3 cycles + 20 ms; its own watchdog within 60 ms
     assert defaults.effective_module_timeout + defaults.period <= 3 * defaults.period + 0.020
     assert defaults.module_watchdog_timeout <= 0.060 - 0.002
     params = yaml.safe_load(ARM.read_text())["/**"]["ros__parameters"]
-    for key in ("module_timeout_cycles", "module_hold_time", "module_timeout"):
+    timeouts = ("module_timeout_cycles", "module_hold_time", "module_timeout")
+    for key in (*timeouts, "module_watchdog_timeout"):
         assert key not in params, key
-    assert "module_watchdog_timeout" not in params
     for graph in ("graph.yaml", "graph_spherical.yaml"):
         processes = yaml.safe_load((bringup / graph).read_text())["processes"]
-        (drivers,) = [p for p in processes if p["executable"] == "joint_driver_container"]
-        overrides = drivers["parameters"]
-        assert overrides["module_timeout"] == overrides["module_watchdog_timeout"] == 0.5, graph
-        assert "module_timeout_cycles" not in overrides and "module_hold_time" not in overrides
+        (controller,) = [p for p in processes if p["executable"] == "arm_controller"]
+        assert not [p for p in processes if p["executable"] == "joint_driver_container"]
+        overrides = controller.get("parameters", {})
+        for key in (*timeouts, "module_watchdog_timeout"):
+            assert key not in overrides, (graph, key)

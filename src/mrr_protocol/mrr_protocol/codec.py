@@ -28,6 +28,7 @@ from mrr_protocol.exceptions import (
     ProtocolError,
     UnknownFrameId,
 )
+from mrr_protocol.packing import Layout
 
 DBC_RESOURCE = "mrr_module.dbc"
 NODE_ID_BITS = 7
@@ -206,6 +207,12 @@ def _message(frame: Frame) -> Message:
     return database().get_message_by_name(frame.value)
 
 
+@cache
+def _layout(frame: Frame) -> Layout:
+    """The frame's bit packing (:mod:`mrr_protocol.packing`), prepared once."""
+    return Layout(_message(frame))
+
+
 @dataclass(frozen=True)
 class _EncodePlan:
     """What :func:`encode` checks for one frame kind, prepared once from the DBC.
@@ -373,6 +380,11 @@ def encode(frame: Frame, node_id: int, **signals: Any) -> tuple[int, bytes]:
                 raise EncodeFailed(
                     frame.value, f"signal {name!r} = {value} is outside the DBC range"
                 )
+    packed = _layout(frame).encode(values)
+    if isinstance(packed, bytes):
+        return message.frame_id + node_id, packed
+    if isinstance(packed, str):
+        raise EncodeFailed(frame.value, packed)
     try:
         data = message.encode(values, scaling=True, padding=False, strict=strict)
     except (cantools.database.EncodeError, KeyError, ValueError, TypeError) as exc:
@@ -394,11 +406,15 @@ def decode(arbitration_id: int, data: bytes, is_extended_id: bool = False) -> De
         raise MalformedFrame(
             frame.value, node_id, payload, f"{len(payload)} bytes, expected {message.length}"
         )
-    try:
-        values = message.decode(payload, decode_choices=False, scaling=True)
-    except (cantools.database.DecodeError, KeyError, ValueError) as exc:
-        raise MalformedFrame(frame.value, node_id, payload, str(exc)) from exc
-    signals: dict[str, Any] = dict(cast("Mapping[str, Any]", values))
+    fast = _layout(frame).decode(payload)
+    if fast is not None:
+        signals: dict[str, Any] = fast
+    else:
+        try:
+            values = message.decode(payload, decode_choices=False, scaling=True)
+        except (cantools.database.DecodeError, KeyError, ValueError) as exc:
+            raise MalformedFrame(frame.value, node_id, payload, str(exc)) from exc
+        signals = dict(cast("Mapping[str, Any]", values))
     if _has_flags(frame):
         signals["status"] = flags_to_status(signals)
         for flag in STATUS_FLAGS:

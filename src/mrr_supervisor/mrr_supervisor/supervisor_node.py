@@ -328,6 +328,8 @@ class SupervisorNode(Node):
         self._ep: dict[str, _EndpointState] = {e.node: _EndpointState(e) for e in self.endpoints}
 
         self._lock = threading.RLock()
+        #: the time of the hosted cycle in progress (run_cycle), s; None outside it
+        self._cycle_now: float | None = None
         self._active: _ActiveGoal | None = None
         self.monitor = CycleMonitor(1.0 / self.rate)
         self._lifetime = CycleMonitor(1.0 / self.rate)
@@ -648,6 +650,8 @@ class SupervisorNode(Node):
             state.await_mode = None
 
     def _now(self) -> float:
+        if self._cycle_now is not None:
+            return self._cycle_now  # one time for the whole of a hosted cycle
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ the cycle
@@ -673,11 +677,15 @@ class SupervisorNode(Node):
         as the endpoints publish them.
         """
         with self._lock:
-            for node, msg in states.items():
-                sink = self.state_sinks.get(node)
-                if sink is not None:
-                    sink(msg, {})
-            self._cycle()
+            self._cycle_now = self.get_clock().now().nanoseconds * 1e-9
+            try:
+                for node, msg in states.items():
+                    sink = self.state_sinks.get(node)
+                    if sink is not None:
+                        sink(msg, {})
+                self._cycle()
+            finally:
+                self._cycle_now = None
 
     def _control_cycle(self) -> None:
         start = time.monotonic()

@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import rclpy
@@ -58,14 +58,55 @@ COMMAND_QOS = QUEUED_RELIABLE
 
 
 @dataclass
+class WristView:
+    """The fields of a WristState, before it is a message (the cycle fills it)."""
+
+    stamp: Any
+    motors: list[Any]
+    mode: int = 0
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    torque: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    torque_reliable: bool = False
+    condition_number: float = 0.0
+    setpoint: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    torque_command: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    status: int = 0
+    fault_code: int = 0
+    fault_message: str = ""
+    passive_strategy: str = ""
+    joint_names: tuple[str, ...] = tuple(core.JOINT_NAMES)
+
+    def to_msg(self, motor_msg: Callable[[Any], ModuleState] | None = None) -> WristState:
+        """The WristState; ``motor_msg`` makes each motor state a ModuleState (None: they are)."""
+        msg = WristState()
+        msg.header.stamp = self.stamp
+        msg.joint_names = list(self.joint_names)
+        msg.motors = self.motors if motor_msg is None else [motor_msg(m) for m in self.motors]
+        msg.mode = self.mode
+        msg.position = self.position
+        msg.velocity = self.velocity
+        msg.torque = self.torque
+        msg.torque_reliable = self.torque_reliable
+        msg.condition_number = self.condition_number
+        msg.setpoint = self.setpoint
+        msg.torque_command = self.torque_command
+        msg.status = self.status
+        msg.fault_code = self.fault_code
+        msg.fault_message = self.fault_message
+        msg.passive_strategy = self.passive_strategy
+        return msg
+
+
+@dataclass
 class Sensed:
     """What :meth:`WristNode.sense` found.
 
-    The state message, and what :meth:`~WristNode.act` needs (None when the motor states were
+    The state's fields, and what :meth:`~WristNode.act` needs (None when the motor states were
     stale or the state not computable).
     """
 
-    msg: WristState
+    view: WristView
     samples: tuple[core.MotorSample, core.MotorSample] | None = None
     state: core.WristJointState | None = None
 
@@ -456,25 +497,21 @@ class WristNode(Node):
     def sense(self) -> Sensed:
         """The joint state from the two motor states (the cycle's first half).
 
-        Returns what :meth:`act` completes; its ``msg`` (mode, positions, velocities, torques)
-        is what the supervisor reads in the same cycle.
+        Returns what :meth:`act` completes; its ``view`` (mode, positions, velocities,
+        torques: WristState's fields, no message yet) is what the supervisor reads in the same
+        cycle.
         """
         self._counters["cycles"] += 1
-        msg = WristState()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.joint_names = list(core.JOINT_NAMES)
-        if self._motor_msg is None:
-            msg.motors = list(self._raw)
+        view = WristView(stamp=self.get_clock().now().to_msg(), motors=list(self._raw))
         samples = self._fresh_samples()
         if isinstance(samples, str):
             self._counters["stale_cycles"] += 1
-            msg.mode = int(core.Mode.FAULT)
-            msg.status = core.STATUS_MODULE_LOST
-            msg.fault_code = core.FAULT_MODULE_LOST
-            msg.fault_message = samples
-            msg.torque_reliable = False
+            view.mode = int(core.Mode.FAULT)
+            view.status = core.STATUS_MODULE_LOST
+            view.fault_code = core.FAULT_MODULE_LOST
+            view.fault_message = samples
             self._last_state = None
-            return Sensed(msg)
+            return Sensed(view)
         m1, m3 = samples
         try:
             state = core.joint_state(
@@ -488,26 +525,26 @@ class WristNode(Node):
                 passive_strategy=self._motor_strategy,
             )
         except (WristError, ValueError) as exc:
-            msg.mode = int(core.Mode.FAULT)
-            msg.fault_message = f"wrist state not computable: {exc}"
-            self.get_logger().error(msg.fault_message, throttle_duration_sec=1.0)
-            return Sensed(msg)
+            view.mode = int(core.Mode.FAULT)
+            view.fault_message = f"wrist state not computable: {exc}"
+            self.get_logger().error(view.fault_message, throttle_duration_sec=1.0)
+            return Sensed(view)
         self._last_state = state
-        msg.mode = state.mode
-        msg.position = list(state.position)
-        msg.velocity = list(state.velocity)
-        msg.torque = list(state.torque)
-        msg.torque_reliable = state.torque_reliable
-        msg.condition_number = min(state.condition_number, 1e300)
-        msg.status = state.status
-        msg.fault_code = state.fault_code
-        msg.fault_message = state.fault_message
-        msg.passive_strategy = state.passive_strategy
-        return Sensed(msg, (m1, m3), state)
+        view.mode = state.mode
+        view.position = list(state.position)
+        view.velocity = list(state.velocity)
+        view.torque = list(state.torque)
+        view.torque_reliable = state.torque_reliable
+        view.condition_number = min(state.condition_number, 1e300)
+        view.status = state.status
+        view.fault_code = state.fault_code
+        view.fault_message = state.fault_message
+        view.passive_strategy = state.passive_strategy
+        return Sensed(view, (m1, m3), state)
 
     def act(self, sensed: Sensed) -> None:
         """Send the held joint command to the motors, then publish the state (second half)."""
-        msg = sensed.msg
+        view = sensed.view
         if sensed.samples is not None and sensed.state is not None:
             m1, m3 = sensed.samples
             mode = sensed.state.mode
@@ -516,22 +553,16 @@ class WristNode(Node):
             plan = self._forward_command(mode, m1, m3)
             if plan is not None:
                 setpoint, joint_torque = plan.joint_setpoint, plan.joint_torque
-            msg.setpoint = [float(v) for v in setpoint]
-            msg.torque_command = [float(v) for v in joint_torque]
+            view.setpoint = [float(v) for v in setpoint]
+            view.torque_command = [float(v) for v in joint_torque]
         convert = self._motor_msg
         if convert is None:
-            self._state_pub.publish(msg)
+            self._state_pub.publish(view.to_msg())
             return
-        # hosted: the motors' states are driver snapshots, made messages on the hand-off
-        raw = list(self._raw)
+        # hosted: the motors' states are driver snapshots; the message is made on the hand-off
         publish = self._state_pub.publisher.publish
-
-        def complete_and_publish() -> None:
-            msg.motors = [convert(r) for r in raw]
-            publish(msg)
-
         assert self._handoff is not None
-        self._handoff.post(complete_and_publish)
+        self._handoff.post(lambda: publish(view.to_msg(convert)))
 
     def _forward_command(
         self, mode: int, m1: core.MotorSample, m3: core.MotorSample
