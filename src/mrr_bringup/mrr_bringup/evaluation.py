@@ -35,6 +35,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from mrr_supervisor.placement import torque_figures
 
+from mrr_bringup.mode_switches import switch_figures
+
 if TYPE_CHECKING:
     from mrr_bringup.demo import RunSpec
 
@@ -243,6 +245,8 @@ def run_entry(
     for key in ("along_pull_error_pct", "internal_force_pct"):
         if key in figures:
             entry[key] = round_figure(figures[key])
+    # how at once each group of joints switched mode (mrr_bringup.mode_switches)
+    entry.update(switch_figures(bag_dir))
     for key in ("torque_fluctuation_nm", "torque_peak_nm", "torque_std_nm"):
         if key in figures:
             entry[key] = {k: round_figure(v) for k, v in figures[key].items()}
@@ -273,6 +277,9 @@ SUMMARY_FIELDS = (
     "late_cycles",
     "latency_p50_ms",
     "latency_p99_ms",
+    "mode_switches",
+    "mode_switch_spread_max_ms",
+    "firmware_switch_spread_max_ms",
 )
 
 
