@@ -6,12 +6,16 @@ Run inside the built environment::
     ./mrr exec -- python src/mrr_bringup/benchmarks/bench_graph.py --only sim,joint_drivers,wrist
 
 Brings up ``config/graph.yaml`` as ``./mrr demo`` does for one run (the sim on the default door,
-the joint drivers, the wrist node, the supervisor and, unless ``--no-recorder``, the recorder),
+the arm controller or, with an older graph, the joint drivers, the wrist node and the supervisor,
+and unless ``--no-recorder`` the recorder),
 waits ``--warmup`` s, then measures for ``--duration`` s. Reported: CPU per process (/proc,
 % of one core); the sim's measured real-time factor (from its /diagnostics, every sample of the
 window); per joint driver the achieved cycle rate, late cycles in the window and the CAN
 command-to-state latency p50/p99; the supervisor's cycle rate, late cycles and state-to-command
-latency p50/p99 (its lifetime figures, from /diagnostics).
+latency p50/p99 (its lifetime figures, from /diagnostics); the arm controller's loop (late
+cycles in the window, compute p50/p99 of read + update + write); and a bare reference loop
+(``mrr_ros_common.reference_loop``) in its own process for the same window, late cycles counted
+by the same rule.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -90,6 +95,15 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated process names to bring up, e.g. sim,joint_drivers,wrist (the "
         "driver graph of the sim's real-time-factor target); default: all",
     )
+    parser.add_argument(
+        "--reference-rate", type=float, default=250.0, help="bare reference loop's rate, Hz"
+    )
+    parser.add_argument(
+        "--reference-priority",
+        type=int,
+        default=60,
+        help="bare reference loop's SCHED_FIFO priority (the arm controller's; 0: off)",
+    )
     args = parser.parse_args(argv)
     os.environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID", "42")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -119,11 +133,25 @@ def main(argv: list[str] | None = None) -> int:
             if dead:
                 print(json.dumps({"error": f"{dead} exited during warm-up"}))
                 return 1
+            reference = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "mrr_ros_common.reference_loop",
+                    f"--rate={args.reference_rate}",
+                    f"--duration={args.duration}",
+                    f"--realtime-priority={args.reference_priority}",
+                ],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
             t0 = time.monotonic()
             cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
             time.sleep(args.duration)
             t1 = time.monotonic()
             cpu1 = {name: cpu_seconds(pid) for name, pid in pids.items()}
+            time.sleep(1.2)  # one more diagnostics period, so the last sample covers the window
+            reference_out, _ = reference.communicate(timeout=30.0)
             dead = graph.first_exited()
         finally:
             monitor.close()
@@ -183,6 +211,31 @@ def main(argv: list[str] | None = None) -> int:
                 "latency_p99_ms": _float(last, "latency_p99_ms"),
                 "stage": last.get("stage"),
             }
+        loop = monitor.window("mrr/arm_controller: control loop", t0, t1 + 1.2)
+        if len(loop) >= 2:
+            first, last = loop[0], loop[-1]
+            cycles = int(_float(last, "cycles") - _float(first, "cycles"))
+            late = int(_float(last, "late_cycles") - _float(first, "late_cycles"))
+            result["arm_controller"] = {
+                "cycles": cycles,
+                "late_cycles": late,
+                "late_fraction": late / cycles if cycles else None,
+                "rate_hz": _float(last, "rate_hz"),
+                # compute (read + update + write) over the loop's last 5000 cycles
+                **{
+                    key: _float(last, key)
+                    for key in (
+                        "compute_p50_ms",
+                        "compute_p99_ms",
+                        "compute_max_ms",
+                        "read_p50_ms",
+                        "update_p50_ms",
+                        "write_p50_ms",
+                    )
+                },
+                "scheduling": last.get("scheduling"),
+            }
+        result["host_reference_loop"] = json.loads(reference_out) if reference_out else None
         result["diagnostic_names"] = names
     print(json.dumps(result, indent=1))
     return 0

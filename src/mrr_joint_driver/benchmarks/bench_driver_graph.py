@@ -22,7 +22,6 @@ the drivers' figure above it is what the drivers add.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 import os
@@ -39,7 +38,6 @@ from mrr_model.modules import module_table
 from mrr_protocol.bus_timing import worst_case_frame_bits
 from mrr_ros_common.background import BackgroundNode
 from mrr_ros_common.process_group import ProcessGroup
-from mrr_ros_common.realtime import describe_scheduling, make_realtime, run_periodic
 from std_srvs.srv import Trigger
 
 from mrr_msgs.msg import ModuleCommand, ModuleState
@@ -107,26 +105,6 @@ def _wait_diagnostics(monitor: Monitor, modules: list[str], timeout: float) -> N
     )
 
 
-def reference_loop(rate: float, duration: float, priority: int) -> dict[str, object]:
-    """The drivers' periodic loop with nothing to do: the host's own late-cycle floor."""
-    problem = make_realtime(priority)
-    period = 1.0 / rate
-    starts: list[float] = []
-    stop = threading.Event()
-    threading.Timer(duration, stop.set).start()
-    run_periodic(period, lambda: starts.append(time.monotonic()), stop)
-    gaps = [b - a for a, b in itertools.pairwise(starts)]
-    late = sum(1 for gap in gaps if gap > 1.5 * period)
-    return {
-        "cycles": len(starts),
-        "cycle_rate_hz": (len(starts) - 1) / (starts[-1] - starts[0]) if len(starts) > 1 else 0.0,
-        "late_cycles": late,
-        "late_fraction": late / len(gaps) if gaps else None,
-        "longest_gap_ms": 1e3 * max(gaps, default=0.0),
-        "scheduling": describe_scheduling() if problem is None else problem,
-    }
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; prints one JSON document."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -168,11 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="module_sim firmware override, e.g. watchdog_timeout=0.2",
     )
-    parser.add_argument("--reference-loop", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.reference_loop:
-        print(json.dumps(reference_loop(args.rate, args.duration, args.realtime_priority)))
-        return 0
 
     modules = list(module_table())
     port = args.port or random.randrange(20000, 50000)
@@ -247,8 +221,8 @@ def main(argv: list[str] | None = None) -> int:
         reference = subprocess.Popen(
             [
                 sys.executable,
-                __file__,
-                "--reference-loop",
+                "-m",
+                "mrr_ros_common.reference_loop",
                 f"--rate={args.rate}",
                 f"--duration={args.duration}",
                 f"--realtime-priority={args.realtime_priority}",
