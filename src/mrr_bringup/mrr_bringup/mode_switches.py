@@ -20,6 +20,8 @@ from mrr_protocol.codec import Mode
 
 #: Transitions within this long of a switch's first one belong to it, s.
 SWITCH_WINDOW = 0.05
+#: (time s, module, mode) samples of the modules' states
+Samples = list[tuple[float, str, int]]
 #: Modes no task switches a joint into (a module enters them by itself or by a request).
 UNCOMMANDED = frozenset({int(Mode.FAULT), int(Mode.HOMING)})
 
@@ -81,15 +83,17 @@ def group_switches(changes: Sequence[Transition], window: float = SWITCH_WINDOW)
     return switches
 
 
-def read_mode_samples(bag: Path) -> tuple[list[tuple[float, str, int]], list[tuple[float, str, int]]]:
+def read_mode_samples(
+    bag: Path,
+) -> tuple[list[tuple[float, str, int]], list[tuple[float, str, int]]]:
     """(host-mode samples, firmware-mode samples) of every ``/mrr/<module>/state`` in ``bag``."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     from mrr_bringup.recorder import bag_files, is_finalised
 
-    host: list[tuple[float, str, int]] = []
-    firmware: list[tuple[float, str, int]] = []
+    host: Samples = []
+    firmware: Samples = []
     for path in bag_files(bag) if bag.is_dir() else []:
         if not is_finalised(path):
             continue

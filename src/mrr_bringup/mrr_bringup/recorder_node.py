@@ -58,7 +58,6 @@ from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import quiet_shutdown
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -626,7 +625,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         raise SystemExit(2) from None
     try:
-        with quiet_shutdown(), clock_followed(node):
+        with quiet_shutdown():
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -11,9 +11,8 @@ services, parameters and diagnostics of the standalone ``joint_driver``; what is
   once, in the shared :class:`~mrr_joint_driver.driver_core.BusMeter`);
 - one control thread that steps every hosted driver at each deadline: 250 Hz costs one wake-up,
   not six;
-- one /clock subscription (with ``use_sim_time``), on a thread of its own: the container's
-  and the hosted nodes' clocks follow it (:class:`~mrr_ros_common.clock_follower.ClockFollower`),
-  and the executor never wakes for /clock.
+- with ``use_sim_time``, each node's clock follows /clock as rclpy's does (the arm controller,
+  :mod:`mrr_arm_controller`, is the graph's process: one loop for drivers, wrist and supervisor).
 
 The container node itself (default name ``joint_drivers``) has two parameters: ``assembly``
 (the robot description) and ``modules`` (default: every CAN module of the assembly). Each
@@ -37,7 +36,6 @@ import mrr_description
 import rclpy
 from mrr_model.modules import module_table
 from mrr_protocol.exceptions import UnknownFrameId
-from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.executors import quiet_shutdown
 from mrr_ros_common.realtime import (
@@ -348,7 +346,7 @@ def main(args: list[str] | None = None) -> None:
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
         freeze_startup()
-        with quiet_shutdown(), clock_followed(container_node, *drivers.nodes):
+        with quiet_shutdown():
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

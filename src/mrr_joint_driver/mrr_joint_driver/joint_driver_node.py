@@ -26,7 +26,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_model.friction import FrictionParams
 from mrr_model.modules import module_class, module_classes, module_table
 from mrr_protocol.codec import FaultCode, Request
-from mrr_ros_common.clock_follower import clock_followed
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
@@ -656,9 +655,7 @@ def main(args: list[str] | None = None) -> None:
         # What is built so far lives as long as the process: keep it out of the cyclic
         # collector, whose full passes over it took ~14 ms (3.5 cycles at 250 Hz).
         freeze_startup()
-        # with use_sim_time, /clock on a thread of its own: the executor wakes only for
-        # services and timers (mrr_ros_common.clock_follower)
-        with quiet_shutdown(), clock_followed(node):
+        with quiet_shutdown():
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

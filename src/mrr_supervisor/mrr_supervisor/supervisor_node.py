@@ -47,8 +47,6 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_protocol.codec import Mode
-from mrr_ros_common.clock_follower import ClockFollower, clock_followed
-from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
@@ -655,16 +653,6 @@ class SupervisorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ the cycle
-    def run_cycle_on(self, follower: ClockFollower) -> None:
-        """Run the cycle on ``follower``'s thread instead of as a timer of this node's executor.
-
-        The executor then wakes only for services, action traffic and the diagnostics timer;
-        everything the cycle shares with those callbacks is under ``self._lock``.
-        """
-        if self._cycle_timer is not None:
-            follower.take_over_timer(self, self._cycle_timer, self._cycle)
-            self._cycle_timer = None
-
     def _cycle(self) -> None:
         # SIGINT may shut the context down between the wake and a publish
         with self._lock, ignore_shutdown_race(self.context):
@@ -1080,8 +1068,7 @@ def main(args: list[str] | None = None) -> None:
         # cost more CPU than the ~2000 state callbacks per second themselves.
         executor = make_executor()
         executor.add_node(node)
-        tune_control_process()
-        with quiet_shutdown(), clock_followed(node, cycle_of=node):
+        with quiet_shutdown():
             spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -28,8 +28,6 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from mrr_ros_common.clock_follower import ClockFollower, clock_followed
-from mrr_ros_common.control_process import tune_control_process
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
@@ -284,10 +282,9 @@ class WristNode(Node):
         self._mode_change_busy = False
         self._switching_to: int | None = None  # mode of the set_mode in flight
         self._spent_timers: list = []
-        # The cycle may run on a ClockFollower's thread (main() puts it there) beside the
-        # executor's service and parameter callbacks: what both touch is taken under this lock.
+        # The cycle may run on the arm controller's loop beside the executor's service and
+        # parameter callbacks: what both touch is taken under this lock.
         self._lock = threading.RLock()
-        self._follower: ClockFollower | None = None
         self._last_state: core.WristJointState | None = None
         self._counters = {"commands": 0, "rejected": 0, "cycles": 0, "stale_cycles": 0}
         self._last_rejection = ""
@@ -381,11 +378,9 @@ class WristNode(Node):
                 self._reliable_condition = float(param.value)
             elif param.name == "torque_source":
                 self._torque_source = str(param.value)
-            elif param.name == "control_rate":
-                if self._follower is not None:
-                    self._follower.period = 1.0 / float(param.value)
-                elif self._cycle_timer is not None:
-                    self._cycle_timer.timer_period_ns = int(1e9 / float(param.value))
+            elif param.name == "control_rate" and self._cycle_timer is not None:
+                # (hosted, the arm controller's loop sets the pace: its drivers' control_rate)
+                self._cycle_timer.timer_period_ns = int(1e9 / float(param.value))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
@@ -477,13 +472,6 @@ class WristNode(Node):
         self._counters["commands"] += 1
 
     # ------------------------------------------------------------------ cycle
-
-    def run_cycle_on(self, follower: ClockFollower) -> None:
-        """Run the cycle on ``follower``'s thread instead of as a timer of this node's executor."""
-        if self._cycle_timer is not None:
-            follower.take_over_timer(self, self._cycle_timer, self._on_cycle)
-            self._cycle_timer = None
-            self._follower = follower
 
     def _on_cycle(self) -> None:
         # SIGINT may shut the context down between the wake and a publish
@@ -755,8 +743,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = WristNode()
-        tune_control_process()
-        with quiet_shutdown(), clock_followed(node, cycle_of=node):
+        with quiet_shutdown():
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
