@@ -42,6 +42,7 @@
   <!-- pip: lz4 (MCAP chunk compression) -->
   <!-- pip: zstandard (MCAP chunk compression) -->
   <!-- pip: websockets (the Foxglove protocol client of the view's tests) -->
+  <exec_depend>mrr_arm_controller</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-msgpack</test_depend>

@@ -62,6 +62,7 @@ from mrr_wrist.wrist_node import MotorPort, WristNode
 from rclpy.clock import ROSClock
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rclpy.time_source import TimeSource
 
@@ -142,6 +143,7 @@ class ArmController:
         node: the controller's own node (``/mrr/arm_controller``).
         modules: the CAN modules to drive.
         node_args: ROS arguments for the hosted nodes.
+        assembly: the robot description, for every hosted node.
         wrist_motors: the DAUJ wrist's two motor nodes, J1 and J3 (``/mrr/wrist_m1``...), when
             the arm has the wrist: the wrist node is hosted too.
         with_supervisor: host the supervisor node.
@@ -154,13 +156,19 @@ class ArmController:
         modules: Sequence[str],
         node_args: list[str],
         *,
+        assembly: str = mrr_description.DEFAULT_ASSEMBLY,
         wrist_motors: Sequence[str] = (),
         with_supervisor: bool = True,
         sim_clock_extrapolation: float = 0.05,
     ) -> None:
         self.node = node
         self.handoff = HandOff("publisher", on_error=self._on_publish_error)
-        self.drivers = DriverContainer(node, modules, node_args, commands_in_cycle=False)
+        # one robot description for every hosted node: the controller's (a node's own params
+        # file section would otherwise win over a command-line assembly)
+        overrides = [Parameter("assembly", value=assembly)]
+        self.drivers = DriverContainer(
+            node, modules, node_args, commands_in_cycle=False, parameter_overrides=overrides
+        )
         self._by_name: dict[str, JointDriverNode] = {}
         for driver in self.drivers.nodes:
             driver.deliver = self.handoff.post
@@ -172,6 +180,7 @@ class ArmController:
             "context": node.context,
             "cli_args": node_args,
             "use_global_arguments": False,
+            "parameter_overrides": overrides,
         }
         try:
             if wrist_motors:
@@ -440,6 +449,7 @@ def main(args: list[str] | None = None) -> None:
             node,
             hosted,
             without_sim_time(hosted_node_args(argv)),
+            assembly=assembly,
             wrist_motors=motors,
             with_supervisor=with_supervisor,
             sim_clock_extrapolation=extrapolation,

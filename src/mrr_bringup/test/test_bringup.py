@@ -200,14 +200,15 @@ def _params(spec: ProcessSpec) -> dict:
 
 def test_the_graph_runs_on_another_assembly_from_its_file_alone() -> None:
     """`mrr bringup --assembly`: a new arm is one YAML file; the graph follows it."""
+    from mrr_arm_controller.arm_controller import wrist_motor_nodes
+
     specs = {s.executable: s for s in with_assembly(load_graph(GRAPH), "thesis_arm_no_wrist")}
-    assert "wrist" not in specs  # no DAUJ motors: no wrist node
-    for executable in ("sim", "joint_driver_container", "supervisor", "robot_description"):
+    for executable in ("sim", "arm_controller", "robot_description"):
         assert _params(specs[executable])["assembly"] == "thesis_arm_no_wrist", executable
-    assert "modules" not in _params(specs["joint_driver_container"])
-    # the DAUJ arm keeps its wrist node
-    dauj = {s.executable for s in with_assembly(load_graph(GRAPH), "thesis_arm")}
-    assert "wrist" in dauj
+    assert "modules" not in _params(specs["arm_controller"])
+    # the arm controller hosts the wrist node for the DAUJ arm only
+    assert wrist_motor_nodes("thesis_arm_no_wrist", "/mrr") == []
+    assert wrist_motor_nodes("thesis_arm", "/mrr") == ["/mrr/wrist_m1", "/mrr/wrist_m3"]
 
 
 def test_an_unknown_assembly_is_refused_with_the_known_ones() -> None:

@@ -293,9 +293,9 @@ def test_every_bus_user_of_the_graph_gets_the_port() -> None:
     specs = with_can_port(load_graph(CONFIG / "graph.yaml"), 48005)
     by_name = {s.name: s for s in specs}
     assert dict(by_name["sim"].parameters)["can.port"] == 48005
-    assert dict(by_name["joint_drivers"].parameters)["can.port"] == 48005
-    assert "can.port" not in dict(by_name["supervisor"].parameters)
-    command = by_name["joint_drivers"].command("/x")
+    assert dict(by_name["arm_controller"].parameters)["can.port"] == 48005
+    assert "can.port" not in dict(by_name["recorder"].parameters)
+    command = by_name["arm_controller"].command("/x")
     assert command[-2:] == ["-p", "can.port:=48005"]  # after the params file: it wins
 
 

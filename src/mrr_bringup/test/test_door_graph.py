@@ -45,21 +45,20 @@ DESCRIPTION_FACTS = {"node_id", "module_type", "rated_torque", "position_min", "
 def test_each_node_reads_its_own_package_params_file_and_no_module_facts(assembly: str) -> None:
     """One params file per node, in its own package; the graph repeats no module fact."""
     graph = {s.executable: s for s in load_graph(CONFIG / GRAPHS[assembly])}
-    owners = {
-        "sim": "mrr_sim",
-        "joint_driver_container": "mrr_joint_driver",
-        "wrist": "mrr_wrist",
-        "supervisor": "mrr_supervisor",
-    }
-    for executable, package in owners.items():
-        if executable not in graph:
-            continue  # the spherical arm has no wrist node
-        (params_file,) = graph[executable].params_files
-        assert params_file.resolve() == (REPO / "src" / package / "config" / params_file.name)
-    drivers = graph["joint_driver_container"]
+    (params_file,) = graph["sim"].params_files
+    assert params_file.resolve() == REPO / "src" / "mrr_sim" / "config" / params_file.name
+    # the arm controller's nodes: each package's own params file, the drivers' first
+    controller = graph["arm_controller"]
+    owners = ["mrr_joint_driver", "mrr_wrist", "mrr_supervisor"]
+    if assembly == "thesis_arm_spherical":
+        owners.remove("mrr_wrist")  # no DAUJ wrist: no wrist node
+    assert [f.resolve().parent.parent.name for f in controller.params_files] == owners
+    for params_file, package in zip(controller.params_files, owners, strict=True):
+        assert params_file.resolve() == REPO / "src" / package / "config" / params_file.name
+    drivers = controller
     overrides = dict(drivers.parameters)
     assert not DESCRIPTION_FACTS & set(overrides)
-    assert "modules" not in overrides  # the container hosts the assembly's CAN modules
+    assert "modules" not in overrides  # the controller drives the assembly's CAN modules
     assert overrides.get("assembly", "thesis_arm") == assembly
     for section in _params(drivers.params_files[0]).values():
         assert not DESCRIPTION_FACTS & set(section)

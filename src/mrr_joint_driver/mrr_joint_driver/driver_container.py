@@ -152,6 +152,7 @@ class DriverContainer:
         node_args: list[str],
         *,
         commands_in_cycle: bool = True,
+        parameter_overrides: list[Any] | None = None,
     ) -> None:
         if not modules:
             raise ConfigError("modules", list(modules), "a non-empty list of module names")
@@ -166,6 +167,7 @@ class DriverContainer:
                         module,
                         send=self._send,
                         commands_in_cycle=commands_in_cycle,
+                        parameter_overrides=parameter_overrides or [],
                         context=container.context,
                         namespace=container.get_namespace(),
                         cli_args=node_args,
