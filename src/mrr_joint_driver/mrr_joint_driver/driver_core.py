@@ -151,6 +151,9 @@ class DriverConfig:
             impossible (the hard stops sit a few degrees out), rad.
         velocity_limit: a reported speed above this is impossible, rad/s.
         torque_sensor_range: a reported output torque above this many ratings is impossible.
+        status_interval: the lean cycle (PROTOCOL.md, "Lean cycle"): the module sends STATUS
+            after every ``status_interval``-th STATE only (and at once on any flag, mode or
+            fault change); written to the module on connect when not 1. 1..32.
     """
 
     module: str
@@ -172,6 +175,7 @@ class DriverConfig:
     position_margin: float = 0.25
     velocity_limit: float = 10.0
     torque_sensor_range: float = 2.0
+    status_interval: int = 1
 
     def __post_init__(self) -> None:
         if not self.module or not self.module.replace("_", "").isalnum():
@@ -186,6 +190,15 @@ class DriverConfig:
                 (self.position_min, self.position_max),
                 "position_min < position_max",
             )
+        lowest, highest = codec.signal_range(Frame.COMMAND, "position_setpoint")
+        if not lowest <= self.position_min < self.position_max <= highest:
+            raise ConfigError(
+                "position_min/position_max",
+                (self.position_min, self.position_max),
+                f"within the COMMAND's position range {lowest:g}..{highest:g} rad",
+            )
+        if not (isinstance(self.status_interval, int) and 1 <= self.status_interval <= 32):
+            raise ConfigError("status_interval", self.status_interval, "an integer 1..32")
         if not 1.0 <= self.control_rate <= 2000.0:
             raise ConfigError("control_rate", self.control_rate, "1..2000 Hz")
         if self.module_timeout_cycles < 1:
@@ -296,6 +309,14 @@ class _ModuleView:
     fault_code: int = 0
     status: int = 1  # brake engaged until told otherwise
     state_sequence: int | None = None
+    #: number of the newest STATE accepted (STATUS.state_sequence numbering; None until the
+    #: first STATUS): what COMMAND.state_reference carries
+    state_number: int | None = None
+    #: STATEs accepted since the last accepted STATUS, and since the last STATUS seen at all
+    states_since_status: int = 0
+    states_since_seen: int = 0
+    #: (mode, fault code, flags) of the last accepted STATUS
+    status_content: tuple[int, int, int] | None = None
     last_state: float | None = None
     last_status: float | None = None
     last_heartbeat: float | None = None
@@ -426,7 +447,7 @@ class DriverCore:
         self._heartbeat_counter = 0
         self._token = 0
         self._pending: dict[int, _Pending] = {}
-        self._sent_at: list[float | None] = [None] * 256
+        self._sent_at: list[float | None] = [None] * codec.COMMAND_SEQUENCE_MODULO
         self.latencies: deque[float] = deque(maxlen=config.latency_window)
         self.bus_meter = bus_meter or BusMeter(config.bitrate)
         self._cycle_times: deque[float] = deque(maxlen=max(2, int(config.control_rate)))
@@ -448,7 +469,7 @@ class DriverCore:
         # first (a COMMAND's bytes repeat every 256 sequence numbers)
         self._sent_frames: deque[list] = deque()
         self._echo_due: dict[tuple[int, bytes], deque[list]] = {}
-        self._sent_mode: list[int | None] = [None] * 256
+        self._sent_mode: list[int | None] = [None] * codec.COMMAND_SEQUENCE_MODULO
         self._recent_sequences: deque[int] = deque(maxlen=RECENT_COMMANDS)
         self._resync_sequence: int | None = None
         self._resync_run = 0
@@ -636,12 +657,23 @@ class DriverCore:
         view = self.module
         sequence = int(s["state_sequence"])
         last = view.state_sequence
-        silent = view.last_status is None or now - view.last_status > RESYNC_SILENCE
+        # STATUS.state_sequence is the newest STATE's number: it has advanced by the STATEs
+        # received since the last STATUS (several in the lean cycle, none for a STATUS sent on
+        # a change); what it advanced beyond them are STATEs lost on the way
+        received = view.states_since_status
+        seen = view.states_since_seen
+        view.states_since_seen = 0
+        interval = self.config.status_interval
+        silence = RESYNC_SILENCE + interval * self.config.period
+        silent = view.last_status is None or now - view.last_status > silence
+        content = (int(s["mode"]), int(s["fault_code"]), int(s["status"]))
         if last is not None and not silent:
-            gap = (sequence - last - 1) & 0xFF
-            if gap > MAX_COUNTED_GAP:
+            gap = (sequence - last - received) & 0xFF
+            # a STATUS with no new STATE and nothing changed is a repeat: not the module's
+            repeat = gap == 0 and received == 0 and content == view.status_content
+            if gap > MAX_COUNTED_GAP or repeat:
                 follows = self._resync_sequence is not None and sequence == (
-                    (self._resync_sequence + 1) & 0xFF
+                    (self._resync_sequence + seen) & 0xFF
                 )
                 self._resync_run = self._resync_run + 1 if follows else 1
                 self._resync_sequence = sequence
@@ -678,6 +710,11 @@ class DriverCore:
             view.torques.append(view.torque)
             view.last_state = now
             view.fresh_state = True
+            view.states_since_status += 1
+            view.states_since_seen += 1
+            if view.state_number is not None:
+                # numbered by the module +1 per STATE; its next STATUS confirms the number
+                view.state_number = (view.state_number + 1) % codec.STATE_SEQUENCE_MODULO
             self.counters.state_frames += 1
             if self._relatch_hold:
                 # back after a loss: hold where the module is now, not where it was
@@ -699,6 +736,9 @@ class DriverCore:
             view.motor_torque = s["motor_torque"]
             view.status = s["status"]
             view.state_sequence = s["state_sequence"]
+            view.state_number = int(s["state_sequence"])
+            view.states_since_status = 0
+            view.status_content = (int(s["mode"]), int(s["fault_code"]), int(s["status"]))
             view.last_status = now
             sent = self._sent_at[s["command_sequence"]]
             if sent is not None:
@@ -797,6 +837,12 @@ class DriverCore:
                 (Request.CONFIG_READ, Parameter.RATED_TORQUE, 0.0),
             ]
         )
+        if cfg.status_interval != 1:
+            # the lean cycle; 1 (the module's default) is not written, so a module that
+            # does not know the parameter still configures cleanly in the classic cycle
+            self._config_plan.append(
+                (Request.CONFIG_WRITE, Parameter.STATUS_INTERVAL, float(cfg.status_interval))
+            )
         self._config_outstanding = None
         self._config_problems = []
         self.config_status = "in progress"
@@ -1264,7 +1310,7 @@ class DriverCore:
             self._heartbeat_counter = (self._heartbeat_counter + 1) & 0xFF
             self.torque_command = 0.0
             return codec.encode(Frame.HOST_HEARTBEAT, node, counter=self._heartbeat_counter)
-        self._sequence = (self._sequence + 1) & 0xFF
+        self._sequence = (self._sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
         self._sent_at[self._sequence] = now
         self._sent_mode[self._sequence] = int(wire)
         self._recent_sequences.append(self._sequence)
@@ -1274,9 +1320,16 @@ class DriverCore:
             node,
             mode=int(wire),
             sequence=self._sequence,
+            state_reference=self.state_reference,
             feedforward_torque=feedforward,
             **signals,
         )
+
+    @property
+    def state_reference(self) -> int:
+        """COMMAND.state_reference: the number of the newest STATE decoded (0 before any)."""
+        number = self.module.state_number
+        return 0 if number is None else number
 
     # ------------------------------------------------------------------ outputs
     def state(self) -> StateSnapshot:

@@ -470,7 +470,7 @@ def test_dropped_and_corrupted_frames_are_counted(bench):
     bench.fw.injection.drop_probability = 0.1
     bench.run(0.4)
     c = bench.core.counters
-    # every dropped STATUS leaves a gap in state_sequence (dropped STATE frames do not)
+    # every dropped STATE leaves a gap in state_sequence beyond the STATEs received
     assert c.dropped_frames > 0
     assert c.dropped_frames <= bench.fw.counters.tx_dropped
     bench.fw.injection.drop_probability = 0.0
@@ -825,6 +825,7 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
         NODE,
         mode=int(Mode.POSITION),
         sequence=bus.core._sequence,
+        state_reference=bus.sequence,
         feedforward_torque=0.0,
         position_setpoint=0.3,
     )
@@ -834,7 +835,8 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
         Frame.COMMAND,
         NODE,
         mode=int(Mode.TORQUE),
-        sequence=77,
+        sequence=37,
+        state_reference=0,
         feedforward_torque=0.0,
         torque_setpoint=30.0,
         torque_loop=0,
@@ -1060,7 +1062,7 @@ def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
     # the bookkeeping alone: 1300 COMMANDs, each echoed before the next is sent
     core = Scripted().core
     for k in range(1300):
-        frame = (codec.arbitration_id(Frame.COMMAND, NODE), bytes([0, k % 256, 0, 0, 0, 0, 0, 0]))
+        frame = (codec.arbitration_id(Frame.COMMAND, NODE), bytes([(k % 4) << 6, (k >> 2) % 16, 0, 0, 0, 0, 0, 0]))
         core._record_sent(frame)
         core.on_frame(*frame, 0.0)
     assert core.counters.own_echoes == 1300 and core.counters.foreign_commands == 0

@@ -49,6 +49,11 @@ class Frame(enum.Enum):
     MODULE_HEARTBEAT = "MODULE_HEARTBEAT"
 
 
+#: COMMAND.sequence counts modulo this (STATUS.command_sequence echoes it).
+COMMAND_SEQUENCE_MODULO = 64
+#: STATUS.state_sequence and COMMAND.state_reference count STATE frames modulo this.
+STATE_SEQUENCE_MODULO = 256
+
 #: Frames the host sends to a module; all others go from the module to the host.
 HOST_TO_MODULE = frozenset(
     {Frame.COMMAND, Frame.REQUEST, Frame.CONFIG_REQUEST, Frame.HOST_HEARTBEAT}
@@ -139,6 +144,7 @@ class Parameter(enum.IntEnum):
     ACCELERATION_LIMIT = 7
     STATE_PERIOD = 8
     HEARTBEAT_PERIOD = 9
+    STATUS_INTERVAL = 10
 
     @property
     def signal(self) -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mrr_protocol.codec import Frame
+from mrr_protocol.codec import Frame, Parameter, Request
 from mrr_protocol.exceptions import EncodeFailed, InvalidNodeId, MalformedFrame, UnknownFrameId
 
 from mrr_protocol import codec
@@ -94,12 +94,56 @@ def test_ids_are_function_code_plus_node_id_and_never_collide():
 
 
 def test_known_frame_bytes():
-    # position 1.234567 rad -> 1234567 = 0x0012D687 (LE: 87 d6 12 00); ff -1.5 N*m -> -150 = 0xff6a
+    # the COMMAND layout of PROTOCOL.md, assembled by hand: mode bits 0-3, sequence u6 bits
+    # 6-11, state_reference u8 bits 12-19, position s28 (1e-6 rad) bits 20-47, ff s16 48-63
     arbitration_id, data = codec.encode(
-        Frame.COMMAND, 5, mode=1, sequence=3, position_setpoint=1.234567, feedforward_torque=-1.5
+        Frame.COMMAND,
+        5,
+        mode=1,
+        sequence=3,
+        state_reference=0xA5,
+        position_setpoint=1.234567,
+        feedforward_torque=-1.5,
     )
+    word = 1 | 3 << 6 | 0xA5 << 12 | 1234567 << 20 | (-150 & 0xFFFF) << 48
     assert arbitration_id == 0x205
-    assert data == bytes.fromhex("010387d612006aff")
+    assert data == word.to_bytes(8, "little")
+    negative = codec.encode(
+        Frame.COMMAND,
+        5,
+        mode=1,
+        sequence=63,
+        state_reference=255,
+        position_setpoint=-1e-6,
+        feedforward_torque=0.0,
+    )[1]
+    assert negative == (1 | 63 << 6 | 255 << 12 | (2**28 - 1) << 20).to_bytes(8, "little")
+
+
+def test_command_ranges_and_status_interval_parameter():
+    assert codec.signal_range(Frame.COMMAND, "sequence") == (0, codec.COMMAND_SEQUENCE_MODULO - 1)
+    assert codec.signal_range(Frame.COMMAND, "state_reference") == (
+        0,
+        codec.STATE_SEQUENCE_MODULO - 1,
+    )
+    assert codec.signal_range(Frame.STATUS, "state_sequence") == (
+        0,
+        codec.STATE_SEQUENCE_MODULO - 1,
+    )
+    lowest, highest = codec.signal_range(Frame.COMMAND, "position_setpoint")
+    assert lowest < -134.0 and highest > 134.0  # 21 turns each way: a multi-turn waist
+    with pytest.raises(EncodeFailed):
+        codec.encode(
+            Frame.COMMAND, 5, mode=0, sequence=64, state_reference=0, feedforward_torque=0.0
+        )
+    for frame in (Frame.CONFIG_REQUEST, Frame.RESPONSE):
+        signals = {"parameter": int(Parameter.STATUS_INTERVAL), "status_interval": 4}
+        if frame is Frame.CONFIG_REQUEST:
+            signals.update(operation=int(Request.CONFIG_WRITE), token=7)
+        else:
+            signals.update(request=int(Request.CONFIG_WRITE), token=7, result=0)
+        out = codec.decode(*codec.encode(frame, 2, **signals)).signals
+        assert out["parameter"] == Parameter.STATUS_INTERVAL and out["status_interval"] == 4
 
 
 def test_status_flags_fold_into_mask():
@@ -177,12 +221,18 @@ def test_state_round_trip(node_id, position, velocity, torque):
 @settings(max_examples=300, deadline=None)
 @given(
     mode=st.sampled_from([0, 1, 2]),
-    sequence=st.integers(0, 255),
-    setpoint=st.floats(-2000.0, 2000.0),
+    sequence=st.integers(0, 63),
+    reference=st.integers(0, 255),
+    setpoint=st.floats(-134.0, 134.0),
     feedforward=st.floats(-327.0, 327.0),
 )
-def test_command_round_trip(mode, sequence, setpoint, feedforward):
-    signals = {"mode": mode, "sequence": sequence, "feedforward_torque": feedforward}
+def test_command_round_trip(mode, sequence, reference, setpoint, feedforward):
+    signals = {
+        "mode": mode,
+        "sequence": sequence,
+        "state_reference": reference,
+        "feedforward_torque": feedforward,
+    }
     if mode == 1:
         signals["position_setpoint"] = setpoint
     elif mode == 2:
@@ -193,6 +243,7 @@ def test_command_round_trip(mode, sequence, setpoint, feedforward):
     out = codec.decode(arbitration_id, data).signals
     assert out["mode"] == mode
     assert out["sequence"] == sequence
+    assert out["state_reference"] == reference
     for name, value in signals.items():
         scale = codec.signal_scale(Frame.COMMAND, name)
         assert abs(out[name] - value) <= scale / 2 + 1e-9

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -123,6 +124,7 @@ class FirmwareConfig:
     hold_time: float = 0.500
     state_period: float = 0.0  # 0: reply to every host frame
     heartbeat_period: float = 0.100
+    status_interval: int = 1  # STATUS after every Nth STATE (and at once on a change)
     control_period: float = 0.001
     # position loop (PID on the rate-limited profile)
     kp: float = 1500.0  # N·m/rad
@@ -200,6 +202,19 @@ class FirmwareCounters:
     tx_dropped: int = 0
 
 
+#: Sensor-to-actuation ages kept for the percentiles of :meth:`ModuleFirmware.latency_figures`.
+AGE_WINDOW = 5000
+#: Width of one bin of the cumulative age histogram (:meth:`ModuleFirmware.age_histogram`), s.
+AGE_BIN = 0.0001
+
+
+def percentile(ordered: list[float], q: float) -> float:
+    """The ``q`` quantile (0..1) of an ascending list: the sample at rank ``q * n`` (NaN if empty)."""
+    if not ordered:
+        return math.nan
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
 @dataclass
 class FaultInjection:
     """Test hooks: silence the module, corrupt or drop its frames (raise a fault: inject_fault)."""
@@ -239,6 +254,15 @@ class ModuleFirmware:
         self._heartbeat_counter = 0
         self._state_sequence = 0
         self._command_sequence = 0
+        # sensor-to-actuation age (PROTOCOL.md, COMMAND.state_reference): when the values of
+        # each STATE sent were sampled, by STATE number; the ages measured, the last window of
+        # them and a cumulative histogram (AGE_BIN wide bins) of all since start
+        self._sample_time = 0.0
+        self._state_sampled: list[float | None] = [None] * codec.STATE_SEQUENCE_MODULO
+        self._states_since_status = 0
+        self.ages: deque[float] = deque(maxlen=AGE_WINDOW)
+        self.age_counts: dict[int, int] = {}
+        self.age_samples = 0
         # setpoints from the host
         self.position_target = 0.0
         self.torque_setpoint = 0.0
@@ -321,6 +345,7 @@ class ModuleFirmware:
             Motor torque and brake command for the plant.
         """
         self._now = now
+        self._sample_time = now
         self._sense(truth)
         self._supervise(now)
         cfg = self.config
@@ -647,6 +672,7 @@ class ModuleFirmware:
             self.feedforward = float(signals["feedforward_torque"])
             self._enter(wanted)
         self._command_sequence = int(signals["sequence"])
+        self._note_age(int(signals["state_reference"]))
         self.feedforward = float(signals["feedforward_torque"])
         self.flags &= ~FLAG_SETPOINT_CLAMPED
         if wanted is Mode.POSITION:
@@ -676,6 +702,35 @@ class ModuleFirmware:
                     self._torque_ref = self.motor_torque
                     self._torque_integral = 0.0
                 self.torque_loop = loop
+
+    def _note_age(self, reference: int) -> None:
+        """Sensor-to-actuation age of an applied COMMAND: now - sampling of the STATE it names."""
+        sampled = self._state_sampled[reference % codec.STATE_SEQUENCE_MODULO]
+        if sampled is None or sampled > self._now:
+            return  # a number this module never sent (the host's first COMMANDs)
+        age = self._now - sampled
+        self.ages.append(age)
+        key = int(age / AGE_BIN)
+        self.age_counts[key] = self.age_counts.get(key, 0) + 1
+        self.age_samples += 1
+
+    def latency_figures(self) -> dict[str, float]:
+        """Sensor-to-actuation age over the last :data:`AGE_WINDOW` COMMANDs applied, ms.
+
+        Keys ``sensor_to_actuation_p50_ms``, ``_p99_ms``, ``_max_ms`` (NaN before any COMMAND
+        that named a STATE) and ``sensor_to_actuation_samples``.
+        """
+        ordered = sorted(self.ages)
+        return {
+            "sensor_to_actuation_p50_ms": percentile(ordered, 0.50) * 1e3,
+            "sensor_to_actuation_p99_ms": percentile(ordered, 0.99) * 1e3,
+            "sensor_to_actuation_max_ms": (ordered[-1] if ordered else math.nan) * 1e3,
+            "sensor_to_actuation_samples": float(len(ordered)),
+        }
+
+    def age_histogram(self) -> dict[int, int]:
+        """All ages since start: bin index (age // :data:`AGE_BIN`) -> count (a copy)."""
+        return dict(self.age_counts)
 
     def _respond(
         self,
@@ -744,6 +799,7 @@ class ModuleFirmware:
         Parameter.ACCELERATION_LIMIT: ("acceleration_limit", 0.0, 1000.0),
         Parameter.STATE_PERIOD: ("state_period", 0.0, 1.0),
         Parameter.HEARTBEAT_PERIOD: ("heartbeat_period", 0.01, 10.0),
+        Parameter.STATUS_INTERVAL: ("status_interval", 1.0, 255.0),
     }
 
     def _on_config(self, signals: dict) -> None:
@@ -761,6 +817,8 @@ class ModuleFirmware:
                     operation, token, Result.OUT_OF_RANGE, parameter, getattr(self.config, name)
                 )
                 return
+            if parameter is Parameter.STATUS_INTERVAL:
+                value = round(value)
             setattr(self.config, name, value)
         elif operation != Request.CONFIG_READ:
             self._respond(operation, token, Result.UNKNOWN_REQUEST)
@@ -795,6 +853,9 @@ class ModuleFirmware:
         self._outbox.append((arbitration_id, data))
 
     def _emit_state_pair(self) -> None:
+        """A STATE; the STATUS after it every ``status_interval``-th STATE or on a change."""
+        self._state_sequence = (self._state_sequence + 1) % codec.STATE_SEQUENCE_MODULO
+        self._state_sampled[self._state_sequence] = self._sample_time
         lo_p, hi_p = codec.signal_range(Frame.STATE, "position")
         lo_v, hi_v = codec.signal_range(Frame.STATE, "velocity")
         lo_t, hi_t = codec.signal_range(Frame.STATE, "torque")
@@ -807,12 +868,17 @@ class ModuleFirmware:
                 torque=min(max(self.torque, lo_t), hi_t),
             )
         )
-        self._emit_status()
+        self._states_since_status += 1
+        if self._states_since_status >= max(1, int(self.config.status_interval)):
+            self._emit_status()
+        else:
+            self._emit_status_if_changed()
         self._last_state_tx = self._now
 
     def _emit_status(self) -> None:
+        """A STATUS; its state_sequence is the newest STATE's number (repeated on a change)."""
         lo, hi = codec.signal_range(Frame.STATUS, "motor_current")
-        self._state_sequence = (self._state_sequence + 1) & 0xFF
+        self._states_since_status = 0
         self._queue(
             *codec.encode(
                 Frame.STATUS,

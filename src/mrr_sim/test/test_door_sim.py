@@ -76,7 +76,8 @@ def test_position_mode_over_can_holds_the_app_b_pose(rig):
                     Frame.COMMAND,
                     node,
                     mode=int(Mode.POSITION),
-                    sequence=(step // period) % 256,
+                    sequence=(step // period) % 64,
+                    state_reference=0,
                     position_setpoint=setpoint,
                     feedforward_torque=0.0,
                 )

@@ -44,9 +44,14 @@ class Rig:
         self.fw.receive(arbitration_id, data, self.t)
         self._collect()
 
-    def command(self, mode, setpoint=0.0, feedforward=0.0, torque_loop=0):
-        self.seq = (self.seq + 1) & 0xFF
-        signals = {"mode": int(mode), "sequence": self.seq, "feedforward_torque": feedforward}
+    def command(self, mode, setpoint=0.0, feedforward=0.0, torque_loop=0, state_reference=0):
+        self.seq = (self.seq + 1) % codec.COMMAND_SEQUENCE_MODULO
+        signals = {
+            "mode": int(mode),
+            "sequence": self.seq,
+            "state_reference": state_reference,
+            "feedforward_torque": feedforward,
+        }
         if mode == Mode.POSITION:
             signals["position_setpoint"] = setpoint
         elif mode == Mode.TORQUE:

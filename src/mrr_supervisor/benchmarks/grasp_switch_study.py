@@ -51,10 +51,15 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
 
     def send(name: str, mode: Mode, **signals: float) -> None:
         nonlocal sequence
-        sequence = (sequence + 1) & 0xFF
+        sequence = (sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
         fw = modules[name]
         frame = codec.encode(
-            Frame.COMMAND, fw.node_id, mode=int(mode), sequence=sequence, **signals
+            Frame.COMMAND,
+            fw.node_id,
+            mode=int(mode),
+            sequence=sequence,
+            state_reference=0,
+            **signals,
         )
         fw.receive(*frame, world.time)
 
