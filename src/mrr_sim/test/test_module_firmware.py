@@ -575,3 +575,113 @@ def test_invalid_node_id_rejected():
     with pytest.raises(codec.InvalidNodeId if hasattr(codec, "InvalidNodeId") else ProtocolError):
         ModuleFirmware(firmware_config("mrr2", 0))
     assert math.isfinite(firmware_config("large", 1).rated_torque)
+
+
+PERIOD = 0.004  # the host's cycle in the age tests, s (250 Hz)
+
+
+def _cycles_with_numbers(rig, cycles, reference_of):
+    """Run ``cycles`` host cycles of 4 ms; each sends a COMMAND whose state_reference is
+    ``reference_of(i, numbers)``, with ``numbers[j]`` the number of the STATE that answered
+    COMMAND j (from the STATUS right after it). Returns ``numbers``."""
+    numbers: list[int] = []
+    for i in range(cycles):
+        rig.command(Mode.TORQUE, 0.0, state_reference=reference_of(i, numbers))
+        numbers.append(rig.last(Frame.STATUS)["state_sequence"])
+        rig.step(PERIOD)
+    return numbers
+
+
+@pytest.mark.parametrize("k", [1, 2, 5, 25])
+def test_a_command_naming_a_state_k_periods_old_measures_k_periods(k):
+    """The module's sensor-to-actuation age is now minus the sampling of the STATE named.
+
+    The STATE answering COMMAND j holds the values sampled at the last 1 kHz tick before it
+    (1 ms before the COMMAND in this rig); COMMAND i names the STATE of COMMAND i - k, so
+    its age is k periods plus that 1 ms.
+    """
+    rig = Rig()
+    rig.step(0.01)
+    warmup = 30
+    _cycles_with_numbers(
+        rig, warmup + 200, lambda i, numbers: numbers[i - k] if i >= k else 0
+    )
+    # the first COMMANDs name STATE 0, which this module never sent: no sample
+    assert rig.fw.age_samples == warmup + 200 - k
+    ages = np.array(rig.fw.ages)
+    assert ages == pytest.approx(k * PERIOD + DT, abs=1e-9)
+    figures = rig.fw.latency_figures()
+    expected_ms = (k * PERIOD + DT) * 1e3
+    for key in ("p50", "p99", "max"):
+        assert figures[f"sensor_to_actuation_{key}_ms"] == pytest.approx(expected_ms, abs=1e-6)
+    histogram = rig.fw.age_histogram()
+    assert sum(histogram.values()) == rig.fw.age_samples
+
+
+def test_age_percentiles_of_mixed_references():
+    """Half the COMMANDs name the newest STATE, half one 3 periods old: p50 sits on the
+    fresh one, p99 and max on the old one; a refused COMMAND measures nothing."""
+    rig = Rig()
+    rig.step(0.01)
+    _cycles_with_numbers(
+        rig, 400, lambda i, numbers: numbers[i - (1 if i % 2 else 3)] if i >= 3 else 0
+    )
+    figures = rig.fw.latency_figures()
+    assert figures["sensor_to_actuation_p50_ms"] == pytest.approx((PERIOD + DT) * 1e3)
+    assert figures["sensor_to_actuation_p99_ms"] == pytest.approx((3 * PERIOD + DT) * 1e3)
+    assert figures["sensor_to_actuation_max_ms"] == pytest.approx((3 * PERIOD + DT) * 1e3)
+    rig.fw.inject_fault()
+    before = rig.fw.age_samples
+    rig.command(Mode.TORQUE, 0.0, state_reference=rig.last(Frame.STATUS)["state_sequence"])
+    assert rig.fw.age_samples == before  # FAULT refuses the COMMAND: it is not applied
+
+
+def test_before_any_command_the_figures_are_nan():
+    rig = Rig()
+    rig.step(0.01)
+    figures = rig.fw.latency_figures()
+    assert math.isnan(figures["sensor_to_actuation_p50_ms"])
+    assert figures["sensor_to_actuation_samples"] == 0.0
+
+
+def test_lean_cycle_sends_status_every_nth_state_and_at_once_on_a_change():
+    rig = Rig()
+    rig.step(0.01)
+    rig.send(
+        Frame.CONFIG_REQUEST,
+        operation=int(Request.CONFIG_WRITE),
+        token=9,
+        parameter=int(Parameter.STATUS_INTERVAL),
+        status_interval=4,
+    )
+    response = rig.last(Frame.RESPONSE)
+    assert response["result"] == Result.OK and rig.fw.config.status_interval == 4
+    rig.frames.clear()
+    for _ in range(40):
+        rig.command(Mode.TORQUE, 0.0)
+        rig.step(PERIOD)
+    states, statuses = rig.of(Frame.STATE), rig.of(Frame.STATUS)
+    assert len(states) == 40
+    # the entry OFF -> TORQUE changed the mode and released the brake: a STATUS at once with
+    # the first STATE, then one after every 4th STATE (the 5th, 9th, ..., 37th)
+    assert len(statuses) == 10
+    assert statuses[0][0] == states[0][0] and statuses[0][1]["mode"] == Mode.TORQUE
+    numbers = [s["state_sequence"] for _, s in statuses]
+    assert {(b - a) & 0xFF for a, b in itertools.pairwise(numbers)} == {4}
+    # a fault: EMCY and STATUS at once, between two STATEs
+    rig.frames.clear()
+    rig.fw.inject_fault()
+    rig.step(0.001)
+    kinds = [d.frame for _, d in rig.frames]
+    assert Frame.STATUS in kinds and Frame.EMCY in kinds and Frame.STATE not in kinds
+    assert rig.last(Frame.STATUS)["mode"] == Mode.FAULT
+    # a STATUS on a change repeats the newest STATE's number
+    assert rig.last(Frame.STATUS)["state_sequence"] == rig.fw._state_sequence
+    rig.send(
+        Frame.CONFIG_REQUEST,
+        operation=int(Request.CONFIG_WRITE),
+        token=10,
+        parameter=int(Parameter.STATUS_INTERVAL),
+        status_interval=0,
+    )
+    assert rig.last(Frame.RESPONSE)["result"] == Result.OUT_OF_RANGE
