@@ -1078,3 +1078,138 @@ def test_a_home_request_on_its_way_is_not_aborted_by_the_next_off_command():
     assert token is not None
     sent = bus.cycle()  # the answer is not in yet
     assert codec.split_id(sent[0][0])[0] is Frame.HOST_HEARTBEAT  # (a config write may follow)
+
+
+def test_each_command_names_the_newest_state_decoded():
+    """COMMAND.state_reference is the number of the newest STATE the core has decoded when
+    it builds the COMMAND: the STATUS's number, plus the STATEs decoded after it."""
+    bus = Scripted()
+    assert _command(bus.cycle())["state_reference"] == 0  # no STATE yet
+    bus.answer(0.3)
+    assert bus.sequence == 1
+    assert _command(bus.cycle())["state_reference"] == 1
+    for _ in range(5):
+        bus.answer(0.3)
+        assert _command(bus.cycle())["state_reference"] == bus.sequence
+    # STATEs without their STATUS (the lean cycle): counted on from the last STATUS
+    bus.rx(_state(0.3))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence + 1
+    bus.rx(_state(0.3), _state(0.3))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence + 3
+    # a STATE that is dropped as impossible is not counted
+    bus.rx(_state(2132.0))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence + 3
+    # the next STATUS gives the module's own number again
+    bus.sequence += 4
+    bus.rx(_state(0.3), _status(bus.sequence, command=bus.core._sequence))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence
+    assert bus.core.counters.dropped_frames == 0 and bus.core.counters.bus_conflicts == 0
+    # wraps with the module's 8-bit numbering
+    bus.sequence = 255
+    bus.core.module.state_number = 255
+    bus.rx(_state(0.3))
+    assert _command(bus.cycle())["state_reference"] == 0
+
+
+def test_the_firmware_measures_one_period_of_age_against_the_driver():
+    """Over the virtual bus the firmware's age of each COMMAND is the period plus the 1 ms
+    between its sampling tick and its STATE: the driver named the newest STATE every time."""
+    bench = Bench()
+    try:
+        references = []
+
+        def each_cycle():
+            references.append(bench.fw._state_sequence)
+
+        bench.run(0.1)
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        bench.spy()
+        bench.run(1.0, each_cycle)
+        sent = [
+            codec.decode(m.arbitration_id, bytes(m.data)).signals["state_reference"]
+            for m in bench.spy()
+            if codec.split_id(m.arbitration_id)[0] is Frame.COMMAND
+        ]
+        assert sent == references  # the module's newest STATE, as the driver decoded it
+        figures = bench.fw.latency_figures()
+        for key in ("p50", "p99", "max"):
+            assert figures[f"sensor_to_actuation_{key}_ms"] == pytest.approx(5.0, abs=1e-6)
+    finally:
+        bench.close()
+
+
+@pytest.mark.parametrize("interval", [2, 4])
+def test_lean_cycle_holds_position_without_loss_or_sequence_alarms(interval):
+    """STATUS after every ``interval``-th STATE only (written to the module on connect): the
+    driver holds POSITION for 4 s with no MODULE_LOST, no dropped frames, no resync and no
+    bus conflict, sees ~1/interval STATUS frames, and a module fault reaches it within one
+    cycle."""
+    bench = Bench(driver={"status_interval": interval})
+    try:
+        bench.run(0.2)
+        assert bench.fw.config.status_interval == interval
+        assert bench.core.config_status == "ok"
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        bench.core.command(0.4, 0.0)
+        bench.spy()
+        bench.run(4.0)
+        kinds = [codec.split_id(m.arbitration_id)[0] for m in bench.spy()]
+        states, statuses = kinds.count(Frame.STATE), kinds.count(Frame.STATUS)
+        assert states == pytest.approx(1000, abs=2)
+        assert statuses == pytest.approx(states / interval, abs=2)
+        c = bench.core.counters
+        assert not any(s.status & STATUS_MODULE_LOST for s in bench.states)
+        assert c.module_lost == 0 and c.dropped_frames == 0 and c.sequence_resyncs == 0
+        assert c.bus_conflicts == 0 and c.implausible_frames == 0
+        assert bench.core.mode is Mode.POSITION
+        assert bench.plant.position == pytest.approx(0.4, abs=5e-3)
+        assert bench.fw.latency_figures()["sensor_to_actuation_p99_ms"] == pytest.approx(5.0)
+        # the command-to-state latency is still measured, on the STATUS frames that come
+        p50, p99 = bench.core.latency_percentiles()
+        assert 0.0 <= p50 <= p99 < 0.004
+        # a fault between two cycles reaches the host at the next one
+        bench.run(0.002)
+        bench.fw.inject_fault()
+        bench.run(0.001)  # the firmware's tick sends EMCY + STATUS at once
+        cycles = len(bench.states)
+        while len(bench.states) == cycles:
+            bench.run(0.001)
+        assert bench.states[-1].mode == Mode.FAULT
+        assert bench.states[-1].fault_code == FaultCode.INJECTED
+    finally:
+        bench.close()
+
+
+def test_lean_cycle_still_finds_a_jump_and_a_repeat():
+    """With STATUS every 4th STATE a STATUS must have advanced by the STATEs received; one
+    that jumps, or repeats with nothing changed, is another sender's."""
+    bus = Scripted(status_interval=4)
+    bus.cycle()
+    bus.answer(0.3)
+    for _ in range(3):
+        bus.rx(_state(0.3))
+        bus.cycle()
+    bus.sequence += 4
+    bus.rx(_state(0.3), _status(bus.sequence, command=bus.core._sequence))
+    assert bus.core.counters.bus_conflicts == 0 and bus.core.counters.dropped_frames == 0
+    bus.rx(_status(bus.sequence, command=bus.core._sequence))  # a repeat, nothing changed
+    assert bus.core.counters.bus_conflicts == 1
+    other = Scripted(status_interval=4)
+    other.cycle()
+    other.answer(0.3)
+    other.rx(_state(0.3), _status(other.sequence + 40, command=other.core._sequence))
+    assert other.core.counters.bus_conflicts == 1
+    # a STATUS on a change (brake released) repeats the number legitimately
+    third = Scripted(status_interval=4)
+    third.cycle()
+    third.answer(0.3)
+    third.rx(_status(third.sequence, status=0, command=third.core._sequence))
+    assert third.core.counters.bus_conflicts == 0
+
+
+def test_status_interval_is_validated():
+    for bad in (0, 33, 2.5):
+        with pytest.raises(ConfigError):
+            DriverConfig("elbow", NODE, 40.0, -2.0, 2.0, status_interval=bad)
+    with pytest.raises(ConfigError):
+        DriverConfig("elbow", NODE, 40.0, -200.0, 2.0)  # beyond the COMMAND's range
