@@ -15,6 +15,12 @@ knob, in ``tool``; the pull is along -y of ``tool``):
 * ``peak_internal_force_n``: the largest |(f_x, f_z)| (the knob force orthogonal to the pull
   axis) over the same samples, and ``internal_force_p95_n`` its 95th percentile;
   ``internal_force_pct`` is the peak in percent of the mean commanded force;
+* ``sensor_to_actuation_{p50,p99,max}_ms``: how old the newest STATE a COMMAND was computed
+  from is when the module applies it, over every COMMAND of every module of the arm during
+  the run, as the modules' firmware measured it (PROTOCOL.md, COMMAND.state_reference): read
+  from the cumulative histogram in the sim's last /diagnostics of the run, in 0.1 ms bins (each
+  figure is its bin's upper edge); null, with ``sensor_to_actuation_note`` saying why, when the
+  bag holds none;
 * ``door_angle_deg``: the final true door angle; ``success`` needs the action to succeed and the
   true angle to be within ``ANGLE_TOLERANCE_DEG`` of the target.
 
@@ -185,6 +191,79 @@ def read_bag_series(
     return commands, efforts, names
 
 
+#: The sim's /diagnostics status that carries the modules' sensor-to-actuation ages.
+SIM_DIAGNOSTICS = "mrr_sim: physics"
+SENSOR_TO_ACTUATION_KEYS = (
+    "sensor_to_actuation_p50_ms",
+    "sensor_to_actuation_p99_ms",
+    "sensor_to_actuation_max_ms",
+)
+
+
+def sensor_to_actuation_from_values(
+    values: Sequence[dict[str, str]],
+) -> tuple[dict[str, float | None], str]:
+    """A run's sensor-to-actuation figures from the sim's /diagnostics values, in time order.
+
+    The sim publishes, once a second, the histogram of every age its modules' firmware
+    measured since the modules were built (``sensor_to_actuation_histogram``, cumulative, all
+    modules). The last one of the run holds the run's ages up to its last second. Should the
+    counts fall from one message to the next (the sim reset its modules), the ages since the
+    reset are taken, from the last message alone.
+
+    Returns:
+        ({key: ms or None} for :data:`SENSOR_TO_ACTUATION_KEYS` and
+        ``sensor_to_actuation_samples``, a note: "" or why the figures are null).
+    """
+    from mrr_sim.module_firmware import histogram_figures, parse_histogram
+
+    empty: dict[str, float | None] = dict.fromkeys(SENSOR_TO_ACTUATION_KEYS)
+    empty["sensor_to_actuation_samples"] = 0
+    carrying = [v for v in values if "sensor_to_actuation_histogram" in v]
+    if not carrying:
+        return empty, (
+            "no sensor_to_actuation_histogram in the sim's /diagnostics of the run (no "
+            "/diagnostics in the bag, or a sim that does not measure it)"
+        )
+    last = carrying[-1]
+    try:
+        counts = parse_histogram(last["sensor_to_actuation_histogram"])
+        bin_ms = float(last.get("sensor_to_actuation_bin_ms", "0.1"))
+    except ValueError as exc:
+        return empty, f"unreadable sensor_to_actuation_histogram: {exc}"
+    figures = histogram_figures(counts, bin_ms * 1e-3)
+    if not figures["sensor_to_actuation_samples"]:
+        return empty, "the modules applied no COMMAND that named a STATE"
+    out: dict[str, float | None] = {
+        key: round_figure(figures[key]) for key in SENSOR_TO_ACTUATION_KEYS
+    }
+    out["sensor_to_actuation_samples"] = int(figures["sensor_to_actuation_samples"])
+    return out, ""
+
+
+def read_sensor_to_actuation(bag: Path) -> tuple[dict[str, float | None], str]:
+    """:func:`sensor_to_actuation_from_values` of the sim's /diagnostics in a run's bag."""
+    values: list[tuple[float, dict[str, str]]] = []
+    if bag.is_dir():
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        from mrr_bringup.recorder import bag_files, is_finalised
+
+        for path in bag_files(bag):
+            if not is_finalised(path):
+                continue
+            with path.open("rb") as stream:
+                reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+                for _s, _c, _m, msg in reader.iter_decoded_messages(topics=["/diagnostics"]):
+                    t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                    for status in msg.status:
+                        if status.name == SIM_DIAGNOSTICS:
+                            values.append((t, {kv.key: kv.value for kv in status.values}))
+    values.sort(key=lambda item: item[0])
+    return sensor_to_actuation_from_values([v for _, v in values])
+
+
 def run_entry(
     run: RunSpec,
     record: RunRecord,
@@ -207,6 +286,10 @@ def run_entry(
         codes: the graph's exit codes.
     """
     figures = evaluate(record, run.pull_force)
+    # sensor-to-actuation age as the modules' firmware measured it (the sim's /diagnostics)
+    ages, ages_note = read_sensor_to_actuation(bag_dir)
+    if ages_note:
+        ages["sensor_to_actuation_note"] = ages_note
     door_deg = math.degrees(angle) if angle is not None else float("nan")
     reached = door_deg >= run.target_deg - ANGLE_TOLERANCE_DEG
     entry: dict[str, Any] = {
@@ -229,6 +312,7 @@ def run_entry(
         "cycles": int(result.cycles),
         "latency_p50_ms": round(float(result.latency_p50_ms), 3),
         "latency_p99_ms": round(float(result.latency_p99_ms), 3),
+        **ages,
         "estimated_angle_deg": round(math.degrees(result.angle_reached), 2),
         "message": result.message,
         "failed_module": result.failed_module,
@@ -273,6 +357,11 @@ SUMMARY_FIELDS = (
     "late_cycles",
     "latency_p50_ms",
     "latency_p99_ms",
+    "sensor_to_actuation_p50_ms",
+    "sensor_to_actuation_p99_ms",
+    "sensor_to_actuation_max_ms",
+    "sensor_to_actuation_samples",
+    "sensor_to_actuation_note",
 )
 
 

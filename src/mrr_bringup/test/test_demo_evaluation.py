@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -113,3 +114,30 @@ def test_the_commanded_pull_and_the_joint_torques_are_read_from_the_bag(tmp_path
     assert len(commands) == 10
     assert commands[3] == pytest.approx((100.012, 6.0), abs=1e-9)
     assert read_bag_series(tmp_path / "no_bag") == ([], [], [])
+
+
+def test_sensor_to_actuation_figures_come_from_the_sims_last_histogram():
+    from mrr_bringup.evaluation import read_sensor_to_actuation, sensor_to_actuation_from_values
+    from mrr_sim.module_firmware import format_histogram
+
+    def values(counts):
+        return {
+            "sensor_to_actuation_histogram": format_histogram(counts),
+            "sensor_to_actuation_bin_ms": "0.1",
+        }
+
+    # 985 ages in [4.0, 4.1) ms, 10 in [8.0, 8.1), 5 in [30.0, 30.1); the last message counts
+    run = [values({40: 10}), {"sim_time": "1.0"}, values({40: 985, 80: 10, 300: 5})]
+    figures, note = sensor_to_actuation_from_values(run)
+    assert note == ""
+    assert figures["sensor_to_actuation_p50_ms"] == pytest.approx(4.1)
+    assert figures["sensor_to_actuation_p99_ms"] == pytest.approx(8.1)
+    assert figures["sensor_to_actuation_max_ms"] == pytest.approx(30.1)
+    assert figures["sensor_to_actuation_samples"] == 1000
+    # nothing measured: null, and why
+    figures, note = sensor_to_actuation_from_values([{"sim_time": "1.0"}])
+    assert figures["sensor_to_actuation_p50_ms"] is None and "no sensor_to_actuation" in note
+    figures, note = sensor_to_actuation_from_values([values({})])
+    assert figures["sensor_to_actuation_max_ms"] is None and "no COMMAND" in note
+    figures, note = read_sensor_to_actuation(Path("/nonexistent/bag"))
+    assert figures["sensor_to_actuation_p99_ms"] is None and note

@@ -235,6 +235,16 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
             int_range=(10, 1_000_000),
         ),
     ).value
+    status_interval = p(
+        "status_interval",
+        1,
+        _descriptor(
+            "lean cycle: the module sends STATUS after every Nth STATE only (and at once on a "
+            "flag, mode or fault change); 1 = after every STATE (PROTOCOL.md, 'Lean cycle')",
+            read_only=True,
+            int_range=(1, 32),
+        ),
+    ).value
     realtime_priority = p(
         "realtime_priority",
         0,
@@ -270,6 +280,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         torque_loop=bool(torque_loop),
         bitrate=float(bitrate),
         latency_window=int(latency_window),
+        status_interval=int(status_interval),
     )
     nominal = _nominal_friction(str(module_type), str(friction_file))
     try:

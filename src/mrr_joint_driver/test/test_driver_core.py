@@ -1062,7 +1062,10 @@ def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
     # the bookkeeping alone: 1300 COMMANDs, each echoed before the next is sent
     core = Scripted().core
     for k in range(1300):
-        frame = (codec.arbitration_id(Frame.COMMAND, NODE), bytes([(k % 4) << 6, (k >> 2) % 16, 0, 0, 0, 0, 0, 0]))
+        frame = (
+            codec.arbitration_id(Frame.COMMAND, NODE),
+            bytes([(k % 4) << 6, (k >> 2) % 16, 0, 0, 0, 0, 0, 0]),
+        )
         core._record_sent(frame)
         core.on_frame(*frame, 0.0)
     assert core.counters.own_echoes == 1300 and core.counters.foreign_commands == 0

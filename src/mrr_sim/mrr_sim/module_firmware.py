@@ -209,10 +209,61 @@ AGE_BIN = 0.0001
 
 
 def percentile(ordered: list[float], q: float) -> float:
-    """The ``q`` quantile (0..1) of an ascending list: the sample at rank ``q * n`` (NaN if empty)."""
+    """The ``q`` quantile (0..1) of an ascending list: the sample at rank ``q * n`` (NaN: none)."""
     if not ordered:
         return math.nan
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def histogram_figures(counts: dict[int, int], bin_width: float = AGE_BIN) -> dict[str, float]:
+    """p50, p99 and max of ages binned ``bin_width`` s wide (bin i holds [i, i + 1) widths), ms.
+
+    Each figure is the upper edge of its bin, so it is at most one bin above the true
+    value. Keys as :meth:`ModuleFirmware.latency_figures`; NaN without samples.
+    """
+    total = sum(counts.values())
+    out = {"sensor_to_actuation_samples": float(total)}
+    names = (("p50", 0.50), ("p99", 0.99), ("max", 1.0))
+    if total == 0:
+        out.update({f"sensor_to_actuation_{name}_ms": math.nan for name, _ in names})
+        return out
+    ordered = sorted(counts.items())
+    for name, q in names:
+        rank = total - 1 if q >= 1.0 else min(total - 1, int(q * total))
+        seen = 0
+        for index, count in ordered:
+            seen += count
+            if seen > rank:
+                out[f"sensor_to_actuation_{name}_ms"] = (index + 1) * bin_width * 1e3
+                break
+    return out
+
+
+def format_histogram(counts: dict[int, int]) -> str:
+    """A histogram as text for a /diagnostics value: ``"<bin index>:<count> ..."``."""
+    return " ".join(f"{index}:{count}" for index, count in sorted(counts.items()))
+
+
+def parse_histogram(text: str) -> dict[int, int]:
+    """The inverse of :func:`format_histogram`.
+
+    Raises:
+        ValueError: the text is not one.
+    """
+    counts: dict[int, int] = {}
+    for item in text.split():
+        index, count = item.split(":")
+        counts[int(index)] = counts.get(int(index), 0) + int(count)
+    return counts
+
+
+def merge_histograms(histograms: list[dict[int, int]]) -> dict[int, int]:
+    """The sum of several histograms (e.g. of every module of an arm)."""
+    merged: dict[int, int] = {}
+    for histogram in histograms:
+        for index, count in histogram.items():
+            merged[index] = merged.get(index, 0) + count
+    return merged
 
 
 @dataclass

@@ -50,6 +50,7 @@ from mrr_msgs.srv import SetCartPose, Snapshot
 from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE
 from mrr_ros_common import descriptor as _descriptor
 from mrr_sim.door import DoorParams
+from mrr_sim.module_firmware import AGE_BIN, format_histogram, merge_histograms, percentile
 from mrr_sim.pybullet_sim import ArmSim, Pacer
 from mrr_sim.sim_errors import GraspError, SimConfigError, SimError
 from mrr_sim.world import CartPose, World, WorldParams, png_bytes
@@ -554,10 +555,45 @@ class SimNode(Node):
             "grasped": str(self.world.grasped),
             "scheduling": self.scheduling,
         }
+        values.update(self._age_values())
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(array)
+
+    def _age_values(self) -> dict[str, str]:
+        """Sensor-to-actuation age, as the modules' firmware measured it (PROTOCOL.md).
+
+        Per module ``<name>.sensor_to_actuation_{p50,p99,max}_ms`` over its last
+        AGE_WINDOW COMMANDs; for the arm the same keys without the prefix over all modules'
+        windows, ``sensor_to_actuation_samples`` and ``sensor_to_actuation_histogram``: every
+        age since the modules were built (this process, or the last reset), AGE_BIN wide
+        bins, from which the evaluator takes a run's figures (``format_histogram``).
+        """
+        with self.lock:  # the physics thread appends to them
+            taken = [
+                (m.name, list(m.firmware.ages), m.firmware.age_histogram())
+                for m in self.sim.modules
+            ]
+        values: dict[str, str] = {}
+        every: list[float] = []
+        for name, ages, _ in taken:
+            every += ages
+            window = {
+                "sensor_to_actuation_p50_ms": percentile(sorted(ages), 0.50) * 1e3,
+                "sensor_to_actuation_p99_ms": percentile(sorted(ages), 0.99) * 1e3,
+                "sensor_to_actuation_max_ms": max(ages, default=math.nan) * 1e3,
+            }
+            values.update({f"{name}.{key}": f"{value:.3f}" for key, value in window.items()})
+        ordered = sorted(every)
+        values["sensor_to_actuation_p50_ms"] = f"{percentile(ordered, 0.50) * 1e3:.3f}"
+        values["sensor_to_actuation_p99_ms"] = f"{percentile(ordered, 0.99) * 1e3:.3f}"
+        values["sensor_to_actuation_max_ms"] = f"{max(ordered, default=math.nan) * 1e3:.3f}"
+        merged = merge_histograms([histogram for _, _, histogram in taken])
+        values["sensor_to_actuation_samples"] = str(sum(merged.values()))
+        values["sensor_to_actuation_bin_ms"] = f"{AGE_BIN * 1e3:g}"
+        values["sensor_to_actuation_histogram"] = format_histogram(merged)
+        return values
 
     def destroy_node(self) -> None:
         """Stop the physics, close the bus and PyBullet."""

@@ -603,9 +603,7 @@ def test_a_command_naming_a_state_k_periods_old_measures_k_periods(k):
     rig = Rig()
     rig.step(0.01)
     warmup = 30
-    _cycles_with_numbers(
-        rig, warmup + 200, lambda i, numbers: numbers[i - k] if i >= k else 0
-    )
+    _cycles_with_numbers(rig, warmup + 200, lambda i, numbers: numbers[i - k] if i >= k else 0)
     # the first COMMANDs name STATE 0, which this module never sent: no sample
     assert rig.fw.age_samples == warmup + 200 - k
     ages = np.array(rig.fw.ages)
@@ -685,3 +683,31 @@ def test_lean_cycle_sends_status_every_nth_state_and_at_once_on_a_change():
         status_interval=0,
     )
     assert rig.last(Frame.RESPONSE)["result"] == Result.OUT_OF_RANGE
+
+
+def test_histogram_figures_text_and_merge():
+    from mrr_sim.module_firmware import (
+        format_histogram,
+        histogram_figures,
+        merge_histograms,
+        parse_histogram,
+    )
+
+    a, b = {40: 600, 41: 300}, {41: 99, 120: 1}
+    merged = merge_histograms([a, b])
+    assert merged == {40: 600, 41: 399, 120: 1}
+    assert parse_histogram(format_histogram(merged)) == merged
+    figures = histogram_figures(merged, 1e-4)
+    assert figures["sensor_to_actuation_p50_ms"] == pytest.approx(4.1)
+    assert figures["sensor_to_actuation_p99_ms"] == pytest.approx(4.2)
+    assert figures["sensor_to_actuation_max_ms"] == pytest.approx(12.1)
+    assert math.isnan(histogram_figures({})["sensor_to_actuation_p50_ms"])
+    # the firmware's own histogram agrees with its window
+    rig = Rig()
+    rig.step(0.01)
+    _cycles_with_numbers(rig, 50, lambda i, numbers: numbers[i - 2] if i >= 2 else 0)
+    binned = histogram_figures(rig.fw.age_histogram())
+    exact = rig.fw.latency_figures()
+    for key in ("p50", "p99", "max"):
+        name = f"sensor_to_actuation_{key}_ms"
+        assert 0.0 <= binned[name] - exact[name] <= 0.1 + 1e-9
