@@ -61,9 +61,7 @@ def budget(
     """Worst-case figures of one cycle variant (``interval`` 1 = classic)."""
     per_frame = {f.name: _worst(f) for f in (Frame.COMMAND, Frame.STATE, Frame.STATUS)}
     frames_per_module = 2.0 + 1.0 / interval
-    bits_per_module = (
-        per_frame["COMMAND"] + per_frame["STATE"] + per_frame["STATUS"] / interval
-    )
+    bits_per_module = per_frame["COMMAND"] + per_frame["STATE"] + per_frame["STATUS"] / interval
     bits_per_cycle = modules * bits_per_module
     heartbeat_bits_per_s = modules * _worst(Frame.MODULE_HEARTBEAT) / heartbeat_period
     at_rate = (bits_per_cycle * rate + heartbeat_bits_per_s) / bitrate
