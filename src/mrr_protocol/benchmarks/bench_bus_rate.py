@@ -53,6 +53,7 @@ def _worst(frame: Frame) -> int:
 def budget(
     modules: int,
     interval: int,
+    *,
     rate: float,
     load: float,
     bitrate: float,
@@ -212,10 +213,10 @@ def main(argv: list[str] | None = None) -> int:
         entry = budget(
             modules,
             interval,
-            args.rate,
-            args.load,
-            args.bitrate,
-            defaults.heartbeat_period,
+            rate=args.rate,
+            load=args.load,
+            bitrate=args.bitrate,
+            heartbeat_period=defaults.heartbeat_period,
         )
         if args.simulate > 0.0:
             entry["simulated_at_rate"] = simulate(
