@@ -466,7 +466,7 @@ class DriverCore:
         # bus conflicts: the frames this driver sent (their echoes are no conflict), the wire
         # mode of each COMMAND sequence, and the STATUS sequence run being checked for a resync
         # each entry [frame, echo still due]; per frame the entries whose echo is due, oldest
-        # first (a COMMAND's bytes repeat every 256 sequence numbers)
+        # first (a COMMAND's bytes repeat every 64 sequence numbers)
         self._sent_frames: deque[list] = deque()
         self._echo_due: dict[tuple[int, bytes], deque[list]] = {}
         self._sent_mode: list[int | None] = [None] * codec.COMMAND_SEQUENCE_MODULO

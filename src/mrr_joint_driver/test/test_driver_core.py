@@ -1044,7 +1044,7 @@ def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
 
 def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
     """udp_multicast loops every frame back to its sender: those are no second sender. A
-    COMMAND's bytes repeat every 256 sequence numbers (a soak found the first echo
+    COMMAND's bytes repeat every 64 sequence numbers (a soak found the first echo
     bookkeeping taking them for another sender's after 768 cycles)."""
     for echo_every in (1, 3):  # every echo back; or only some (SocketCAN sends none back)
         bus = Scripted()

@@ -8,6 +8,7 @@ import sys
 import threading
 import time
 
+import can
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
@@ -29,11 +30,12 @@ class Harness:
         sys.setswitchinterval(SWITCH_INTERVAL)  # as the node's main() does
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
+        self.channel = f"mrr_sim_node_test_{next(_channels)}"
         self.sim = SimNode(
             context=self.context,
             parameter_overrides=[
                 Parameter("can.interface", value="virtual"),
-                Parameter("can.channel", value=f"mrr_sim_node_test_{next(_channels)}"),
+                Parameter("can.channel", value=self.channel),
                 Parameter("real_time_factor", value=1.0),
             ],
         )
@@ -206,3 +208,48 @@ def test_waist_start_turns_the_initial_pose_and_keeps_the_gripper_facing_the_doo
             sim.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_diagnostics_report_the_modules_sensor_to_actuation_age(harness):
+    """COMMANDs to the waist that name its newest STATE: the sim's /diagnostics values carry
+    the waist's age (a few ms) and the arm's histogram; modules never commanded report nan."""
+    from mrr_protocol.codec import Frame, Mode
+    from mrr_sim.module_firmware import histogram_figures, parse_histogram
+
+    from mrr_protocol import codec
+
+    waist = harness.sim.sim.modules[0]
+    bus = can.Bus(interface="virtual", channel=harness.channel)
+    try:
+        newest = 0
+        for sequence in range(100):
+            while (message := bus.recv(timeout=0.0)) is not None:
+                frame, node = codec.split_id(message.arbitration_id)
+                if frame is Frame.STATUS and node == waist.firmware.node_id:
+                    newest = codec.decode(message.arbitration_id, message.data).signals[
+                        "state_sequence"
+                    ]
+            arbitration_id, data = codec.encode(
+                Frame.COMMAND,
+                waist.firmware.node_id,
+                mode=int(Mode.OFF),
+                sequence=sequence % codec.COMMAND_SEQUENCE_MODULO,
+                state_reference=newest,
+                feedforward_torque=0.0,
+            )
+            bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+            time.sleep(0.004)
+    finally:
+        bus.shutdown()
+    values = harness.sim._age_values()
+    p50 = float(values[f"{waist.name}.sensor_to_actuation_p50_ms"])
+    assert 0.0 < p50 < 50.0
+    assert float(values[f"{waist.name}.sensor_to_actuation_max_ms"]) >= p50
+    others = [m.name for m in harness.sim.sim.modules[1:]]
+    assert all(math.isnan(float(values[f"{name}.sensor_to_actuation_p50_ms"])) for name in others)
+    counts = parse_histogram(values["sensor_to_actuation_histogram"])
+    assert int(values["sensor_to_actuation_samples"]) == sum(counts.values()) >= 50
+    binned = histogram_figures(counts, float(values["sensor_to_actuation_bin_ms"]) * 1e-3)
+    assert binned["sensor_to_actuation_p50_ms"] == pytest.approx(
+        float(values["sensor_to_actuation_p50_ms"]), abs=0.11
+    )
