@@ -322,6 +322,17 @@ def main(argv: list[str] | None = None) -> int:
             f"{simulator.rx_frames} frames received",
             flush=True,
         )
+        for module in modules:
+            # the firmware's sensor-to-actuation age (PROTOCOL.md, COMMAND.state_reference)
+            figures = module.firmware.latency_figures()
+            print(
+                f"module_sim: {module.name} sensor-to-actuation age p50/p99/max "
+                f"{figures['sensor_to_actuation_p50_ms']:.3f}/"
+                f"{figures['sensor_to_actuation_p99_ms']:.3f}/"
+                f"{figures['sensor_to_actuation_max_ms']:.3f} ms over the last "
+                f"{figures['sensor_to_actuation_samples']:.0f} COMMANDs",
+                flush=True,
+            )
     return 0
 
 
