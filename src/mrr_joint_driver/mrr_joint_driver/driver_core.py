@@ -672,8 +672,11 @@ class DriverCore:
             # a STATUS with no new STATE and nothing changed is a repeat: not the module's
             repeat = gap == 0 and received == 0 and content == view.status_content
             if gap > MAX_COUNTED_GAP or repeat:
-                follows = self._resync_sequence is not None and sequence == (
-                    (self._resync_sequence + seen) & 0xFF
+                # a run follows on with the STATEs between (a repeat never follows)
+                follows = (
+                    seen > 0
+                    and self._resync_sequence is not None
+                    and sequence == ((self._resync_sequence + seen) & 0xFF)
                 )
                 self._resync_run = self._resync_run + 1 if follows else 1
                 self._resync_sequence = sequence

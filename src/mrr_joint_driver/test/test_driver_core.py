@@ -1197,6 +1197,8 @@ def test_lean_cycle_still_finds_a_jump_and_a_repeat():
     assert bus.core.counters.bus_conflicts == 0 and bus.core.counters.dropped_frames == 0
     bus.rx(_status(bus.sequence, command=bus.core._sequence))  # a repeat, nothing changed
     assert bus.core.counters.bus_conflicts == 1
+    bus.rx(*[_status(bus.sequence, command=bus.core._sequence)] * 3)  # repeats never resync
+    assert bus.core.counters.sequence_resyncs == 0
     other = Scripted(status_interval=4)
     other.cycle()
     other.answer(0.3)
