@@ -14,6 +14,11 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- benchmarks/bench_bus_rate.py: the thesis arm's module table, and with (simulate) the
+       driver core against the emulated firmware; both depend on this package -->
+  <test_depend>mrr_model</test_depend>
+  <!-- cycle: mrr_joint_driver -->
+  <!-- cycle: mrr_sim -->
 
   <export>
     <build_type>ament_python</build_type>
