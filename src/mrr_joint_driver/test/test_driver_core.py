@@ -470,7 +470,7 @@ def test_dropped_and_corrupted_frames_are_counted(bench):
     bench.fw.injection.drop_probability = 0.1
     bench.run(0.4)
     c = bench.core.counters
-    # every dropped STATUS leaves a gap in state_sequence (dropped STATE frames do not)
+    # every dropped STATE leaves a gap in state_sequence beyond the STATEs received
     assert c.dropped_frames > 0
     assert c.dropped_frames <= bench.fw.counters.tx_dropped
     bench.fw.injection.drop_probability = 0.0
@@ -825,6 +825,7 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
         NODE,
         mode=int(Mode.POSITION),
         sequence=bus.core._sequence,
+        state_reference=bus.sequence,
         feedforward_torque=0.0,
         position_setpoint=0.3,
     )
@@ -834,7 +835,8 @@ def test_in_fault_the_driver_holds_then_brakes_and_never_sends_only_heartbeats()
         Frame.COMMAND,
         NODE,
         mode=int(Mode.TORQUE),
-        sequence=77,
+        sequence=37,
+        state_reference=0,
         feedforward_torque=0.0,
         torque_setpoint=30.0,
         torque_loop=0,
@@ -1042,7 +1044,7 @@ def test_a_lost_module_that_comes_back_is_commanded_to_hold_first():
 
 def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
     """udp_multicast loops every frame back to its sender: those are no second sender. A
-    COMMAND's bytes repeat every 256 sequence numbers (a soak found the first echo
+    COMMAND's bytes repeat every 64 sequence numbers (a soak found the first echo
     bookkeeping taking them for another sender's after 768 cycles)."""
     for echo_every in (1, 3):  # every echo back; or only some (SocketCAN sends none back)
         bus = Scripted()
@@ -1060,7 +1062,10 @@ def test_own_echoes_are_no_conflict_and_old_ones_are_forgotten():
     # the bookkeeping alone: 1300 COMMANDs, each echoed before the next is sent
     core = Scripted().core
     for k in range(1300):
-        frame = (codec.arbitration_id(Frame.COMMAND, NODE), bytes([0, k % 256, 0, 0, 0, 0, 0, 0]))
+        frame = (
+            codec.arbitration_id(Frame.COMMAND, NODE),
+            bytes([(k % 4) << 6, (k >> 2) % 16, 0, 0, 0, 0, 0, 0]),
+        )
         core._record_sent(frame)
         core.on_frame(*frame, 0.0)
     assert core.counters.own_echoes == 1300 and core.counters.foreign_commands == 0
@@ -1076,3 +1081,140 @@ def test_a_home_request_on_its_way_is_not_aborted_by_the_next_off_command():
     assert token is not None
     sent = bus.cycle()  # the answer is not in yet
     assert codec.split_id(sent[0][0])[0] is Frame.HOST_HEARTBEAT  # (a config write may follow)
+
+
+def test_each_command_names_the_newest_state_decoded():
+    """COMMAND.state_reference is the number of the newest STATE the core has decoded when
+    it builds the COMMAND: the STATUS's number, plus the STATEs decoded after it."""
+    bus = Scripted()
+    assert _command(bus.cycle())["state_reference"] == 0  # no STATE yet
+    bus.answer(0.3)
+    assert bus.sequence == 1
+    assert _command(bus.cycle())["state_reference"] == 1
+    for _ in range(5):
+        bus.answer(0.3)
+        assert _command(bus.cycle())["state_reference"] == bus.sequence
+    # STATEs without their STATUS (the lean cycle): counted on from the last STATUS
+    bus.rx(_state(0.3))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence + 1
+    bus.rx(_state(0.3), _state(0.3))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence + 3
+    # a STATE that is dropped as impossible is not counted
+    bus.rx(_state(2132.0))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence + 3
+    # the next STATUS gives the module's own number again
+    bus.sequence += 4
+    bus.rx(_state(0.3), _status(bus.sequence, command=bus.core._sequence))
+    assert _command(bus.cycle())["state_reference"] == bus.sequence
+    assert bus.core.counters.dropped_frames == 0 and bus.core.counters.bus_conflicts == 0
+    # wraps with the module's 8-bit numbering
+    bus.sequence = 255
+    bus.core.module.state_number = 255
+    bus.rx(_state(0.3))
+    assert _command(bus.cycle())["state_reference"] == 0
+
+
+def test_the_firmware_measures_one_period_of_age_against_the_driver():
+    """Over the virtual bus the firmware's age of each COMMAND is the period plus the 1 ms
+    between its sampling tick and its STATE: the driver named the newest STATE every time."""
+    bench = Bench()
+    try:
+        references = []
+
+        def each_cycle():
+            references.append(bench.fw._state_sequence)
+
+        bench.run(0.1)
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        bench.spy()
+        bench.run(1.0, each_cycle)
+        sent = [
+            codec.decode(m.arbitration_id, bytes(m.data)).signals["state_reference"]
+            for m in bench.spy()
+            if codec.split_id(m.arbitration_id)[0] is Frame.COMMAND
+        ]
+        assert sent == references  # the module's newest STATE, as the driver decoded it
+        figures = bench.fw.latency_figures()
+        for key in ("p50", "p99", "max"):
+            assert figures[f"sensor_to_actuation_{key}_ms"] == pytest.approx(5.0, abs=1e-6)
+    finally:
+        bench.close()
+
+
+@pytest.mark.parametrize("interval", [2, 4])
+def test_lean_cycle_holds_position_without_loss_or_sequence_alarms(interval):
+    """STATUS after every ``interval``-th STATE only (written to the module on connect): the
+    driver holds POSITION for 4 s with no MODULE_LOST, no dropped frames, no resync and no
+    bus conflict, sees ~1/interval STATUS frames, and a module fault reaches it within one
+    cycle."""
+    bench = Bench(driver={"status_interval": interval})
+    try:
+        bench.run(0.2)
+        assert bench.fw.config.status_interval == interval
+        assert bench.core.config_status == "ok"
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        bench.core.command(0.4, 0.0)
+        bench.spy()
+        bench.run(4.0)
+        kinds = [codec.split_id(m.arbitration_id)[0] for m in bench.spy()]
+        states, statuses = kinds.count(Frame.STATE), kinds.count(Frame.STATUS)
+        assert states == pytest.approx(1000, abs=2)
+        assert statuses == pytest.approx(states / interval, abs=2)
+        c = bench.core.counters
+        assert not any(s.status & STATUS_MODULE_LOST for s in bench.states)
+        assert c.module_lost == 0 and c.dropped_frames == 0 and c.sequence_resyncs == 0
+        assert c.bus_conflicts == 0 and c.implausible_frames == 0
+        assert bench.core.mode is Mode.POSITION
+        assert bench.plant.position == pytest.approx(0.4, abs=5e-3)
+        assert bench.fw.latency_figures()["sensor_to_actuation_p99_ms"] == pytest.approx(5.0)
+        # the command-to-state latency is still measured, on the STATUS frames that come
+        p50, p99 = bench.core.latency_percentiles()
+        assert 0.0 <= p50 <= p99 < 0.004
+        # a fault between two cycles reaches the host at the next one
+        bench.run(0.002)
+        bench.fw.inject_fault()
+        bench.run(0.001)  # the firmware's tick sends EMCY + STATUS at once
+        cycles = len(bench.states)
+        while len(bench.states) == cycles:
+            bench.run(0.001)
+        assert bench.states[-1].mode == Mode.FAULT
+        assert bench.states[-1].fault_code == FaultCode.INJECTED
+    finally:
+        bench.close()
+
+
+def test_lean_cycle_still_finds_a_jump_and_a_repeat():
+    """With STATUS every 4th STATE a STATUS must have advanced by the STATEs received; one
+    that jumps, or repeats with nothing changed, is another sender's."""
+    bus = Scripted(status_interval=4)
+    bus.cycle()
+    bus.answer(0.3)
+    for _ in range(3):
+        bus.rx(_state(0.3))
+        bus.cycle()
+    bus.sequence += 4
+    bus.rx(_state(0.3), _status(bus.sequence, command=bus.core._sequence))
+    assert bus.core.counters.bus_conflicts == 0 and bus.core.counters.dropped_frames == 0
+    bus.rx(_status(bus.sequence, command=bus.core._sequence))  # a repeat, nothing changed
+    assert bus.core.counters.bus_conflicts == 1
+    bus.rx(*[_status(bus.sequence, command=bus.core._sequence)] * 3)  # repeats never resync
+    assert bus.core.counters.sequence_resyncs == 0
+    other = Scripted(status_interval=4)
+    other.cycle()
+    other.answer(0.3)
+    other.rx(_state(0.3), _status(other.sequence + 40, command=other.core._sequence))
+    assert other.core.counters.bus_conflicts == 1
+    # a STATUS on a change (brake released) repeats the number legitimately
+    third = Scripted(status_interval=4)
+    third.cycle()
+    third.answer(0.3)
+    third.rx(_status(third.sequence, status=0, command=third.core._sequence))
+    assert third.core.counters.bus_conflicts == 0
+
+
+def test_status_interval_is_validated():
+    for bad in (0, 33, 2.5):
+        with pytest.raises(ConfigError):
+            DriverConfig("elbow", NODE, 40.0, -2.0, 2.0, status_interval=bad)
+    with pytest.raises(ConfigError):
+        DriverConfig("elbow", NODE, 40.0, -200.0, 2.0)  # beyond the COMMAND's range
