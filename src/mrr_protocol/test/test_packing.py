@@ -54,13 +54,18 @@ def test_encode_matches_cantools_on_random_values(frame) -> None:
         except Exception:
             continue
         ours = layout.encode(values)
-        theirs = bytes(message.encode(values, scaling=True, padding=False, strict=True))
+        try:
+            theirs = bytes(message.encode(values, scaling=True, padding=False, strict=True))
+        except Exception:  # a raw value beyond the signal's DBC range: refused by both
+            assert isinstance(ours, str) and "outside the DBC range" in ours
+            continue
         assert ours == theirs
 
 
 def test_encode_refuses_what_strict_cantools_refuses() -> None:
     layout = Layout(_message(codec.Frame.COMMAND))
-    good = {"mode": 1, "sequence": 3, "position_setpoint": 0.5, "feedforward_torque": 1.0}
+    good = {"mode": 1, "sequence": 3, "state_reference": 9, "position_setpoint": 0.5}
+    good["feedforward_torque"] = 1.0
     assert isinstance(layout.encode(good), bytes)
     assert "outside the DBC range" in layout.encode({**good, "feedforward_torque": 400.0})
     assert "expected the signals" in layout.encode({**good, "torque_setpoint": 1.0})
