@@ -176,11 +176,13 @@ class ArmController:
         self.wrist: WristNode | None = None
         self.supervisor: SupervisorNode | None = None
         self._wrist_motors: tuple[JointDriverNode, JointDriverNode] | None = None
+        # the wrist and the supervisor run on the loop: its rate is theirs (the drivers')
+        rate = 1.0 / self.drivers.period
         kwargs = {
             "context": node.context,
             "cli_args": node_args,
             "use_global_arguments": False,
-            "parameter_overrides": overrides,
+            "parameter_overrides": [*overrides, Parameter("control_rate", value=rate)],
         }
         try:
             if wrist_motors:

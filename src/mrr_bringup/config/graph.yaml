@@ -37,6 +37,10 @@ processes:
       # The module's torque loop runs TORQUE and PASSIVE (no friction model needed).
       passive_strategy: torque_loop
       torque_loop: true
+      # The lean cycle: each module sends STATUS after every 4th STATE (and at once on any
+      # flag, mode or fault change; PROTOCOL.md). Bus load 0.41 instead of 0.55 at 250 Hz,
+      # and a third fewer frames for the loop to read (src/mrr_bringup/benchmarks/bench_graph.py).
+      status_interval: 4
   - name: recorder
     package: mrr_bringup
     executable: recorder

@@ -28,6 +28,7 @@ processes:
       assembly: thesis_arm_spherical
       passive_strategy: torque_loop
       torque_loop: true
+      status_interval: 4
   - name: recorder
     package: mrr_bringup
     executable: recorder
