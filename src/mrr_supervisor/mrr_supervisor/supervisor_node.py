@@ -328,6 +328,7 @@ class SupervisorNode(Node):
         self._lock = threading.RLock()
         #: the time of the hosted cycle in progress (run_cycle), s; None outside it
         self._cycle_now: float | None = None
+        self._hosted = ports is not None
         self._active: _ActiveGoal | None = None
         self.monitor = CycleMonitor(1.0 / self.rate)
         self._lifetime = CycleMonitor(1.0 / self.rate)
@@ -685,12 +686,15 @@ class SupervisorNode(Node):
         self._publish_joint_states(readings)
         # (under self._lock: _cycle holds it)
         active = self._active
+        # the cycle's pace: on the arm controller's loop its monotonic clock (sim time there is
+        # an extrapolation of /clock, whose steps are no late cycles), else the node's clock
+        pace = time.monotonic() if self._hosted else now
         if active is None:
-            self._lifetime.begin(now)
+            self._lifetime.begin(pace)
             self._lifetime.record(None, time.monotonic() - start)
             return
-        self.monitor.begin(now)
-        self._lifetime.begin(now)
+        self.monitor.begin(pace)
+        self._lifetime.begin(pace)
         if active.handle.is_cancel_requested and not active.cancel_seen:
             active.cancel_seen = True
             active.task.cancel("cancelled by the client: stopped pulling and holding")
