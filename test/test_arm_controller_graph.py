@@ -1,0 +1,198 @@
+"""The arm controller on the emulated firmware, as real processes.
+
+``module_sim --arm`` serves the six modules over python-can udp_multicast (hop_limit 0) with
+the firmware's default watchdog (50 ms); ``arm_controller`` drives them with the drivers'
+default timeouts, hosting ``/mrr/<module>``, ``/mrr/wrist`` and ``/mrr/supervisor``:
+
+- the wrist's mode change, one service call, switches both of its motors in one loop cycle:
+  their states show the new firmware mode from the same cycle on;
+- the hosted nodes keep the standalone nodes' interfaces (a driver's ``~/set_mode``);
+- a kill -9 of the controller leaves the modules to their watchdog: they stop being driven.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import random
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from mrr_msgs.msg import ModuleState
+from mrr_msgs.srv import SetMode
+
+pytestmark = pytest.mark.graph
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = [
+    REPO / "src/mrr_joint_driver/config/arm_modules.yaml",
+    REPO / "src/mrr_wrist/config/wrist.yaml",
+    REPO / "src/mrr_supervisor/config/supervisor.yaml",
+]
+MODULES = ("waist", "shoulder", "elbow", "wrist_m1", "wrist_m3", "gripper_roll")
+POSITION = ModuleState.MODE_POSITION
+PERIOD = 1.0 / 250.0
+_ports = itertools.count()
+
+
+def _port() -> int:
+    return 20000 + (os.getpid() * 61 + next(_ports) * 7919 + random.randrange(1000)) % 30000
+
+
+class Observer:
+    """The test's node, in its own context, spun in a thread; keeps every module state."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("arm_controller_observer", context=self.context)
+        qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.states: dict[str, list[ModuleState]] = {m: [] for m in MODULES}
+        self.lock = threading.Lock()
+        for module in MODULES:
+            self.node.create_subscription(
+                ModuleState, f"/mrr/{module}/state", self._keep(module), qos
+            )
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stopping = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _keep(self, module: str):
+        def callback(msg: ModuleState) -> None:
+            with self.lock:
+                self.states[module].append(msg)
+
+        return callback
+
+    def _spin(self) -> None:
+        while not self.stopping and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
+                return
+
+    def latest(self, module: str) -> ModuleState | None:
+        with self.lock:
+            return self.states[module][-1] if self.states[module] else None
+
+    def history(self, module: str) -> list[ModuleState]:
+        with self.lock:
+            return list(self.states[module])
+
+    def call_set_mode(self, service: str, mode: int, timeout: float = 10.0) -> SetMode.Response:
+        client = self.node.create_client(SetMode, service)
+        try:
+            assert client.wait_for_service(timeout_sec=timeout), f"{service} missing"
+            future = client.call_async(SetMode.Request(mode=mode))
+            deadline = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert future.done(), f"{service} did not answer"
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self.stopping = True
+        self.thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def observer():
+    made = Observer()
+    yield made
+    made.close()
+
+
+def _stamp(msg: ModuleState) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _start(group, port: int):
+    sim = group.start("mrr_sim", "module_sim", "--arm", "--port", str(port), name="module_sim")
+    args = ["--ros-args", "-r", "__ns:=/mrr"]
+    for params in PARAMS:
+        args += ["--params-file", str(params)]
+    args += ["-p", f"can.port:={port}"]  # after the params files: it wins
+    controller = group.start("mrr_arm_controller", "arm_controller", *args, name="controller")
+    return sim, controller
+
+
+def _wait_connected(observer: Observer, processes, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for proc in processes:
+            assert proc.alive(), f"{proc.name} exited early:\n{proc.output()[-2000:]}"
+        latest = [observer.latest(m) for m in MODULES]
+        if all(s is not None and not s.status & ModuleState.STATUS_MODULE_LOST for s in latest):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"modules not all connected: {[observer.latest(m) for m in MODULES]}")
+
+
+def _first_in(history: list[ModuleState], mode: int, after: float) -> float:
+    for msg in history:
+        if _stamp(msg) >= after and msg.firmware_mode == mode:
+            return _stamp(msg)
+    raise AssertionError(f"no state in firmware mode {mode} after {after}")
+
+
+def test_a_wrist_mode_change_switches_both_motors_in_one_cycle(process_group, observer) -> None:
+    sim, controller = _start(process_group, _port())
+    _wait_connected(observer, (sim, controller))
+    before = _stamp(observer.latest("wrist_m1"))
+    response = observer.call_set_mode("/mrr/wrist/set_mode", POSITION)
+    assert response.success, response.message
+    time.sleep(0.5)
+    m1 = _first_in(observer.history("wrist_m1"), POSITION, before)
+    m3 = _first_in(observer.history("wrist_m3"), POSITION, before)
+    # the two COMMANDs left in one burst; the states of one cycle carry one stamp
+    assert abs(m1 - m3) <= PERIOD + 1e-6, (m1, m3)
+    # a hosted driver's own service, as the standalone driver has it
+    response = observer.call_set_mode("/mrr/elbow/set_mode", POSITION)
+    assert response.success, response.message
+    time.sleep(0.3)
+    assert observer.latest("elbow").firmware_mode == POSITION
+    assert controller.alive() and sim.alive()
+
+
+def test_a_killed_controller_leaves_the_modules_to_their_watchdog(process_group, observer) -> None:
+    port = _port()
+    sim, controller = _start(process_group, port)
+    _wait_connected(observer, (sim, controller))
+    for module in ("shoulder", "elbow"):
+        assert observer.call_set_mode(f"/mrr/{module}/set_mode", POSITION).success
+    time.sleep(0.3)
+    os.kill(controller.popen.pid, signal.SIGKILL)
+    time.sleep(0.5)
+    # a driver started afterwards reads what the module did on its own: its watchdog tripped
+    # (50 ms without a command), it holds, then brakes: FAULT, HOST_WATCHDOG
+    args = ["--ros-args", "-r", "__ns:=/mrr", "-r", "__node:=shoulder"]
+    args += ["--params-file", str(PARAMS[0]), "-p", f"can.port:={port}"]
+    process_group.start("mrr_joint_driver", "joint_driver", *args, name="late_driver")
+    deadline = time.monotonic() + 30.0
+    seen = observer.history("shoulder")
+    while time.monotonic() < deadline:
+        fresh = observer.history("shoulder")[len(seen) :]
+        if any(m.fault_code == ModuleState.FAULT_HOST_WATCHDOG for m in fresh):
+            break
+        time.sleep(0.05)
+    fresh = observer.history("shoulder")[len(seen) :]
+    assert any(
+        m.fault_code == ModuleState.FAULT_HOST_WATCHDOG
+        and m.firmware_mode == ModuleState.MODE_FAULT
+        for m in fresh
+    ), fresh[-1:] or "no state from the late driver"
+    assert sim.alive()
