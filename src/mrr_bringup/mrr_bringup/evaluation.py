@@ -70,6 +70,8 @@ class RunRecord:
     # (time, joint modes) of the action feedback, each time the modes change
     mode_changes: list[tuple[float, tuple[int, ...]]] = field(default_factory=list)
     efforts: list[tuple[float, list[float]]] = field(default_factory=list)  # (time, tau)
+    # (time, largest |knob force| over the physics steps since the previous sample N)
+    knob_force_peaks: list[tuple[float, float]] = field(default_factory=list)
     joint_names: list[str] = field(default_factory=list)
 
 
@@ -321,6 +323,10 @@ def run_entry(
         "waist_start_deg": run.door.waist_start_deg,
         "radius_estimate_m": run.radius_estimate,
         "steady_samples": figures["steady_samples"],
+        # the largest knob force of the whole run, every physics step (DoorState.knob_force_peak)
+        "peak_knob_force_n": round_figure(
+            max((peak for _, peak in record.knob_force_peaks), default=None)
+        ),
         "wall_time_s": round(time.monotonic() - started, 1),
         "exit_codes": codes,
         # the task's stages as the action feedback reported them: (sim time s, stage)
@@ -366,6 +372,7 @@ SUMMARY_FIELDS = (
     "sensor_to_actuation_max_ms",
     "sensor_to_actuation_samples",
     "sensor_to_actuation_note",
+    "peak_knob_force_n",
     "mode_switches",
     "mode_switch_spread_max_ms",
     "firmware_switch_spread_max_ms",
@@ -386,6 +393,7 @@ def one_line(e: dict[str, Any]) -> str:
             else "(no force commanded), "
         )
         + f"internal peak/p95 {e['peak_internal_force_n']}/{e.get('internal_force_p95_n')} N; "
+        + f"knob peak {e.get('peak_knob_force_n')} N; "
         f"{e['control_rate_hz']} Hz, {e['late_cycles']} late cycles, latency p50/p99 "
         f"{e['latency_p50_ms']}/{e['latency_p99_ms']} ms"
         + ("" if e["success"] else f"; {e.get('message', '')}")

@@ -113,6 +113,7 @@ class RunEvaluator:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         with self._lock:
             self.record.door.append((t, msg.angle, f.x, f.y, f.z, msg.velocity))
+            self.record.knob_force_peaks.append((t, float(msg.knob_force_peak)))
 
     def _on_joints(self, _msg) -> None:
         with self._lock:

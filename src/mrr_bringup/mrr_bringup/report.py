@@ -82,6 +82,7 @@ class BagData:
     door_angle: Series = field(default_factory=Series)  # rad
     door_estimate: Series = field(default_factory=Series)  # rad, the supervisor's estimate
     knob_force: Series = field(default_factory=Series)  # rows: fx, fy, fz, N (tool frame)
+    knob_force_peak: Series = field(default_factory=Series)  # N, largest |F| between samples
     pull_command: Series = field(default_factory=Series)  # rows: fx, fy, fz, N
     stages: list[tuple[float, str]] = field(default_factory=list)  # (t, stage) on change
     cart: Series = field(default_factory=Series)  # rows: x, y, yaw of mrr_base in world
@@ -205,6 +206,8 @@ def load(bag: Path, progress: bool = True) -> BagData:
                     force = msg.knob_wrench.force
                     data.knob_force.t.append(t)
                     data.knob_force.v.append([force.x, force.y, force.z])
+                    data.knob_force_peak.t.append(t)
+                    data.knob_force_peak.v.append(msg.knob_force_peak)
                 elif topic == "/mrr/supervisor/door_estimate":
                     data.door_estimate.t.append(t)
                     data.door_estimate.v.append(msg.angle)
@@ -612,6 +615,9 @@ def make_plots(data: BagData, out: Path) -> list[Plot]:
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
         ax1.plot(tc, np.linalg.norm(fc, axis=1), label="commanded |F|")
         ax1.plot(tm, np.linalg.norm(fm, axis=1), label="measured knob |F|", alpha=0.8)
+        if data.knob_force_peak.t:
+            tp, fp = data.knob_force_peak.arrays()
+            ax1.plot(tp, fp, label="knob |F| peak between samples", alpha=0.6, lw=0.8)
         ax1.set(xlabel="time (s)", ylabel="force (N)")
         mark_stages(ax1, data.stages)
         ax1.grid(True, alpha=0.3)
@@ -660,6 +666,8 @@ SUMMARY_FIGURES = (
     ("mean_knob_force_along_pull_n", "mean knob force along the pull", "N"),
     ("peak_internal_force_n", "peak internal (orthogonal) force", "N"),
     ("internal_force_p95_n", "internal force, 95th percentile", "N"),
+    ("peak_knob_force_n", "peak knob force, every physics step", "N"),
+    ("sensor_to_actuation_p99_ms", "sensor-to-actuation age p99", "ms"),
     ("control_rate_hz", "control rate", "Hz"),
     ("late_cycles", "late cycles", ""),
     ("latency_p50_ms", "state-to-command latency p50", "ms"),

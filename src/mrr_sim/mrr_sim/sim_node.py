@@ -351,6 +351,7 @@ class SimNode(Node):
         door.header.frame_id = "tool"
         door.angle = truth.angle
         door.velocity = truth.velocity
+        door.knob_force_peak = self.world.take_knob_force_peak()
         (
             door.knob_wrench.force.x,
             door.knob_wrench.force.y,

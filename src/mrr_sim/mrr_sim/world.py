@@ -354,6 +354,7 @@ class World:
         )
         self._disable_gripper_door_contacts()
         self._grasp: int | None = None
+        self._knob_force_peak = 0.0
         self.cart_velocity = (0.0, 0.0, 0.0)
         self.placement = default_placement(self.assembly, self.params.door)
         self.reset()
@@ -571,6 +572,11 @@ class World:
             if self.cart_velocity != (0.0, 0.0, 0.0):
                 self._drive_cart(self.params.time_step)
             pb.stepSimulation(physicsClientId=c)
+            if self._grasp is not None:
+                # every step's knob force, not only the published samples' (DoorState)
+                fx, fy, fz = pb.getConstraintState(self._grasp, physicsClientId=c)[:3]
+                force = math.sqrt(fx * fx + fy * fy + fz * fz)
+                self._knob_force_peak = max(self._knob_force_peak, force)
             self.steps += 1
             self.time = self.steps * self.params.time_step
             self._read_joints()
@@ -690,6 +696,11 @@ class World:
         pb.removeConstraint(self._grasp, physicsClientId=self.client)
         self._grasp = None
         return True
+
+    def take_knob_force_peak(self) -> float:
+        """The largest |knob force| over the physics steps since the last call, N; then 0."""
+        peak, self._knob_force_peak = self._knob_force_peak, 0.0
+        return peak
 
     def knob_wrench(self) -> tuple[np.ndarray, np.ndarray]:
         """Wrench the gripper applies to the knob, from the grasp constraint's reaction.

@@ -320,3 +320,22 @@ def test_a_braked_arm_stays_put_whatever_sits_outboard_of_the_wrist(assembly):
             assert list(w.wrist.damping) == [6.0, 6.0]
     finally:
         w.close()
+
+
+def test_knob_force_peak_is_the_largest_of_every_physics_step_since_the_last_take(world):
+    world.reset()
+    world.grasp()
+    assert world.take_knob_force_peak() == 0.0  # nothing stepped since the grasp
+    rng = np.random.default_rng(3)
+    largest = 0.0
+    for _ in range(200):
+        # an outside push that changes every step: the peak falls between 100 Hz samples
+        world.door.apply_knob_force([float(rng.uniform(-40.0, 40.0)), 0.0, 0.0])
+        world.step()
+        largest = max(largest, float(np.linalg.norm(world.knob_wrench()[0])))
+    assert largest > 1.0
+    assert world.take_knob_force_peak() == pytest.approx(largest, rel=1e-9)
+    assert world.take_knob_force_peak() == 0.0  # taken: it starts again from zero
+    world.release()
+    world.step(10)
+    assert world.take_knob_force_peak() == 0.0  # not grasped: no knob force
