@@ -193,7 +193,7 @@ def test_message_yaml_keeps_the_fields_in_order_and_reads_back() -> None:
     text = message_yaml(msg)
     assert text.endswith("---")
     data = yaml.safe_load(text[:-3])
-    assert list(data) == ["header", "angle", "velocity", "knob_wrench"]
+    assert list(data) == ["header", "angle", "velocity", "knob_wrench", "knob_force_peak"]
     assert data["knob_wrench"]["force"]["y"] == -30.0 and data["header"]["frame_id"] == "tool"
     assert to_plain(import_type("mrr_msgs/msg/DoorState")()) == to_plain(DoorState())
 
