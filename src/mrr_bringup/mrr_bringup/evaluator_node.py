@@ -189,7 +189,9 @@ class RunEvaluator:
             return self.record.stage_changes[-1][1] if self.record.stage_changes else ""
 
     def live_record(self) -> RunRecord:
-        """A copy of what was followed live: the door, the stage and the mode changes.
+        """A copy of what was followed live: the door (with its knob-force peaks), the stages.
+
+        The stage and the mode changes, as the action feedback reported them.
 
         The commanded pull and the joint torques are left empty: they come from the bag
         (:func:`mrr_bringup.evaluation.read_bag_series`).
@@ -200,6 +202,7 @@ class RunEvaluator:
                 [],
                 list(self.record.stage_changes),
                 list(self.record.mode_changes),
+                knob_force_peaks=list(self.record.knob_force_peaks),
             )
 
     def in_executor(self, fn: Callable[[], Any]) -> Any:

@@ -141,3 +141,30 @@ def test_sensor_to_actuation_figures_come_from_the_sims_last_histogram():
     assert figures["sensor_to_actuation_max_ms"] is None and "no COMMAND" in note
     figures, note = read_sensor_to_actuation(Path("/nonexistent/bag"))
     assert figures["sensor_to_actuation_p99_ms"] is None and note
+
+
+def test_the_summary_peak_is_the_largest_knob_force_peak_of_the_run(tmp_path) -> None:
+    from types import SimpleNamespace
+
+    from mrr_bringup.demo import RunSpec
+    from mrr_bringup.evaluation import run_entry
+
+    result = SimpleNamespace(
+        success=True,
+        duration=1.0,
+        control_rate_hz=250.0,
+        late_cycles=0,
+        cycles=250,
+        latency_p50_ms=0.5,
+        latency_p99_ms=1.0,
+        angle_reached=0.5,
+        message="",
+        failed_module="",
+    )
+    record = _record(20.0, 1.0, 21.0)
+    record.knob_force_peaks = [(9.0, 3.0), (12.0, 97.5), (15.0, 21.0)]
+    run = RunSpec("peak", "force")
+    args = dict(result=result, angle=0.5, bag_dir=tmp_path, started=0.0, codes={})
+    assert run_entry(run, record, **args)["peak_knob_force_n"] == 97.5
+    record.knob_force_peaks = []  # no sample came (a sim without the field): no figure
+    assert run_entry(run, record, **args)["peak_knob_force_n"] is None
