@@ -83,10 +83,11 @@ def without_sim_time(args: list[str]) -> list[str]:
     while index < len(args):
         arg = args[index]
         rule = args[index + 1] if index + 1 < len(args) else ""
-        if arg in ("-p", "--param") and rule.split(":", 1)[-1].startswith(SIM_TIME_RULE):
-            index += 2
-            continue
-        if arg in ("-p", "--param") and rule.startswith(SIM_TIME_RULE):
+        # a rule for every node (use_sim_time:=) or for one (<node>:use_sim_time:=)
+        sim_time = rule.startswith(SIM_TIME_RULE) or rule.split(":", 1)[-1].startswith(
+            SIM_TIME_RULE
+        )
+        if arg in ("-p", "--param") and sim_time:
             index += 2
             continue
         out.append(arg)
@@ -175,7 +176,9 @@ class ArmController:
             self._by_name[driver.get_fully_qualified_name()] = driver
         self.wrist: WristNode | None = None
         self.supervisor: SupervisorNode | None = None
-        self._wrist_motors: tuple[JointDriverNode, JointDriverNode] | None = None
+        #: the wrist's two motor nodes and its own name, looked up once (not every cycle)
+        self._wrist_motors: tuple[str, str] = ("", "")
+        self._wrist_name = ""
         # the wrist and the supervisor run on the loop: its rate is theirs (the drivers')
         rate = 1.0 / self.drivers.period
         kwargs = {
@@ -187,6 +190,7 @@ class ArmController:
         try:
             if wrist_motors:
                 self.wrist = self._make_wrist(kwargs, wrist_motors)
+                self._wrist_name = self.wrist.get_fully_qualified_name()
             if with_supervisor:
                 self.supervisor = SupervisorNode(
                     ports=self._endpoint_ports(), handoff=self.handoff, **kwargs
@@ -218,7 +222,7 @@ class ArmController:
 
     def _make_wrist(self, kwargs: dict[str, Any], motor_names: Sequence[str]) -> WristNode:
         motors = (self._driver(motor_names[0]), self._driver(motor_names[1]))
-        self._wrist_motors = motors
+        self._wrist_motors = (motor_names[0], motor_names[1])
         ports = [MotorPort(*self._driver_port(m)) for m in motors]
         wrist = WristNode(
             motor_ports=(ports[0], ports[1]),
@@ -239,7 +243,7 @@ class ArmController:
     def _driver_port(driver: JointDriverNode) -> tuple[InProcessCommand, InProcessClient]:
         name = driver.get_fully_qualified_name()
         return (
-            InProcessCommand(driver.command_values, f"{name}/command"),
+            InProcessCommand(driver.command_values),
             InProcessClient(SetMode, driver.on_set_mode, f"{name}/set_mode"),
         )
 
@@ -251,7 +255,7 @@ class ArmController:
         if wrist is not None:
             name = wrist.get_fully_qualified_name()
             ports[name] = EndpointPort(
-                InProcessCommand(wrist.command_values, f"{name}/command"),
+                InProcessCommand(wrist.command_values),
                 InProcessClient(SetMode, wrist.on_set_mode, f"{name}/set_mode"),
             )
         return ports
@@ -304,16 +308,16 @@ class ArmController:
                 states[name] = driver.core.state()
         sensed = None
         wrist = self.wrist
-        if wrist is not None and self._wrist_motors is not None:
+        if wrist is not None:
             with wrist.lock:
                 for index, motor in enumerate(self._wrist_motors):
-                    wrist.on_motor_state(index, states[motor.get_fully_qualified_name()])
+                    wrist.on_motor_state(index, states[motor])
                 sensed = wrist.sense()
         supervisor = self.supervisor
         if supervisor is not None:
             endpoint_states: dict[str, Any] = dict(states)
-            if sensed is not None and wrist is not None:
-                endpoint_states[wrist.get_fully_qualified_name()] = sensed.view
+            if sensed is not None:
+                endpoint_states[self._wrist_name] = sensed.view
             supervisor.run_cycle(endpoint_states)
         if sensed is not None and wrist is not None:
             with wrist.lock:

@@ -24,9 +24,8 @@ class InProcessCommand:
     no message is built on this path.
     """
 
-    def __init__(self, deliver: Callable[[Any, Any], None], topic_name: str) -> None:
+    def __init__(self, deliver: Callable[[Any, Any], None]) -> None:
         self._deliver = deliver
-        self.topic_name = topic_name
 
     def publish_values(self, setpoint: Any, feedforward: Any) -> None:
         """Hand the command to the receiving node on this thread."""

@@ -14,7 +14,7 @@ from std_srvs.srv import SetBool
 
 def test_a_command_port_delivers_the_values_on_the_calling_thread():
     got = []
-    port = InProcessCommand(lambda s, f: got.append((s, f, threading.get_ident())), "/x/command")
+    port = InProcessCommand(lambda s, f: got.append((s, f, threading.get_ident())))
     port.publish_values(0.25, -1.5)
     assert got == [(0.25, -1.5, threading.get_ident())]
 

@@ -168,28 +168,19 @@ def read_bag_series(
         naming the six arm joints, with their names. Empty without a bag (a graph without the
         recorder): the figures that need them are then left out of the summary.
     """
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    from mrr_bringup.recorder import bag_files, is_finalised
+    from mrr_bringup.recorder import decoded_messages
 
     commands: list[tuple[float, float]] = []
     efforts: list[tuple[float, list[float]]] = []
     names: list[str] = []
-    topics = ["/joint_states", "/mrr/supervisor/wrench_command"]
-    for path in bag_files(bag) if bag.is_dir() else []:
-        if not is_finalised(path):
-            continue
-        with path.open("rb") as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            for _schema, channel, _message, msg in reader.iter_decoded_messages(topics=topics):
-                t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                if channel.topic == "/joint_states":
-                    if len(msg.name) == 6 and len(msg.effort) == 6:
-                        names = list(msg.name)
-                        efforts.append((t, list(msg.effort)))
-                else:
-                    commands.append((t, -msg.wrench.force.y))
+    for topic, msg in decoded_messages(bag, ["/joint_states", "/mrr/supervisor/wrench_command"]):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if topic == "/joint_states":
+            if len(msg.name) == 6 and len(msg.effort) == 6:
+                names = list(msg.name)
+                efforts.append((t, list(msg.effort)))
+        else:
+            commands.append((t, -msg.wrench.force.y))
     commands.sort()
     efforts.sort(key=lambda e: e[0])
     return commands, efforts, names
@@ -247,23 +238,14 @@ def sensor_to_actuation_from_values(
 
 def read_sensor_to_actuation(bag: Path) -> tuple[dict[str, float | None], str]:
     """:func:`sensor_to_actuation_from_values` of the sim's /diagnostics in a run's bag."""
+    from mrr_bringup.recorder import decoded_messages
+
     values: list[tuple[float, dict[str, str]]] = []
-    if bag.is_dir():
-        from mcap.reader import make_reader
-        from mcap_ros2.decoder import DecoderFactory
-
-        from mrr_bringup.recorder import bag_files, is_finalised
-
-        for path in bag_files(bag):
-            if not is_finalised(path):
-                continue
-            with path.open("rb") as stream:
-                reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-                for _s, _c, _m, msg in reader.iter_decoded_messages(topics=["/diagnostics"]):
-                    t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                    for status in msg.status:
-                        if status.name == SIM_DIAGNOSTICS:
-                            values.append((t, {kv.key: kv.value for kv in status.values}))
+    for _topic, msg in decoded_messages(bag, ["/diagnostics"]):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        for status in msg.status:
+            if status.name == SIM_DIAGNOSTICS:
+                values.append((t, {kv.key: kv.value for kv in status.values}))
     values.sort(key=lambda item: item[0])
     return sensor_to_actuation_from_values([v for _, v in values])
 

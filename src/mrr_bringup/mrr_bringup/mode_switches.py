@@ -87,32 +87,14 @@ def read_mode_samples(
     bag: Path,
 ) -> tuple[list[tuple[float, str, int]], list[tuple[float, str, int]]]:
     """(host-mode samples, firmware-mode samples) of every ``/mrr/<module>/state`` in ``bag``."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    from mrr_bringup.recorder import bag_files, is_finalised
+    from mrr_bringup.recorder import decoded_messages
 
     host: Samples = []
     firmware: Samples = []
-    for path in bag_files(bag) if bag.is_dir() else []:
-        if not is_finalised(path):
-            continue
-        with path.open("rb") as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-            if summary is None:
-                continue
-            topics = [
-                channel.topic
-                for channel in summary.channels.values()
-                if summary.schemas[channel.schema_id].name == "mrr_msgs/msg/ModuleState"
-            ]
-            if not topics:
-                continue
-            for _schema, _channel, _message, msg in reader.iter_decoded_messages(topics=topics):
-                t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                host.append((t, str(msg.module), int(msg.mode)))
-                firmware.append((t, str(msg.module), int(msg.firmware_mode)))
+    for _topic, msg in decoded_messages(bag, schema="mrr_msgs/msg/ModuleState"):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        host.append((t, str(msg.module), int(msg.mode)))
+        firmware.append((t, str(msg.module), int(msg.firmware_mode)))
     return host, firmware
 
 

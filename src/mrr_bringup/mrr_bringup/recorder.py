@@ -25,10 +25,11 @@ import re
 import shutil
 import struct
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
+from typing import Any
 
 import mcap
 from mcap.exceptions import McapError
@@ -722,6 +723,39 @@ def bag_files(bag_dir: Path) -> list[Path]:
         return (int(stem[1]) if len(stem) == 2 and stem[1].isdigit() else 1 << 30, p.name)
 
     return sorted((p for p in Path(bag_dir).glob("*.mcap")), key=index)
+
+
+def decoded_messages(
+    bag_dir: Path, topics: Sequence[str] = (), schema: str = ""
+) -> Iterator[tuple[str, Any]]:
+    """(topic, decoded message) of the finalised files of a bag, file by file.
+
+    Args:
+        bag_dir: the bag directory (nothing when it is not one: a graph without the recorder).
+        topics: the topics to read.
+        schema: also every topic of this message type (e.g. ``mrr_msgs/msg/ModuleState``).
+    """
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    for path in bag_files(bag_dir) if Path(bag_dir).is_dir() else []:
+        if not is_finalised(path):
+            continue
+        with path.open("rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            wanted = list(topics)
+            if schema:
+                summary = reader.get_summary()
+                if summary is not None:
+                    wanted += [
+                        channel.topic
+                        for channel in summary.channels.values()
+                        if summary.schemas[channel.schema_id].name == schema
+                    ]
+            if not wanted:
+                continue
+            for _schema, channel, _message, msg in reader.iter_decoded_messages(topics=wanted):
+                yield channel.topic, msg
 
 
 def recover_bag(bag_dir: Path) -> tuple[list[RecoveryReport], BagMetadata]:

@@ -107,7 +107,6 @@ class DeferredPublisher:
     def __init__(self, publisher: Any, handoff: HandOff) -> None:
         self.publisher = publisher
         self._handoff = handoff
-        self.topic_name = getattr(publisher, "topic_name", "")
 
     def publish(self, msg: Any) -> None:
         """Publish ``msg`` from the hand-off's thread."""

@@ -47,6 +47,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, WrenchStamped
 from mrr_protocol.codec import Mode
+from mrr_ros_common.command_topic import CommandTopic
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
@@ -173,27 +174,6 @@ def door_goal_from_msg(goal: OpenDoor.Goal, base_frame: str) -> DoorGoal:
 def _time_msg(seconds: float) -> TimeMsg:
     """A time of the node's clock (s, as the cycle holds it) as a message stamp."""
     return Time(nanoseconds=round(seconds * 1e9)).to_msg()
-
-
-class CommandTopic:
-    """An endpoint's ~/command topic, fed with values (the standalone supervisor).
-
-    ``publish_values(setpoint, feedforward)``: floats for a module (ModuleCommand), lists of
-    its joints' values for the wrist (WristCommand).
-    """
-
-    def __init__(self, node: Node, publisher: Any, msg_type: Any) -> None:
-        self._node = node
-        self._publisher = publisher
-        self._msg_type = msg_type
-
-    def publish_values(self, setpoint: Any, feedforward: Any) -> None:
-        """Publish one command, stamped now."""
-        msg = self._msg_type()
-        msg.header.stamp = self._node.get_clock().now().to_msg()
-        msg.setpoint = setpoint
-        msg.feedforward_torque = feedforward
-        self._publisher.publish(msg)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mrr_ros_common.command_topic import CommandTopic
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
@@ -107,22 +108,6 @@ class Sensed:
     view: WristView
     samples: tuple[core.MotorSample, core.MotorSample] | None = None
     state: core.WristJointState | None = None
-
-
-class MotorCommandTopic:
-    """A motor driver's ~/command topic, fed with values (the standalone wrist node)."""
-
-    def __init__(self, node: Node, publisher: Any) -> None:
-        self._node = node
-        self._publisher = publisher
-
-    def publish_values(self, setpoint: float, feedforward: float) -> None:
-        """Publish one ModuleCommand, stamped now."""
-        out = ModuleCommand()
-        out.header.stamp = self._node.get_clock().now().to_msg()
-        out.setpoint = setpoint
-        out.feedforward_torque = feedforward
-        self._publisher.publish(out)
 
 
 @dataclass(frozen=True)
@@ -316,8 +301,10 @@ class WristNode(Node):
             self.create_subscription(WristCommand, "~/command", self.on_command, COMMAND_QOS)
         else:
             self._motor_cmd_pubs = [
-                MotorCommandTopic(
-                    self, self.create_publisher(ModuleCommand, f"{node}/command", COMMAND_QOS)
+                CommandTopic(
+                    self,
+                    self.create_publisher(ModuleCommand, f"{node}/command", COMMAND_QOS),
+                    ModuleCommand,
                 )
                 for node in self._motor_nodes
             ]
