@@ -16,8 +16,9 @@ The nodes are the ones the standalone executables run, with exactly their topics
 parameters: one ``/mrr/<module>`` per joint module, ``/mrr/wrist`` when the arm has the DAUJ
 wrist, ``/mrr/supervisor`` with its ``open_door`` action. What they publish is built on the
 loop and published from a hand-off thread (:class:`mrr_ros_common.handoff.HandOff`) that the
-loop never waits on. Services, parameters and the action run on the executor's thread; they
-reach a node's core under that node's lock, for the length of one core call.
+loop never waits on. Services, parameters, the action and the nodes' diagnostics run on the
+executor's thread; they reach the cores through one queue (:class:`mrr_ros_common.inbox.LoopInbox`)
+that the loop drains at the top of each cycle, before it reads the bus. The loop takes no lock.
 
 Time: the loop runs on the monotonic clock. With ``use_sim_time`` the hosted nodes' clocks (their
 stamps, the task's time) follow the sim: the controller's own node holds the one /clock
@@ -48,6 +49,7 @@ from mrr_joint_driver.joint_driver_node import JointDriverNode
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.handoff import HandOff
+from mrr_ros_common.inbox import LoopInbox
 from mrr_ros_common.periodic import run_periodic
 from mrr_ros_common.realtime import (
     SWITCH_INTERVAL,
@@ -164,11 +166,18 @@ class ArmController:
     ) -> None:
         self.node = node
         self.handoff = HandOff("publisher", on_error=self._on_publish_error)
+        #: the hosted nodes' callbacks into the loop (the module docstring)
+        self.inbox = LoopInbox(node.get_fully_qualified_name())
         # one robot description for every hosted node: the controller's (a node's own params
         # file section would otherwise win over a command-line assembly)
         overrides = [Parameter("assembly", value=assembly)]
         self.drivers = DriverContainer(
-            node, modules, node_args, commands_in_cycle=False, parameter_overrides=overrides
+            node,
+            modules,
+            node_args,
+            commands_in_cycle=False,
+            parameter_overrides=overrides,
+            inbox=self.inbox,
         )
         self._by_name: dict[str, JointDriverNode] = {}
         for driver in self.drivers.nodes:
@@ -185,6 +194,7 @@ class ArmController:
             "context": node.context,
             "cli_args": node_args,
             "use_global_arguments": False,
+            "inbox": self.inbox,
             "parameter_overrides": [*overrides, Parameter("control_rate", value=rate)],
         }
         try:
@@ -287,7 +297,11 @@ class ArmController:
         self.scheduling = describe_scheduling()
         for driver in self.drivers.nodes:
             driver.scheduling = self.scheduling
-        run_periodic(self.period, self._guarded_cycle, self._stop, self.node.context.ok)
+        self.inbox.attach()
+        try:
+            run_periodic(self.period, self._guarded_cycle, self._stop, self.node.context.ok)
+        finally:
+            self.inbox.detach()
 
     def _guarded_cycle(self) -> None:
         with ignore_shutdown_race(self.node.context):
@@ -297,6 +311,7 @@ class ArmController:
         """One cycle: read, update, write (the module docstring), then hand off the states."""
         started = time.monotonic()
         self.clock.update()
+        self.inbox.drain()  # services, the action, diagnostics: between two cycles
         drivers = self.drivers
         drivers.read()
         read = time.monotonic()
@@ -304,15 +319,13 @@ class ArmController:
         # these snapshots (ModuleState's fields); the messages are made on the hand-off
         states = {}
         for name, driver in self._by_name.items():
-            with driver.lock:
-                states[name] = driver.core.state()
+            states[name] = driver.core.state()
         sensed = None
         wrist = self.wrist
         if wrist is not None:
-            with wrist.lock:
-                for index, motor in enumerate(self._wrist_motors):
-                    wrist.on_motor_state(index, states[motor])
-                sensed = wrist.sense()
+            for index, motor in enumerate(self._wrist_motors):
+                wrist.on_motor_state(index, states[motor])
+            sensed = wrist.sense()
         supervisor = self.supervisor
         if supervisor is not None:
             endpoint_states: dict[str, Any] = dict(states)
@@ -320,8 +333,7 @@ class ArmController:
                 endpoint_states[self._wrist_name] = sensed.view
             supervisor.run_cycle(endpoint_states)
         if sensed is not None and wrist is not None:
-            with wrist.lock:
-                wrist.act(sensed)
+            wrist.act(sensed)
         updated = time.monotonic()
         drivers.write(updated, publish_state=False)
         ended = time.monotonic()
@@ -361,6 +373,7 @@ class ArmController:
         values.update({k: str(v) for k, v in self.sections.as_dict().items()})
         values["scheduling"] = self.scheduling
         values["handoff_dropped"] = str(self.handoff.dropped)
+        values["inbox_calls"] = str(self.inbox.handled)
         values["sim_time"] = str(self.clock.active)
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray()

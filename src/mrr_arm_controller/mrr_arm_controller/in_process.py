@@ -14,6 +14,7 @@ import inspect
 from collections.abc import Callable
 from typing import Any
 
+from mrr_ros_common.inbox import run_to_completion
 from rclpy.task import Future
 
 
@@ -56,16 +57,7 @@ class InProcessClient:
         try:
             result = self._handler(request, self._srv_type.Response())
             if inspect.iscoroutine(result):
-                try:
-                    result.send(None)
-                except StopIteration as finished:
-                    result = finished.value
-                else:
-                    result.close()
-                    raise RuntimeError(
-                        f"{self.srv_name}: the in-process handler waited on something that is "
-                        "not in this process"
-                    )
+                result = run_to_completion(result, self.srv_name)
         except Exception as exc:  # the caller's done-callback reports it
             future.set_exception(exc)
             return future

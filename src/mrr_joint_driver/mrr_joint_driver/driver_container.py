@@ -38,6 +38,7 @@ from mrr_model.modules import module_table
 from mrr_protocol.exceptions import UnknownFrameId
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.executors import quiet_shutdown
+from mrr_ros_common.inbox import LoopInbox
 from mrr_ros_common.realtime import (
     SWITCH_INTERVAL,
     StallMonitor,
@@ -139,6 +140,9 @@ class DriverContainer:
         container: the container's own node (its namespace is the drivers' namespace).
         modules: names of the modules to host (node names ``<namespace>/<module>``).
         node_args: ROS arguments for the hosted nodes (see :func:`hosted_node_args`).
+        inbox: the queue through which the hosted nodes' callbacks reach their cores
+            (:mod:`mrr_ros_common.inbox`); the container's own when None, or the hosting
+            process's (the arm controller's), whose loop drains it.
 
     Raises:
         ConfigError: no modules, duplicate modules or node ids, or hosted modules that do not
@@ -153,12 +157,14 @@ class DriverContainer:
         *,
         commands_in_cycle: bool = True,
         parameter_overrides: list[Any] | None = None,
+        inbox: LoopInbox | None = None,
     ) -> None:
         if not modules:
             raise ConfigError("modules", list(modules), "a non-empty list of module names")
         if len(set(modules)) != len(modules):
             raise ConfigError("modules", list(modules), "module names without duplicates")
         self.container = container
+        self.inbox = LoopInbox(container.get_fully_qualified_name()) if inbox is None else inbox
         self.nodes: list[JointDriverNode] = []
         try:
             for module in modules:
@@ -167,6 +173,7 @@ class DriverContainer:
                         module,
                         send=self._send,
                         commands_in_cycle=commands_in_cycle,
+                        inbox=self.inbox,
                         parameter_overrides=parameter_overrides or [],
                         context=container.context,
                         namespace=container.get_namespace(),
@@ -239,7 +246,11 @@ class DriverContainer:
         scheduling = describe_scheduling()
         for node in self.nodes:
             node.scheduling = scheduling
-        run_periodic(self.period, self.step, self._stop, self.container.context.ok)
+        self.inbox.attach()
+        try:
+            run_periodic(self.period, self.step, self._stop, self.container.context.ok)
+        finally:
+            self.inbox.detach()
 
     def step(self) -> None:
         """One cycle of every hosted driver, and the stall check (:class:`StallMonitor`)."""
@@ -250,6 +261,7 @@ class DriverContainer:
             self.container.get_logger().warning(report)
 
     def _step_drivers(self) -> None:
+        self.inbox.drain()
         for node in self.nodes:
             node.take_inputs()
         self.read()
@@ -260,8 +272,8 @@ class DriverContainer:
         frames = self.link.drain()
         undecodable = self.link.take_undecodable()
         if undecodable:
-            for node in self.nodes:
-                with node.lock:
+            with self.inbox.guard():
+                for node in self.nodes:
                     node.core.note_malformed(undecodable)
         own, broadcast, foreign = split_frames(frames, list(self._by_id))
         meter = self.meter

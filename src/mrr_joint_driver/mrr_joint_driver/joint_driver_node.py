@@ -29,6 +29,7 @@ from mrr_protocol.codec import FaultCode, Request
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
+from mrr_ros_common.inbox import LoopInbox, LoopNotRunning
 from mrr_ros_common.realtime import (
     SWITCH_INTERVAL,
     StallMonitor,
@@ -353,9 +354,13 @@ class JointDriverNode(Node):
         *,
         send: Callable[[int, bytes], bool] | None = None,
         commands_in_cycle: bool = True,
+        inbox: LoopInbox | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(node_name, **kwargs)
+        #: the callbacks' way into the core: run by the control loop at the top of a cycle
+        #: (this node's own control thread, or the loop of the process hosting it)
+        self.inbox = LoopInbox(self.get_fully_qualified_name()) if inbox is None else inbox
         self.settings = declare_driver_parameters(self)
         self.config = config = self.settings.config
         self.core = DriverCore(config, self.settings.nominal_friction)
@@ -390,8 +395,6 @@ class JointDriverNode(Node):
         self._last_error_log = 0.0
         self.stall_monitor = StallMonitor()  # standalone: its own control loop
         self._last_refusal_log = -math.inf
-        # The core is shared by the control thread and the executor's callbacks.
-        self._lock = threading.Lock()
         # Wakes the executor when the control thread completes a request future.
         self._wake = self.create_guard_condition(lambda: None)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -437,17 +440,21 @@ class JointDriverNode(Node):
         if problem is not None:
             self.get_logger().warning(f"control thread: {problem}")
         self.scheduling = describe_scheduling()
-        run_periodic(self.config.period, self._standalone_cycle, self._stop, self.context.ok)
+        self.inbox.attach()
+        try:
+            run_periodic(self.config.period, self._standalone_cycle, self._stop, self.context.ok)
+        finally:
+            self.inbox.detach()
 
     def _standalone_cycle(self) -> None:
         link = self.link
         assert link is not None  # only started standalone
         started = time.monotonic()
+        self.inbox.drain()
         frames = link.drain()
         undecodable = link.take_undecodable()
         if undecodable:
-            with self._lock:
-                self.core.note_malformed(undecodable)
+            self.core.note_malformed(undecodable)
         self.step(frames)
         report = self.stall_monitor.check(started, time.monotonic())
         if report:
@@ -467,15 +474,10 @@ class JointDriverNode(Node):
         """The commands that arrived on ~/command since the last cycle, in order."""
         self._inputs.take()
 
-    @property
-    def lock(self) -> threading.Lock:
-        """The lock of the core, shared by the control thread and the executor's callbacks."""
-        return self._lock
-
     def read(self, received: Iterable[Received]) -> None:
         """The cycle's first step: this module's frames into the core (the control thread)."""
         core = self.core
-        with self._lock:
+        with self.inbox.guard():
             for frame in received:
                 core.on_frame(
                     frame.arbitration_id,
@@ -494,7 +496,7 @@ class JointDriverNode(Node):
         """
         core = self.core
         completed = []
-        with self._lock:
+        with self.inbox.guard():
             frames = core.cycle(now)
             for token in list(self._waiting):
                 result = core.poll_request(token, now)
@@ -564,8 +566,10 @@ class JointDriverNode(Node):
 
     def command_values(self, setpoint: float, feedforward: float) -> None:
         """A command's values (~/command, or a node of the same process: no message)."""
-        with self._lock:
-            accepted, reason = self.core.command(setpoint, feedforward)
+        try:
+            accepted, reason = self.inbox.call(self.core.command, setpoint, feedforward)
+        except LoopNotRunning as exc:
+            accepted, reason = False, str(exc)
         if not accepted:
             # Throttled here: rclpy's own throttle looks up the caller's source file on every
             # call, about 1 ms each in a py-spy profile: a quarter of a core at 250 refusals/s.
@@ -577,30 +581,36 @@ class JointDriverNode(Node):
     def on_set_mode(self, request: SetMode.Request, response: SetMode.Response) -> SetMode.Response:
         """~/set_mode (its service, or a node of the same process): answered at once."""
         try:
-            with self._lock:
-                response.success, response.message = self.core.set_mode(
-                    request.mode, request.passive_strategy, request.motion_trend
-                )
-        except DriverError as exc:
+            response.success, response.message = self.inbox.call(
+                self.core.set_mode, request.mode, request.passive_strategy, request.motion_trend
+            )
+        except (DriverError, LoopNotRunning) as exc:
             response.success, response.message = False, str(exc)
         if not response.success:
             self.get_logger().warn(f"set_mode refused: {response.message}")
         return response
 
     async def _request(self, request: Request, argument: int = 0) -> tuple[bool, str]:
-        with self._lock:
-            token, frames, message = self.core.start_request(request, time.monotonic(), argument)
+        future = Future()
+        try:
+            ok, message = self.inbox.call(self._start_request, future, request, argument)
+        except LoopNotRunning as exc:
+            return False, str(exc)
+        if not ok:
+            return False, message
+        return await future
+
+    def _start_request(self, future: Future, request: Request, argument: int) -> tuple[bool, str]:
+        # on the loop: the request's frames go out now, its answer completes ``future``
+        token, frames, message = self.core.start_request(request, time.monotonic(), argument)
         if token is None:
             return False, message
         for arbitration_id, data in frames:
             if not self._send(arbitration_id, data):
-                with self._lock:
-                    self.core.poll_request(token, math.inf)  # discard
+                self.core.poll_request(token, math.inf)  # discard
                 return False, f"bus error while sending the request: {self.core.bus_error}"
-        future = Future()
-        with self._lock:
-            self._waiting[token] = future
-        return await future
+        self._waiting[token] = future
+        return True, ""
 
     async def _on_home(
         self, request: Trigger.Request, response: Trigger.Response
@@ -628,11 +638,13 @@ class JointDriverNode(Node):
         # the dear parts outside the lock the control thread takes every cycle
         now = time.monotonic()
         load = self.core.bus_load(now)
-        with self._lock:
-            samples = list(self.core.latencies)
-        latency = self.core.latency_percentiles(samples)
-        with self._lock:
-            level, summary, values = self.core.diagnostics(now, load, latency)
+        try:
+            samples = self.inbox.call(list, self.core.latencies)
+            latency = self.core.latency_percentiles(samples)
+            level, summary, values = self.inbox.call(self.core.diagnostics, now, load, latency)
+        except LoopNotRunning as exc:
+            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+            return
         status = DiagnosticStatus()
         status.level = bytes([level])
         status.name = f"mrr/{self.config.module}: joint driver"

@@ -205,3 +205,27 @@ def test_a_fault_is_logged_once_at_error_and_diagnosed_at_once(graph, capfd):
     # at once, not at the next 1 Hz tick (three faults: by chance all within 0.2 s of a tick
     # with probability 0.2 ** 3)
     assert len(delays) == 3 and max(delays) < 0.2, delays
+
+
+def test_services_reach_the_core_on_the_control_thread_through_the_inbox(graph, monkeypatch):
+    """~/set_mode from the executor is queued and run by the control loop at a cycle's top: the
+    loop never shares the core with another thread (mrr_ros_common.inbox)."""
+    graph.wait_for(lambda s: not s.status & ModuleState.STATUS_MODULE_LOST)
+    assert graph.driver.inbox.attached
+    control = graph.driver._control
+    assert control is not None
+    ran_on: list[int] = []
+    set_mode = graph.driver.core.set_mode
+
+    def recording(*args):
+        ran_on.append(threading.get_ident())
+        return set_mode(*args)
+
+    monkeypatch.setattr(graph.driver.core, "set_mode", recording)
+    handled = graph.driver.inbox.handled
+    response = graph.call(
+        SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=ModuleState.MODE_POSITION)
+    )
+    assert response.success, response.message
+    assert ran_on == [control.ident]
+    assert graph.driver.inbox.handled > handled

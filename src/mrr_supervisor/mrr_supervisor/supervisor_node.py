@@ -35,7 +35,6 @@ interpreted in the wrong mode (a TORQUE setpoint in N·m read as a position in r
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ from mrr_ros_common.command_topic import CommandTopic
 from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
+from mrr_ros_common.inbox import LoopInbox, LoopNotRunning
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -228,6 +228,7 @@ class SupervisorNode(Node):
         *,
         ports: dict[str, EndpointPort] | None = None,
         handoff: HandOff | None = None,
+        inbox: LoopInbox | None = None,
         **kwargs: object,
     ) -> None:
         """Create the node; ``kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``).
@@ -305,7 +306,10 @@ class SupervisorNode(Node):
         self._joint_map = joint_endpoint_map(self.endpoints)
         self._ep: dict[str, _EndpointState] = {e.node: _EndpointState(e) for e in self.endpoints}
 
-        self._lock = threading.RLock()
+        #: the callbacks' way into the cycle's state (:mod:`mrr_ros_common.inbox`): hosted, the
+        #: arm controller's queue, drained by its loop at the top of a cycle; standalone the
+        #: node's own, whose lock the cycle timer and the callbacks share
+        self.inbox = LoopInbox(self.get_fully_qualified_name()) if inbox is None else inbox
         #: the time of the hosted cycle in progress (run_cycle), s; None outside it
         self._cycle_now: float | None = None
         self._hosted = ports is not None
@@ -636,7 +640,7 @@ class SupervisorNode(Node):
     # ------------------------------------------------------------------ the cycle
     def _cycle(self) -> None:
         # SIGINT may shut the context down between the wake and a publish
-        with self._lock, ignore_shutdown_race(self.context):
+        with self.inbox.guard(), ignore_shutdown_race(self.context):
             self._control_cycle()
 
     def run_cycle(self, states: dict[str, Any]) -> None:
@@ -645,7 +649,7 @@ class SupervisorNode(Node):
         The arm controller's loop calls it; the states are ModuleState / WristState messages
         as the endpoints publish them.
         """
-        with self._lock:
+        with self.inbox.guard():
             self._cycle_now = self.get_clock().now().nanoseconds * 1e-9
             try:
                 for node, msg in states.items():
@@ -664,7 +668,7 @@ class SupervisorNode(Node):
         for state in self._ep.values():
             readings.update(state.readings)
         self._publish_joint_states(readings)
-        # (under self._lock: _cycle holds it)
+        # (under the inbox's guard: _cycle holds it)
         active = self._active
         # the cycle's pace: on the arm controller's loop its monotonic clock (sim time there is
         # an extrapolation of /clock, whose steps are no late cycles), else the node's clock
@@ -770,26 +774,38 @@ class SupervisorNode(Node):
     def _on_mode_reply(
         self, active: _ActiveGoal, state: _EndpointState, mode: Mode, future: Future
     ) -> None:
-        with self._lock:
-            if future.cancelled() or future.exception() is not None:
-                ok, message = False, f"set_mode call failed: {future.exception()}"
-            else:
-                response = future.result()
-                ok, message = bool(response.success), str(response.message)
-            waiters = state.mode_waiters
-            state.mode_waiters = []
-            state.mode_in_flight = None
-            if not ok:
-                state.await_mode = None
-                self.get_logger().warning(f"{state.endpoint.node} refused {mode.name}: {message}")
-            elif all(r.mode is mode for r in state.readings.values()):
-                state.await_mode = None
-            for joint in dict.fromkeys(waiters):
-                active.task.on_mode_result(joint, ok, message)
-            following = state.mode_next
-            state.mode_next = None
-            if following is not None and following is not mode and self._active is active:
-                self._call_set_mode(active, state, following, list(state.endpoint.joints))
+        # in-process (hosted) the reply comes within the call, on the loop: it runs at once
+        self._on_loop(self._mode_reply, active, state, mode, future)
+
+    def _on_loop(self, fn: Callable[..., None], *args: Any) -> None:
+        """``fn(*args)`` on the cycle's thread (or under its lock), from a callback."""
+        try:
+            self.inbox.call(fn, *args)
+        except LoopNotRunning as exc:
+            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+
+    def _mode_reply(
+        self, active: _ActiveGoal, state: _EndpointState, mode: Mode, future: Future
+    ) -> None:
+        if future.cancelled() or future.exception() is not None:
+            ok, message = False, f"set_mode call failed: {future.exception()}"
+        else:
+            response = future.result()
+            ok, message = bool(response.success), str(response.message)
+        waiters = state.mode_waiters
+        state.mode_waiters = []
+        state.mode_in_flight = None
+        if not ok:
+            state.await_mode = None
+            self.get_logger().warning(f"{state.endpoint.node} refused {mode.name}: {message}")
+        elif all(r.mode is mode for r in state.readings.values()):
+            state.await_mode = None
+        for joint in dict.fromkeys(waiters):
+            active.task.on_mode_result(joint, ok, message)
+        following = state.mode_next
+        state.mode_next = None
+        if following is not None and following is not mode and self._active is active:
+            self._call_set_mode(active, state, following, list(state.endpoint.joints))
 
     # ------------------------------------------------------------------ gripper and cart
     def _trigger(
@@ -804,13 +820,13 @@ class SupervisorNode(Node):
         future = client.call_async(Trigger.Request())
 
         def done(f: Future) -> None:
-            with self._lock:
-                if f.cancelled() or f.exception() is not None:
-                    on_result(False, f"{client.srv_name} call failed: {f.exception()}")
-                else:
-                    on_result(bool(f.result().success), str(f.result().message))
+            if f.cancelled() or f.exception() is not None:
+                on_result(False, f"{client.srv_name} call failed: {f.exception()}")
+            else:
+                on_result(bool(f.result().success), str(f.result().message))
 
-        future.add_done_callback(done)
+        # the gripper's services are the sim's: the answer comes on the executor's thread
+        future.add_done_callback(lambda f: self._on_loop(done, f))
 
     def _start_cart(self, active: _ActiveGoal, request: CartMoveRequest, now: float) -> None:
         try:
@@ -931,10 +947,17 @@ class SupervisorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
-        with self._lock:
-            s = self._lifetime.summary().as_dict()
+
+        def figures() -> tuple[dict[str, Any], str]:
             active = self._active
             stage = active.task.stage.value if active is not None else "idle"
+            return self._lifetime.summary().as_dict(), stage
+
+        try:
+            s, stage = self.inbox.call(figures)
+        except LoopNotRunning as exc:
+            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+            return
         status.level = DiagnosticStatus.OK
         status.name = "mrr/supervisor: control cycle"
         status.hardware_id = "supervisor"
@@ -952,11 +975,18 @@ class SupervisorNode(Node):
 
     # ------------------------------------------------------------------ the action
     def _on_goal(self, goal: OpenDoor.Goal) -> GoalResponse:
-        with self._lock:
-            if self._active is not None and self._active.result is None:
-                self.get_logger().warning("open_door goal rejected: a door task is already running")
-                return GoalResponse.REJECT
+        try:
+            busy = self.inbox.call(self._task_running)
+        except LoopNotRunning as exc:
+            self.get_logger().error(f"open_door goal rejected: {exc}")
+            return GoalResponse.REJECT
+        if busy:
+            self.get_logger().warning("open_door goal rejected: a door task is already running")
+            return GoalResponse.REJECT
         return GoalResponse.ACCEPT
+
+    def _task_running(self) -> bool:
+        return self._active is not None and self._active.result is None
 
     def _on_cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
         del goal_handle
@@ -985,14 +1015,26 @@ class SupervisorNode(Node):
             self.get_logger().error(result_msg.message)
             goal_handle.abort()
             return result_msg
-        with self._lock:
-            if self._active is not None and self._active.result is None:
-                result_msg.message = "goal refused: a door task is already running"
-                goal_handle.abort()
-                return result_msg
+        active = _ActiveGoal(goal_handle, task, Future())
+
+        def begin() -> bool:
+            # on the loop, at the top of a cycle: the task's first step is that cycle's
+            if self._task_running():
+                return False
             self.monitor.reset()
-            active = _ActiveGoal(goal_handle, task, Future())
             self._active = active
+            return True
+
+        try:
+            started = self.inbox.call(begin)
+        except LoopNotRunning as exc:
+            result_msg.message = f"goal refused: {exc}"
+            goal_handle.abort()
+            return result_msg
+        if not started:
+            result_msg.message = "goal refused: a door task is already running"
+            goal_handle.abort()
+            return result_msg
         g = task.goal
         self.get_logger().info(
             f"open_door: {g.strategy.value}, {g.pull_force:.1f} N, target "
@@ -1034,7 +1076,7 @@ class SupervisorNode(Node):
 
     def destroy_node(self) -> None:
         """Stop the cart if a task was moving it, then go."""
-        with self._lock:
+        with self.inbox.guard():
             if self._active is not None and self._active.cart is not None:
                 self._cart_pub.publish(Twist())
         self._action.destroy()

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import sys
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from mrr_ros_common.command_topic import CommandTopic
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
+from mrr_ros_common.inbox import LoopInbox, LoopNotRunning, run_to_completion
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException
@@ -146,6 +146,7 @@ class WristNode(Node):
         motor_ports: tuple[MotorPort, MotorPort] | None = None,
         handoff: HandOff | None = None,
         motor_msg: Callable[[Any], ModuleState] | None = None,
+        inbox: LoopInbox | None = None,
         **kwargs: object,
     ) -> None:
         """Create the node; ``kwargs`` go to :class:`rclpy.node.Node` (e.g. ``context``).
@@ -156,9 +157,13 @@ class WristNode(Node):
         states (:meth:`on_motor_state`), runs :meth:`sense` and :meth:`act` on its loop, and
         ``handoff`` publishes what the cycle publishes. Their states may then be driver
         snapshots (the same fields as ModuleState): ``motor_msg`` makes them messages for
-        ``~/state``'s ``motors``, on the hand-off's thread.
+        ``~/state``'s ``motors``, on the hand-off's thread. ``inbox``: the controller's queue,
+        drained by its loop, through which the callbacks reach the cycle's state
+        (:mod:`mrr_ros_common.inbox`); standalone the node's own, unattached: its callbacks
+        and its cycle timer share the inbox's lock.
         """
         super().__init__("wrist", namespace="/mrr", **kwargs)
+        self.inbox = LoopInbox(self.get_fully_qualified_name()) if inbox is None else inbox
         self._phi = self._declare_float(
             "phi",
             dauj.DEFAULT_PHI,
@@ -267,9 +272,6 @@ class WristNode(Node):
         self._mode_change_busy = False
         self._switching_to: int | None = None  # mode of the set_mode in flight
         self._spent_timers: list = []
-        # The cycle may run on the arm controller's loop beside the executor's service and
-        # parameter callbacks: what both touch is taken under this lock.
-        self._lock = threading.RLock()
         self._last_state: core.WristJointState | None = None
         self._counters = {"commands": 0, "rejected": 0, "cycles": 0, "stale_cycles": 0}
         self._last_rejection = ""
@@ -322,7 +324,7 @@ class WristNode(Node):
             self._inputs.subscribe(WristCommand, "~/command", self._on_command, COMMAND_QOS)
             self._cycle_timer = self.create_timer(1.0 / rate, self._on_cycle)
         self.create_service(
-            SetMode, "~/set_mode", self.on_set_mode, callback_group=self._service_group
+            SetMode, "~/set_mode", self._on_set_mode_service, callback_group=self._service_group
         )
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
@@ -378,11 +380,6 @@ class WristNode(Node):
 
         return callback
 
-    @property
-    def lock(self) -> threading.RLock:
-        """What the cycle shares with the executor's callbacks is taken under this lock."""
-        return self._lock
-
     def on_motor_state(self, index: int, msg: Any) -> None:
         """The state of motor ``index`` (0: J1, 1: J3), just read (the cycle's thread).
 
@@ -416,16 +413,20 @@ class WristNode(Node):
 
     def on_command(self, msg: WristCommand) -> None:
         """A ~/command message (its topic, or a node of the same process)."""
-        with self._lock:
-            self._on_command(msg)
+        try:
+            self.inbox.call(self._on_command, msg)
+        except LoopNotRunning as exc:
+            self._reject(str(exc))
 
     def _on_command(self, msg: WristCommand) -> None:
         self._command_values(msg.setpoint, msg.feedforward_torque)
 
     def command_values(self, setpoint: Sequence[float], feedforward: Sequence[float]) -> None:
         """A joint command's values (a node of the same process: no message)."""
-        with self._lock:
-            self._command_values(setpoint, feedforward)
+        try:
+            self.inbox.call(self._command_values, setpoint, feedforward)
+        except LoopNotRunning as exc:
+            self._reject(str(exc))
 
     def _command_values(self, setpoint: Sequence[float], feedforward: Sequence[float]) -> None:
         command = core.JointCommand(
@@ -462,7 +463,7 @@ class WristNode(Node):
 
     def _on_cycle(self) -> None:
         # SIGINT may shut the context down between the wake and a publish
-        with self._lock, ignore_shutdown_race(self.context):
+        with self.inbox.guard(), ignore_shutdown_race(self.context):
             self._cycle()
 
     def _cycle(self) -> None:
@@ -618,6 +619,20 @@ class WristNode(Node):
         call.add_done_callback(on_done)
         return result
 
+    async def _on_set_mode_service(
+        self, request: SetMode.Request, response: SetMode.Response
+    ) -> SetMode.Response:
+        if not self.inbox.attached:
+            return await self.on_set_mode(request, response)
+        # hosted: the whole change runs on the loop, at the top of a cycle, so both motors'
+        # mode changes are in their cores before that cycle writes its frames
+        change = self.on_set_mode(request, response)
+        try:
+            return self.inbox.call(run_to_completion, change, "wrist set_mode")
+        except (LoopNotRunning, RuntimeError) as exc:
+            change.close()  # never started if the loop did not take it
+            return self._answer(response, False, f"wrist mode unchanged: {exc}")
+
     async def on_set_mode(
         self, request: SetMode.Request, response: SetMode.Response
     ) -> SetMode.Response:
@@ -631,7 +646,7 @@ class WristNode(Node):
             )
         except UnsupportedMode as exc:
             return self._answer(response, False, str(exc))
-        with self._lock:  # never held across an await
+        with self.inbox.guard():  # never held across an await
             if self._mode_change_busy:
                 return self._answer(response, False, "another wrist mode change is in progress")
             samples = self._fresh_samples()
@@ -648,7 +663,7 @@ class WristNode(Node):
             results = (await pending[0], await pending[1])
             outcome = change.conclude(results)
             if outcome.success:
-                with self._lock:
+                with self.inbox.guard():
                     self._command = None
                 return self._answer(response, True, outcome.message)
             back = {
@@ -659,7 +674,7 @@ class WristNode(Node):
                 response, False, change.describe_rollback(outcome, rollback_results)
             )
         finally:
-            with self._lock:
+            with self.inbox.guard():
                 self._mode_change_busy = False
                 self._switching_to = None
             # the calls' timeout timers: all answered or timed out by now, and this is not
@@ -680,8 +695,11 @@ class WristNode(Node):
     # ------------------------------------------------------------------ diagnostics
 
     def _publish_diagnostics(self) -> None:
-        with self._lock:
-            array = self._diagnostics()
+        try:
+            array = self.inbox.call(self._diagnostics)
+        except LoopNotRunning as exc:
+            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+            return
         self._diag_pub.publish(array)
 
     def _diagnostics(self) -> DiagnosticArray:
