@@ -358,6 +358,14 @@ class WristNode(Node):
                     successful=False,
                     reason=f"torque_source must be one of {core.TORQUE_SOURCES}",
                 )
+        try:
+            self.inbox.call(self._apply_parameters, params)
+        except LoopNotRunning as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        # on the loop (hosted) or under the cycle's lock: the cycle reads these
         for param in params:
             if param.name == "state_timeout":
                 self._state_timeout = float(param.value)
@@ -370,7 +378,6 @@ class WristNode(Node):
             elif param.name == "control_rate" and self._cycle_timer is not None:
                 # (hosted, the arm controller's loop sets the pace: its drivers' control_rate)
                 self._cycle_timer.timer_period_ns = int(1e9 / float(param.value))
-        return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
 
