@@ -63,6 +63,8 @@ TRUTH_QOS = LATEST_BEST_EFFORT
 COMMAND_QOS = LATEST_BEST_EFFORT
 #: Longest a service waits for the physics loop to hand over the world, s.
 LOCK_TIMEOUT = 2.0
+#: A physics step (firmware, physics, publishing) this long is logged as a stall, s.
+STEP_STALL = 0.015
 
 
 def _stamp(seconds: float) -> Time:
@@ -269,6 +271,9 @@ class SimNode(Node):
         )
         self.lock = threading.Lock()
         self._stop = threading.Event()
+        #: physics steps that took STEP_STALL or longer (_check_stall)
+        self.step_stalls = 0
+        self._last_step_end = math.inf
         self._truth_every = max(1, round(1.0 / (truth_rate * params.time_step)))
         self._clock_every = max(1, round(1.0 / (clock_rate * params.time_step)))
         self._wall_start = time.monotonic()
@@ -333,15 +338,45 @@ class SimNode(Node):
                 with self.lock:
                     self.sim.receive(timeout=min(wait, 0.002))
                 continue
+            began = time.monotonic()
             with self.lock:
+                locked = time.monotonic()
                 self.sim.receive()
                 if self.world.steps % self._clock_every == 0:
                     self._take_cart_commands()
                 self.sim.step()
+                stepped = time.monotonic()
                 if self.world.steps % self._clock_every == 0:
                     self.clock_pub.publish(Clock(clock=_stamp(self.world.time)))
                 if self.world.steps % self._truth_every == 0:
                     self._publish_truth()
+            self._check_stall(began, locked, stepped, time.monotonic())
+
+    def _check_stall(self, began: float, locked: float, stepped: float, ended: float) -> None:
+        # The stand-in firmware answers the host every step: a step that takes this long
+        # silences every module (the host declares them lost after 3 cycles + 20 ms). Say where.
+        # beyond the wall time a step is paced to (dt / real_time_factor)
+        rtf = float(self.rtf)
+        paced = self.world.params.time_step / rtf if rtf > 0.0 else 0.0
+        gap = began - self._last_step_end - paced
+        self._last_step_end = ended
+        if ended - began < STEP_STALL and gap < STEP_STALL:
+            return
+        self.step_stalls += 1
+        parts = {
+            "between steps (the thread did not run: descheduled, or another thread held "
+            "the interpreter)": gap,
+            "waiting for the sim's lock (a service call)": locked - began,
+            "firmware and physics": stepped - locked,
+            "publishing /clock and the truth": ended - stepped,
+        }
+        worst = max(parts, key=lambda k: parts[k])
+        self.get_logger().warning(
+            f"sim step stalled {1e3 * (ended - began + max(gap, 0.0)):.1f} ms, "
+            f"{1e3 * parts[worst]:.1f} ms of it "
+            f"{worst} (stall {self.step_stalls}): the modules were silent meanwhile",
+            throttle_duration_sec=1.0,
+        )
 
     def _publish_truth(self) -> None:
         stamp = _stamp(self.world.time)
