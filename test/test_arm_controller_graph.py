@@ -196,3 +196,63 @@ def test_a_killed_controller_leaves_the_modules_to_their_watchdog(process_group,
         for m in fresh
     ), fresh[-1:] or "no state from the late driver"
     assert sim.alive()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_stopped_controller_commands_every_module_to_hold_before_it_exits(
+    process_group, observer, sig
+) -> None:
+    """Shutdown is a safe state (issue 22): on SIGTERM or SIGINT the controller's last frame
+    to every module is a COMMAND: POSITION at the measured position for those in an active
+    mode (the shoulder in TORQUE here), OFF for the rest; it exits cleanly, and the modules'
+    own watchdogs then brake them after the hold time."""
+    import can
+    from mrr_protocol.codec import Frame
+    from mrr_protocol.exceptions import UnknownFrameId
+
+    from mrr_protocol import codec
+
+    port = _port()
+    sim, controller = _start(process_group, port)
+    _wait_connected(observer, (sim, controller))
+    assert observer.call_set_mode("/mrr/shoulder/set_mode", ModuleState.MODE_TORQUE).success
+    time.sleep(0.5)
+    shoulder = observer.latest("shoulder")
+    assert shoulder.firmware_mode == ModuleState.MODE_TORQUE
+    spy = can.Bus(interface="udp_multicast", channel="239.74.163.2", port=port, hop_limit=0)
+    last: dict[int, codec.Decoded] = {}
+    done = threading.Event()
+
+    def listen() -> None:  # drained all along: a full socket buffer would drop the last frames
+        while not done.is_set():
+            message = spy.recv(timeout=0.05)
+            if message is None or message.is_error_frame:
+                continue
+            try:
+                frame, node_id = codec.split_id(message.arbitration_id, message.is_extended_id)
+            except UnknownFrameId:
+                continue
+            if frame is Frame.COMMAND:
+                last[node_id] = codec.decode(message.arbitration_id, bytes(message.data))
+
+    listener = threading.Thread(target=listen, daemon=True)
+    listener.start()
+    try:
+        time.sleep(0.2)
+        os.kill(controller.popen.pid, sig)
+        controller.popen.wait(timeout=10.0)
+        time.sleep(0.3)
+    finally:
+        done.set()
+        listener.join(timeout=2.0)
+        spy.shutdown()
+    assert controller.popen.returncode == 0, controller.output()[-2000:]
+    assert "Traceback" not in controller.output()
+    assert "commanded 6 modules to hold before exit" in controller.output()
+    assert sorted(last) == [1, 2, 3, 4, 5, 6], last
+    held = last[2]  # the shoulder
+    assert held.signals["mode"] == ModuleState.MODE_POSITION
+    assert abs(held.signals["position_setpoint"] - shoulder.position) < 0.01
+    for node_id in (1, 3, 4, 5, 6):  # OFF, brake on
+        assert last[node_id].signals["mode"] == ModuleState.MODE_OFF
+    assert sim.alive()

@@ -509,6 +509,9 @@ def test_every_mode_switch_after_homing_is_bumpless(
         "shoulder",
         f"torque_loop:={'true' if torque_loop else 'false'}",
         f"passive_strategy:={passive}",
+        # the offset case streams its TORQUE command from this test's thread at 50 Hz: a
+        # command is valid 0.2 s here (the default, 28 ms, fits the arm controller's loop)
+        "command_timeout:=0.2",
         params_file=params,
         renice=False,
     )
@@ -530,6 +533,23 @@ def test_every_mode_switch_after_homing_is_bumpless(
         time.sleep(0.05)
     observer.wait_for("shoulder", lambda s: abs(s.position - target) < 1e-3, 3.0)
     effects = {}
+    streamed: list[float] = []
+    streaming = threading.Event()
+
+    finished = threading.Event()
+    paused = threading.Event()
+    paused.set()
+
+    def stream() -> None:  # a commander streams its TORQUE command (a command expires)
+        while not finished.is_set():
+            if streaming.is_set() and streamed:
+                paused.clear()
+                command.publish(ModuleCommand(setpoint=streamed[-1]))
+            else:
+                paused.set()
+            time.sleep(0.02)
+
+    streamer = threading.Thread(target=stream, daemon=True)
     for mode, strategy in (
         (ModuleState.MODE_TORQUE, ""),
         (ModuleState.MODE_POSITION, ""),
@@ -537,12 +557,19 @@ def test_every_mode_switch_after_homing_is_bumpless(
         (ModuleState.MODE_POSITION, ""),
     ):
         time.sleep(3.0)
+        # the stream stops before the switch, and its last command has landed (a torque
+        # arriving after the switch would be taken as a position setpoint)
+        streaming.clear()
+        paused.wait(1.0)
+        time.sleep(0.05)
         effects[len(effects), mode] = _switch_effect(observer, "shoulder", mode, strategy)
         if offset and mode == ModuleState.MODE_TORQUE:
             entry = observer.states["shoulder"][-1].torque_command
-            for _ in range(5):
-                command.publish(ModuleCommand(setpoint=entry + offset))
-                time.sleep(0.05)
+            streamed.append(entry + offset)
+            streaming.set()
+            if not streamer.is_alive():
+                streamer.start()
+    finished.set()
     print({key: (f"{moved:.2e} rad", f"{step:.3f} N·m") for key, (moved, step) in effects.items()})
     for key, (moved, torque_step) in effects.items():
         assert moved < 1e-2, (key, effects)

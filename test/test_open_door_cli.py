@@ -78,6 +78,10 @@ class StandIns:
             self._feedback(handle, stage, angle, modes)
             time.sleep(0.3)
         self.running.set()
+        if self.outcome == "vanish":  # the test destroys the server: no result ever comes
+            while self.context.ok():
+                time.sleep(0.1)
+            return result
         if self.outcome == "cancel":
             deadline = time.monotonic() + 30
             while not handle.is_cancel_requested and time.monotonic() < deadline:
@@ -186,3 +190,18 @@ def test_no_server_is_a_clear_error() -> None:
     assert proc.returncode == 1
     assert "no /mrr/open_door action server (is `./mrr bringup` running?)" in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("stand_ins", ["vanish"], indirect=True)
+def test_a_supervisor_gone_mid_task_is_a_clear_error(stand_ins) -> None:
+    """Issue 22: when the supervisor's process dies mid-task no result comes; the command says
+    the server is gone (within a few seconds) instead of waiting for its result timeout."""
+    proc = _open_door()
+    assert stand_ins.running.wait(timeout=60)
+    stand_ins.server.destroy()  # as if its process died: the server leaves the graph
+    started = time.monotonic()
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "the /mrr/open_door action server is gone mid-task" in err
+    assert "Traceback" not in err
+    assert time.monotonic() - started < 20.0

@@ -395,6 +395,8 @@ class ArmController:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=1.0)
+        # shutdown is a safe state: every module holds before the bus closes
+        self.drivers.send_shutdown_hold()
         self.handoff.stop()
         self._destroy_hosted()
         self.drivers.destroy()

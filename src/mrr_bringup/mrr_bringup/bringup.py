@@ -367,8 +367,11 @@ class Graph:
         return None
 
     def stop(self) -> dict[str, int | None]:
-        """SIGINT all (reverse start order), SIGKILL what is left after the timeout."""
-        stop_process_groups([run.popen for run in reversed(self._running)], self.stop_timeout)
+        """SIGINT each in turn (reverse start order), SIGKILL one left after the timeout."""
+        # in turn: the controller commands its modules to hold before the sim goes
+        stop_process_groups(
+            [run.popen for run in reversed(self._running)], self.stop_timeout, in_turn=True
+        )
         for run in self._running:
             run.reader.join(timeout=2.0)
         return {run.spec.name: run.popen.returncode for run in self._running}

@@ -180,6 +180,9 @@ class ModuleBench(PlantReadout):
         self.steps_per_cycle = max(1, round(1.0 / (driver_rate * self.dt)))
         self.cycle_dt = self.steps_per_cycle * self.dt
         self._tick = 0
+        #: the experiment's command (setpoint, feed-forward), re-sent every driver cycle as a
+        #: commander streams it: a TORQUE command the driver does not hear again expires
+        self._streamed: tuple[float, float] | None = None
         self._connect()
 
     # ------------------------------------------------------------------ the wiring
@@ -188,6 +191,8 @@ class ModuleBench(PlantReadout):
             self.core.on_frame(arbitration_id, data, now)
 
     def _driver_cycle(self, now: float) -> None:
+        if self._streamed is not None:
+            self.core.command(*self._streamed, now)
         for arbitration_id, data in self.core.cycle(now):
             self.firmware.receive(arbitration_id, data, now)
         self._deliver(self.firmware.drain(), now)
@@ -220,6 +225,7 @@ class ModuleBench(PlantReadout):
 
     # ------------------------------------------------------------------ host modes
     def _switch(self, mode: Mode, strategy: str = "", trend: int = 0) -> None:
+        self._streamed = None
         ok, message = self.core.set_mode(int(mode), strategy, trend)
         if not ok:
             raise BenchError(f"cannot switch the bench module to {mode.name}: {message}")
@@ -231,6 +237,7 @@ class ModuleBench(PlantReadout):
         ok, message = self.core.command(torque, 0.0)
         if not ok:
             raise BenchError(f"torque command refused: {message}")
+        self._streamed = (torque, 0.0)
 
     def passive_mode(self, strategy: str, trend: int = 0, feedforward: float = 0.0) -> None:
         """Host PASSIVE mode with ``strategy``, motion ``trend`` and gravity ``feedforward``."""
@@ -240,6 +247,7 @@ class ModuleBench(PlantReadout):
         ok, message = self.core.command(0.0, feedforward)
         if not ok:
             raise BenchError(f"feed-forward refused: {message}")
+        self._streamed = (0.0, feedforward)
 
     def run(
         self,

@@ -195,6 +195,7 @@ class DriverContainer:
         self.realtime_priority = max(node.settings.realtime_priority for node in self.nodes)
         self.link = BusLink(first.bus_kwargs, self._on_bus_error, on_reopen=self._on_reopen)
         self._stop = threading.Event()
+        self._held_for_shutdown = False
         self._control = threading.Thread(target=self._control_loop, name="control", daemon=True)
         self.stall_monitor = StallMonitor()
 
@@ -297,6 +298,25 @@ class DriverContainer:
             send(arbitration_id, data)
         return len(burst)
 
+    def send_shutdown_hold(self) -> int:
+        """Command every module to hold (or OFF), once, before the bus closes.
+
+        :meth:`DriverCore.shutdown_frames`; the loop must have stopped. Returns the frames sent.
+        """
+        if self._held_for_shutdown:
+            return 0
+        self._held_for_shutdown = True
+        now = time.monotonic()
+        frames = [f for node in self.nodes for f in node.core.shutdown_frames(now)]
+        for arbitration_id, data in frames:
+            self.link.send(arbitration_id, data)
+        if frames:
+            self.container.get_logger().info(
+                f"commanded {len(frames)} modules to hold before exit; their watchdogs brake "
+                "them after the hold time"
+            )
+        return len(frames)
+
     def _destroy_nodes(self) -> None:
         for node in self.nodes:
             node.destroy_node()
@@ -307,6 +327,7 @@ class DriverContainer:
         self._stop.set()
         if self._control.is_alive():
             self._control.join(timeout=1.0)
+        self.send_shutdown_hold()
         self.link.close()
         self._destroy_nodes()
 

@@ -87,7 +87,13 @@ HOST_LOSS_FAULTS = frozenset({FaultCode.MODULE_LOST, FaultCode.BUS_ERROR})
 MODULE_FAULT_CODES = frozenset(
     int(code)
     for code in FaultCode
-    if code not in (FaultCode.MODULE_LOST, FaultCode.BUS_ERROR, FaultCode.BUS_CONFLICT)
+    if code
+    not in (
+        FaultCode.MODULE_LOST,
+        FaultCode.BUS_ERROR,
+        FaultCode.BUS_CONFLICT,
+        FaultCode.COMMAND_EXPIRED,
+    )
 )
 #: Modes a module may report (PASSIVE is host-side only).
 MODULE_WIRE_MODES = frozenset(int(mode) for mode in WIRE_MODES)
@@ -111,6 +117,7 @@ FAULT_TEXT = {
     FaultCode.BUS_ERROR: "CAN bus error",
     FaultCode.INJECTED: "fault injected (test)",
     FaultCode.BUS_CONFLICT: "bus conflict: another sender on the module's ids",
+    FaultCode.COMMAND_EXPIRED: "command expired: the commanding layer fell silent in TORQUE",
 }
 
 
@@ -134,6 +141,12 @@ class DriverConfig:
         module_watchdog_timeout: module-side watchdog written to the module on connect, s.
         module_hold_time: how long the module holds position after its watchdog trips
             before braking, written on connect, s.
+        command_timeout: in TORQUE, a command (``~/command``, or the arm controller's force
+            law) is valid this long, s (0: two control periods + 20 ms, like
+            ``module_timeout``). Once a command stream has started in a TORQUE entry, a silent
+            or hung commander is COMMAND_EXPIRED: the safe state holds, then brakes. The
+            entry's own torque (no command yet) never expires; a POSITION setpoint is a hold
+            by itself and does not expire.
         passive_strategy: default PASSIVE strategy (one of :data:`DRIVER_STRATEGIES`;
             ``torque_loop`` needs ``torque_loop``).
         torque_friction_assist: in TORQUE, run the wanted torque (setpoint + feed-forward)
@@ -167,6 +180,7 @@ class DriverConfig:
     request_timeout: float = 0.5
     module_watchdog_timeout: float = 0.050
     module_hold_time: float = 0.500
+    command_timeout: float = 0.0
     passive_strategy: str = "model"
     torque_friction_assist: bool = False
     torque_loop: bool = False
@@ -211,6 +225,8 @@ class DriverConfig:
             )
         if not 0.0 <= self.module_hold_time <= 60.0:
             raise ConfigError("module_hold_time", self.module_hold_time, "0..60 s")
+        if not 0.0 <= self.command_timeout <= 10.0:
+            raise ConfigError("command_timeout", self.command_timeout, "0..10 s")
         if self.passive_strategy not in DRIVER_STRATEGIES:
             raise ConfigError(
                 "passive_strategy", self.passive_strategy, f"one of {DRIVER_STRATEGIES}"
@@ -239,6 +255,13 @@ class DriverConfig:
             return self.module_timeout
         return 2.0 * self.period + MODULE_TIMEOUT_MARGIN
 
+    @property
+    def effective_command_timeout(self) -> float:
+        """How long a TORQUE command is valid, s (``command_timeout``, 0: the default)."""
+        if self.command_timeout > 0.0:
+            return self.command_timeout
+        return 2.0 * self.period + MODULE_TIMEOUT_MARGIN
+
 
 @dataclass
 class Counters:
@@ -261,6 +284,7 @@ class Counters:
     nonfinite_setpoints: int = 0
     clamped_setpoints: int = 0
     refused_commands: int = 0
+    expired_commands: int = 0
     module_faults: int = 0
     module_lost: int = 0
     implausible_frames: int = 0
@@ -442,6 +466,12 @@ class DriverCore:
         self.torque_command = 0.0
         #: a POSITION entry the module has not confirmed yet: its hold target follows the joint
         self._position_entry = False
+        #: when the last command of this TORQUE entry came (the cycle before it), s; None
+        #: before the first: the entry's own torque never expires (command_timeout)
+        self._commanded_at: float | None = None
+        #: the safe state's hold: the output torque carried when the fault came, as the
+        #: POSITION feed-forward (a bumpless hold, as a POSITION entry)
+        self.hold_feedforward = 0.0
         self._passive_loop = config.passive_strategy == LOOP_STRATEGY
         host_strategy = "model" if self._passive_loop else config.passive_strategy
         self.passive = compensator_factory(
@@ -817,8 +847,10 @@ class DriverCore:
         # a module in FAULT refuses commands: the sequence it echoes goes stale
         self._recent_sequences.clear()
         self.hold_position = self.module.position
+        self.hold_feedforward = self._clamp_torque(self.module.mean_torque)
         self.setpoint = self.module.position
         self.clamped = False
+        self._commanded_at = None
         self._set_fault_message(code, message)
 
     def take_fault_events(self) -> list[tuple[int, str]]:
@@ -955,8 +987,13 @@ class DriverCore:
             pending.result = (False, f"module answered {name}: {why}")
 
     # ------------------------------------------------------------------ inputs from ROS
-    def command(self, setpoint: float, feedforward: float) -> tuple[bool, str]:
-        """A ~/command message. Returns (accepted, reason). Never raises."""
+    def command(
+        self, setpoint: float, feedforward: float, now: float | None = None
+    ) -> tuple[bool, str]:
+        """A ~/command message that came at ``now`` (monotonic s; None: at the last cycle).
+
+        Returns (accepted, reason). Never raises.
+        """
         if not (math.isfinite(setpoint) and math.isfinite(feedforward)):
             self.counters.nonfinite_setpoints += 1
             return False, f"non-finite setpoint {setpoint} / feedforward {feedforward} dropped"
@@ -979,6 +1016,9 @@ class DriverCore:
         self.setpoint = limited
         self._position_entry = False  # the caller's target replaces the entry's hold
         self.feedforward = feedforward
+        if now is None:
+            now = self._last_cycle if self._last_cycle is not None else -math.inf
+        self._commanded_at = now
         self.clamped = clamped
         if clamped:
             self.counters.clamped_setpoints += 1
@@ -1040,6 +1080,7 @@ class DriverCore:
         previous = self.mode
         self.mode = wanted
         self.clamped = False
+        self._commanded_at = None  # a new entry: its own torque until a command comes
         extra = f" (strategy {self.passive_strategy})" if wanted is Mode.PASSIVE else ""
         return True, f"{previous.name} -> {wanted.name}{extra}"
 
@@ -1193,6 +1234,7 @@ class DriverCore:
         self._cycle_times.append(now)
         c.cycles += 1
         self._watchdog(now, on_time)
+        self._check_command_expiry(now)
         frames = [self._cycle_frame(now, max(dt, 1e-6))]
         if self.connected:
             config_frame = self._config_frame(now)
@@ -1207,6 +1249,64 @@ class DriverCore:
         c.tx_frames += len(frames)
         self.module.fresh_state = False
         return frames
+
+    def _check_command_expiry(self, now: float) -> None:
+        """TORQUE whose commander fell silent: COMMAND_EXPIRED, the safe state (PROTOCOL.md).
+
+        Re-sending a stale torque is never what keeps the module's watchdog fed: a hung or
+        dead commander leaves the joint held, then braked.
+        """
+        commanded = self._commanded_at
+        if self.mode is not Mode.TORQUE or commanded is None:
+            return
+        age = now - commanded
+        timeout = self.config.effective_command_timeout
+        if age <= timeout:
+            return
+        self.counters.expired_commands += 1
+        self._enter_fault(
+            now,
+            FaultCode.COMMAND_EXPIRED,
+            f"command expired: no command for {age * 1e3:.1f} ms in TORQUE (timeout "
+            f"{timeout * 1e3:.1f} ms): the commanding layer fell silent or hung; holding, "
+            "then braking",
+        )
+
+    def shutdown_frames(self, now: float) -> list[tuple[int, bytes]]:
+        """The last frames before the host goes (SIGINT, SIGTERM, a stop after a death).
+
+        A module in an active mode is commanded to hold where it is, with the torque it carries
+        as the feed-forward (bumpless); one that is off, braked, faulted or homing is commanded
+        OFF. Then the host falls silent and the module's own watchdog takes over: it holds
+        for ``module_hold_time``, then brakes (PROTOCOL.md, "Fault policy"). Nothing when the
+        module was never heard.
+        """
+        if not self.connected:
+            return []
+        view = self.module
+        self._sequence = (self._sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
+        if view.firmware_mode in (Mode.POSITION, Mode.TORQUE):
+            frame = codec.encode(
+                Frame.COMMAND,
+                self.config.node_id,
+                mode=int(Mode.POSITION),
+                sequence=self._sequence,
+                state_reference=self.state_reference,
+                feedforward_torque=self._clamp_torque(view.mean_torque),
+                position_setpoint=view.position,
+            )
+        else:
+            frame = codec.encode(
+                Frame.COMMAND,
+                self.config.node_id,
+                mode=int(Mode.OFF),
+                sequence=self._sequence,
+                state_reference=self.state_reference,
+                feedforward_torque=0.0,
+            )
+        self._record_sent(frame)
+        self._count_bits(now, *frame)
+        return [frame]
 
     def _home_pending(self) -> bool:
         return any(p.request is Request.HOME and p.result is None for p in self._pending.values())
@@ -1328,7 +1428,12 @@ class DriverCore:
         self._sent_at[self._sequence] = now
         self._sent_mode[self._sequence] = int(wire)
         self._recent_sequences.append(self._sequence)
-        feedforward = 0.0 if self.mode in (Mode.PASSIVE, Mode.FAULT, Mode.OFF) else self.feedforward
+        if self.mode is Mode.FAULT:
+            feedforward = self.hold_feedforward if wire is Mode.POSITION else 0.0
+        elif self.mode in (Mode.PASSIVE, Mode.OFF):
+            feedforward = 0.0
+        else:
+            feedforward = self.feedforward
         return codec.encode(
             Frame.COMMAND,
             node,

@@ -203,6 +203,15 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
             float_range=(0.0, 60.0),
         ),
     ).value
+    command_timeout = p(
+        "command_timeout",
+        DriverConfig.command_timeout,
+        _descriptor(
+            "in TORQUE a command is valid this long, s (0: two cycles + 20 ms); a commander "
+            "that falls silent leaves the joint held, then braked (COMMAND_EXPIRED)",
+            float_range=(0.0, 10.0),
+        ),
+    ).value
     request_timeout = p(
         "request_timeout",
         0.5,
@@ -280,6 +289,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         request_timeout=float(request_timeout),
         module_watchdog_timeout=float(module_watchdog_timeout),
         module_hold_time=float(module_hold_time),
+        command_timeout=float(command_timeout),
         passive_strategy=str(strategy),
         torque_friction_assist=bool(torque_friction_assist),
         torque_loop=bool(torque_loop),
@@ -567,7 +577,9 @@ class JointDriverNode(Node):
     def command_values(self, setpoint: float, feedforward: float) -> None:
         """A command's values (~/command, or a node of the same process: no message)."""
         try:
-            accepted, reason = self.inbox.call(self.core.command, setpoint, feedforward)
+            accepted, reason = self.inbox.call(
+                self.core.command, setpoint, feedforward, time.monotonic()
+            )
         except LoopNotRunning as exc:
             accepted, reason = False, str(exc)
         if not accepted:
@@ -663,6 +675,12 @@ class JointDriverNode(Node):
         if self._control is not None and self._control.is_alive():
             self._control.join(timeout=1.0)
         if self.link is not None:
+            # shutdown is a safe state: the module holds (then its watchdog brakes it)
+            for arbitration_id, data in self.core.shutdown_frames(time.monotonic()):
+                self.link.send(arbitration_id, data)
+                self.get_logger().info(
+                    f"commanded module '{self.config.module}' to hold before exit"
+                )
             self.link.close()
         self._inputs.destroy()
         super().destroy_node()

@@ -289,8 +289,9 @@ def _torque_run(
         bench.run(0.05)
         start = bench.plant.position
         assert bench.core.set_mode(Mode.TORQUE)[0]
-        bench.core.command(command, feedforward)
-        bench.run(seconds)
+        # a commander streams its command every cycle (a TORQUE command expires)
+        bench.run(seconds, each_cycle=lambda: bench.core.command(command, feedforward))
+        assert bench.core.state().mode == Mode.TORQUE
         return bench.plant.position - start, bench.core.state().torque_command
     finally:
         bench.close()
@@ -739,10 +740,9 @@ def test_position_entry_holds_where_the_moving_joint_is_when_the_module_enters()
         bench.run(3.0)
         _switch_effect(bench, Mode.TORQUE)
         base = bench.core.setpoint
-        bench.core.command(base + 0.4, 0.0)
-        bench.run(0.3)
-        bench.core.command(base, 0.0)  # coasting on the loop's friction compensation
-        bench.run(0.4)
+        bench.run(0.3, each_cycle=lambda: bench.core.command(base + 0.4, 0.0))
+        # coasting on the loop's friction compensation (streamed: a TORQUE command expires)
+        bench.run(0.4, each_cycle=lambda: bench.core.command(base, 0.0))
         velocity = bench.plant.velocity
         assert velocity > 0.03
         assert bench.core.set_mode(Mode.POSITION)[0]
@@ -1218,3 +1218,61 @@ def test_status_interval_is_validated():
             DriverConfig("elbow", NODE, 40.0, -2.0, 2.0, status_interval=bad)
     with pytest.raises(ConfigError):
         DriverConfig("elbow", NODE, 40.0, -200.0, 2.0)  # beyond the COMMAND's range
+
+
+def test_a_torque_command_that_stops_coming_expires_into_a_bumpless_hold_then_the_brake():
+    """Issue 22: a commander that falls silent in TORQUE (dead or hung) leaves the joint held,
+    then braked; the stale torque is never re-sent for long. The hold carries the torque the
+    joint carried as its feed-forward, so the joint does not sag into the hold."""
+    bench = Bench(driver={"torque_loop": True, "module_hold_time": 0.3})
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.TORQUE)[0]
+        entry = bench.core.setpoint
+        bench.run(0.5, each_cycle=lambda: bench.core.command(entry, 0.0))
+        assert bench.core.state().mode == Mode.TORQUE  # a streamed command stays valid
+        start = bench.plant.position
+        carried = bench.core.module.mean_torque
+        bench.states.clear()
+        bench.run(1.0)  # the commander is gone
+        timeout = bench.core.config.effective_command_timeout
+        faulted = next(s for s in bench.states if s.mode == Mode.FAULT)
+        assert faulted.fault_code == FaultCode.COMMAND_EXPIRED
+        assert "command expired" in faulted.fault_message
+        index = bench.states.index(faulted)
+        assert index * bench.core.config.period <= timeout + 2 * bench.core.config.period
+        assert bench.core.hold_feedforward == pytest.approx(carried, abs=0.5)
+        held = bench.states[index : index + 50]  # 0.2 s of the 0.3 s hold
+        assert any(s.firmware_mode == Mode.POSITION for s in held)
+        assert abs(bench.plant.position - start) < 5e-3
+        last = bench.states[-1]
+        assert last.firmware_mode == Mode.OFF and last.status & 1  # braked after the hold
+        assert bench.core.counters.expired_commands == 1
+    finally:
+        bench.close()
+
+
+def test_the_entry_torque_and_a_position_setpoint_do_not_expire():
+    """Only a commander's TORQUE stream expires: a TORQUE entry no one has commanded yet holds
+    its own (sensed) torque, and a POSITION setpoint is a hold by itself."""
+    bench = Bench(driver={"torque_loop": True})
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.TORQUE)[0]
+        bench.run(0.5)
+        assert bench.core.state().mode == Mode.TORQUE
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        bench.core.command(bench.core.module.position, 0.0)
+        bench.run(0.5)
+        assert bench.core.state().mode == Mode.POSITION
+        assert bench.core.counters.expired_commands == 0
+    finally:
+        bench.close()
+
+
+def test_command_timeout_is_validated():
+    with pytest.raises(ConfigError, match="command_timeout"):
+        DriverConfig(
+            module="m", node_id=1, rated_torque=10.0, position_min=-1, position_max=1,
+            command_timeout=-0.1,
+        )  # fmt: skip

@@ -33,6 +33,7 @@ uint8 FAULT_MODULE_LOST=7
 uint8 FAULT_BUS_ERROR=8
 uint8 FAULT_INJECTED=9
 uint8 FAULT_BUS_CONFLICT=10
+uint8 FAULT_COMMAND_EXPIRED=11   # host-side: in TORQUE the commanding layer fell silent
 
 std_msgs/Header header
 string module            # module name, e.g. "shoulder"

@@ -110,6 +110,7 @@ class FaultCode(enum.IntEnum):
     BUS_ERROR = 8
     INJECTED = 9
     BUS_CONFLICT = 10
+    COMMAND_EXPIRED = 11
 
 
 class Request(enum.IntEnum):

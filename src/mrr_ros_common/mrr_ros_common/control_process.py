@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import gc
 import sys
+import time
 
 #: GIL hand-over interval of a process with a control cycle, s (CPython's default: 5 ms).
 SWITCH_INTERVAL = 0.0005
@@ -38,3 +39,32 @@ def tune_control_process(interval: float = SWITCH_INTERVAL) -> None:
     """Both, once the node is built and before its cycle starts."""
     set_switch_interval(interval)
     freeze_startup()
+
+
+class CollectorClock:
+    """Wall time the garbage collector spent, process-wide, since the clock was made (s).
+
+    A collector pass stops every thread of the process; a control or firmware loop that
+    stalled can subtract this to say whether the collector was the cause.
+    """
+
+    def __init__(self) -> None:
+        self.total = 0.0
+        self.longest = 0.0
+        self._began = 0.0
+        gc.callbacks.append(self._on_gc)
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        del info
+        now = time.perf_counter()
+        if phase == "start":
+            self._began = now
+        else:
+            took = now - self._began
+            self.total += took
+            self.longest = max(self.longest, took)
+
+    def close(self) -> None:
+        """Stop timing (remove the callback)."""
+        if self._on_gc in gc.callbacks:
+            gc.callbacks.remove(self._on_gc)

@@ -16,11 +16,20 @@ from pathlib import Path
 from mrr_ros_common.ament_run import resolve_executable
 
 
-def stop_process_groups(popens: list[subprocess.Popen], timeout: float) -> None:
+def stop_process_groups(
+    popens: list[subprocess.Popen], timeout: float, *, in_turn: bool = False
+) -> None:
     """SIGINT each process's group (in the order given), SIGKILL what is left after ``timeout``.
 
+    ``in_turn``: each one is stopped (or killed after ``timeout``) before the next is told to
+    stop, so a process can still rely on those after it while it shuts down (the arm
+    controller commands its modules to hold while the sim, their stand-in, still runs).
     The processes must have been started with ``start_new_session=True``.
     """
+    if in_turn:
+        for popen in popens:
+            stop_process_groups([popen], timeout)
+        return
     for popen in popens:
         if popen.poll() is None:
             os.killpg(popen.pid, signal.SIGINT)

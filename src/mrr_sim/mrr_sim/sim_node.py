@@ -33,7 +33,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from mrr_protocol.can_io import enlarge_receive_buffer
-from mrr_ros_common.control_process import freeze_startup, set_switch_interval
+from mrr_ros_common.control_process import CollectorClock, freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.realtime import describe_scheduling, make_realtime
@@ -273,6 +273,9 @@ class SimNode(Node):
         self._stop = threading.Event()
         #: physics steps that took STEP_STALL or longer (_check_stall)
         self.step_stalls = 0
+        #: the collector's time, to tell a collector pass from the physics in a stall
+        self._collector = CollectorClock()
+        self._collector_seen = 0.0
         self._last_step_end = math.inf
         self._truth_every = max(1, round(1.0 / (truth_rate * params.time_step)))
         self._clock_every = max(1, round(1.0 / (clock_rate * params.time_step)))
@@ -360,6 +363,8 @@ class SimNode(Node):
         paced = self.world.params.time_step / rtf if rtf > 0.0 else 0.0
         gap = began - self._last_step_end - paced
         self._last_step_end = ended
+        collected = self._collector.total - self._collector_seen
+        self._collector_seen = self._collector.total
         if ended - began < STEP_STALL and gap < STEP_STALL:
             return
         self.step_stalls += 1
@@ -374,7 +379,8 @@ class SimNode(Node):
         self.get_logger().warning(
             f"sim step stalled {1e3 * (ended - began + max(gap, 0.0)):.1f} ms, "
             f"{1e3 * parts[worst]:.1f} ms of it "
-            f"{worst} (stall {self.step_stalls}): the modules were silent meanwhile",
+            f"{worst}; the garbage collector ran {1e3 * collected:.1f} ms of it "
+            f"(stall {self.step_stalls}): the modules were silent meanwhile",
             throttle_duration_sec=1.0,
         )
 

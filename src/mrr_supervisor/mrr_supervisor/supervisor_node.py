@@ -293,6 +293,20 @@ class SupervisorNode(Node):
                 ),
             ).value
         )
+        self.max_cycle_gap = float(
+            p(
+                "max_cycle_gap",
+                0.05,
+                _descriptor(
+                    "a cycle that starts this long after the last one (a hang, a stall) stops "
+                    "the task: it holds and aborts the goal with the cause, before it acts on "
+                    "anything, s (default: the modules' watchdog, 50 ms)",
+                    float_range=(0.005, 10.0),
+                ),
+            ).value
+        )
+        #: the pace time at which the last cycle began (see max_cycle_gap), s
+        self._last_pace: float | None = None
         self.task_config = self._declare_task_config()
 
         urdf, joint_modules = self._description(str(assembly), str(description))
@@ -673,6 +687,15 @@ class SupervisorNode(Node):
         # the cycle's pace: on the arm controller's loop its monotonic clock (sim time there is
         # an extrapolation of /clock, whose steps are no late cycles), else the node's clock
         pace = time.monotonic() if self._hosted else now
+        gap = pace - self._last_pace if self._last_pace is not None else 0.0
+        self._last_pace = pace
+        if active is not None and gap > self.max_cycle_gap:
+            # before anything else: the readings and the wrench of a cycle this late are stale
+            active.task.abort(
+                f"supervisor cycle {gap * 1e3:.0f} ms after the last one (bound "
+                f"{self.max_cycle_gap * 1e3:.0f} ms): this process hung or stalled; stopped "
+                "pulling and holding"
+            )
         if active is None:
             self._lifetime.begin(pace)
             self._lifetime.record(None, time.monotonic() - start)

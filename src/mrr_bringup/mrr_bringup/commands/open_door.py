@@ -16,12 +16,14 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from mrr_bringup.exceptions import MrrError
 
 ACTION = "/mrr/open_door"
+#: The action server unseen this long while a goal runs: it is gone (its process died), s.
+SERVER_GONE_AFTER = 2.0
 #: The OpenDoor goal's strategies (its STRATEGY_* constants; test_open_door_cli.py checks).
 STRATEGIES = ("force", "multimode", "position")
 #: Short names of the joint modes (ModuleState.MODE_*) for the feedback line.
@@ -188,7 +190,9 @@ def _open_door(args: argparse.Namespace) -> int:
         )
         progress = DoorProgress(args.target_deg)
         try:
-            result = _follow(result_future, feedback, progress, args.result_timeout)
+            result = _follow(
+                result_future, feedback, progress, args.result_timeout, action.server_is_ready
+            )
         except KeyboardInterrupt:
             progress.close()
             return _cancel(cli, handle, result_future)
@@ -197,12 +201,29 @@ def _open_door(args: argparse.Namespace) -> int:
     return _report(result)
 
 
-def _follow(result_future, feedback: _Feedback, progress, timeout: float) -> Any:
+def _follow(
+    result_future,
+    feedback: _Feedback,
+    progress,
+    timeout: float,
+    server_is_ready: Callable[[], bool] = lambda: True,
+) -> Any:
     shown = 0
-    deadline = time.monotonic() + timeout
+    now = time.monotonic()
+    deadline = now + timeout
+    last_seen = now
     while not result_future.done():
-        if time.monotonic() > deadline:
+        now = time.monotonic()
+        if now > deadline:
             raise MrrError(f"no result within {timeout:.0f} s (the goal is still running)")
+        if server_is_ready():
+            last_seen = now
+        elif now - last_seen > SERVER_GONE_AFTER:
+            raise MrrError(
+                f"the {ACTION} action server is gone mid-task: the supervisor's process "
+                "stopped or died, so no result will come. Its modules hold, then brake, on "
+                "their own watchdogs; `./mrr state --once` shows them"
+            )
         with feedback.lock:
             changes, latest = feedback.stages[shown:], feedback.latest
             shown = len(feedback.stages)
