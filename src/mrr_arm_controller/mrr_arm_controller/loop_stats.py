@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+from mrr_model.quantiles import nearest_rank
+
 
 def percentile(sorted_values: list[float], fraction: float) -> float:
     """The ``fraction`` quantile of already sorted values (nearest rank); 0.0 when empty."""
@@ -67,7 +69,10 @@ class LoopStats:
 
     def figures(self) -> LoopFigures:
         """The figures so far (late counts over every cycle; times over the window)."""
-        compute = sorted(self._compute)
+        # selected in numpy, not sorted(): this runs beside the loop (mrr_model.quantiles)
+        p50, p99, top = (
+            nearest_rank(self._compute, (0.5, 0.99, 1.0)) if self._compute else (0, 0, 0)
+        )
         starts = self._starts
         rate = (len(starts) - 1) / (starts[-1] - starts[0]) if len(starts) > 1 else 0.0
         return LoopFigures(
@@ -75,9 +80,9 @@ class LoopStats:
             late_cycles=self.late_cycles,
             late_percent=100.0 * self.late_cycles / self.cycles if self.cycles else 0.0,
             rate_hz=rate if starts and starts[-1] > starts[0] else 0.0,
-            compute_p50_ms=1e3 * percentile(compute, 0.5),
-            compute_p99_ms=1e3 * percentile(compute, 0.99),
-            compute_max_ms=1e3 * (compute[-1] if compute else 0.0),
+            compute_p50_ms=1e3 * p50,
+            compute_p99_ms=1e3 * p99,
+            compute_max_ms=1e3 * top,
         )
 
 
@@ -97,7 +102,8 @@ class SectionStats:
         """``<step>_p50_ms`` and ``<step>_p99_ms`` of each step."""
         out: dict[str, float] = {}
         for name in self.names:
-            values = sorted(self._times[name])
-            out[f"{name}_p50_ms"] = round(1e3 * percentile(values, 0.5), 4)
-            out[f"{name}_p99_ms"] = round(1e3 * percentile(values, 0.99), 4)
+            times = self._times[name]
+            p50, p99 = nearest_rank(times, (0.5, 0.99)) if times else (0.0, 0.0)
+            out[f"{name}_p50_ms"] = round(1e3 * p50, 4)
+            out[f"{name}_p99_ms"] = round(1e3 * p99, 4)
         return out

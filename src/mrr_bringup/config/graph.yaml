@@ -18,7 +18,11 @@ processes:
     nice: -10          # the stand-in hardware: its firmware and physics must keep real time
     # /clock at 50 Hz: the arm controller extrapolates between ticks on the monotonic clock
     # (its sim_clock_extrapolation, 0.05 s), so a faster clock only costs wakes
-    parameters: {clock_rate: 50.0}
+    # The stand-in firmware answers every 1 ms: its physics thread runs SCHED_FIFO above the
+    # arm controller's loop (60), as module_sim does for the README's pair. At normal priority
+    # its steps stalled 18-72 ms now and then (its stall warnings), and the controller
+    # rightly declared all six modules lost.
+    parameters: {clock_rate: 50.0, realtime_priority: 70}
   # One process, one 250 Hz loop: read the bus into every driver core, update (the DAUJ
   # mapping, the door task and its force law), write every module's frames in one burst
   # (mrr_arm_controller). It hosts /mrr/<module> for each of the assembly's CAN modules,

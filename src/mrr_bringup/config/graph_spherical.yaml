@@ -9,7 +9,7 @@ processes:
     package: mrr_sim
     executable: sim
     params_files: [$(find-pkg-share mrr_sim)/config/sim.yaml]
-    parameters: {assembly: thesis_arm_spherical, clock_rate: 50.0}   # as in graph.yaml
+    parameters: {assembly: thesis_arm_spherical, clock_rate: 50.0, realtime_priority: 70}  # as in graph.yaml
     nice: -10          # the stand-in hardware: its firmware and physics must keep real time
   # The six joint drivers in one process (composition, mrr_joint_driver.driver_container): still
   # one node /mrr/<module> each, with the standalone driver's topics, services and parameters

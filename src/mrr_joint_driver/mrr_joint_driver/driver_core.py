@@ -29,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mrr_model.friction import FrictionParams
+from mrr_model.quantiles import nearest_rank
 from mrr_protocol.bus_timing import frame_bits_many
 from mrr_protocol.codec import WIRE_MODES, FaultCode, Frame, Mode, Parameter, Request, Result
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
@@ -1497,14 +1498,9 @@ class DriverCore:
         ``samples``: a copy of :attr:`latencies` taken earlier (default: the latencies now).
         """
         samples = list(self.latencies) if samples is None else samples
-        if not samples:
-            return math.nan, math.nan
-        ordered = sorted(samples)
-
-        def pick(q: float) -> float:
-            return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
-
-        return pick(0.50), pick(0.99)
+        # selected in numpy, not sorted(): the control loop may share this interpreter
+        p50, p99 = nearest_rank(samples, (0.50, 0.99))
+        return p50, p99
 
     def diagnostics(
         self,

@@ -31,6 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from mrr_model.modules import module_class
+from mrr_model.quantiles import nearest_rank
 from mrr_protocol.codec import FaultCode, Frame, Mode, Parameter, Request, Result
 from mrr_protocol.exceptions import ProtocolError
 
@@ -213,6 +214,17 @@ def percentile(ordered: list[float], q: float) -> float:
     if not ordered:
         return math.nan
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def window_figures(ages: np.ndarray) -> tuple[float, float, float]:
+    """(p50, p99, max) of ``ages`` as :func:`percentile` takes them from the sorted list, s.
+
+    Selected in numpy (:func:`mrr_model.quantiles.nearest_rank`), not ``sorted()``: sorting
+    the arm's 30,000 ages held the interpreter lock for 14 ms at a time, and the sim's physics
+    thread, which answers the host every 1 ms, stalled behind its 1 Hz diagnostics.
+    """
+    p50, p99, top = nearest_rank(ages, (0.50, 0.99, 1.0))
+    return p50, p99, top
 
 
 def histogram_figures(counts: dict[int, int], bin_width: float = AGE_BIN) -> dict[str, float]:
@@ -771,13 +783,18 @@ class ModuleFirmware:
         Keys ``sensor_to_actuation_p50_ms``, ``_p99_ms``, ``_max_ms`` (NaN before any COMMAND
         that named a STATE) and ``sensor_to_actuation_samples``.
         """
-        ordered = sorted(self.ages)
+        ages = self.age_array()
+        p50, p99, top = window_figures(ages)
         return {
-            "sensor_to_actuation_p50_ms": percentile(ordered, 0.50) * 1e3,
-            "sensor_to_actuation_p99_ms": percentile(ordered, 0.99) * 1e3,
-            "sensor_to_actuation_max_ms": (ordered[-1] if ordered else math.nan) * 1e3,
-            "sensor_to_actuation_samples": float(len(ordered)),
+            "sensor_to_actuation_p50_ms": p50 * 1e3,
+            "sensor_to_actuation_p99_ms": p99 * 1e3,
+            "sensor_to_actuation_max_ms": top * 1e3,
+            "sensor_to_actuation_samples": float(ages.size),
         }
+
+    def age_array(self) -> np.ndarray:
+        """The last :data:`AGE_WINDOW` ages, s (a copy)."""
+        return np.fromiter(self.ages, dtype=float, count=len(self.ages))
 
     def age_histogram(self) -> dict[int, int]:
         """All ages since start: bin index (age // :data:`AGE_BIN`) -> count (a copy)."""

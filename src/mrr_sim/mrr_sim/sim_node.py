@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import can
+import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -50,7 +51,7 @@ from mrr_msgs.srv import SetCartPose, Snapshot
 from mrr_ros_common import DIAGNOSTICS_QOS, LATEST_BEST_EFFORT, LATEST_RELIABLE
 from mrr_ros_common import descriptor as _descriptor
 from mrr_sim.door import DoorParams
-from mrr_sim.module_firmware import AGE_BIN, format_histogram, merge_histograms, percentile
+from mrr_sim.module_firmware import AGE_BIN, format_histogram, merge_histograms, window_figures
 from mrr_sim.pybullet_sim import ArmSim, Pacer
 from mrr_sim.sim_errors import GraspError, SimConfigError, SimError
 from mrr_sim.world import CartPose, World, WorldParams, png_bytes
@@ -277,6 +278,7 @@ class SimNode(Node):
         self._collector = CollectorClock()
         self._collector_seen = 0.0
         self._last_step_end = math.inf
+        self._last_stall_log = -math.inf
         self._truth_every = max(1, round(1.0 / (truth_rate * params.time_step)))
         self._clock_every = max(1, round(1.0 / (clock_rate * params.time_step)))
         self._wall_start = time.monotonic()
@@ -376,12 +378,15 @@ class SimNode(Node):
             "publishing /clock and the truth": ended - stepped,
         }
         worst = max(parts, key=lambda k: parts[k])
+        # throttled here: rclpy's throttle reads the caller's source file, on this thread
+        if ended - self._last_stall_log < 1.0:
+            return
+        self._last_stall_log = ended
         self.get_logger().warning(
             f"sim step stalled {1e3 * (ended - began + max(gap, 0.0)):.1f} ms, "
             f"{1e3 * parts[worst]:.1f} ms of it "
             f"{worst}; the garbage collector ran {1e3 * collected:.1f} ms of it "
-            f"(stall {self.step_stalls}): the modules were silent meanwhile",
-            throttle_duration_sec=1.0,
+            f"(stall {self.step_stalls}): the modules were silent meanwhile"
         )
 
     def _publish_truth(self) -> None:
@@ -612,25 +617,25 @@ class SimNode(Node):
         age since the modules were built (this process, or the last reset), AGE_BIN wide
         bins, from which the evaluator takes a run's figures (``format_histogram``).
         """
-        with self.lock:  # the physics thread appends to them
+        with self.lock:  # the physics thread appends to them: copies only, under the lock
             taken = [
-                (m.name, list(m.firmware.ages), m.firmware.age_histogram())
+                (m.name, m.firmware.age_array(), m.firmware.age_histogram())
                 for m in self.sim.modules
             ]
         values: dict[str, str] = {}
-        every: list[float] = []
         for name, ages, _ in taken:
-            every += ages
+            p50, p99, top = window_figures(ages)
             window = {
-                "sensor_to_actuation_p50_ms": percentile(sorted(ages), 0.50) * 1e3,
-                "sensor_to_actuation_p99_ms": percentile(sorted(ages), 0.99) * 1e3,
-                "sensor_to_actuation_max_ms": max(ages, default=math.nan) * 1e3,
+                "sensor_to_actuation_p50_ms": p50 * 1e3,
+                "sensor_to_actuation_p99_ms": p99 * 1e3,
+                "sensor_to_actuation_max_ms": top * 1e3,
             }
             values.update({f"{name}.{key}": f"{value:.3f}" for key, value in window.items()})
-        ordered = sorted(every)
-        values["sensor_to_actuation_p50_ms"] = f"{percentile(ordered, 0.50) * 1e3:.3f}"
-        values["sensor_to_actuation_p99_ms"] = f"{percentile(ordered, 0.99) * 1e3:.3f}"
-        values["sensor_to_actuation_max_ms"] = f"{max(ordered, default=math.nan) * 1e3:.3f}"
+        every = np.concatenate([ages for _, ages, _ in taken]) if taken else np.zeros(0)
+        p50, p99, top = window_figures(every)
+        values["sensor_to_actuation_p50_ms"] = f"{p50 * 1e3:.3f}"
+        values["sensor_to_actuation_p99_ms"] = f"{p99 * 1e3:.3f}"
+        values["sensor_to_actuation_max_ms"] = f"{top * 1e3:.3f}"
         merged = merge_histograms([histogram for _, _, histogram in taken])
         values["sensor_to_actuation_samples"] = str(sum(merged.values()))
         values["sensor_to_actuation_bin_ms"] = f"{AGE_BIN * 1e3:g}"
