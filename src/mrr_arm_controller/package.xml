@@ -17,6 +17,7 @@
   <exec_depend>mrr_wrist</exec_depend>
   <exec_depend>mrr_supervisor</exec_depend>
   <exec_depend>mrr_description</exec_depend>
+  <exec_depend>mrr_model</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1286,25 +1286,17 @@ class DriverCore:
             return []
         view = self.module
         self._sequence = (self._sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
-        if view.firmware_mode in (Mode.POSITION, Mode.TORQUE):
-            frame = codec.encode(
-                Frame.COMMAND,
-                self.config.node_id,
-                mode=int(Mode.POSITION),
-                sequence=self._sequence,
-                state_reference=self.state_reference,
-                feedforward_torque=self._clamp_torque(view.mean_torque),
-                position_setpoint=view.position,
-            )
-        else:
-            frame = codec.encode(
-                Frame.COMMAND,
-                self.config.node_id,
-                mode=int(Mode.OFF),
-                sequence=self._sequence,
-                state_reference=self.state_reference,
-                feedforward_torque=0.0,
-            )
+        active = view.firmware_mode in (Mode.POSITION, Mode.TORQUE)
+        hold = {"position_setpoint": view.position} if active else {}
+        frame = codec.encode(
+            Frame.COMMAND,
+            self.config.node_id,
+            mode=int(Mode.POSITION if active else Mode.OFF),
+            sequence=self._sequence,
+            state_reference=self.state_reference,
+            feedforward_torque=self._clamp_torque(view.mean_torque) if active else 0.0,
+            **hold,
+        )
         self._record_sent(frame)
         self._count_bits(now, *frame)
         return [frame]
