@@ -144,7 +144,10 @@ class DriverConfig:
             before braking, written on connect, s.
         command_timeout: in TORQUE, a command (``~/command``, or the arm controller's force
             law) is valid this long, s (0: two control periods + 20 ms, like
-            ``module_timeout``). Once a command stream has started in a TORQUE entry, a silent
+            ``module_timeout``). The default, 0.1 s, fits a commander that streams at the
+            control rate over DDS on a loaded host (the standalone wrist node's commands came
+            up to 48 ms apart on this 2-core host); a dead commander's torque acts at most
+            that long. Once a command stream has started in a TORQUE entry, a silent
             or hung commander is COMMAND_EXPIRED: the safe state holds, then brakes. The
             entry's own torque (no command yet) never expires; a POSITION setpoint is a hold
             by itself and does not expire.
@@ -181,7 +184,7 @@ class DriverConfig:
     request_timeout: float = 0.5
     module_watchdog_timeout: float = 0.050
     module_hold_time: float = 0.500
-    command_timeout: float = 0.0
+    command_timeout: float = 0.1
     passive_strategy: str = "model"
     torque_friction_assist: bool = False
     torque_loop: bool = False
