@@ -366,6 +366,11 @@ class Graph:
                 return run.spec.name
         return None
 
+    def stop_processes(self, executables: set[str]) -> None:
+        """Stop the processes running one of ``executables`` now, in turn (as :meth:`stop`)."""
+        chosen = [r.popen for r in reversed(self._running) if r.spec.executable in executables]
+        stop_process_groups(chosen, self.stop_timeout, in_turn=True)
+
     def stop(self) -> dict[str, int | None]:
         """SIGINT each in turn (reverse start order), SIGKILL one left after the timeout."""
         # in turn: the controller commands its modules to hold before the sim goes

@@ -138,6 +138,16 @@ def _wait(condition: Callable[[], object], timeout: float, what: str, alive: Cal
     raise DemoError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
+#: The executables of a graph that command the modules (the arm controller, or the old graph's).
+COMMANDING_EXECUTABLES = {
+    "arm_controller",
+    "joint_driver_container",
+    "joint_driver",
+    "wrist",
+    "supervisor",
+}
+
+
 def _can_port(index: int) -> int:
     """A UDP port of this run's own for the CAN multicast group (TTL 0)."""
     return 44000 + (os.getpid() * 7 + index * 131) % 4000
@@ -270,9 +280,13 @@ def run_case(
         if snapshot is not None and ev.snapshot.wait_for_service(timeout_sec=5.0):
             from mrr_msgs.srv import Snapshot
 
+            # Rendering pauses the sim's physics, and so its modules, for about 0.25 s: the
+            # processes that command them stop first (they command a hold as they go), or
+            # they would rightly declare every module lost.
+            graph.stop_processes(COMMANDING_EXECUTABLES)
             req = Snapshot.Request(path=str(snapshot.resolve()), width=960, height=720)
             shot = ev.snapshot.call_async(req)
-            _wait(shot.done, 30.0, "the snapshot", alive)
+            _wait(shot.done, 30.0, "the snapshot", lambda: None)
         angle = ev.door_angle()
         record = ev.live_record()
     finally:
