@@ -24,6 +24,7 @@ process exits on its own, the rest are stopped and the one that ended is named.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -374,9 +375,16 @@ class Graph:
     def stop(self) -> dict[str, int | None]:
         """SIGINT each in turn (reverse start order), SIGKILL one left after the timeout."""
         # in turn: the controller commands its modules to hold before the sim goes
-        stop_process_groups(
-            [run.popen for run in reversed(self._running)], self.stop_timeout, in_turn=True
-        )
+        try:
+            stop_process_groups(
+                [run.popen for run in reversed(self._running)], self.stop_timeout, in_turn=True
+            )
+        finally:  # whatever failed above, no process of the graph outlives it
+            for run in self._running:
+                if run.popen.poll() is None:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(run.popen.pid, signal.SIGKILL)
+                    run.popen.wait()
         for run in self._running:
             run.reader.join(timeout=2.0)
         return {run.spec.name: run.popen.returncode for run in self._running}

@@ -229,3 +229,32 @@ def test_params_files_resolve_in_their_own_package(tmp_path: Path) -> None:
     graph.write_text(graph.read_text().split("  - {package: mrr_wrist, executable: wrist, name")[0])
     (spec,) = load_graph(graph)
     assert spec.params_files[0].name == "wrist.yaml" and spec.params_files[0].is_file()
+
+
+def test_a_failing_stop_still_leaves_no_process_of_the_graph(monkeypatch, tmp_path) -> None:
+    """Whatever fails while the graph stops, none of its processes outlives Graph.stop (an
+    interrupted test once leaked a whole graph that then loaded the host for 50 minutes)."""
+    import subprocess as sp
+
+    from mrr_bringup import bringup
+
+    popen = sp.Popen(["sleep", "60"], start_new_session=True)
+
+    class _Spec:
+        name = "sleeper"
+        executable = "sleep"
+
+    class _Reader:
+        def join(self, timeout=None) -> None:
+            del timeout
+
+    graph = bringup.Graph([], log_dir=tmp_path)
+    graph._running.append(bringup._Running(_Spec(), popen, _Reader()))  # type: ignore[arg-type]
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("stop failed")
+
+    monkeypatch.setattr(bringup, "stop_process_groups", broken)
+    with pytest.raises(RuntimeError, match="stop failed"):
+        graph.stop()
+    assert popen.poll() is not None  # killed
