@@ -21,8 +21,6 @@ import time
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from mrr_msgs.msg import ModuleState
@@ -47,12 +45,13 @@ def _port() -> int:
 
 
 class Observer:
-    """The test's node, in its own context, spun in a thread; keeps every module state."""
+    """The test's node (mrr_ros_common.background.BackgroundNode); keeps every module state."""
 
     def __init__(self) -> None:
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("arm_controller_observer", context=self.context)
+        from mrr_ros_common.background import BackgroundNode
+
+        self._background = BackgroundNode("arm_controller_observer")
+        self.node = self._background.node
         qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.states: dict[str, list[ModuleState]] = {m: [] for m in MODULES}
         self.lock = threading.Lock()
@@ -60,11 +59,6 @@ class Observer:
             self.node.create_subscription(
                 ModuleState, f"/mrr/{module}/state", self._keep(module), qos
             )
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stopping = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
 
     def _keep(self, module: str):
         def callback(msg: ModuleState) -> None:
@@ -72,13 +66,6 @@ class Observer:
                 self.states[module].append(msg)
 
         return callback
-
-    def _spin(self) -> None:
-        while not self.stopping and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except (rclpy.executors.ExternalShutdownException, rclpy.executors.ShutdownException):
-                return
 
     def latest(self, module: str) -> ModuleState | None:
         with self.lock:
@@ -89,24 +76,10 @@ class Observer:
             return list(self.states[module])
 
     def call_set_mode(self, service: str, mode: int, timeout: float = 10.0) -> SetMode.Response:
-        client = self.node.create_client(SetMode, service)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f"{service} missing"
-            future = client.call_async(SetMode.Request(mode=mode))
-            deadline = time.monotonic() + timeout
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            assert future.done(), f"{service} did not answer"
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        return self._background.call(SetMode, service, SetMode.Request(mode=mode), timeout)
 
     def close(self) -> None:
-        self.stopping = True
-        self.thread.join(timeout=5.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self._background.close()
 
 
 @pytest.fixture

@@ -8,14 +8,6 @@ from dataclasses import dataclass
 from mrr_model.quantiles import nearest_rank
 
 
-def percentile(sorted_values: list[float], fraction: float) -> float:
-    """The ``fraction`` quantile of already sorted values (nearest rank); 0.0 when empty."""
-    if not sorted_values:
-        return 0.0
-    rank = min(len(sorted_values) - 1, max(0, round(fraction * (len(sorted_values) - 1))))
-    return sorted_values[rank]
-
-
 @dataclass(frozen=True)
 class LoopFigures:
     """What :meth:`LoopStats.figures` reports (times in ms)."""

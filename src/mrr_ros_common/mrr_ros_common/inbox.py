@@ -23,10 +23,12 @@ from __future__ import annotations
 import contextlib
 import threading
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 T = TypeVar("T")
+
+_NOTHING = contextlib.nullcontext()
 
 #: How long a caller waits for the loop by default, s (hundreds of periods at 250 Hz).
 DEFAULT_TIMEOUT = 1.0
@@ -130,14 +132,13 @@ class LoopInbox:
         self.handled += ran
         return ran
 
-    @contextlib.contextmanager
-    def guard(self) -> Iterator[None]:
-        """Around the node's own cycle: nothing when attached (the loop), else the lock."""
-        if self._loop_ident is not None:
-            yield
-            return
-        with self.lock:
-            yield
+    def guard(self) -> contextlib.AbstractContextManager[Any]:
+        """Around the node's own cycle: nothing when attached (the loop), else the lock.
+
+        Taken by every driver's read and write of every cycle: no generator-based context
+        manager on that path, a shared no-op one or the lock itself.
+        """
+        return _NOTHING if self._loop_ident is not None else self.lock
 
 
 def run_to_completion(coroutine: Any, what: str) -> Any:
