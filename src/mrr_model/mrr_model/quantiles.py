@@ -3,7 +3,8 @@
 The stack's diagnostics report percentiles of windows of thousands of samples (latencies,
 cycle times, sensor-to-actuation ages) from an executor thread, beside a real-time loop in the
 same process. ``sorted()`` of such a window is one call that holds the interpreter lock
-throughout (30,000 floats: 3.8 ms on the idle 2-core host, 14 ms under load), and the loop cannot run meanwhile.
+throughout (30,000 floats: 3.8 ms on the idle 2-core host, 14 ms under load), and the loop
+cannot run meanwhile.
 :func:`nearest_rank` selects in numpy instead: O(n), and outside the lock.
 """
 

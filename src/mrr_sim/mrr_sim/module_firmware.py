@@ -220,8 +220,9 @@ def window_figures(ages: np.ndarray) -> tuple[float, float, float]:
     """(p50, p99, max) of ``ages`` as :func:`percentile` takes them from the sorted list, s.
 
     Selected in numpy (:func:`mrr_model.quantiles.nearest_rank`), not ``sorted()``: sorting
-    the arm's 30,000 ages held the interpreter lock for 3.8 ms (idle host) to 14 ms (loaded) at a time, and the sim's physics
-    thread, which answers the host every 1 ms, stalled behind its 1 Hz diagnostics.
+    the arm's 30,000 ages held the interpreter lock for 3.8 ms (idle host) to 14 ms (loaded)
+    at a time, and the sim's physics thread, which answers the host every 1 ms, stalled behind
+    its 1 Hz diagnostics.
     """
     p50, p99, top = nearest_rank(ages, (0.50, 0.99, 1.0))
     return p50, p99, top
