@@ -397,14 +397,9 @@ def test_one_bus_off_error_frame_does_not_trip_the_module(process_group, observe
 
 def _garbage_on_ids(rng: random.Random, node_id: int) -> can.Message:
     """Half the frames on the module's DBC ids (host-to-module included), half anywhere."""
-    if rng.random() < 0.5:
-        frame = rng.choice(list(Frame))
-        arbitration_id = codec.arbitration_id(frame, node_id)
-        length = codec.frame_length(frame) if rng.random() < 0.8 else rng.randrange(9)
-    else:
-        arbitration_id = rng.randrange(0x800)
-        length = rng.randrange(9)
-    data = bytes(rng.randrange(256) for _ in range(length))
+    from mrr_bringup.fault_campaign import garbage_frame
+
+    arbitration_id, data = garbage_frame(rng, [node_id])
     return can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
 
 

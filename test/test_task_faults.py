@@ -1,11 +1,15 @@
-"""Task-level safety with real processes (issue 22): a hang of the arm controller mid-pull.
+"""Task-level safety with real processes (issue 22): the arm controller hangs mid-pull.
 
-The demo's graph (the sim and the arm controller) runs one force goal through
-:func:`mrr_bringup.demo.run_case`. Once the door is pulled past 3 deg, the test stops the
-controller process (SIGSTOP) for 300 ms, then lets it go on (SIGCONT). The sim is the stand-in
-hardware: it keeps running, so its ground truth says what the door and the joints did.
+The demo's graph (the sim, the arm controller, the recorder) runs one force goal, as one case of
+the fault campaign (``./mrr experiment faults``, :mod:`mrr_bringup.fault_campaign`). Once the
+door is pulled past 5 deg, the controller process is stopped (SIGSTOP) for 300 ms or for 3 s,
+then let go on (SIGCONT). The sim is the stand-in hardware: it keeps running, so its truth says
+what the door and the joints did, and the modules' own STATUS frames on the bus say when each
+stopped being driven.
 
-- the modules' watchdogs (50 ms) take over during the hang: they hold, and the door stays put;
+- the modules' watchdogs (50 ms) take over during the hang: every module is held within 100 ms,
+  and the door and the joints stay put (the wrist's two motors included: nothing resumes from a
+  setpoint held before the hang);
 - on resuming, the supervisor's first cycle sees that it ran late beyond ``max_cycle_gap``: it
   stops pulling before it acts on anything, holds, and aborts the goal naming the cause;
 - the task does not carry on after the process resumes.
@@ -13,10 +17,6 @@ hardware: it keeps running, so its ground truth says what the door and the joint
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -24,61 +24,33 @@ import pytest
 pytestmark = pytest.mark.graph
 
 
-class HangInjector:
-    """Stands in for the run's progress display; stops the controller once, mid-pull."""
-
-    def __init__(self, port: int, hang: float, after_deg: float = 3.0) -> None:
-        self.port = port
-        self.hang = hang
-        self.after_deg = after_deg
-        self.injected_at_deg: float | None = None
-        self.stages: list[str] = []
-
-    def _controller_pid(self) -> int:
-        found = subprocess.run(
-            ["pgrep", "-f", f"arm_controller.*can.port:={self.port}"],
-            capture_output=True,
-            text=True,
-            check=False,
-        ).stdout.split()
-        assert len(found) == 1, f"arm controller on port {self.port}: {found}"
-        return int(found[0])
-
-    def note(self, text: str) -> None:
-        del text
-
-    def update(self, stage: str, angle_deg: float, detail: str = "") -> None:
-        del detail
-        if not self.stages or self.stages[-1] != stage:
-            self.stages.append(stage)
-        if self.injected_at_deg is None and stage == "pull" and angle_deg > self.after_deg:
-            pid = self._controller_pid()
-            self.injected_at_deg = angle_deg
-            os.kill(pid, signal.SIGSTOP)
-            time.sleep(self.hang)
-            os.kill(pid, signal.SIGCONT)
-
-    def close(self) -> None:
-        pass
-
-
-def test_a_300_ms_hang_of_the_controller_mid_pull_stops_the_task_and_names_the_cause(
-    tmp_path: Path,
+@pytest.mark.parametrize("hang", [0.3, 3.0], ids=["300ms", "3s"])
+def test_a_hang_of_the_controller_mid_pull_stops_the_task_and_names_the_cause(
+    tmp_path: Path, hang: float
 ) -> None:
-    from mrr_bringup.demo import RunSpec, _can_port, default_graph, run_case
+    import mrr_description
+    from mrr_bringup.demo import RunSpec, _can_port, default_graph, run_case_record
+    from mrr_bringup.fault_campaign import Fault, FaultInjector, case_row
 
-    injector = HangInjector(_can_port(0), hang=0.3)
-    entry = run_case(
-        RunSpec("hang", "force"),
+    fault = Fault(f"hang_{hang}", "hang", "arm_controller", hang)
+    modules = {m.name: m.node_id for m in mrr_description.get_assembly("thesis_arm").can_modules}
+    injector = FaultInjector(fault, "239.74.163.2", _can_port(0), modules, after_deg=5.0)
+    entry, record = run_case_record(
+        RunSpec(fault.name, "force"),
         tmp_path,
         default_graph(),
-        progress=injector,  # type: ignore[arg-type]
+        fault=injector,
+        follow_joint_truth=True,
         result_timeout=120.0,
     )
-    assert injector.injected_at_deg is not None, injector.stages
+    row = case_row(fault, injector, entry, record)
+    assert row["injected"], injector.stages
     assert entry["success"] is False, entry
     assert "hung or stalled" in entry["message"], entry["message"]
     assert "pull" not in injector.stages[injector.stages.index("pull") + 1 :], injector.stages
-    # the sim's truth: the door stayed where the hang found it (within 1 deg)
-    moved = entry["door_angle_deg"] - injector.injected_at_deg
-    assert abs(moved) < 1.0, (injector.injected_at_deg, entry["door_angle_deg"])
+    # the sim's truth and the modules' own reports
+    assert row["door_after_fault_deg"] <= 1.0, row
+    assert row["largest_joint_motion_rad"] <= 0.03, row["joint_motion_rad"]
+    assert row["held_after_s"] is not None and row["held_after_s"] <= 0.1, row
+    assert row["peak_knob_force_n"] <= 1.5 * row["pull_before_fault_n"], row
+    assert "TORQUE" not in row["final_modes"].values(), row["final_modes"]

@@ -367,6 +367,17 @@ class Graph:
                 return run.spec.name
         return None
 
+    def exited(self) -> list[str]:
+        """Names of the processes that have ended, in start order."""
+        return [run.spec.name for run in self._running if run.popen.poll() is not None]
+
+    def pid(self, name: str) -> int | None:
+        """The process id of the graph's process ``name`` while it runs (its process group's)."""
+        for run in self._running:
+            if run.spec.name == name and run.popen.poll() is None:
+                return run.popen.pid
+        return None
+
     def stop_processes(self, executables: set[str]) -> None:
         """Stop the processes running one of ``executables`` now, in turn (as :meth:`stop`)."""
         chosen = [r.popen for r in reversed(self._running) if r.spec.executable in executables]

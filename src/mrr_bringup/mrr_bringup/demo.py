@@ -26,16 +26,17 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Protocol
 
 from mrr_sim.scenario import DoorCase, cart_placement, knob_pose_in_base
 
 from mrr_bringup.bringup import Graph, ProcessSpec, load_graph, with_can_port
 from mrr_bringup.evaluation import (
     SUMMARY_FIELDS,
+    RunRecord,
     one_line,
     read_bag_series,
     run_entry,
@@ -148,6 +149,25 @@ COMMANDING_EXECUTABLES = {
 }
 
 
+class FaultHook(Protocol):
+    """What :func:`run_case` tells a fault injector (:mod:`mrr_bringup.fault_campaign`)."""
+
+    def start(self, graph: Graph, evaluator: RunEvaluator) -> None:
+        """The graph is up and healthy; the goal is about to be sent."""
+
+    def update(self, stage: str, angle_deg: float) -> None:
+        """The task's stage and the true door angle, every 50 ms or so while the goal runs."""
+
+    def may_exit(self) -> Collection[str]:
+        """The graph's processes whose exit does not end the run (the ones it killed)."""
+
+    def finished(self) -> bool:
+        """Stop waiting for the goal's result (none will come: its server was killed)."""
+
+    def ended(self) -> None:
+        """The run is over; the graph is about to be stopped."""
+
+
 def _can_port(index: int) -> int:
     """A UDP port of this run's own for the CAN multicast group (TTL 0)."""
     return 44000 + (os.getpid() * 7 + index * 131) % 4000
@@ -163,17 +183,42 @@ def run_case(
     log: IO[str] | None = None,
     result_timeout: float = 240.0,
     progress: DoorProgress | None = None,
+    fault: FaultHook | None = None,
 ) -> dict[str, Any]:
     """Bring the graph up, run one goal, evaluate it, stop the graph (finalising the bag).
 
     ``progress``, when given, is told the start-up steps, each stage change and the true door
-    angle while the goal runs (:mod:`mrr_bringup.progress`).
+    angle while the goal runs (:mod:`mrr_bringup.progress`). ``fault``, when given, injects a
+    fault during the goal (:class:`FaultHook`).
 
     Returns:
         The run's summary entry (the keys of ``summary.json``, plus diagnostics).
 
     Raises:
         DemoError: the graph did not come up, a process died, or no result came in time.
+    """
+    return run_case_record(
+        run, out_dir, graph_file, index=index, snapshot=snapshot, log=log,
+        result_timeout=result_timeout, progress=progress, fault=fault,
+    )[0]  # fmt: skip
+
+
+def run_case_record(
+    run: RunSpec,
+    out_dir: Path,
+    graph_file: Path,
+    *,
+    index: int = 0,
+    snapshot: Path | None = None,
+    log: IO[str] | None = None,
+    result_timeout: float = 240.0,
+    progress: DoorProgress | None = None,
+    fault: FaultHook | None = None,
+    follow_joint_truth: bool = False,
+) -> tuple[dict[str, Any], RunRecord]:
+    """:func:`run_case`, returning what the evaluator followed live as well.
+
+    ``follow_joint_truth``: the record holds ``/sim/joint_states`` too (the sim's truth).
     """
     import mrr_description
     import pinocchio as pin
@@ -203,7 +248,8 @@ def run_case(
             progress.note("graph started; waiting for every module to report healthy")
 
         def alive() -> None:
-            dead = graph.first_exited()
+            spared = fault.may_exit() if fault is not None else ()
+            dead = next((name for name in graph.exited() if name not in spared), None)
             if dead is not None:
                 raise DemoError(
                     f"process '{dead}' exited during run '{run.name}'; see {log_dir}/{dead}.log"
@@ -215,7 +261,12 @@ def run_case(
         # the nodes the supervisor talks to: a group node (the DAUJ's wrist node) if any
         endpoints = build_endpoints(arm.joint_names, {j.name: j.can_modules for j in arm.joints})
         groups = [e.node for e in endpoints if e.kind is EndpointKind.GROUP]
-        evaluator = RunEvaluator(arm.urdf(), arm.can_module_names, groups[0] if groups else "")
+        evaluator = RunEvaluator(
+            arm.urdf(),
+            arm.can_module_names,
+            groups[0] if groups else "",
+            follow_joint_truth=follow_joint_truth,
+        )
         ev = evaluator
         _wait(ev.action.server_is_ready, STARTUP_TIMEOUT, "the open_door server", alive)
 
@@ -235,6 +286,8 @@ def run_case(
         ev.stop_startup_watch()
         if progress is not None:
             progress.note("every module healthy; sending the goal")
+        if fault is not None:
+            fault.start(graph, ev)
         time.sleep(1.0)  # the recorder discovers topics every 0.2 s
         goal = ev.OpenDoor.Goal()
         knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height)
@@ -259,15 +312,20 @@ def run_case(
         asking = ev.in_executor(handle.get_result_async)
 
         def answered() -> Any:
+            if fault is not None and fault.finished():
+                return _NO_RESULT
             result_future = asking.result() if asking.done() else None
             return result_future is not None and result_future.done() and result_future.result()
 
         def watching() -> None:
             alive()
+            stage = ev.stage()
+            angle = ev.door_angle()
+            angle_deg = math.degrees(angle) if angle is not None else math.nan
             if progress is not None:
-                stage = ev.stage()
-                angle = ev.door_angle()
-                progress.update(stage, math.degrees(angle) if angle is not None else math.nan)
+                progress.update(stage, angle_deg)
+            if fault is not None:
+                fault.update(stage, angle_deg)
 
         wrapped = _wait(
             answered,
@@ -275,7 +333,7 @@ def run_case(
             f"the result of run '{run.name}'",
             watching,
         )
-        result = wrapped.result
+        result = None if wrapped is _NO_RESULT else wrapped.result
         time.sleep(0.5)  # the last /sim/door samples
         if snapshot is not None and ev.snapshot.wait_for_service(timeout_sec=5.0):
             from mrr_msgs.srv import Snapshot
@@ -290,15 +348,22 @@ def run_case(
         angle = ev.door_angle()
         record = ev.live_record()
     finally:
+        if fault is not None:
+            fault.ended()
         if evaluator is not None:
             evaluator.close()
         codes = graph.stop()
         if log is None:
             sink.close()
     record.commands, record.efforts, record.joint_names = read_bag_series(bag_dir)
-    return run_entry(
+    entry = run_entry(
         run, record, result=result, angle=angle, bag_dir=bag_dir, started=started, codes=codes
     )
+    return entry, record
+
+
+#: What :func:`run_case_record` waits for in place of a result that cannot come.
+_NO_RESULT = object()
 
 
 # ------------------------------------------------------------------------------ the demo

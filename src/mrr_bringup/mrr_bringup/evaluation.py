@@ -73,6 +73,9 @@ class RunRecord:
     # (time, largest |knob force| over the physics steps since the previous sample N)
     knob_force_peaks: list[tuple[float, float]] = field(default_factory=list)
     joint_names: list[str] = field(default_factory=list)
+    # (time, positions rad) of /sim/joint_states, the sim's truth (only when followed)
+    joint_truth: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
+    joint_truth_names: list[str] = field(default_factory=list)
 
 
 def steady_mask(
@@ -265,7 +268,8 @@ def run_entry(
     Args:
         run: the run's spec.
         record: what the evaluator saw, with the bag's series read in.
-        result: the ``OpenDoor`` action's result.
+        result: the ``OpenDoor`` action's result; None when none came (its server died
+            during the goal: the entry says so, and the result's figures are None).
         angle: the final true door angle, rad (None: no ``/sim/door`` sample came).
         bag_dir: the run's bag directory.
         started: when the run began, ``time.monotonic()`` s.
@@ -277,6 +281,8 @@ def run_entry(
     if ages_note:
         ages["sensor_to_actuation_note"] = ages_note
     door_deg = math.degrees(angle) if angle is not None else float("nan")
+    if result is None:
+        return _entry_without_result(run, record, figures, ages, door_deg, bag_dir, started, codes)
     reached = door_deg >= run.target_deg - ANGLE_TOLERANCE_DEG
     entry: dict[str, Any] = {
         "name": run.name,
@@ -323,6 +329,46 @@ def run_entry(
         if key in figures:
             entry[key] = {k: round_figure(v) for k, v in figures[key].items()}
     return entry
+
+
+#: The message of a run whose goal got no result.
+NO_RESULT_MESSAGE = "no result: the open_door server went away during the goal"
+
+
+def _entry_without_result(  # noqa: PLR0917 - run_entry's arguments, passed on
+    run: RunSpec,
+    record: RunRecord,
+    figures: dict[str, Any],
+    ages: dict[str, Any],
+    door_deg: float,
+    bag_dir: Path,
+    started: float,
+    codes: Any,
+) -> dict[str, Any]:
+    """:func:`run_entry` for a goal that got no result: what the truth and the bag say."""
+    return {
+        "name": run.name,
+        "strategy": run.strategy,
+        "door_radius_m": run.door.knob_radius,
+        "pivot_friction_nm": run.door.friction_moment,
+        "target_deg": run.target_deg,
+        "door_angle_deg": round(door_deg, 2),
+        "success": False,
+        "duration_s": None,
+        "bag": str(bag_dir),
+        "pull_force_n": run.pull_force,
+        "mean_commanded_force_n": round_figure(figures.get("mean_commanded_force_n")),
+        "mean_knob_force_along_pull_n": round_figure(figures["mean_knob_force_along_pull_n"]),
+        **ages,
+        "message": NO_RESULT_MESSAGE,
+        "failed_module": "",
+        "peak_knob_force_n": round_figure(
+            max((peak for _, peak in record.knob_force_peaks), default=None)
+        ),
+        "wall_time_s": round(time.monotonic() - started, 1),
+        "exit_codes": codes,
+        "stage_changes": [[round(t, 3), stage] for t, stage in record.stage_changes],
+    }
 
 
 def round_figure(value: float | None, digits: int = 3) -> float | None:

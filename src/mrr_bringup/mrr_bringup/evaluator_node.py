@@ -26,7 +26,14 @@ class RunEvaluator:
         wrist_node: the DAUJ's group node, "" when the arm has none.
     """
 
-    def __init__(self, urdf: str, modules: Sequence[str], wrist_node: str = "/mrr/wrist") -> None:
+    def __init__(
+        self,
+        urdf: str,
+        modules: Sequence[str],
+        wrist_node: str = "/mrr/wrist",
+        *,
+        follow_joint_truth: bool = False,
+    ) -> None:
         from geometry_msgs.msg import PoseStamped  # noqa: F401 - the goal's field type
         from mrr_ros_common.background import BackgroundNode
         from mrr_ros_common.cycle_inputs import CycleInputs
@@ -54,6 +61,10 @@ class RunEvaluator:
         # rather than dispatched message by message: this process shares the graph's 2 cores.
         self._inputs = CycleInputs(self.node)
         self._inputs.subscribe(DoorState, "/sim/door", self._on_door, best_effort)
+        if follow_joint_truth:  # the fault campaign: how far each joint moved after a fault
+            self._inputs.subscribe(
+                JointState, "/sim/joint_states", self._on_joint_truth, best_effort
+            )
         # The goal's feedback from its topic, not through the action client's callback: rclpy
         # takes one feedback message per wake and forgets a goal's callback once its result is
         # in, so when this process lags (it runs beside the graph's busy processes) the last
@@ -114,6 +125,13 @@ class RunEvaluator:
         with self._lock:
             self.record.door.append((t, msg.angle, f.x, f.y, f.z, msg.velocity))
             self.record.knob_force_peaks.append((t, float(msg.knob_force_peak)))
+
+    def _on_joint_truth(self, msg) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        with self._lock:
+            if not self.record.joint_truth_names:
+                self.record.joint_truth_names = list(msg.name)
+            self.record.joint_truth.append((t, tuple(msg.position)))
 
     def _on_joints(self, _msg) -> None:
         with self._lock:
@@ -183,6 +201,11 @@ class RunEvaluator:
         with self._lock:
             return self.record.door[-1][1] if self.record.door else None
 
+    def door_stamp(self) -> float | None:
+        """The sim time of the latest ``/sim/door`` sample, s (None before the first)."""
+        with self._lock:
+            return self.record.door[-1][0] if self.record.door else None
+
     def stage(self) -> str:
         """The task's latest stage as the action feedback reported it ("" before any)."""
         with self._lock:
@@ -203,7 +226,17 @@ class RunEvaluator:
                 list(self.record.stage_changes),
                 list(self.record.mode_changes),
                 knob_force_peaks=list(self.record.knob_force_peaks),
+                joint_truth=list(self.record.joint_truth),
+                joint_truth_names=list(self.record.joint_truth_names),
             )
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call service ``name`` from this (non-executor) thread and wait for its response.
+
+        Raises:
+            TimeoutError: no such service, or no answer within ``timeout`` s.
+        """
+        return self._background.call(srv_type, name, request, timeout)
 
     def in_executor(self, fn: Callable[[], Any]) -> Any:
         """Run ``fn`` on the executor's thread; returns an rclpy Future of its result.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 from pathlib import Path
 
 import mrr_description
@@ -87,6 +88,9 @@ def test_node_loads_the_params_file(module):
             parameter_overrides=[
                 Parameter("can.interface", value="virtual"),
                 Parameter("can.channel", value=f"test_driver_config_yaml_{next(_channels)}"),
+                # the file's 60 would move every thread of this test process to SCHED_FIFO
+                # 59 for the rest of the session, above everything else on the machine
+                Parameter("realtime_priority", value=0),
             ],
         )
         spec = module_table()[module]
@@ -94,6 +98,7 @@ def test_node_loads_the_params_file(module):
         assert node.config.rated_torque == spec.rated_torque
         assert node.config.position_max == pytest.approx(spec.position_max, abs=1e-8)
         assert node.get_parameter("module_type").value == spec.module_type
+        assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the test process is left as it was
     finally:
         if node is not None:
             node.destroy_node()

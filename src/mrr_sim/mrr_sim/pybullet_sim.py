@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import can
@@ -30,6 +30,7 @@ from mrr_protocol.codec import NODE_ID_MASK
 
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.module_firmware import ModuleFirmware, firmware_config
+from mrr_sim.sim_errors import SimConfigError
 from mrr_sim.world import BulletJointPlant, World
 
 #: Limit switches sit this far beyond the description's position limits, rad.
@@ -123,6 +124,8 @@ class ArmSim:
         self.modules = build_modules(world, seed, overrides)
         self.by_node = {m.firmware.node_id: m for m in self.modules}
         self.counters = SimCounters()
+        #: node ids whose CAN cable is cut (fault injection, :meth:`disconnect`)
+        self.disconnected: frozenset[int] = frozenset()
         self._on_error = on_error or (lambda message: None)
         self._reader: FrameReader | None = None
         self.sense()
@@ -151,13 +154,31 @@ class ArmSim:
         self.by_node = {m.firmware.node_id: m for m in self.modules}
         self.sense()
 
+    def disconnect(self, names: Iterable[str]) -> None:
+        """Cut the CAN cable of the named modules (fault injection); reconnect all others.
+
+        A cut module's frames are lost both ways: it hears no host frame and nothing it sends
+        reaches the bus. Its firmware runs on, so its own host watchdog trips and it holds,
+        then brakes, as a module whose cable came loose does.
+
+        Raises:
+            SimConfigError: a name that is not one of the modules.
+        """
+        by_name = {m.name: m.firmware.node_id for m in self.modules}
+        unknown = sorted(set(names) - set(by_name))
+        if unknown:
+            raise SimConfigError(
+                f"no module {', '.join(unknown)} to disconnect (modules: {', '.join(by_name)})"
+            )
+        self.disconnected = frozenset(by_name[n] for n in names)
+
     def _error(self, message: str) -> None:
         self.counters.last_error = message
         self._on_error(message)
 
     def _send(self, module: SimModule) -> None:
         frames = module.firmware.drain()
-        if self.bus is None:
+        if self.bus is None or module.firmware.node_id in self.disconnected:
             return
         for arbitration_id, data in frames:
             try:
@@ -176,7 +197,7 @@ class ArmSim:
         if message.is_error_frame or message.is_extended_id:
             return
         module = self.by_node.get(message.arbitration_id & NODE_ID_MASK)
-        if module is None:
+        if module is None or module.firmware.node_id in self.disconnected:
             return
         module.firmware.receive(message.arbitration_id, bytes(message.data), self.world.time)
         self._send(module)

@@ -221,6 +221,15 @@ class SimNode(Node):
             ),
         ).value
 
+        self.declare_parameter(
+            "disconnected_modules",
+            [""],
+            _descriptor(
+                "fault injection: modules whose CAN cable is cut, [''] for none; their "
+                "frames are lost both ways and their own watchdog holds them (settable live: "
+                "`ros2 param set /sim disconnected_modules \"['shoulder']\"`)"
+            ),
+        )
         waist_start = p(
             "arm.waist_start",
             0.0,
@@ -267,6 +276,7 @@ class SimNode(Node):
             self.world.close()
             raise SimConfigError(f"cannot open the CAN bus {bus_kwargs}: {exc}") from exc
         self.sim = ArmSim(self.world, self.bus, seed=int(seed), on_error=self._on_bus_error)
+        self.sim.disconnect([n for n in self.get_parameter("disconnected_modules").value if n])
         self.pacer = Pacer(
             float(self.rtf), max_lag=float(self.max_lag), catch_up=float(self.catch_up)
         )
@@ -571,6 +581,18 @@ class SimNode(Node):
                     return SetParametersResult(successful=False, reason=str(exc))
             elif param.name == "grasp_tolerance":
                 self.grasp_tolerance = float(param.value)
+            elif param.name == "disconnected_modules":
+                names = [n for n in param.value if n]
+                try:
+                    with self.lock:
+                        self.sim.disconnect(names)
+                except SimConfigError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+                self.get_logger().warning(
+                    f"fault injection: CAN cable cut for {', '.join(names)}"
+                    if names
+                    else "fault injection: every module connected"
+                )
         return SetParametersResult(successful=True)
 
     def _publish_diagnostics(self) -> None:

@@ -110,6 +110,45 @@ def test_without_commands_the_brakes_hold_and_nothing_moves(rig):
     assert all(m.firmware.mode.name == "OFF" for m in sim.modules)
 
 
+def test_a_cut_cable_loses_the_module_frames_both_ways_and_its_watchdog_holds(rig):
+    """Fault injection (the fault campaign's "module lost"): once the shoulder's cable is cut,
+    no frame of it reaches the host and no host COMMAND reaches it, so its own watchdog trips
+    and it holds where it is; the other modules go on answering."""
+    from mrr_sim.sim_errors import SimConfigError
+
+    host, sim = rig
+    target = {m.firmware.node_id: sim.world.module_positions()[m.name] for m in sim.modules}
+
+    def run(steps: int, start: int) -> set[int]:
+        answered: set[int] = set()
+        for step in range(start, start + steps):
+            if step % 4 == 0:
+                for node, setpoint in target.items():
+                    arbitration, data = encode(
+                        Frame.COMMAND, node, mode=int(Mode.POSITION), sequence=(step // 4) % 64,
+                        state_reference=0, position_setpoint=setpoint, feedforward_torque=0.0,
+                    )  # fmt: skip
+                    host.send(
+                        can.Message(arbitration_id=arbitration, data=data, is_extended_id=False)
+                    )
+            sim.receive()
+            sim.step()
+            answered |= set(_drain_states(host))
+        return answered
+
+    assert run(500, 0) == set(target)
+    assert sim.by_node[2].firmware.mode is Mode.POSITION
+    with pytest.raises(SimConfigError, match="no module nose"):
+        sim.disconnect(["nose"])
+    sim.disconnect(["shoulder"])
+    assert run(300, 500) == set(target) - {2}
+    assert sim.by_node[2].firmware.mode is Mode.FAULT  # its host watchdog tripped
+    assert sim.by_node[2].firmware.fault_code.name == "HOST_WATCHDOG"
+    assert all(sim.by_node[n].firmware.mode is Mode.POSITION for n in target if n != 2)
+    sim.disconnect([])
+    assert 2 in run(100, 800)
+
+
 def test_pacer_paces_and_free_runs():
     now = [100.0]
     pacer = Pacer(1.0, clock=lambda: now[0])

@@ -1,4 +1,4 @@
-"""``mrr experiment``: the thesis's passive-joint friction experiment and friction identification.
+"""``mrr experiment``: the thesis's friction experiment and identification, the fault campaign.
 
 ``mrr experiment friction`` ramps an external torque on an emulated module and measures the
 torque that rotates the joint, with no compensation and with each passive-mode strategy
@@ -7,6 +7,7 @@ velocity sweep, writes the params YAML the driver loads as its nominal model, an
 experiment with it. Both run in-process (no ROS graph needed) on the driver's real path: the driver
 core at 250 Hz exchanging DBC-encoded frames with the emulated module firmware (1 kHz torque loop,
 sensor noise, encoder quantisation), which drives the joint plant with the truth friction.
+``mrr experiment faults`` runs the whole graph once per fault (:mod:`mrr_bringup.fault_campaign`).
 """
 
 from __future__ import annotations
@@ -79,6 +80,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     identify.set_defaults(func=_identify)
 
+    faults = sub.add_parser(
+        "faults",
+        help="inject faults during the door pull and measure what the arm did (issue 22)",
+        description="Open the default door with the force strategy once per fault, and inject "
+        "the fault during the pull: a kill -9, a 300 ms and a 3 s hang of every process that "
+        "commands modules, a module lost (its CAN cable cut in the sim) and 2 s of 1 kHz bus "
+        "garbage. The sim is the hardware and runs on, so its truth says how far the door and "
+        "the joints moved after the fault; the modules' own STATUS frames say when each was "
+        "held. Writes a bag per fault and faults.json / faults.md; exits 0 only if every fault "
+        "was within the limits (door <= 1 deg, joints <= 0.03 rad, knob force <= 1.5 x the pull "
+        "before the fault, every module held within 100 ms, the task stopped with its cause).",
+    )
+    faults.add_argument(
+        "-o", "--output", type=Path, default=None, help="output directory (default results/faults)"
+    )
+    faults.add_argument("--config", type=Path, default=None, help="graph YAML (default: installed)")
+    faults.add_argument(
+        "--only", default="", help="comma-separated fault names (default: all; see faults.json)"
+    )
+    faults.add_argument(
+        "--after-deg", type=float, default=5.0, help="inject once the pull passes this angle, deg"
+    )
+    faults.add_argument("--module", default="shoulder", help="the module lost mid-pull")
+    faults.add_argument("--seed", type=int, default=22, help="seed of the bus garbage")
+    faults.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    faults.set_defaults(func=_faults)
+
 
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--module", choices=MODULES, default="large", help="module type")
@@ -89,6 +117,31 @@ def _common(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", type=Path, default=None, help="write all numbers to this JSON")
     parser.add_argument("--plot", type=Path, default=None, help="write a PNG plot here")
+
+
+def _faults(args: argparse.Namespace) -> int:
+    import os
+
+    from mrr_bringup.fault_campaign import CampaignError, run_campaign
+
+    if not 0.0 < args.after_deg < 25.0:
+        raise MrrError(f"--after-deg must be in (0, 25) deg, got {args.after_deg}")
+    if args.config is not None and not args.config.is_file():
+        raise MrrError(f"graph file '{args.config}' does not exist")
+    _check_output(args.json)
+    root = Path(os.environ.get("MRR_ROOT", "."))
+    try:
+        return run_campaign(
+            args.output or root / "results" / "faults",
+            args.config,
+            [n.strip() for n in args.only.split(",") if n.strip()],
+            after_deg=args.after_deg,
+            module=args.module,
+            seed=args.seed,
+            json_file=args.json,
+        )
+    except CampaignError as exc:
+        raise MrrError(str(exc)) from exc
 
 
 def friction_file_hint(output: Path) -> str:
