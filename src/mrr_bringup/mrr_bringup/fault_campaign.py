@@ -481,6 +481,16 @@ def case_row(fault: Fault, injector: FaultInjector, entry: dict[str, Any], recor
         changes = reports.get(node, ModuleReport()).changes
         final[names[node]] = MODE_NAMES.get(changes[-1][1], str(changes[-1][1])) if changes else "?"
     row["final_modes"] = final
+    # what each module said of itself from just before the fault: [s after it, mode, fault code]
+    row["module_reports"] = {
+        names[node]: [
+            [round(t - injector.injected_at, 4), MODE_NAMES.get(mode, str(mode)), code]
+            for t, mode, code in reports.get(node, ModuleReport()).changes
+            if t >= injector.injected_at - 0.5
+        ]
+        for node in sorted(injector.modules.values())
+        if node not in lost
+    }
     if fault.kind == "garbage":
         row["garbage_frames"] = injector.garbage_sent
     row.update(judge(row))

@@ -123,6 +123,12 @@ class FirmwareConfig:
     torque_loop_rest_dwell: float = 0.005  # s below the rest velocity before it counts as stuck
     watchdog_timeout: float = 0.050
     hold_time: float = 0.500
+    # s: when the brake engages from an active hold (the hold time ran out, OFF commanded, a
+    # SET_BRAKE), the motor keeps its torque and ramps it to zero over this long while the
+    # brake takes the load, as servo drives delay the power stage's disable behind the brake.
+    # A motor cut at once dropped the carried torque onto the brake in one step: a 45 N jolt
+    # at the knob of a door the arm held (the fault campaign). A fault stops the motor at once.
+    brake_handover_time: float = 0.050
     state_period: float = 0.0  # 0: reply to every host frame
     heartbeat_period: float = 0.100
     status_interval: int = 1  # STATUS after every Nth STATE (and at once on a change)
@@ -308,6 +314,9 @@ class ModuleFirmware:
         self.fault_code = FaultCode.NONE
         self.fault_detail = 0
         self.flags = FLAG_BRAKE_ENGAGED
+        # the brake handover (FirmwareConfig.brake_handover_time): since when, from which torque
+        self._handover_start: float | None = None
+        self._handover_torque = 0.0
         self.offset = config.power_up_offset
         self._outbox: list[tuple[int, bytes]] = []
         self._now = 0.0
@@ -432,9 +441,27 @@ class ModuleFirmware:
         if self.flags & FLAG_LIMIT_NEGATIVE and tau < 0.0:
             tau = 0.0
         brake = bool(self.flags & FLAG_BRAKE_ENGAGED)
-        self.motor_torque = 0.0 if brake else tau
+        self.motor_torque = self._handover(now) if brake else tau
         self._periodic_tx(now)
         return Actuation(self.motor_torque, brake)
+
+    def _engage_brake(self) -> None:
+        """Engage the brake and hand the motor's torque over to it (``brake_handover_time``)."""
+        if not self.flags & FLAG_BRAKE_ENGAGED:
+            self._handover_start = self._now
+            self._handover_torque = self.motor_torque
+        self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
+
+    def _handover(self, now: float) -> float:
+        """The motor torque while the brake engages: a linear ramp to zero, then none."""
+        span = self.config.brake_handover_time
+        if self._handover_start is None or span <= 0.0:
+            return 0.0
+        left = 1.0 - (now - self._handover_start) / span
+        if left <= 0.0:
+            self._handover_start = None
+            return 0.0
+        return self._handover_torque * left
 
     def _clamp_target(self, target: float) -> float:
         cfg = self.config
@@ -609,7 +636,7 @@ class ModuleFirmware:
                 self._trip_watchdog(silence)
         holding = self.mode is Mode.FAULT and self.flags & FLAG_HOLDING
         if holding and now - self._trip_time >= cfg.hold_time:
-            self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
+            self._engage_brake()
         if self.mode in ACTIVE_MODES:
             hard_max = cfg.limit_switch_max + cfg.hard_limit_overtravel
             hard_min = cfg.limit_switch_min - cfg.hard_limit_overtravel
@@ -643,6 +670,7 @@ class ModuleFirmware:
 
     def _raise_fault(self, code: FaultCode, detail: int = 0) -> None:
         """Immediate safe stop: motor off, brake on."""
+        self._handover_start = None
         self.mode = Mode.FAULT
         self.fault_code = code
         self.fault_detail = detail
@@ -681,7 +709,7 @@ class ModuleFirmware:
             self._home_switch_was = self.home_switch_active()
             self.flags &= ~FLAG_BRAKE_ENGAGED
         elif mode is Mode.OFF:
-            self.flags |= FLAG_BRAKE_ENGAGED
+            self._engage_brake()
         self.mode = mode
 
     # ------------------------------------------------------------------ command interpreter
@@ -836,7 +864,7 @@ class ModuleFirmware:
             engage = bool(argument)
             if self.mode is Mode.OFF or (self.mode is Mode.FAULT and engage):
                 if engage:
-                    self.flags = (self.flags | FLAG_BRAKE_ENGAGED) & ~FLAG_HOLDING
+                    self._engage_brake()
                 else:
                     self.flags &= ~FLAG_BRAKE_ENGAGED
                 self._respond(request, token, Result.OK)

@@ -530,7 +530,9 @@ class World:
         indices = [p.index for p in plants]
         for _ in range(count):
             limits = [p.friction_limit() for p in plants]
-            torques = [0.0 if p.brake_engaged else p.motor_torque for p in plants]
+            # the motor's torque acts with the brake engaged too: the firmware hands it over
+            # to the brake (brake_handover_time) and is at zero otherwise (as JointPlant)
+            torques = [p.motor_torque for p in plants]
             pb.setJointMotorControlArray(
                 self.arm,
                 indices,

@@ -368,6 +368,40 @@ def test_commands_feed_watchdog_and_silence_trips_it():
     assert braked_at - trip_time == pytest.approx(rig.fw.config.hold_time, abs=0.002)
 
 
+def test_the_brake_takes_the_held_torque_over_in_a_ramp_but_a_fault_cuts_the_motor_at_once():
+    """When the watchdog's hold time runs out the motor's torque ramps to zero over
+    brake_handover_time while the brake takes the load (before, it dropped to zero in one step,
+    a jolt at the knob of a door the arm held); a fault still stops the motor at once."""
+    rig = Rig()
+    rig.plant.external_torque = -8.0  # a load the joint holds against
+    rig.step(0.3, host=lambda: rig.command(Mode.POSITION, 0.0))
+    rig.step(0.05 + rig.fw.config.hold_time - 0.002)  # silent: trips, holds, until just before
+    carried = rig.fw.motor_torque
+    assert carried == pytest.approx(8.0, abs=0.5) and rig.fw.flags & Flag.HOLDING
+    held = rig.plant.position
+    torques = []
+    for _ in range(80):
+        rig.step(DT)
+        torques.append(rig.fw.motor_torque)
+    braked = [i for i in range(80) if rig.fw.flags & Flag.BRAKE_ENGAGED]
+    assert braked, "the brake engaged"
+    span = round(rig.fw.config.brake_handover_time / DT)
+    start = next(i for i, tau in enumerate(torques) if tau < 0.97 * carried)
+    ramp = torques[start : start + span]
+    steps = [a - b for a, b in zip([carried, *ramp], ramp, strict=False)]
+    assert max(steps) < 2.0 * carried / span  # no step bigger than twice the ramp's slope
+    assert all(tau == 0.0 for tau in torques[start + span :])
+    assert rig.plant.position == pytest.approx(held, abs=1e-4)  # the brake holds it
+    # a fault: the motor stops in the same cycle
+    fault = Rig()
+    fault.plant.external_torque = -8.0
+    fault.step(0.3, host=lambda: fault.command(Mode.POSITION, 0.0))
+    assert abs(fault.fw.motor_torque) > 5.0
+    fault.fw.inject_fault()
+    fault.step(DT)
+    assert fault.fw.motor_torque == 0.0
+
+
 def test_fault_refuses_commands_until_cleared():
     rig = Rig()
     rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 1.0))
