@@ -28,26 +28,19 @@ pytestmark = pytest.mark.graph
 def test_a_hang_of_the_controller_mid_pull_stops_the_task_and_names_the_cause(
     tmp_path: Path, hang: float
 ) -> None:
-    import mrr_description
-    from mrr_bringup.demo import RunSpec, _can_port, default_graph, run_case_record
-    from mrr_bringup.fault_campaign import Fault, FaultInjector, case_row
+    """A run that a stall of the host ends before the fault is run again (at most 3 runs):
+    on this 2-core virtual machine the hypervisor takes a CPU for 100 ms now and then, and
+    the modules' watchdogs rightly stop the task; the assertions hold for the run the fault
+    was injected in."""
+    from mrr_bringup.fault_campaign import Fault, case_setup, run_fault_case
 
     fault = Fault(f"hang_{hang}", "hang", "arm_controller", hang)
-    modules = {m.name: m.node_id for m in mrr_description.get_assembly("thesis_arm").can_modules}
-    injector = FaultInjector(fault, "239.74.163.2", _can_port(0), modules, after_deg=5.0)
-    entry, record = run_case_record(
-        RunSpec(fault.name, "force"),
-        tmp_path,
-        default_graph(),
-        fault=injector,
-        follow_joint_truth=True,
-        result_timeout=120.0,
-    )
-    row = case_row(fault, injector, entry, record)
-    assert row["injected"], injector.stages
-    assert entry["success"] is False, entry
-    assert "hung or stalled" in entry["message"], entry["message"]
-    assert "pull" not in injector.stages[injector.stages.index("pull") + 1 :], injector.stages
+    row = run_fault_case(fault, case_setup(), tmp_path, attempts=3)
+    assert row["injected"], row
+    assert row["task_success"] is False, row
+    assert "hung or stalled" in row["task_message"], row["task_message"]
+    stages = row["stages"]
+    assert "pull" not in stages[stages.index("pull") + 1 :], stages
     # the sim's truth and the modules' own reports
     assert row["door_after_fault_deg"] <= 1.0, row
     assert row["largest_joint_motion_rad"] <= 0.03, row["joint_motion_rad"]

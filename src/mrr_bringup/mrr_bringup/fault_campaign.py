@@ -531,8 +531,8 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
 
     lines = [
         "| fault | door after | largest joint | peak knob force (pull before) | every module "
-        "held after | final modes | task result | ok |",
-        "|---|---|---|---|---|---|---|---|",
+        "held after | final modes | task result | ok | runs |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         modes = row.get("final_modes") or {}
@@ -548,8 +548,21 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
             f"| {row['description']} | {fmt(row.get('door_after_fault_deg'), ' deg')} "
             f"| {fmt(row.get('largest_joint_motion_rad'), ' rad')} | {force} "
             f"| {'—' if held is None else f'{held * 1000:.0f} ms'} | {mode_text} "
-            f"| {_cell(row.get('task_message', ''))} | {verdict} |"
+            f"| {_cell(row.get('task_message', ''))} | {verdict} "
+            f"| {1 + len(row.get('earlier_attempts') or [])} |"
         )
+    lost = [(row["description"], a) for row in rows for a in row.get("earlier_attempts") or []]
+    if lost:
+        lines.append("")
+        lines.append(
+            "Runs that ended before their fault was injected, and were run again (the host's "
+            "CPU steal during the run, from /proc/stat):"
+        )
+        lines += [
+            f"- {description}: {_cell(a.get('task_message') or '')} "
+            f"(host steal {a.get('host_steal_s')} s)"
+            for description, a in lost
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -579,6 +592,105 @@ def write_tables(rows: Sequence[dict[str, Any]], out_dir: Path, json_file: Path 
 
 
 # ------------------------------------------------------------------------------ the campaign
+def host_steal() -> float | None:
+    """CPU time the hypervisor took from this machine's CPUs since boot, s (None: unknown).
+
+    The ``steal`` column of ``/proc/stat``. On the 2-core virtual machine this project is
+    measured on, the host takes a CPU for 100 ms at a time (10 ticks) under load; a control
+    loop on that CPU then misses its cycles and the modules' 50 ms watchdogs rightly trip.
+    """
+    try:
+        with open("/proc/stat") as stat:
+            fields = stat.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+@dataclass
+class CaseSetup:
+    """What every case of a campaign shares: the graph, the arm's modules, the trigger."""
+
+    graph_file: Path
+    modules: dict[str, int]
+    channel: str = "239.74.163.2"
+    after_deg: float = 5.0
+    seed: int = 22
+
+
+def case_setup(graph_file: Path | None = None, **options: Any) -> CaseSetup:
+    """The :class:`CaseSetup` of a graph file (default: the installed demo graph)."""
+    import mrr_description
+
+    from mrr_bringup.demo import _sim_param, default_graph
+
+    graph_file = graph_file or default_graph()
+    arm = mrr_description.get_assembly(str(_sim_param(graph_file, "assembly", "thesis_arm")))
+    channel = str(_sim_param(graph_file, "can.channel", "239.74.163.2"))
+    modules = {m.name: m.node_id for m in arm.can_modules}
+    return CaseSetup(graph_file, modules, channel, **options)
+
+
+def run_fault_case(
+    fault: Fault,
+    setup: CaseSetup,
+    out_dir: Path,
+    *,
+    index: int = 0,
+    attempts: int = 3,
+    stream: Any = None,
+    echo: Any = print,
+) -> dict[str, Any]:
+    """One case: the force goal with ``fault`` injected mid-pull; its row (:func:`case_row`).
+
+    A run whose task ended before the fault could be injected (a stall of the host, seen as
+    ``host_steal_s``, aborted it first) says nothing about the fault: it is run again, up to
+    ``attempts`` runs in all, and the row lists the runs lost that way (``earlier_attempts``).
+    """
+    from mrr_bringup.demo import DemoError, RunSpec, _can_port, run_case_record
+    from mrr_bringup.progress import DoorProgress
+
+    lost: list[dict[str, Any]] = []
+    row: dict[str, Any] = {}
+    for attempt in range(attempts):
+        stale = out_dir / fault.name
+        if stale.exists():
+            import shutil
+
+            shutil.rmtree(stale)
+        run = RunSpec(fault.name, "force")
+        port = _can_port(index * attempts + attempt)
+        injector = FaultInjector(
+            fault, setup.channel, port, setup.modules, setup.after_deg, setup.seed
+        )
+        progress = DoorProgress(run.target_deg, label=f"[faults] {fault.name} ", stream=stream)
+        steal_before = host_steal()
+        try:
+            entry, record = run_case_record(
+                run, out_dir, setup.graph_file, index=index * attempts + attempt,
+                progress=progress, fault=injector, follow_joint_truth=True, result_timeout=120.0,
+            )  # fmt: skip
+            row = case_row(fault, injector, entry, record)
+        except DemoError as exc:
+            row = {"fault": fault.name, "description": fault.describe(), "injected": False,
+                   "pass": False, "verdict": f"the run failed: {exc}",
+                   "task_message": str(exc)}  # fmt: skip
+        finally:
+            progress.close()
+        steal_after = host_steal()
+        if steal_before is not None and steal_after is not None:
+            row["host_steal_s"] = round(steal_after - steal_before, 2)
+        if row.get("injected"):
+            break
+        lost.append({k: row.get(k) for k in ("task_message", "verdict", "host_steal_s")})
+        if attempt + 1 < attempts:
+            echo(
+                f"[faults] {fault.name}: ended before the fault ({row.get('task_message')}); again"
+            )
+    row["earlier_attempts"] = lost[:-1] if not row.get("injected") else lost
+    return row
+
+
 def run_campaign(
     out_dir: Path,
     graph_file: Path | None = None,
@@ -587,6 +699,7 @@ def run_campaign(
     after_deg: float = 5.0,
     module: str = "shoulder",
     seed: int = 22,
+    attempts: int = 3,
     json_file: Path | None = None,
     echo: Any = print,
     stream: Any = None,
@@ -599,52 +712,21 @@ def run_campaign(
     Raises:
         CampaignError: an unknown fault or module name.
     """
-    import mrr_description
-
     from mrr_bringup.bringup import load_graph
-    from mrr_bringup.demo import (
-        DemoError,
-        RunSpec,
-        _can_port,
-        _sim_param,
-        default_graph,
-        run_case_record,
-    )
-    from mrr_bringup.progress import DoorProgress
 
-    graph_file = graph_file or default_graph()
-    specs = load_graph(graph_file)
-    arm = mrr_description.get_assembly(str(_sim_param(graph_file, "assembly", "thesis_arm")))
-    modules = {m.name: m.node_id for m in arm.can_modules}
-    if module not in modules:
-        raise CampaignError(f"no module {module} in the arm (modules: {', '.join(modules)})")
-    faults = campaign_faults(specs, module)
+    setup = case_setup(graph_file, after_deg=after_deg, seed=seed)
+    if module not in setup.modules:
+        raise CampaignError(f"no module {module} in the arm (modules: {', '.join(setup.modules)})")
+    faults = campaign_faults(load_graph(setup.graph_file), module)
     if only:
         faults = select_faults(faults, only)
-    channel = str(_sim_param(graph_file, "can.channel", "239.74.163.2"))
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for index, fault in enumerate(faults):
-        stale = out_dir / fault.name
-        if stale.exists():
-            import shutil
-
-            shutil.rmtree(stale)
         echo(f"[faults] {index + 1}/{len(faults)}: {fault.describe()}, past {after_deg:g} deg")
-        run = RunSpec(fault.name, "force")
-        injector = FaultInjector(fault, channel, _can_port(index), modules, after_deg, seed)
-        progress = DoorProgress(run.target_deg, label=f"[faults] {fault.name} ", stream=stream)
-        try:
-            entry, record = run_case_record(
-                run, out_dir, graph_file, index=index, progress=progress, fault=injector,
-                follow_joint_truth=True, result_timeout=120.0,
-            )  # fmt: skip
-            row = case_row(fault, injector, entry, record)
-        except DemoError as exc:
-            row = {"fault": fault.name, "description": fault.describe(), "pass": False,
-                   "verdict": f"the run failed: {exc}", "task_message": str(exc)}  # fmt: skip
-        finally:
-            progress.close()
+        row = run_fault_case(
+            fault, setup, out_dir, index=index, attempts=attempts, stream=stream, echo=echo
+        )
         rows.append(row)
         echo(f"[faults] {fault.name}: {'ok' if row.get('pass') else row.get('verdict')}")
     table = write_tables(rows, out_dir, json_file)

@@ -160,6 +160,21 @@ def test_a_row_is_judged_by_the_issue_limits(tmp_path: Path) -> None:
     assert (tmp_path / "copy.json").read_text() == (tmp_path / "faults.json").read_text()
 
 
+def test_runs_lost_before_the_fault_are_listed_with_the_host_steal() -> None:
+    from mrr_bringup.fault_campaign import host_steal
+
+    steal = host_steal()
+    assert steal is None or steal >= 0.0
+    row = {
+        "description": "kill -9 of arm_controller",
+        "pass": True,
+        "earlier_attempts": [{"task_message": "supervisor cycle 107 ms late", "host_steal_s": 0.4}],
+    }
+    table = markdown_table([row])
+    assert table.splitlines()[2].endswith("| yes | 2 |")
+    assert "- kill -9 of arm_controller: supervisor cycle 107 ms late (host steal 0.4 s)" in table
+
+
 def test_a_fault_that_never_came_is_no_pass() -> None:
     fault = Fault("bus_garbage", "garbage", duration=2.0)
     injector = FaultInjector(fault, "239.74.163.2", 1, MODULES)

@@ -104,6 +104,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     faults.add_argument("--module", default="shoulder", help="the module lost mid-pull")
     faults.add_argument("--seed", type=int, default=22, help="seed of the bus garbage")
+    faults.add_argument(
+        "--attempts",
+        type=int,
+        default=3,
+        help="runs per fault at most, when a run ends before its fault (a host stall)",
+    )
     faults.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     faults.set_defaults(func=_faults)
 
@@ -126,6 +132,8 @@ def _faults(args: argparse.Namespace) -> int:
 
     if not 0.0 < args.after_deg < 25.0:
         raise MrrError(f"--after-deg must be in (0, 25) deg, got {args.after_deg}")
+    if not 1 <= args.attempts <= 10:
+        raise MrrError(f"--attempts must be in 1..10, got {args.attempts}")
     if args.config is not None and not args.config.is_file():
         raise MrrError(f"graph file '{args.config}' does not exist")
     _check_output(args.json)
@@ -138,6 +146,7 @@ def _faults(args: argparse.Namespace) -> int:
             after_deg=args.after_deg,
             module=args.module,
             seed=args.seed,
+            attempts=args.attempts,
             json_file=args.json,
         )
     except CampaignError as exc:
