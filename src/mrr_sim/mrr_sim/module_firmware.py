@@ -204,6 +204,9 @@ class FirmwareCounters:
     rx_malformed: int = 0
     rx_foreign: int = 0
     rx_refused: int = 0
+    #: COMMANDs whose sequence did not follow the last one taken (not applied; see
+    #: :meth:`ModuleFirmware._in_sequence`)
+    rx_out_of_sequence: int = 0
     tx_frames: int = 0
     tx_corrupted: int = 0
     tx_dropped: int = 0
@@ -321,6 +324,10 @@ class ModuleFirmware:
         self._outbox: list[tuple[int, bytes]] = []
         self._now = 0.0
         self._last_host: float | None = None
+        # the COMMAND stream (_in_sequence): when the last came, the last taken, the last refused
+        self._last_command: float | None = None
+        self._taken_sequence = 0
+        self._refused_sequence: int | None = None
         self._trip_time = 0.0
         self._last_state_tx = -math.inf
         self._last_heartbeat_tx = -math.inf
@@ -735,17 +742,49 @@ class ModuleFirmware:
             self.counters.rx_malformed += 1
             return
         self.counters.rx_frames += 1
-        self._last_host = now
         signals = decoded.signals
         if frame is Frame.COMMAND:
+            if not self._in_sequence(int(signals["sequence"]), now):
+                self.counters.rx_out_of_sequence += 1
+                return  # neither applied nor feeding the watchdog
+            self._last_host = now
             self._on_command(signals)
             self._reply_state()
-        elif frame is Frame.HOST_HEARTBEAT:
+            return
+        self._last_host = now
+        if frame is Frame.HOST_HEARTBEAT:
             self._reply_state()
         elif frame is Frame.REQUEST:
             self._on_request(signals)
         elif frame is Frame.CONFIG_REQUEST:
             self._on_config(signals)
+
+    def _in_sequence(self, sequence: int, now: float) -> bool:
+        """Whether a COMMAND follows the host's stream (PROTOCOL.md, "Plausibility").
+
+        The host numbers its COMMANDs (modulo 64). One is taken when its number is the next
+        after the last one taken; when the module heard no COMMAND at all for a watchdog timeout
+        (a host that starts, or starts again); or when it is the next after the last one refused
+        (two in a row that follow each other: a host that restarted, or a frame the bus
+        dropped, costs one cycle). A forged or garbage COMMAND is refused 63 times in 64, and
+        one that gets through is undone by the host's next (which is then refused as a repeat,
+        and the one after taken).
+        """
+        modulo = codec.COMMAND_SEQUENCE_MODULO
+        last, candidate = self._taken_sequence, self._refused_sequence
+        seen = self._last_command
+        # no COMMAND at all (taken or refused) for a watchdog timeout: a stream that begins
+        fresh = seen is None or now - seen > self.config.watchdog_timeout
+        self._last_command = now
+        if (
+            fresh
+            or sequence == (last + 1) % modulo
+            or (candidate is not None and sequence == (candidate + 1) % modulo)
+        ):
+            self._taken_sequence, self._refused_sequence = sequence, None
+            return True
+        self._refused_sequence = sequence
+        return False
 
     def _on_command(self, signals: dict) -> None:
         try:

@@ -402,6 +402,66 @@ def test_the_brake_takes_the_held_torque_over_in_a_ramp_but_a_fault_cuts_the_mot
     assert fault.fw.motor_torque == 0.0
 
 
+def test_a_command_out_of_the_hosts_sequence_is_refused_and_two_in_a_row_resync():
+    """Garbage or a second sender's COMMAND (the fault campaign's bus garbage drove joints
+    with rated torque for a cycle at a time) is not applied unless its number follows the
+    host's stream; a host that restarts, or a dropped frame, costs one cycle."""
+    rig = Rig()
+    rig.step(0.2, host=lambda: rig.command(Mode.POSITION, 0.0))
+    assert rig.fw.mode is Mode.POSITION
+    target = rig.fw.position_target
+
+    def forged(sequence: int, mode=Mode.TORQUE, setpoint=30.0) -> None:
+        signals = {"mode": int(mode), "sequence": sequence, "state_reference": 0,
+                   "feedforward_torque": 0.0}  # fmt: skip
+        if mode is Mode.TORQUE:
+            signals |= {"torque_setpoint": setpoint, "torque_loop": 0, "rest_leak": 0}
+        else:
+            signals["position_setpoint"] = setpoint
+        rig.send(Frame.COMMAND, **signals)
+
+    refused = rig.fw.counters.rx_out_of_sequence
+    forged((rig.seq + 7) % 64)  # not the next number: refused
+    forged((rig.seq + 20) % 64, Mode.POSITION, 1.5)
+    assert rig.fw.mode is Mode.POSITION and rig.fw.position_target == target
+    assert rig.fw.counters.rx_out_of_sequence == refused + 2
+    rig.step(0.01, host=lambda: rig.command(Mode.POSITION, 0.0))  # the host's stream goes on
+    assert rig.fw.mode is Mode.POSITION and rig.fw.counters.rx_out_of_sequence == refused + 2
+    # a forged frame with the lucky number is applied, and undone within two host cycles
+    forged((rig.seq + 1) % 64)
+    assert rig.fw.mode is Mode.TORQUE
+    rig.command(Mode.POSITION, 0.0)  # a repeat of the forged number: refused
+    rig.command(Mode.POSITION, 0.0)  # follows the refused one: taken
+    assert rig.fw.mode is Mode.POSITION
+    # a host that starts again elsewhere in the numbering is taken from its second COMMAND
+    rig.seq = (rig.seq + 30) % 64
+    rig.command(Mode.POSITION, 0.0)
+    assert rig.fw.counters.rx_out_of_sequence == refused + 4
+    rig.command(Mode.POSITION, 0.0)
+    rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
+    assert rig.fw.counters.rx_out_of_sequence == refused + 4
+    # after a watchdog timeout without any COMMAND, the first one starts a new stream
+    fresh = Rig()
+    fresh.seq = 40
+    fresh.step(0.01, host=lambda: fresh.command(Mode.TORQUE, 1.0))
+    assert fresh.fw.mode is Mode.TORQUE and fresh.fw.counters.rx_out_of_sequence == 0
+
+
+def test_garbage_commands_never_keep_the_watchdog_of_a_silent_host_fed():
+    rig = Rig()
+    rig.step(0.2, host=lambda: rig.command(Mode.TORQUE, 0.5))
+    rng = np.random.default_rng(22)
+
+    def garbage() -> None:  # the host is gone; a COMMAND with a random number every 5 ms
+        if round(rig.t / DT) % 5 == 0:
+            rig.send(Frame.COMMAND, mode=int(Mode.TORQUE), sequence=int(rng.integers(64)),
+                     state_reference=0, torque_setpoint=20.0, torque_loop=0, rest_leak=0,
+                     feedforward_torque=0.0)  # fmt: skip
+
+    rig.step(0.3, host=garbage)
+    assert rig.fw.mode is Mode.FAULT and rig.fw.fault_code is FaultCode.HOST_WATCHDOG
+
+
 def test_fault_refuses_commands_until_cleared():
     rig = Rig()
     rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 1.0))
