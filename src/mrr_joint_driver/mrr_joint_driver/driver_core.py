@@ -32,6 +32,7 @@ from mrr_model.friction import FrictionParams
 from mrr_model.quantiles import nearest_rank
 from mrr_protocol.bus_timing import frame_bits_many
 from mrr_protocol.codec import WIRE_MODES, FaultCode, Frame, Mode, Parameter, Request, Result
+from mrr_protocol.command_stamp import UNSTAMPED, stale_after_switch
 from mrr_protocol.exceptions import MalformedFrame, ProtocolError, UnknownFrameId
 
 from mrr_joint_driver.exceptions import ConfigError
@@ -289,6 +290,10 @@ class Counters:
     clamped_setpoints: int = 0
     refused_commands: int = 0
     expired_commands: int = 0
+    #: ~/command messages stamped at or before the last accepted set_mode: dropped
+    commands_stale_after_switch: int = 0
+    #: ~/command messages with a zero stamp (taken as before: not ordered against switches)
+    commands_unstamped: int = 0
     module_faults: int = 0
     module_lost: int = 0
     implausible_frames: int = 0
@@ -470,6 +475,9 @@ class DriverCore:
         self.torque_command = 0.0
         #: a POSITION entry the module has not confirmed yet: its hold target follows the joint
         self._position_entry = False
+        #: the node clock's time (s, the clock ~/command stamps use) when the last set_mode
+        #: was accepted; a command stamped at or before it is dropped (None: not known)
+        self.switched_at: float | None = None
         #: when the last command of this TORQUE entry came (the cycle before it), s; None
         #: before the first: the entry's own torque never expires (command_timeout)
         self._commanded_at: float | None = None
@@ -992,18 +1000,40 @@ class DriverCore:
 
     # ------------------------------------------------------------------ inputs from ROS
     def command(
-        self, setpoint: float, feedforward: float, now: float | None = None
+        self,
+        setpoint: float,
+        feedforward: float,
+        now: float | None = None,
+        stamp: float | None = None,
     ) -> tuple[bool, str]:
         """A ~/command message that came at ``now`` (monotonic s; None: at the last cycle).
 
+        ``stamp``: the message's header stamp, s on the node clock (the one :meth:`set_mode`'s
+        ``stamp`` is on); None for a command with no message (a node of the same process, on
+        the control loop, in order with the switches). A command stamped at or before the last
+        accepted switch was meant for the mode before it (a torque read as a position, or the
+        reverse): dropped and counted in ``commands_stale_after_switch``
+        (:func:`~mrr_protocol.command_stamp.stale_after_switch`). A zero stamp (an unstamped
+        command) is accepted as before and counted in ``commands_unstamped``: nothing tells
+        when it was sent.
+
         Returns (accepted, reason). Never raises.
         """
+        if stamp == UNSTAMPED:
+            self.counters.commands_unstamped += 1
         if not (math.isfinite(setpoint) and math.isfinite(feedforward)):
             self.counters.nonfinite_setpoints += 1
             return False, f"non-finite setpoint {setpoint} / feedforward {feedforward} dropped"
         if self.mode in (Mode.OFF, Mode.HOMING, Mode.FAULT) or not self.connected:
             self.counters.refused_commands += 1
             return False, f"commands are refused in {self.mode.name}"
+        switched_at = self.switched_at
+        if stale_after_switch(stamp, switched_at):
+            self.counters.commands_stale_after_switch += 1
+            return False, (
+                f"command stamped {stamp:.3f} s, not after the switch to {self.mode.name} at "
+                f"{switched_at:.3f} s: meant for the mode before it, dropped"
+            )
         cfg = self.config
         clamped = False
         rating = cfg.rated_torque
@@ -1029,8 +1059,15 @@ class DriverCore:
             return True, "clamped to the limits / rating"
         return True, ""
 
-    def set_mode(self, mode: int, strategy: str = "", trend: int = 0) -> tuple[bool, str]:
-        """~/set_mode. Returns (success, message); bumpless and allowed at any position."""
+    def set_mode(
+        self, mode: int, strategy: str = "", trend: int = 0, stamp: float | None = None
+    ) -> tuple[bool, str]:
+        """~/set_mode. Returns (success, message); bumpless and allowed at any position.
+
+        ``stamp``: the node clock's time now, s (the clock ~/command stamps use); once the
+        switch is accepted, :meth:`command` drops commands stamped at or before it (None: no
+        command is checked until a switch with a time).
+        """
         try:
             wanted = Mode(mode)
         except ValueError:
@@ -1085,6 +1122,7 @@ class DriverCore:
         self.mode = wanted
         self.clamped = False
         self._commanded_at = None  # a new entry: its own torque until a command comes
+        self.switched_at = stamp
         extra = f" (strategy {self.passive_strategy})" if wanted is Mode.PASSIVE else ""
         return True, f"{previous.name} -> {wanted.name}{extra}"
 

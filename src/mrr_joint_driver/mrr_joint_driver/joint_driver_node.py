@@ -26,6 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrr_model.friction import FrictionParams
 from mrr_model.modules import module_class, module_classes, module_table
 from mrr_protocol.codec import FaultCode, Request
+from mrr_protocol.command_stamp import UNSTAMPED, stamp_seconds
 from mrr_ros_common.control_process import freeze_startup, set_switch_interval
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
@@ -405,6 +406,10 @@ class JointDriverNode(Node):
         self._last_error_log = 0.0
         self.stall_monitor = StallMonitor()  # standalone: its own control loop
         self._last_refusal_log = -math.inf
+        self._last_stale_log = -math.inf
+        #: the switch (DriverCore.switched_at) whose stale commands were reported last
+        self._stale_reported_for: float | None = None
+        self._unstamped_reported = False
         # Wakes the executor when the control thread completes a request future.
         self._wake = self.create_guard_condition(lambda: None)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -571,18 +576,33 @@ class JointDriverNode(Node):
         return msg
 
     def on_command(self, msg: ModuleCommand) -> None:
-        """A ~/command message (its topic)."""
-        self.command_values(msg.setpoint, msg.feedforward_torque)
+        """A ~/command message (its topic): its stamp orders it against the mode switches."""
+        stamp = stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self.command_values(msg.setpoint, msg.feedforward_torque, stamp)
+        if stamp == UNSTAMPED and not self._unstamped_reported:
+            self._unstamped_reported = True
+            self.get_logger().warn(
+                "~/command messages with a zero header stamp: accepted, but they cannot be told "
+                "from commands sent before a mode switch (stamp them with the node clock; "
+                "counted in /diagnostics, commands_unstamped)"
+            )
 
-    def command_values(self, setpoint: float, feedforward: float) -> None:
-        """A command's values (~/command, or a node of the same process: no message)."""
+    def command_values(
+        self, setpoint: float, feedforward: float, stamp: float | None = None
+    ) -> None:
+        """A command's values (~/command, or a node of the same process: no message).
+
+        ``stamp``: the message's header stamp, s (None: no message, in order on the loop).
+        """
         try:
-            accepted, reason = self.inbox.call(
-                self.core.command, setpoint, feedforward, time.monotonic()
+            accepted, reason, stale_switch = self.inbox.call(
+                self._take_command, setpoint, feedforward, time.monotonic(), stamp
             )
         except LoopNotRunning as exc:
-            accepted, reason = False, str(exc)
-        if not accepted:
+            accepted, reason, stale_switch = False, str(exc), None
+        if stale_switch is not None:
+            self._report_stale(reason, stale_switch)
+        elif not accepted:
             # Throttled here: rclpy's own throttle looks up the caller's source file on every
             # call, about 1 ms each in a py-spy profile: a quarter of a core at 250 refusals/s.
             now = time.monotonic()
@@ -590,11 +610,41 @@ class JointDriverNode(Node):
                 self._last_refusal_log = now
                 self.get_logger().warn(reason)
 
+    def _take_command(
+        self, setpoint: float, feedforward: float, now: float, stamp: float | None
+    ) -> tuple[bool, str, float | None]:
+        # on the loop: (accepted, reason, the switch's time if dropped as sent before it)
+        core = self.core
+        stale = core.counters.commands_stale_after_switch
+        accepted, reason = core.command(setpoint, feedforward, now, stamp)
+        if core.counters.commands_stale_after_switch == stale:
+            return accepted, reason, None
+        return accepted, reason, core.switched_at
+
+    def _report_stale(self, reason: str, switched_at: float) -> None:
+        """A command dropped as sent before a switch: logged once per switch, rate limited."""
+        now = time.monotonic()
+        if switched_at == self._stale_reported_for or now - self._last_stale_log < (
+            REFUSAL_LOG_PERIOD
+        ):
+            return
+        self._stale_reported_for = switched_at
+        self._last_stale_log = now
+        self.get_logger().warn(
+            f"{reason} (counted in /diagnostics, commands_stale_after_switch; reported once "
+            "per switch)"
+        )
+
+    def _set_mode_now(self, mode: int, strategy: str, trend: int) -> tuple[bool, str]:
+        # on the loop: the switch's time on the node clock, the one ~/command stamps use
+        stamp = stamp_seconds(*divmod(self.get_clock().now().nanoseconds, 1_000_000_000))
+        return self.core.set_mode(mode, strategy, trend, stamp)
+
     def on_set_mode(self, request: SetMode.Request, response: SetMode.Response) -> SetMode.Response:
         """~/set_mode (its service, or a node of the same process): answered at once."""
         try:
             response.success, response.message = self.inbox.call(
-                self.core.set_mode, request.mode, request.passive_strategy, request.motion_trend
+                self._set_mode_now, request.mode, request.passive_strategy, request.motion_trend
             )
         except (DriverError, LoopNotRunning) as exc:
             response.success, response.message = False, str(exc)

@@ -1276,3 +1276,84 @@ def test_command_timeout_is_validated():
             module="m", node_id=1, rated_torque=10.0, position_min=-1, position_max=1,
             command_timeout=-0.1,
         )  # fmt: skip
+
+
+def test_a_torque_stamped_before_a_switch_to_position_is_dropped_and_the_hold_stays():
+    """A torque streamed up to a switch to POSITION and taken after it would be read as a
+    position (N·m as rad). Stamped before the switch, it is dropped and counted; the setpoint
+    stays the measured hold. A command stamped after the switch is taken."""
+    bench = Bench(driver={"torque_loop": True})
+    try:
+        clock = 1000.0  # the node clock (sim time, say): not the core's monotonic `now`
+        bench.plant.position = 0.3
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.TORQUE, stamp=clock)[0]
+        torque = bench.core.setpoint  # the entry's: the joint stays where it is
+        stamped = clock + 0.1
+        bench.run(0.1, each_cycle=lambda: bench.core.command(torque, 0.0, stamp=stamped))
+        assert bench.core.state().mode == Mode.TORQUE
+        switch = clock + 0.2
+        assert bench.core.set_mode(Mode.POSITION, stamp=switch)[0]
+        hold = bench.core.setpoint
+        assert hold == pytest.approx(bench.plant.position, abs=2e-3)
+        assert abs(torque - hold) > 0.1  # read as a position, the torque would move the joint
+        for late in (stamped, switch):  # in flight during the switch; stamped with it
+            accepted, reason = bench.core.command(torque, 0.0, stamp=late)
+            assert not accepted
+            assert "not after the switch to POSITION" in reason and "dropped" in reason
+        assert bench.core.setpoint == hold
+        assert bench.core.counters.commands_stale_after_switch == 2
+        assert bench.core.counters.refused_commands == 0
+        bench.run(0.3)
+        assert bench.core.state().setpoint == pytest.approx(bench.plant.position, abs=5e-3)
+        assert abs(bench.plant.position - hold) < 5e-3
+        _, _, values = bench.core.diagnostics(bench.t)
+        assert values["commands_stale_after_switch"] == "2"
+        target = hold + 0.2
+        assert bench.core.command(target, 0.0, stamp=switch + 0.004) == (True, "")
+        assert bench.core.setpoint == pytest.approx(target)
+        bench.run(1.0)
+        assert bench.core.state().position == pytest.approx(target, abs=5e-3)
+        assert bench.core.counters.commands_stale_after_switch == 2
+    finally:
+        bench.close()
+
+
+def test_a_position_stamped_before_a_switch_to_torque_is_not_taken_as_a_torque():
+    bench = Bench(driver={"torque_loop": True})
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.POSITION, stamp=5.0)[0]
+        assert bench.core.command(0.4, 0.0, stamp=5.01)[0]
+        assert bench.core.set_mode(Mode.TORQUE, stamp=5.02)[0]
+        entry = bench.core.setpoint
+        assert not bench.core.command(0.4, 0.0, stamp=5.01)[0]
+        assert bench.core.setpoint == entry  # the bumpless entry torque, not 0.4 N·m
+        bench.run(0.3)  # no command taken in this entry: its own torque does not expire
+        assert bench.core.state().mode == Mode.TORQUE
+        assert bench.core.counters.commands_stale_after_switch == 1
+    finally:
+        bench.close()
+
+
+def test_unstamped_commands_are_taken_as_before_and_counted():
+    """A zero stamp (a simple script's command) cannot be ordered against a switch: accepted
+    as before, counted in commands_unstamped (the node reports it once). A command with no
+    message (stamp None: a node of the same process, on the loop) is neither checked nor
+    counted."""
+    bench = Bench()
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.POSITION, stamp=50.0)[0]
+        assert bench.core.command(0.3, 0.0, stamp=0.0) == (True, "")
+        assert bench.core.setpoint == pytest.approx(0.3)
+        assert bench.core.command(0.35, 0.0) == (True, "")
+        assert bench.core.setpoint == pytest.approx(0.35)
+        counters = bench.core.counters
+        assert counters.commands_unstamped == 1
+        assert counters.commands_stale_after_switch == 0
+        # a switch with no time (a caller without a clock): nothing is checked after it
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        assert bench.core.command(0.2, 0.0, stamp=1.0)[0]
+    finally:
+        bench.close()

@@ -229,3 +229,54 @@ def test_services_reach_the_core_on_the_control_thread_through_the_inbox(graph, 
     assert response.success, response.message
     assert ran_on == [control.ident]
     assert graph.driver.inbox.handled > handled
+
+
+def _stamped(setpoint, stamp):
+    msg = ModuleCommand(setpoint=setpoint)
+    msg.header.stamp = stamp.to_msg()
+    return msg
+
+
+def test_a_command_stamped_before_a_switch_is_dropped_counted_and_reported_once(graph, capfd):
+    """The header stamp orders a ~/command against ~/set_mode on the node clock: one stamped
+    before the switch (a torque streamed up to a switch to POSITION) is never taken as a
+    position; one stamped after it is. An unstamped command is taken, and reported once."""
+    graph.wait_for(lambda s: not s.status & ModuleState.STATUS_MODULE_LOST)
+    before_switch = graph.client.get_clock().now()
+    response = graph.call(
+        SetMode, "/mrr/elbow/set_mode", SetMode.Request(mode=ModuleState.MODE_POSITION)
+    )
+    assert response.success, response.message
+    state = graph.wait_for(lambda s: s.firmware_mode == ModuleState.MODE_POSITION)
+    hold = state.setpoint
+    capfd.readouterr()
+    for _ in range(5):
+        graph.command_pub.publish(_stamped(hold + 0.5, before_switch))
+        time.sleep(0.03)
+    counters = graph.driver.core.counters
+    deadline = time.monotonic() + 2.0
+    while counters.commands_stale_after_switch < 3 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert counters.commands_stale_after_switch >= 3
+    time.sleep(0.1)
+    assert graph.states[-1].setpoint == pytest.approx(hold)
+    count = len(graph.diagnostics)
+    deadline = time.monotonic() + 3.0
+    while len(graph.diagnostics) == count and time.monotonic() < deadline:
+        time.sleep(0.05)
+    values = {kv.key: kv.value for kv in graph.diagnostics[-1].status[0].values}
+    assert int(values["commands_stale_after_switch"]) >= 3
+
+    target = hold + 0.2
+    graph.command_pub.publish(_stamped(target, graph.client.get_clock().now()))
+    graph.wait_for(lambda s: s.setpoint == pytest.approx(target))
+    graph.command_pub.publish(ModuleCommand(setpoint=hold))  # unstamped: taken
+    graph.wait_for(lambda s: s.setpoint == pytest.approx(hold))
+    graph.command_pub.publish(ModuleCommand(setpoint=target))
+    graph.wait_for(lambda s: s.setpoint == pytest.approx(target))
+    assert counters.commands_unstamped == 2
+    logged = capfd.readouterr().err
+    stale = [line for line in logged.splitlines() if "not after the switch" in line]
+    assert len(stale) == 1 and "[WARN]" in stale[0], logged  # once per switch
+    unstamped = [line for line in logged.splitlines() if "zero header stamp" in line]
+    assert len(unstamped) == 1 and "[WARN]" in unstamped[0], logged
