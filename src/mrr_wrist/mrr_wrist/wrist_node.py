@@ -6,7 +6,9 @@ Interface (the same shape as a joint driver's, for two joints ``wrist_yaw``, ``w
   DAUJ relations, joint torques estimated from the motor torques through (4-30) and flagged
   unreliable near the straight wrist, the common mode, faults, and both raw motor states;
 - ``~/command`` (mrr_msgs/WristCommand): setpoints interpreted according to the mode, sent to
-  the motors through (4-16)/(4-13) (POSITION) or (4-28) (torques), every cycle;
+  the motors through (4-16)/(4-13) (POSITION) or (4-28) (torques), every cycle; one stamped at
+  or before the last accepted ``~/set_mode`` (node clock) is dropped and counted, an unstamped
+  one (zero stamp) is taken and reported once (:mod:`mrr_protocol.command_stamp`);
 - ``~/set_mode`` (mrr_msgs/srv/SetMode): OFF, POSITION, TORQUE, PASSIVE (model-based friction
   compensation only), applied to both motors together; if one refuses, the other is put back;
 - ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at 1 Hz.
@@ -27,6 +29,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mrr_protocol.command_stamp import UNSTAMPED, stale_after_switch, stamp_seconds
 from mrr_ros_common.command_topic import CommandTopic
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
@@ -273,7 +276,20 @@ class WristNode(Node):
         self._switching_to: int | None = None  # mode of the set_mode in flight
         self._spent_timers: list = []
         self._last_state: core.WristJointState | None = None
-        self._counters = {"commands": 0, "rejected": 0, "cycles": 0, "stale_cycles": 0}
+        self._counters = {
+            "commands": 0,
+            "rejected": 0,
+            "cycles": 0,
+            "stale_cycles": 0,
+            "stale_after_switch": 0,
+            "unstamped": 0,
+        }
+        #: the node clock's time (s) when the last set_mode succeeded: a ~/command stamped at
+        #: or before it was sent for the mode before it (None: no switch yet)
+        self._switched_at: float | None = None
+        #: the switch whose stale commands were reported last; an unstamped command reported
+        self._stale_reported_for: float | None = None
+        self._unstamped_reported = False
         self._last_rejection = ""
         self._last_mode_change = ""
 
@@ -426,7 +442,8 @@ class WristNode(Node):
             self._reject(str(exc))
 
     def _on_command(self, msg: WristCommand) -> None:
-        self._command_values(msg.setpoint, msg.feedforward_torque)
+        stamp = stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self._command_values(msg.setpoint, msg.feedforward_torque, stamp)
 
     def command_values(self, setpoint: Sequence[float], feedforward: Sequence[float]) -> None:
         """A joint command's values (a node of the same process: no message)."""
@@ -435,13 +452,44 @@ class WristNode(Node):
         except LoopNotRunning as exc:
             self._reject(str(exc))
 
-    def _command_values(self, setpoint: Sequence[float], feedforward: Sequence[float]) -> None:
+    def _command_values(
+        self,
+        setpoint: Sequence[float],
+        feedforward: Sequence[float],
+        stamp: float | None = None,
+    ) -> None:
+        # on the loop (or under its lock); ``stamp``: the message's header stamp, s (None: a
+        # node of the same process, in order with the mode changes on the loop)
         command = core.JointCommand(
             setpoint=(float(setpoint[0]), float(setpoint[1])),
             feedforward=(float(feedforward[0]), float(feedforward[1])),
         )
+        if stamp == UNSTAMPED:
+            self._counters["unstamped"] += 1
+            if not self._unstamped_reported:
+                self._unstamped_reported = True
+                self.get_logger().warning(
+                    "~/command messages with a zero header stamp: taken, but they cannot be "
+                    "told from commands sent before a mode switch (stamp them with the node "
+                    "clock; counted in /diagnostics, commands_unstamped)"
+                )
         if not all(math.isfinite(v) for v in (*command.setpoint, *command.feedforward)):
             self._reject(f"non-finite value in {command}")
+            return
+        switched_at = self._switched_at
+        if stale_after_switch(stamp, switched_at):
+            self._counters["stale_after_switch"] += 1
+            self._counters["rejected"] += 1
+            self._last_rejection = (
+                f"command stamped {stamp:.3f} s, not after the last mode switch at "
+                f"{switched_at:.3f} s: meant for the mode before it, dropped"
+            )
+            if switched_at != self._stale_reported_for:  # once per switch
+                self._stale_reported_for = switched_at
+                self.get_logger().warning(
+                    f"wrist command rejected: {self._last_rejection} (counted in "
+                    "/diagnostics, commands_stale_after_switch; reported once per switch)"
+                )
             return
         samples = self._fresh_samples()
         if isinstance(samples, str):
@@ -672,6 +720,9 @@ class WristNode(Node):
             if outcome.success:
                 with self.inbox.guard():
                     self._command = None
+                    # the node clock, the one ~/command stamps use
+                    now = self.get_clock().now().nanoseconds
+                    self._switched_at = stamp_seconds(*divmod(now, 1_000_000_000))
                 return self._answer(response, True, outcome.message)
             back = {
                 i: self._start_set_mode(i, *change.rollback_request(i)) for i in outcome.rollback
@@ -734,6 +785,8 @@ class WristNode(Node):
             "torque_reliable": str(state.torque_reliable) if state is not None else "False",
             "commands_received": str(self._counters["commands"]),
             "commands_rejected": str(self._counters["rejected"]),
+            "commands_stale_after_switch": str(self._counters["stale_after_switch"]),
+            "commands_unstamped": str(self._counters["unstamped"]),
             "last_rejection": self._last_rejection,
             "cycles": str(self._counters["cycles"]),
             "stale_cycles": str(self._counters["stale_cycles"]),

@@ -273,3 +273,53 @@ def test_diagnostics_report_the_wrist(harness) -> None:
     assert values["mode"] == "POSITION"
     assert float(values["condition_number"]) >= 1.0
     assert "/mrr/wrist_m1_state_age_s" in values
+
+
+def test_a_command_stamped_before_a_switch_is_dropped_not_taken_in_the_new_mode(harness) -> None:
+    """A WristCommand sent for POSITION (rad) that arrives after the switch to TORQUE would be
+    read as joint torques (N·m): stamped before the switch, it is dropped and counted. One
+    stamped after the switch is taken; an unstamped one is taken as before."""
+    h = harness(0.3, -0.2)
+    h.wait_state(lambda s: s.mode == ModuleState.MODE_POSITION)
+    before_switch = h.node.get_clock().now().to_msg()
+    response = h.set_mode(ModuleState.MODE_TORQUE)
+    assert response.success, response.message
+    h.wait_state(lambda s: s.mode == ModuleState.MODE_TORQUE)
+    count = len(h.m1.commands)
+    stale = WristCommand()
+    stale.header.stamp = before_switch
+    stale.setpoint = [0.3, -0.2]
+    for _ in range(5):
+        h.cmd_pub.publish(stale)
+        time.sleep(0.05)
+    deadline = time.monotonic() + 5.0
+    while h.wrist._counters["stale_after_switch"] < 5 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert h.wrist._counters["stale_after_switch"] == 5
+    assert len(h.m1.commands) == count and len(h.m3.commands) == count  # nothing forwarded
+    fresh = WristCommand()
+    fresh.header.stamp = h.node.get_clock().now().to_msg()
+    fresh.setpoint = [1.5, -0.75]
+    deadline = time.monotonic() + 10.0
+    while len(h.m1.commands) <= count and time.monotonic() < deadline:
+        h.cmd_pub.publish(fresh)
+        time.sleep(0.05)
+    tau_pitch, tau_yaw = dauj.arm_joints_to_dauj(1.5, -0.75)
+    theta = dauj.module_to_motor_angles(h.m1.position, h.m3.position)
+    expected = dauj.motor_torques(*theta, tau_pitch, tau_yaw, PHI)
+    assert h.m1.commands[-1].setpoint == pytest.approx(expected[0], abs=1e-9)
+    unstamped = WristCommand()
+    unstamped.setpoint = [0.5, 0.25]
+    h.cmd_pub.publish(unstamped)
+    deadline = time.monotonic() + 5.0
+    while h.wrist._counters["unstamped"] == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert h.wrist._counters["unstamped"] == 1
+    assert h.wrist._counters["stale_after_switch"] == 5
+    before = len(h.diagnostics)
+    deadline = time.monotonic() + 3.0
+    while len(h.diagnostics) == before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    values = {kv.key: kv.value for kv in h.diagnostics[-1].status[0].values}
+    assert values["commands_stale_after_switch"] == "5"
+    assert values["commands_unstamped"] == "1"
