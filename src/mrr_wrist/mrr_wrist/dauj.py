@@ -133,7 +133,7 @@ YAW_SIGN: Final[float] = float(np.dot(R_ARM_DAUJ @ DAUJ_YAW_AXIS, ARM_WRIST_YAW_
 #: (see :func:`module_to_motor_angles`).
 MOTOR_ZERO: Final[tuple[float, float]] = (-0.5 * math.pi, 0.5 * math.pi)
 
-_MAX_CONDITION: Final[float] = 1.0 / np.finfo(float).eps
+_MAX_CONDITION: Final[float] = float(1.0 / np.finfo(float).eps)
 
 
 def validate_phi(phi: float) -> float:
@@ -397,10 +397,15 @@ def jacobian_motor_to_ab(theta1: float, theta3: float, phi: float) -> np.ndarray
         The 2x2 Jacobian, dimensionless (rad/rad).
     """
     validate_phi(phi)
+    omega = _omega(theta1, theta3, phi)
+    return np.array([[0.5, 0.5], [-omega, omega]])  # eq. (4-19)
+
+
+def _omega(theta1: float, theta3: float, phi: float) -> float:
+    """Omega of (4-17c), the only non-constant entry of J1 (phi already validated)."""
     half = 0.5 * (theta1 - theta3)
     tan_phi = math.tan(phi)
-    omega = math.sin(half) * tan_phi / (1.0 + math.cos(half) ** 2 * tan_phi**2)  # eq. (4-17c)
-    return np.array([[0.5, 0.5], [-omega, omega]])  # eq. (4-19)
+    return math.sin(half) * tan_phi / (1.0 + math.cos(half) ** 2 * tan_phi**2)  # eq. (4-17c)
 
 
 def jacobian_ab_to_pitch_yaw(alpha: float, beta: float) -> np.ndarray:
@@ -413,17 +418,34 @@ def jacobian_ab_to_pitch_yaw(alpha: float, beta: float) -> np.ndarray:
     Returns:
         The 2x2 Jacobian, dimensionless; singular at beta = 0.
     """
+    p, q, r, s = _j2_entries(alpha, beta)
+    return np.array([[p, q], [r, s]])
+
+
+def _j2_entries(alpha: float, beta: float) -> tuple[float, float, float, float]:
+    """The entries of J2 (4-26), row by row, as floats (no array on the per-cycle path)."""
     tan_b = math.tan(beta)
     sec2_b = 1.0 / math.cos(beta) ** 2
     s_a, c_a = math.sin(alpha), math.cos(alpha)
     den_d = 1.0 + tan_b**2 * c_a**2
     den_g = 1.0 + tan_b**2 * s_a**2
-    return np.array(
-        [
-            [-tan_b * s_a / den_d, sec2_b * c_a / den_d],  # eq. (4-25a), (4-25b)
-            [tan_b * c_a / den_g, sec2_b * s_a / den_g],  # eq. (4-25c), (4-25d)
-        ]
+    return (
+        -tan_b * s_a / den_d,  # eq. (4-25a)
+        sec2_b * c_a / den_d,  # eq. (4-25b)
+        tan_b * c_a / den_g,  # eq. (4-25c)
+        sec2_b * s_a / den_g,  # eq. (4-25d)
     )
+
+
+def _motor_to_pitch_yaw_entries(
+    theta1: float, theta3: float, phi: float
+) -> tuple[float, float, float, float]:
+    """The entries of J2 J1, row by row, as floats: the product of (4-26) and (4-19)."""
+    alpha, beta = motor_to_ab(theta1, theta3, phi)  # validates phi
+    omega = _omega(theta1, theta3, phi)
+    p, q, r, s = _j2_entries(alpha, beta)
+    # [[p, q], [r, s]] @ [[0.5, 0.5], [-omega, omega]]
+    return p * 0.5 - q * omega, p * 0.5 + q * omega, r * 0.5 - s * omega, r * 0.5 + s * omega
 
 
 def jacobian_motor_to_pitch_yaw(theta1: float, theta3: float, phi: float) -> np.ndarray:
@@ -437,8 +459,8 @@ def jacobian_motor_to_pitch_yaw(theta1: float, theta3: float, phi: float) -> np.
     Returns:
         The 2x2 Jacobian, dimensionless (eq. (4-23) with (4-18)).
     """
-    alpha, beta = motor_to_ab(theta1, theta3, phi)
-    return jacobian_ab_to_pitch_yaw(alpha, beta) @ jacobian_motor_to_ab(theta1, theta3, phi)
+    a, b, c, d = _motor_to_pitch_yaw_entries(theta1, theta3, phi)
+    return np.array([[a, b], [c, d]])
 
 
 def output_velocities(
@@ -456,8 +478,8 @@ def output_velocities(
     Returns:
         (pitch_rate, yaw_rate), rad/s.
     """
-    rates = jacobian_motor_to_pitch_yaw(theta1, theta3, phi) @ np.array([theta1_dot, theta3_dot])
-    return float(rates[0]), float(rates[1])
+    a, b, c, d = _motor_to_pitch_yaw_entries(theta1, theta3, phi)
+    return a * theta1_dot + b * theta3_dot, c * theta1_dot + d * theta3_dot
 
 
 def motor_torques(
@@ -479,11 +501,110 @@ def motor_torques(
     Returns:
         (tau1, tau3), N·m at the motor outputs J1, J3.
     """
-    alpha, beta = motor_to_ab(theta1, theta3, phi)
-    j1 = jacobian_motor_to_ab(theta1, theta3, phi)
-    j2 = jacobian_ab_to_pitch_yaw(alpha, beta)
-    tau = j1.T @ (j2.T @ np.array([tau_pitch, tau_yaw]))  # eq. (4-28)
-    return float(tau[0]), float(tau[1])
+    alpha, beta = motor_to_ab(theta1, theta3, phi)  # validates phi
+    omega = _omega(theta1, theta3, phi)
+    p, q, r, s = _j2_entries(alpha, beta)
+    # eq. (4-28): J1^T (J2^T tau), with J2 = [[p, q], [r, s]] and J1 = [[0.5, 0.5], [-omega, omega]]
+    w0 = p * tau_pitch + r * tau_yaw
+    w1 = q * tau_pitch + s * tau_yaw
+    return 0.5 * w0 - omega * w1, 0.5 * w0 + omega * w1
+
+
+#: Entries of a 2x2 matrix outside [1/_SAFE_SCALE, _SAFE_SCALE] in magnitude are scaled by a
+#: power of two before the determinant is formed, so that a d - b c neither overflows nor
+#: underflows (2^300 is about 2e90; its square is far inside the float range).
+_SAFE_SCALE: Final[float] = 2.0**300
+
+
+def singular_values_2x2(a: float, b: float, c: float, d: float) -> tuple[float, float]:
+    """Singular values of [[a, b], [c, d]] in closed form, largest first.
+
+    The matrix is split into a scaled rotation and a scaled reflection,
+    [[a, b], [c, d]] = [[e, -h], [h, e]] + [[f, g], [g, -f]] with e = (a + d)/2,
+    f = (a - d)/2, g = (c + b)/2, h = (c - b)/2. Their scales q = hypot(e, h) and
+    r = hypot(f, g) give sigma_max = q + r (a sum of two non-negative numbers: no
+    cancellation). sigma_min is |det| / sigma_max with det = a d - b c rather than the
+    cancelling |q - r|: exact for a diagonal or triangular matrix and 0 exactly when the
+    product of the diagonals equals that of the off-diagonals, as on the straight wrist.
+    Either way its absolute error is a few eps * sigma_max, like that of LAPACK's SVD.
+
+    Args:
+        a: entry (0, 0).
+        b: entry (0, 1).
+        c: entry (1, 0).
+        d: entry (1, 1).
+
+    Returns:
+        (sigma_max, sigma_min), sigma_max >= sigma_min >= 0.
+
+    Raises:
+        ValueError: if an entry is not finite (as numpy's ``LinAlgError`` is a ValueError).
+    """
+    s_max, s_min_signed, _, _ = _svd_2x2_core(a, b, c, d)
+    return s_max, abs(s_min_signed)
+
+
+#: A 2x2 matrix row by row, ((0, 0), (0, 1), (1, 0), (1, 1)), as :func:`svd_2x2` returns one.
+Matrix2x2 = tuple[float, float, float, float]
+
+
+def svd_2x2(
+    a: float, b: float, c: float, d: float
+) -> tuple[Matrix2x2, tuple[float, float], Matrix2x2]:
+    """Singular value decomposition of [[a, b], [c, d]] in closed form: U diag(s) V^T.
+
+    With the split of :func:`singular_values_2x2`, e = q cos(t_q), h = q sin(t_q),
+    f = r cos(t_r), g = r sin(t_r), the matrix is R(u) diag(q + r, q - r) R(v) with R(x) the
+    rotation by x, u = (t_q + t_r) / 2 and v = (t_q - t_r) / 2 (check: R(u) q I R(v) =
+    q R(t_q) and R(u) diag(r, -r) R(v) = r R(t_r) diag(1, -1)). U = R(u) and V^T = R(v),
+    with U's second column negated when q - r (the signed sigma_min, det / sigma_max) is
+    negative, so that both singular values are >= 0. Like ``np.linalg.svd`` the singular
+    vectors are defined up to a common sign per pair, and are arbitrary (but orthonormal, and
+    exact in the product) when sigma_max = sigma_min.
+
+    Args:
+        a: entry (0, 0).
+        b: entry (0, 1).
+        c: entry (1, 0).
+        d: entry (1, 1).
+
+    Returns:
+        (U, s, V^T) as ``np.linalg.svd`` returns them, the 2x2 matrices row by row as
+        4-tuples and s = (sigma_max, sigma_min), sigma_max >= sigma_min >= 0.
+
+    Raises:
+        ValueError: if an entry is not finite.
+    """
+    s_max, s_min_signed, u, v = _svd_2x2_core(a, b, c, d)
+    cos_u, sin_u = math.cos(u), math.sin(u)
+    cos_v, sin_v = math.cos(v), math.sin(v)
+    # U = R(u), its second column negated when the signed sigma_min is negative
+    left = (cos_u, sin_u, sin_u, -cos_u) if s_min_signed < 0.0 else (cos_u, -sin_u, sin_u, cos_u)
+    return left, (s_max, abs(s_min_signed)), (cos_v, -sin_v, sin_v, cos_v)
+
+
+def _svd_2x2_core(a: float, b: float, c: float, d: float) -> tuple[float, float, float, float]:
+    """sigma_max, signed sigma_min and the angles u, v of :func:`svd_2x2`."""
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)):
+        raise ValueError(f"2x2 SVD of a matrix with a non-finite entry: {(a, b, c, d)!r}")
+    largest = max(abs(a), abs(b), abs(c), abs(d))
+    if largest == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    exponent = 0
+    if not 1.0 / _SAFE_SCALE < largest < _SAFE_SCALE:
+        # scale by a power of two: exact, and the determinant stays in range
+        exponent = math.frexp(largest)[1]
+        a, b, c, d = (math.ldexp(x, -exponent) for x in (a, b, c, d))
+    e, f = 0.5 * (a + d), 0.5 * (a - d)
+    g, h = 0.5 * (c + b), 0.5 * (c - b)
+    s_max = math.hypot(e, h) + math.hypot(f, g)
+    s_min = (a * d - b * c) / s_max
+    if abs(s_min) > s_max:  # |det| <= sigma_max^2 holds exactly; rounding may break it
+        s_min = math.copysign(s_max, s_min)
+    t_q, t_r = math.atan2(h, e), math.atan2(g, f)
+    if exponent:
+        s_max, s_min = math.ldexp(s_max, exponent), math.ldexp(s_min, exponent)
+    return s_max, s_min, 0.5 * (t_q + t_r), 0.5 * (t_q - t_r)
 
 
 @dataclass(frozen=True)
@@ -521,8 +642,9 @@ def estimate_output_torques(
     """Pitch/yaw torques from motor torques, eq. (4-30), damped near the straight wrist.
 
     (4-30) is [tau_delta, tau_gamma] = (J2^T)^-1 (J1^T)^-1 [tau1, tau3] = (J^T)^-1 tau_m with
-    J = J2 J1. With the singular value decomposition J = U diag(s) V^T this is
-    U diag(1/s) V^T tau_m. Each 1/s_i is replaced by s_i / (s_i^2 + lambda_i^2), where
+    J = J2 J1. With the singular value decomposition J = U diag(s) V^T (in closed form,
+    :func:`svd_2x2`: this runs every wrist cycle) this is U diag(1/s) V^T tau_m. Each 1/s_i
+    is replaced by s_i / (s_i^2 + lambda_i^2), where
     lambda_i^2 = eps^2 (1 - (s_i/eps)^2) for s_i < eps and 0 otherwise, with eps =
     s_max / ``damping_condition`` (a damped least-squares inverse with damping only on the
     ill-conditioned direction). Consequences:
@@ -554,21 +676,22 @@ def estimate_output_torques(
         raise ValueError(f"damping_condition must exceed 1, got {damping_condition!r}")
     if not (math.isfinite(tau1) and math.isfinite(tau3)):
         raise ValueError(f"motor torques must be finite, got ({tau1!r}, {tau3!r})")
-    jac = jacobian_motor_to_pitch_yaw(theta1, theta3, phi)
-    u, s, vt = np.linalg.svd(jac)
-    s_max = float(s[0])
-    s_min = float(s[1])
+    (u00, u01, u10, u11), (s_max, s_min), (v00, v01, v10, v11) = svd_2x2(
+        *_motor_to_pitch_yaw_entries(theta1, theta3, phi)
+    )
     condition = s_max / s_min if s_min > s_max / _MAX_CONDITION else _MAX_CONDITION
     threshold = s_max / damping_condition
-    lambda_sq = np.where(s < threshold, threshold**2 * (1.0 - (s / threshold) ** 2), 0.0)
-    gains = s / (s**2 + lambda_sq)  # eq. (4-30), damped
-    tau = u @ (gains * (vt @ np.array([tau1, tau3])))
+    # s_max >= threshold always (damping_condition > 1): only s_min is ever damped
+    lambda_sq = threshold**2 * (1.0 - (s_min / threshold) ** 2) if s_min < threshold else 0.0
+    # eq. (4-30), damped: U diag(gains) V^T [tau1, tau3]
+    x0 = (v00 * tau1 + v01 * tau3) / s_max
+    x1 = s_min / (s_min**2 + lambda_sq) * (v10 * tau1 + v11 * tau3)
     return OutputTorqueEstimate(
-        tau_pitch=float(tau[0]),
-        tau_yaw=float(tau[1]),
-        condition_number=float(condition),
-        damping=float(math.sqrt(float(lambda_sq[1]))),
-        reliable=bool(condition <= reliable_condition),
+        tau_pitch=u00 * x0 + u01 * x1,
+        tau_yaw=u10 * x0 + u11 * x1,
+        condition_number=condition,
+        damping=math.sqrt(lambda_sq),
+        reliable=condition <= reliable_condition,
     )
 
 
@@ -606,8 +729,8 @@ def condition_number(theta1: float, theta3: float, phi: float) -> float:
     Returns:
         The condition number, >= 1; it grows like 1/|beta| towards the straight wrist.
     """
-    s = np.linalg.svd(jacobian_motor_to_pitch_yaw(theta1, theta3, phi), compute_uv=False)
-    return float(s[0] / s[1]) if s[1] > s[0] / _MAX_CONDITION else float(_MAX_CONDITION)
+    s_max, s_min = singular_values_2x2(*_motor_to_pitch_yaw_entries(theta1, theta3, phi))
+    return s_max / s_min if s_min > s_max / _MAX_CONDITION else float(_MAX_CONDITION)
 
 
 # --------------------------------------------------------------------------------------------
