@@ -235,7 +235,8 @@ def estimate_tool_wrench(
     """Wrench the arm applies at ``tool`` from the modules' torque sensors, in ``tool``.
 
     Inverts tau = J_b^T F_b + g(q) in the least-squares sense: F_b = (J_b^T)^+ (tau - g).
-    Valid when the arm moves slowly (inertia and damping neglected).
+    Valid when the arm moves slowly (inertia and damping neglected). The door task calls this
+    every cycle; see :func:`transpose_pinv_solve` for how it avoids an SVD there.
 
     Args:
         sample: the model at the measured configuration.
@@ -248,7 +249,42 @@ def estimate_tool_wrench(
     tau = np.asarray(tau_measured, dtype=float).reshape(-1)
     if tau.shape[0] != sample.gravity.shape[0]:
         raise DimensionError("tau_measured", sample.gravity.shape[0], tau.shape[0])
-    return np.linalg.pinv(sample.body_jacobian.T, rcond=rcond) @ (tau - sample.gravity)
+    return transpose_pinv_solve(sample.body_jacobian, tau - sample.gravity, rcond)
+
+
+def transpose_pinv_solve(jacobian: FloatArray, rhs: FloatArray, rcond: float) -> FloatArray:
+    """``np.linalg.pinv(jacobian.T, rcond=rcond) @ rhs``, by one inverse where that is the same.
+
+    The pseudo-inverse cuts off the singular values at or below ``rcond`` sigma_max. For a
+    square Jacobian none is cut off when its condition number is below 1 / ``rcond``, and then
+    (J^T)^+ = (J^-1)^T. The 2-norm condition number is bounded by the Frobenius one,
+    kappa_2(J) <= ||J||_F ||J^-1||_F (which overestimates it at most n times), so whenever
+    that bound is below 1 / ``rcond`` the result is (J^-1)^T rhs, from an LU inverse (about
+    a fifth of the cost of the SVD). Otherwise (a Jacobian that is not square, singular, or
+    within a factor n of the cut-off) it is the pseudo-inverse itself, exactly as before: near
+    a singularity the weak directions are truncated, never amplified without bound.
+
+    Args:
+        jacobian: the m x n Jacobian J (6 x n for J_b).
+        rhs: the n-vector to map back, e.g. tau - g.
+        rcond: relative singular-value cut-off of the pseudo-inverse, in (0, 1).
+
+    Returns:
+        (J^T)^+ rhs, an m-vector.
+    """
+    rows, cols = jacobian.shape
+    if rows == cols:
+        try:
+            inverse = np.linalg.inv(jacobian)
+        except np.linalg.LinAlgError:  # exactly singular
+            inverse = None
+        if inverse is not None:
+            # squared bound on the condition number, in Python floats: inf * 0 gives nan
+            # without a numpy warning, and a nan or inf bound takes the pseudo-inverse
+            bound_sq = float(np.vdot(jacobian, jacobian)) * float(np.vdot(inverse, inverse))
+            if bound_sq * rcond * rcond < 1.0:
+                return inverse.T @ rhs
+    return np.linalg.pinv(jacobian.T, rcond=rcond) @ rhs
 
 
 def pull_speed(sample: KinematicsSample, qdot: ArrayLike) -> float:

@@ -16,6 +16,7 @@ from mrr_supervisor.force_control import (
     door_pull_wrench,
     estimate_tool_wrench,
     pull_speed,
+    transpose_pinv_solve,
 )
 from mrr_supervisor.model import ArmModel
 
@@ -144,6 +145,72 @@ def test_wrench_estimate_inverts_the_law(arm: ArmModel) -> None:
     F = rng.normal(size=6) * 10
     tau = controller.compute(q, np.zeros(6), F, sample=sample).tau
     np.testing.assert_allclose(estimate_tool_wrench(sample, tau), F, atol=1e-8)
+
+
+def _with_singular_values(rng: np.random.Generator, s: np.ndarray) -> np.ndarray:
+    """A random n x n matrix with the singular values ``s`` (orthogonal factors from QR)."""
+    n = len(s)
+    u, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    v, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return u @ np.diag(s) @ v.T
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_transpose_solve_matches_pinv_on_well_conditioned_jacobians(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for _ in range(500):
+        if rng.random() < 0.5:
+            jac = rng.normal(size=(6, 6))  # generic (condition numbers up to a few 1e3)
+        else:  # condition number 1..150, well below the bound's reach of 1/rcond = 1e3
+            s = np.sort(rng.uniform(1.0, 150.0, 6))[::-1] * 10.0 ** rng.uniform(-2, 2)
+            s[0] = s[-1] * 10.0 ** rng.uniform(0.0, np.log10(150.0))
+            jac = _with_singular_values(rng, np.sort(s)[::-1])
+        rhs = rng.normal(size=6) * 10.0
+        expected = np.linalg.pinv(jac.T, rcond=1e-3) @ rhs
+        got = transpose_pinv_solve(jac, rhs, 1e-3)
+        cond = np.linalg.cond(jac)
+        if cond < 1e3:  # no singular value cut off: the exact inverse, to rounding
+            scale = float(np.linalg.norm(expected))
+            np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-12 * cond * scale)
+        else:  # beyond the cut-off both are the same truncated pseudo-inverse
+            np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_transpose_solve_is_the_truncated_pinv_near_and_at_singularities(seed: int) -> None:
+    """Rank-deficient, near-singular and non-square: the pseudo-inverse, bit for bit."""
+    rng = np.random.default_rng(100 + seed)
+    cases = []
+    for exponent in (3.5, 4.0, 8.0, 12.0, 16.0, 30.0):  # sigma_min = 10^-exponent sigma_max
+        s = np.sort(rng.uniform(1.0, 3.0, 6))[::-1]
+        s[-1] = s[0] * 10.0**-exponent
+        cases.append(_with_singular_values(rng, s))
+    rank5 = rng.normal(size=(6, 6))
+    rank5[:, 4] = 2.0 * rank5[:, 1]  # two parallel joint axes: exactly singular
+    cases += [rank5, np.zeros((6, 6)), rng.normal(size=(6, 5)), rng.normal(size=(6, 7))]
+    for jac in cases:
+        rhs = rng.normal(size=jac.shape[1]) * 10.0
+        got = transpose_pinv_solve(jac, rhs, 1e-3)
+        np.testing.assert_array_equal(got, np.linalg.pinv(jac.T, rcond=1e-3) @ rhs)
+        assert np.all(np.isfinite(got))
+        # bounded by |rhs| / (rcond sigma_max): the cut-off keeps the gain finite
+        s_max = np.linalg.norm(jac, 2)
+        if s_max > 0.0:
+            assert np.linalg.norm(got) <= np.linalg.norm(rhs) / (1e-3 * s_max) * (1 + 1e-9)
+
+
+def test_wrench_estimate_matches_the_pinv_along_a_pull(arm: ArmModel) -> None:
+    """At the arm's own Jacobians (random postures) the estimate is the pinv answer."""
+    rng = np.random.default_rng(21)
+    for q in configurations(arm, 200, seed=22):
+        sample = arm.evaluate(q)
+        tau = rng.normal(size=arm.dof) * 5.0
+        expected = np.linalg.pinv(sample.body_jacobian.T, rcond=1e-3) @ (tau - sample.gravity)
+        cond = np.linalg.cond(sample.body_jacobian)
+        scale = float(np.linalg.norm(expected))
+        np.testing.assert_allclose(
+            estimate_tool_wrench(sample, tau), expected, rtol=0.0, atol=1e-12 * cond * scale
+        )
 
 
 def test_default_damping_and_bad_configuration(arm: ArmModel) -> None:
