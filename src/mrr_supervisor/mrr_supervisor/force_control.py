@@ -36,6 +36,7 @@ unless it alone exceeds a limit, in which case that joint is clipped.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -74,7 +75,7 @@ def door_pull_wrench(pull_force: float) -> FloatArray:
     Raises:
         ConfigError: negative or non-finite force.
     """
-    if not np.isfinite(pull_force) or pull_force < 0.0:
+    if not math.isfinite(pull_force) or pull_force < 0.0:
         raise ConfigError(f"pull force must be a finite value >= 0 N, got {pull_force}")
     wrench = np.zeros(6)
     wrench[:3] = pull_force * PULL_AXIS_TOOL
@@ -218,7 +219,8 @@ class ForceController:
         room_hi = lim - base_c
         room_lo = -lim - base_c
         scale = 1.0
-        for t, hi, lo in zip(task, room_hi, room_lo, strict=True):
+        # on Python floats: iterating the arrays would make a numpy scalar of every element
+        for t, hi, lo in zip(task.tolist(), room_hi.tolist(), room_lo.tolist(), strict=True):
             if t > hi:  # hi >= 0, so t > 0
                 scale = min(scale, hi / t)
             elif t < lo:  # lo <= 0, so t < 0
@@ -336,12 +338,17 @@ class PullForceRegulator:
 
     def update(self, measured_speed: float, dt: float) -> float:
         """One cycle: the measured pull speed (m/s) and the cycle time (s) -> F, N."""
-        if not np.isfinite(measured_speed) or dt <= 0.0:
-            return float(np.clip(self.integral, 0.0, self.max_force))
+        if not math.isfinite(measured_speed) or dt <= 0.0:
+            return _clamp(self.integral, 0.0, self.max_force)
         error = self.speed - measured_speed
-        self.integral = float(np.clip(self.integral + self.k_i * error * dt, 0.0, self.max_force))
-        return float(np.clip(self.integral + self.k_p * error, 0.0, self.max_force))
+        self.integral = _clamp(self.integral + self.k_i * error * dt, 0.0, self.max_force)
+        return _clamp(self.integral + self.k_p * error, 0.0, self.max_force)
 
     def restart(self, fraction: float = 0.8) -> None:
         """Before a new pull: start from ``fraction`` of the force the last pull settled at."""
         self.integral *= fraction
+
+
+def _clamp(value: float, lower: float, upper: float) -> float:
+    """``float(np.clip(value, lower, upper))`` for one number (a NaN stays NaN), without numpy."""
+    return float(min(max(value, lower), upper))

@@ -185,6 +185,18 @@ class ArmModel:
             limits.append(urdf_limits)
         self.joint_names: tuple[str, ...] = tuple(names)
         self.limits: tuple[JointLimits, ...] = tuple(limits)
+        # the limits as arrays, built once (the properties hand out copies)
+        self._lower = np.array([lim.lower for lim in limits])
+        self._upper = np.array([lim.upper for lim in limits])
+        self._velocity = np.array([lim.velocity for lim in limits])
+        self._effort = np.array([lim.effort for lim in limits])
+        # when Pinocchio's velocity order already is the joint order (a plain chain),
+        # _to_joint_order is a copy instead of a fancy-indexing gather
+        self._v_in_joint_order = self._idx_v == list(range(self.model.nv))
+        # likewise for q when no joint is continuous: Pinocchio's q is then the joint vector
+        self._q_in_joint_order = not any(self._unbounded) and self._idx_q == list(
+            range(self.model.nq)
+        )
         self.base_frame = base_frame
         self.tool_frame = tool_frame
         self.wrist_frame = wrist_frame
@@ -205,22 +217,22 @@ class ArmModel:
     @property
     def lower_limits(self) -> FloatArray:
         """Lower position limits, rad (``-inf`` for continuous joints)."""
-        return np.array([lim.lower for lim in self.limits])
+        return self._lower.copy()
 
     @property
     def upper_limits(self) -> FloatArray:
         """Upper position limits, rad (``+inf`` for continuous joints)."""
-        return np.array([lim.upper for lim in self.limits])
+        return self._upper.copy()
 
     @property
     def velocity_limits(self) -> FloatArray:
         """Speed limits, rad/s."""
-        return np.array([lim.velocity for lim in self.limits])
+        return self._velocity.copy()
 
     @property
     def effort_limits(self) -> FloatArray:
         """Torque limits (rated module torques from the URDF), N·m."""
-        return np.array([lim.effort for lim in self.limits])
+        return self._effort.copy()
 
     def joint_index(self, name: str) -> int:
         """Position of joint ``name`` in :attr:`joint_names`.
@@ -246,6 +258,8 @@ class ArmModel:
     def _pin_q(self, q: ArrayLike) -> FloatArray:
         """Pinocchio configuration vector for joint coordinates ``q`` (rad)."""
         q = self._check(q, "q")
+        if self._q_in_joint_order:
+            return q.copy()
         out = np.zeros(self.model.nq)
         for k, value in enumerate(q):
             i = self._idx_q[k]
@@ -263,6 +277,9 @@ class ArmModel:
         return out
 
     def _to_joint_order(self, v_vector: FloatArray) -> FloatArray:
+        """The velocity-space columns in joint order, always a new array (never Pinocchio's)."""
+        if self._v_in_joint_order:
+            return np.array(v_vector)
         return np.asarray(v_vector)[..., self._idx_v]
 
     def _jacobian_in_joint_order(self, jacobian: FloatArray) -> FloatArray:
@@ -331,7 +348,7 @@ class ArmModel:
     def gravity(self, q: ArrayLike) -> FloatArray:
         """Joint torques g(q) that hold the arm still against gravity, N·m (from URDF masses)."""
         g = pin.computeGeneralizedGravity(self.model, self.data, self._pin_q(q))
-        return self._to_joint_order(g).copy()
+        return self._to_joint_order(g)
 
     def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """Joint-space inertia matrix M(q), nxn, kg·m^2 (CRBA)."""
@@ -362,7 +379,7 @@ class ArmModel:
             q=q,
             tool_pose=tool,
             wrist_pose=wrist,
-            body_jacobian=self._jacobian_in_joint_order(J_local).copy(),
+            body_jacobian=self._jacobian_in_joint_order(J_local),
             spatial_jacobian=self._base_inv_action @ self._jacobian_in_joint_order(J_world),
-            gravity=self._to_joint_order(g).copy(),
+            gravity=self._to_joint_order(g),
         )

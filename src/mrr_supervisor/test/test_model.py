@@ -128,6 +128,23 @@ def test_evaluate_agrees_with_the_single_queries(arm: ArmModel) -> None:
         np.testing.assert_allclose(sample.gravity, arm.gravity(q), atol=1e-12)
 
 
+def test_arrays_handed_out_are_the_callers_own(arm: ArmModel) -> None:
+    """No returned array shares memory with Pinocchio's data or the model's cached limits."""
+    q1, q2 = random_configurations(arm, 2, seed=9)
+    sample = arm.evaluate(q1)
+    kept = {name: getattr(sample, name).copy() for name in ("body_jacobian", "gravity")}
+    single = {"gravity": arm.gravity(q1), "body_jacobian": arm.body_jacobian(q1)}
+    single_kept = {name: value.copy() for name, value in single.items()}
+    arm.evaluate(q2), arm.gravity(q2), arm.body_jacobian(q2)
+    for name, value in kept.items():
+        np.testing.assert_array_equal(getattr(sample, name), value)
+        np.testing.assert_array_equal(single[name], single_kept[name])
+    for name in ("lower_limits", "upper_limits", "velocity_limits", "effort_limits"):
+        before = getattr(arm, name).copy()
+        getattr(arm, name)[:] = 0.0
+        np.testing.assert_array_equal(getattr(arm, name), before)
+
+
 def independent_potential_energy(arm: ArmModel, q: np.ndarray) -> float:
     """Sum of m_i * g0 * z_com_i over the links, from the link placements alone, J."""
     model, data = arm.model, arm.data
