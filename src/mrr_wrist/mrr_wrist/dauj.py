@@ -479,7 +479,7 @@ def output_velocities(
         (pitch_rate, yaw_rate), rad/s.
     """
     a, b, c, d = _motor_to_pitch_yaw_entries(theta1, theta3, phi)
-    return a * theta1_dot + b * theta3_dot, c * theta1_dot + d * theta3_dot
+    return float(a * theta1_dot + b * theta3_dot), float(c * theta1_dot + d * theta3_dot)
 
 
 def motor_torques(
@@ -507,7 +507,7 @@ def motor_torques(
     # eq. (4-28): J1^T (J2^T tau), with J2 = [[p, q], [r, s]] and J1 = [[0.5, 0.5], [-omega, omega]]
     w0 = p * tau_pitch + r * tau_yaw
     w1 = q * tau_pitch + s * tau_yaw
-    return 0.5 * w0 - omega * w1, 0.5 * w0 + omega * w1
+    return float(0.5 * w0 - omega * w1), float(0.5 * w0 + omega * w1)
 
 
 #: Entries of a 2x2 matrix outside [1/_SAFE_SCALE, _SAFE_SCALE] in magnitude are scaled by a
@@ -687,11 +687,11 @@ def estimate_output_torques(
     x0 = (v00 * tau1 + v01 * tau3) / s_max
     x1 = s_min / (s_min**2 + lambda_sq) * (v10 * tau1 + v11 * tau3)
     return OutputTorqueEstimate(
-        tau_pitch=u00 * x0 + u01 * x1,
-        tau_yaw=u10 * x0 + u11 * x1,
-        condition_number=condition,
+        tau_pitch=float(u00 * x0 + u01 * x1),
+        tau_yaw=float(u10 * x0 + u11 * x1),
+        condition_number=float(condition),
         damping=math.sqrt(lambda_sq),
-        reliable=condition <= reliable_condition,
+        reliable=bool(condition <= reliable_condition),
     )
 
 

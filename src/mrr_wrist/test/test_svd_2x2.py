@@ -210,3 +210,21 @@ def test_output_torque_estimate_matches_the_numpy_svd_version() -> None:
         else:  # sigma_min is known to eps * sigma_max only, in both
             assert est.condition_number > 1e2
         assert est.damping == pytest.approx(damping, rel=1e-9, abs=1e-12 * s_max)
+
+
+def test_per_cycle_results_are_python_floats_for_numpy_scalar_inputs() -> None:
+    """As when they came out of numpy arrays through float(): messages take them as they are."""
+    theta = tuple(np.float64(t) for t in dauj.inverse(0.2, -0.1, dauj.DEFAULT_PHI))
+    tau = (np.float64(0.3), np.float64(-0.2))
+    est = dauj.estimate_output_torques(
+        *theta, *tau, dauj.DEFAULT_PHI, reliable_condition=np.float64(10.0)
+    )
+    for value in (est.tau_pitch, est.tau_yaw, est.condition_number, est.damping):
+        assert type(value) is float
+    assert type(est.reliable) is bool
+    for pair in (
+        dauj.output_velocities(*theta, *tau, dauj.DEFAULT_PHI),
+        dauj.motor_torques(*theta, *tau, dauj.DEFAULT_PHI),
+    ):
+        assert all(type(v) is float for v in pair)
+    assert type(dauj.condition_number(*theta, dauj.DEFAULT_PHI)) is float
