@@ -36,6 +36,7 @@ unless it alone exceeds a limit, in which case that joint is clipped.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -74,7 +75,7 @@ def door_pull_wrench(pull_force: float) -> FloatArray:
     Raises:
         ConfigError: negative or non-finite force.
     """
-    if not np.isfinite(pull_force) or pull_force < 0.0:
+    if not math.isfinite(pull_force) or pull_force < 0.0:
         raise ConfigError(f"pull force must be a finite value >= 0 N, got {pull_force}")
     wrench = np.zeros(6)
     wrench[:3] = pull_force * PULL_AXIS_TOOL
@@ -218,7 +219,8 @@ class ForceController:
         room_hi = lim - base_c
         room_lo = -lim - base_c
         scale = 1.0
-        for t, hi, lo in zip(task, room_hi, room_lo, strict=True):
+        # on Python floats: iterating the arrays would make a numpy scalar of every element
+        for t, hi, lo in zip(task.tolist(), room_hi.tolist(), room_lo.tolist(), strict=True):
             if t > hi:  # hi >= 0, so t > 0
                 scale = min(scale, hi / t)
             elif t < lo:  # lo <= 0, so t < 0
@@ -235,7 +237,8 @@ def estimate_tool_wrench(
     """Wrench the arm applies at ``tool`` from the modules' torque sensors, in ``tool``.
 
     Inverts tau = J_b^T F_b + g(q) in the least-squares sense: F_b = (J_b^T)^+ (tau - g).
-    Valid when the arm moves slowly (inertia and damping neglected).
+    Valid when the arm moves slowly (inertia and damping neglected). The door task calls this
+    every cycle; see :func:`transpose_pinv_solve` for how it avoids an SVD there.
 
     Args:
         sample: the model at the measured configuration.
@@ -248,7 +251,42 @@ def estimate_tool_wrench(
     tau = np.asarray(tau_measured, dtype=float).reshape(-1)
     if tau.shape[0] != sample.gravity.shape[0]:
         raise DimensionError("tau_measured", sample.gravity.shape[0], tau.shape[0])
-    return np.linalg.pinv(sample.body_jacobian.T, rcond=rcond) @ (tau - sample.gravity)
+    return transpose_pinv_solve(sample.body_jacobian, tau - sample.gravity, rcond)
+
+
+def transpose_pinv_solve(jacobian: FloatArray, rhs: FloatArray, rcond: float) -> FloatArray:
+    """``np.linalg.pinv(jacobian.T, rcond=rcond) @ rhs``, by one inverse where that is the same.
+
+    The pseudo-inverse cuts off the singular values at or below ``rcond`` sigma_max. For a
+    square Jacobian none is cut off when its condition number is below 1 / ``rcond``, and then
+    (J^T)^+ = (J^-1)^T. The 2-norm condition number is bounded by the Frobenius one,
+    kappa_2(J) <= ||J||_F ||J^-1||_F (which overestimates it at most n times), so whenever
+    that bound is below 1 / ``rcond`` the result is (J^-1)^T rhs, from an LU inverse (about
+    a fifth of the cost of the SVD). Otherwise (a Jacobian that is not square, singular, or
+    within a factor n of the cut-off) it is the pseudo-inverse itself, exactly as before: near
+    a singularity the weak directions are truncated, never amplified without bound.
+
+    Args:
+        jacobian: the m x n Jacobian J (6 x n for J_b).
+        rhs: the n-vector to map back, e.g. tau - g.
+        rcond: relative singular-value cut-off of the pseudo-inverse, in (0, 1).
+
+    Returns:
+        (J^T)^+ rhs, an m-vector.
+    """
+    rows, cols = jacobian.shape
+    if rows == cols:
+        try:
+            inverse = np.linalg.inv(jacobian)
+        except np.linalg.LinAlgError:  # exactly singular
+            inverse = None
+        if inverse is not None:
+            # squared bound on the condition number, in Python floats: inf * 0 gives nan
+            # without a numpy warning, and a nan or inf bound takes the pseudo-inverse
+            bound_sq = float(np.vdot(jacobian, jacobian)) * float(np.vdot(inverse, inverse))
+            if bound_sq * rcond * rcond < 1.0:
+                return inverse.T @ rhs
+    return np.linalg.pinv(jacobian.T, rcond=rcond) @ rhs
 
 
 def pull_speed(sample: KinematicsSample, qdot: ArrayLike) -> float:
@@ -300,12 +338,17 @@ class PullForceRegulator:
 
     def update(self, measured_speed: float, dt: float) -> float:
         """One cycle: the measured pull speed (m/s) and the cycle time (s) -> F, N."""
-        if not np.isfinite(measured_speed) or dt <= 0.0:
-            return float(np.clip(self.integral, 0.0, self.max_force))
+        if not math.isfinite(measured_speed) or dt <= 0.0:
+            return _clamp(self.integral, 0.0, self.max_force)
         error = self.speed - measured_speed
-        self.integral = float(np.clip(self.integral + self.k_i * error * dt, 0.0, self.max_force))
-        return float(np.clip(self.integral + self.k_p * error, 0.0, self.max_force))
+        self.integral = _clamp(self.integral + self.k_i * error * dt, 0.0, self.max_force)
+        return _clamp(self.integral + self.k_p * error, 0.0, self.max_force)
 
     def restart(self, fraction: float = 0.8) -> None:
         """Before a new pull: start from ``fraction`` of the force the last pull settled at."""
         self.integral *= fraction
+
+
+def _clamp(value: float, lower: float, upper: float) -> float:
+    """``float(np.clip(value, lower, upper))`` for one number (a NaN stays NaN), without numpy."""
+    return float(min(max(value, lower), upper))
