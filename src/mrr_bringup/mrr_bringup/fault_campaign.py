@@ -179,7 +179,8 @@ class BusSpy:
     """Reads the modules' own STATUS and EMCY frames off the bus, in a thread of its own.
 
     Stamps are the kernel's receive times on the monotonic clock, so a late read of this
-    thread does not move them.
+    thread does not move them. The garbage it sends itself (:meth:`send_garbage`) is left out:
+    a forged STATUS on a module's id says nothing of the module.
     """
 
     def __init__(self, channel: str, port: int, node_ids: Collection[int]) -> None:
@@ -188,6 +189,8 @@ class BusSpy:
 
         self.node_ids = frozenset(node_ids)
         self.reports = {n: ModuleReport() for n in self.node_ids}
+        #: the garbage this spy sent (:meth:`send_garbage`): not what a module said
+        self._sent: set[tuple[int, bytes]] = set()
         self._lock = threading.Lock()
         self._bus = can.Bus(interface="udp_multicast", channel=channel, port=port, hop_limit=0)
         self._reader = FrameReader(self._bus)
@@ -212,7 +215,7 @@ class BusSpy:
                 ):
                     continue
                 node = arbitration & codec.NODE_ID_MASK
-                if node not in self.node_ids:
+                if node not in self.node_ids or (arbitration, frame.data) in self._sent:
                     continue
                 try:
                     signals = codec.decode(arbitration, frame.data).signals
@@ -237,6 +240,7 @@ class BusSpy:
         end = next_time + seconds
         while next_time < end:
             arbitration_id, data = garbage_frame(rng, node_ids)
+            self._sent.add((arbitration_id, data))  # before it is sent: the spy reads it back
             message = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
             try:
                 self._bus.send(message)
