@@ -31,6 +31,7 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-can</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-rich</exec_depend>
