@@ -33,6 +33,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import IO, Any
@@ -295,6 +296,48 @@ def _set_scheduling(spec: ProcessSpec, pid: int) -> None:
             return  # it already ended; first_exited() reports it
 
 
+#: The executables of a graph that command the modules (the arm controller, or the old graph's).
+COMMANDING_EXECUTABLES = frozenset(
+    {"arm_controller", "joint_driver_container", "joint_driver", "wrist", "supervisor"}
+)
+#: What a commanding process prints once it has commanded its modules to hold on its way out.
+HOLD_REPORT = "to hold before exit"
+
+
+def death_report(
+    ended_by: str,
+    codes: dict[str, int | None],
+    commanding: Sequence[str],
+    held: Collection[str],
+) -> str:
+    """The bring-up's line when one process of the graph ended it (issue 22).
+
+    It names the process and how it ended, says who commands the modules now, and what each
+    of the others did as it was stopped: the commanding ones held their modules first.
+    """
+    code = codes.get(ended_by)
+    how = f"exited with code {code}"
+    if code is not None and code < 0:
+        with contextlib.suppress(ValueError):
+            how += f" ({signal.Signals(-code).name})"
+    parts = [f"[bringup] process '{ended_by}' {how}"]
+    if ended_by in commanding:
+        parts.append(
+            "nothing commands the modules it drove any more: their own watchdogs hold them, "
+            "then brake"
+        )
+    rest = []
+    for name, exit_code in codes.items():
+        if name == ended_by:
+            continue
+        if name in commanding:
+            did = "held its modules, then stopped" if name in held else "stopped, reporting no hold"
+            rest.append(f"{name} {did} (exit {exit_code})")
+        else:
+            rest.append(f"{name} (exit {exit_code})")
+    return "; ".join(parts) + "; stopped the rest" + (": " + ", ".join(rest) if rest else "")
+
+
 @dataclass
 class _Running:
     spec: ProcessSpec
@@ -326,6 +369,8 @@ class Graph:
     stop_timeout: float = 10.0
     _running: list[_Running] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock)
+    #: processes that reported commanding their modules to hold on the way out
+    _held: set[str] = field(default_factory=set)
 
     def start(self) -> None:
         """Resolve every executable, then start all processes in order."""
@@ -352,6 +397,8 @@ class Graph:
         assert popen.stdout is not None
         for raw in popen.stdout:
             line = raw.decode(errors="replace").rstrip("\n")
+            if HOLD_REPORT in line:
+                self._held.add(name)
             with self._lock:
                 print(f"[{name}] {line}", file=self.out, flush=True)
             if log:
@@ -425,10 +472,12 @@ class Graph:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         if ended_by is not None:
+            commanding = [
+                r.spec.name for r in self._running if r.spec.executable in COMMANDING_EXECUTABLES
+            ]
             with self._lock:
                 print(
-                    f"[bringup] process '{ended_by}' exited with code {codes[ended_by]}; "
-                    "stopped the rest",
+                    death_report(ended_by, codes, commanding, self._held),
                     file=self.out,
                     flush=True,
                 )

@@ -33,7 +33,13 @@ from typing import IO, Any, Protocol
 
 from mrr_sim.scenario import DoorCase, cart_placement, knob_pose_in_base
 
-from mrr_bringup.bringup import Graph, ProcessSpec, load_graph, with_can_port
+from mrr_bringup.bringup import (
+    COMMANDING_EXECUTABLES,
+    Graph,
+    ProcessSpec,
+    load_graph,
+    with_can_port,
+)
 from mrr_bringup.evaluation import (
     SUMMARY_FIELDS,
     RunRecord,
@@ -137,16 +143,6 @@ def _wait(condition: Callable[[], object], timeout: float, what: str, alive: Cal
             return value
         time.sleep(0.05)
     raise DemoError(f"timed out after {timeout:.0f} s waiting for {what}")
-
-
-#: The executables of a graph that command the modules (the arm controller, or the old graph's).
-COMMANDING_EXECUTABLES = {
-    "arm_controller",
-    "joint_driver_container",
-    "joint_driver",
-    "wrist",
-    "supervisor",
-}
 
 
 class FaultHook(Protocol):

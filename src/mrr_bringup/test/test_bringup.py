@@ -96,9 +96,29 @@ def test_when_one_process_dies_the_rest_are_stopped_and_it_is_named(tmp_path: Pa
     assert result.exit_codes["long"] is not None  # stopped, not left running
     assert time.monotonic() - started < 25
     text = out.getvalue()
-    assert "[bringup] process 'short' exited with code 1; stopped the rest" in text
+    assert "[bringup] process 'short' exited with code 1; stopped the rest: long (exit" in text
     assert "[short] selftest server: no peer answered" in text
     assert (tmp_path / "short.log").read_text().startswith("selftest server")
+
+
+def test_the_death_report_says_who_commands_the_modules_now() -> None:
+    from mrr_bringup.bringup import death_report
+
+    codes = {"sim": 0, "arm_controller": -9, "recorder": 0}
+    killed = death_report("arm_controller", codes, ["arm_controller"], held=set())
+    assert killed == (
+        "[bringup] process 'arm_controller' exited with code -9 (SIGKILL); nothing commands "
+        "the modules it drove any more: their own watchdogs hold them, then brake; stopped "
+        "the rest: sim (exit 0), recorder (exit 0)"
+    )
+    codes = {"sim": 1, "arm_controller": 0, "recorder": 0}
+    sim = death_report("sim", codes, ["arm_controller"], held={"arm_controller"})
+    assert sim.endswith(
+        "'sim' exited with code 1; stopped the rest: arm_controller held its modules, then "
+        "stopped (exit 0), recorder (exit 0)"
+    )
+    silent = death_report("sim", codes, ["arm_controller"], held=set())
+    assert "arm_controller stopped, reporting no hold (exit 0)" in silent
 
 
 @pytest.mark.graph
