@@ -183,6 +183,28 @@ def combined_mode(
     )
 
 
+#: Motor modes in which a motor is driven by the wrist's commands (a torque reaches it).
+DRIVEN_MOTOR_MODES: Final[frozenset[Mode]] = frozenset({Mode.TORQUE, Mode.PASSIVE})
+
+
+def motors_to_hold(wrist_mode: int, motors: tuple[MotorSample | None, MotorSample | None]):
+    """The motors (0: wrist_m1, 1: wrist_m3) to switch to POSITION, holding where they are.
+
+    The DAUJ couples both motors into both joints ((4-11) to (4-30)): when the wrist is in FAULT
+    (one motor faulted or lost), a torque the other motor still applies drives both joints on
+    its own. Each motor still driven (TORQUE or PASSIVE) is to hold at once; before, it kept its
+    last torque until its driver's command expiry, 100 ms later (the fault campaign's garbage:
+    38 N at the knob).
+    """
+    if wrist_mode != Mode.FAULT:
+        return ()
+    return tuple(
+        index
+        for index, motor in enumerate(motors)
+        if motor is not None and motor.mode in DRIVEN_MOTOR_MODES
+    )
+
+
 def joint_state(
     m1: MotorSample,
     m3: MotorSample,

@@ -274,6 +274,8 @@ class WristNode(Node):
         self._command_reference: tuple[float, float] | None = None
         self._mode_change_busy = False
         self._switching_to: int | None = None  # mode of the set_mode in flight
+        #: motors this node switched to POSITION because the other one faulted (motors_to_hold)
+        self._held_for_fault: set[int] = set()
         self._spent_timers: list = []
         self._last_state: core.WristJointState | None = None
         self._counters = {
@@ -576,6 +578,7 @@ class WristNode(Node):
     def act(self, sensed: Sensed) -> None:
         """Send the held joint command to the motors, then publish the state (second half)."""
         view = sensed.view
+        self._hold_driven_motors(view.mode)
         if sensed.samples is not None and sensed.state is not None:
             m1, m3 = sensed.samples
             mode = sensed.state.mode
@@ -594,6 +597,23 @@ class WristNode(Node):
         publish = self._state_pub.publisher.publish
         assert self._handoff is not None
         self._handoff.post(lambda: publish(view.to_msg(convert)))
+
+    def _hold_driven_motors(self, wrist_mode: int) -> None:
+        """A wrist in FAULT: every motor still driven holds where it is, once per fault."""
+        if wrist_mode != core.Mode.FAULT:
+            self._held_for_fault.clear()
+            return
+        samples = (self._samples[0], self._samples[1])
+        for index in core.motors_to_hold(wrist_mode, samples):
+            if index in self._held_for_fault or self._mode_change_busy:
+                continue
+            self._held_for_fault.add(index)
+            self._command = None  # the joint command is for both motors: void
+            self.get_logger().error(
+                f"wrist in FAULT: holding {self._motor_nodes[index]} where it is (a DAUJ "
+                "wrist cannot be driven on one motor)"
+            )
+            self._start_set_mode(index, core.Mode.POSITION, "")
 
     def _forward_command(
         self, mode: int, m1: core.MotorSample, m3: core.MotorSample

@@ -187,6 +187,19 @@ def test_passive_off_and_bad_commands() -> None:
         core.motor_commands(core.Mode.TORQUE, core.JointCommand((math.nan, 0.0)), m1, m3)
 
 
+def test_a_wrist_in_fault_holds_every_motor_still_driven() -> None:
+    def motor(mode: int) -> core.MotorSample:
+        return core.MotorSample(0.1, 0.0, 0.0, 1.0, 0.0, mode)
+
+    torque, passive = motor(core.Mode.TORQUE), motor(core.Mode.PASSIVE)
+    faulted, held = motor(core.Mode.FAULT), motor(core.Mode.POSITION)
+    assert core.motors_to_hold(core.Mode.FAULT, (torque, faulted)) == (0,)
+    assert core.motors_to_hold(core.Mode.FAULT, (faulted, passive)) == (1,)
+    assert core.motors_to_hold(core.Mode.FAULT, (held, faulted)) == ()
+    assert core.motors_to_hold(core.Mode.FAULT, (torque, None)) == (0,)  # the other lost
+    assert core.motors_to_hold(core.Mode.TORQUE, (torque, torque)) == ()
+
+
 def test_held_setpoint_after_a_mode_switch() -> None:
     m1, m3 = _motors(0.25, -0.1, mode=core.Mode.POSITION)
     assert core.held_setpoint(core.Mode.POSITION, m1, m3, PHI) == pytest.approx(

@@ -237,6 +237,26 @@ def test_silent_motor_faults_the_wrist_and_set_mode_fails(harness) -> None:
     assert not response.success and "/mrr/wrist_m1" in response.message
 
 
+def test_a_faulted_motor_makes_the_wrist_hold_the_other_where_it_is(harness) -> None:
+    """A DAUJ wrist cannot be driven on one motor: when wrist_m3 faults in TORQUE, the wrist
+    switches wrist_m1 to POSITION at once (before, it kept its last torque until its driver's
+    command expiry); the torque command is void; once per fault."""
+    h = harness()
+    h.wait_state(lambda s: s.mode == ModuleState.MODE_POSITION)
+    assert h.set_mode(ModuleState.MODE_TORQUE).success
+    h.wait_state(lambda s: s.mode == ModuleState.MODE_TORQUE)
+    before, asked_m3 = list(h.m1.mode_requests), list(h.m3.mode_requests)
+    h.m3.mode = ModuleState.MODE_FAULT
+    h.wait_state(lambda s: s.mode == ModuleState.MODE_FAULT)
+    deadline = time.monotonic() + 5.0
+    while h.m1.mode != ModuleState.MODE_POSITION and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert h.m1.mode == ModuleState.MODE_POSITION
+    time.sleep(0.3)  # more FAULT cycles: asked once
+    assert h.m1.mode_requests[len(before) :] == [ModuleState.MODE_POSITION]
+    assert h.m3.mode_requests == asked_m3  # the faulted one: not asked
+
+
 def test_unanswered_motor_times_out_without_blocking_the_node(harness) -> None:
     h = harness()
     h.wait_state(lambda s: s.mode == ModuleState.MODE_POSITION)
