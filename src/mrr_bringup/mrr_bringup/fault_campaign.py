@@ -54,6 +54,8 @@ HELD_LIMIT_S = 0.1
 PULL_WINDOW_S = 0.5
 #: After a kill (no result can come), the truth is followed this long, s.
 OBSERVE_AFTER_KILL_S = 4.0
+#: The host's CPU steal is reported over this long after the fault, s.
+STEAL_WINDOW_S = 0.5
 #: Garbage rate on the bus, frames/s.
 GARBAGE_RATE_HZ = 1000.0
 
@@ -305,6 +307,8 @@ class FaultInjector:
         self.fault_sim_time: float | None = None
         self.injected_at_deg: float | None = None
         self.garbage_sent = 0
+        #: the host's CPU steal (host_steal) at the fault and STEAL_WINDOW_S after it, s
+        self.steal_at_fault: tuple[float | None, float | None] = (None, None)
         self.stages: list[str] = []
         self.reports: dict[int, ModuleReport] = {}
         self.ended_at: float | None = None
@@ -350,6 +354,7 @@ class FaultInjector:
         assert self.graph is not None and self.evaluator is not None and self.spy is not None
         self.injected_at_deg = angle_deg
         self.fault_sim_time = self.evaluator.door_stamp()
+        self._watch_steal()
         fault = self.fault
         if fault.kind in ("kill", "hang"):
             pid = self.graph.pid(fault.target)
@@ -373,6 +378,17 @@ class FaultInjector:
                 fault.duration, self.seed, sorted(self.modules.values())
             )
         self.fault_ended_at = time.monotonic()
+
+    def _watch_steal(self) -> None:
+        """Read the host's CPU steal now and :data:`STEAL_WINDOW_S` later (a timer thread)."""
+        first = host_steal()
+
+        def later() -> None:
+            self.steal_at_fault = (first, host_steal())
+
+        timer = threading.Timer(STEAL_WINDOW_S, later)
+        timer.daemon = True
+        timer.start()
 
     def _disconnect(self, names: list[str]) -> None:
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -497,6 +513,10 @@ def case_row(fault: Fault, injector: FaultInjector, entry: dict[str, Any], recor
     }
     if fault.kind == "garbage":
         row["garbage_frames"] = injector.garbage_sent
+    first, later = injector.steal_at_fault
+    if first is not None and later is not None:
+        # a vCPU the hypervisor took for 100 ms in this window delays everything on it
+        row["host_steal_after_fault_s"] = round(later - first, 2)
     row.update(judge(row))
     return row
 
@@ -551,7 +571,7 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
         lines.append(
             f"| {row['description']} | {fmt(row.get('door_after_fault_deg'), ' deg')} "
             f"| {fmt(row.get('largest_joint_motion_rad'), ' rad')} | {force} "
-            f"| {'—' if held is None else f'{held * 1000:.0f} ms'} | {mode_text} "
+            f"| {_held_text(held, row.get('host_steal_after_fault_s'))} | {mode_text} "
             f"| {_cell(row.get('task_message', ''))} | {verdict} "
             f"| {1 + len(row.get('earlier_attempts') or [])} |"
         )
@@ -568,6 +588,12 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
             for description, a in lost
         ]
     return "\n".join(lines) + "\n"
+
+
+def _held_text(held: float | None, steal: float | None) -> str:
+    """``51 ms``, with the host's CPU steal in the half second after the fault when there was."""
+    text = "—" if held is None else f"{held * 1000:.0f} ms"
+    return text + (f" (host stole {steal * 1000:.0f} ms)" if steal else "")
 
 
 def _cell(text: str, limit: int = 140) -> str:
