@@ -187,21 +187,24 @@ def combined_mode(
 DRIVEN_MOTOR_MODES: Final[frozenset[Mode]] = frozenset({Mode.TORQUE, Mode.PASSIVE})
 
 
-def motors_to_hold(wrist_mode: int, motors: tuple[MotorSample | None, MotorSample | None]):
+def motors_to_hold(
+    motors: tuple[MotorSample | None, MotorSample | None], failed: tuple[bool, bool]
+) -> tuple[int, ...]:
     """The motors (0: wrist_m1, 1: wrist_m3) to switch to POSITION, holding where they are.
 
-    The DAUJ couples both motors into both joints ((4-11) to (4-30)): when the wrist is in FAULT
-    (one motor faulted or lost), a torque the other motor still applies drives both joints on
-    its own. Each motor still driven (TORQUE or PASSIVE) is to hold at once; before, it kept its
-    last torque until its driver's command expiry, 100 ms later (the fault campaign's garbage:
-    38 N at the knob).
+    The DAUJ couples both motors into both joints ((4-11) to (4-30)): when one motor has
+    failed (``failed``: in FAULT, or its state lost), a torque the other still applies drives
+    both joints on its own. Each motor still driven (TORQUE or PASSIVE) is to hold at once;
+    before, it kept its last torque until its driver's command expiry, 100 ms later (the fault
+    campaign's garbage: 38 N at the knob). Motors that merely disagree (a switch or its
+    rollback settling) are left alone.
     """
-    if wrist_mode != Mode.FAULT:
+    if not any(failed):
         return ()
     return tuple(
         index
         for index, motor in enumerate(motors)
-        if motor is not None and motor.mode in DRIVEN_MOTOR_MODES
+        if not failed[index] and motor is not None and motor.mode in DRIVEN_MOTOR_MODES
     )
 
 

@@ -599,12 +599,20 @@ class WristNode(Node):
         self._handoff.post(lambda: publish(view.to_msg(convert)))
 
     def _hold_driven_motors(self, wrist_mode: int) -> None:
-        """A wrist in FAULT: every motor still driven holds where it is, once per fault."""
-        if wrist_mode != core.Mode.FAULT:
+        """A motor failed: every other motor still driven holds where it is, once per fault."""
+        now = time.monotonic()
+        samples = (self._samples[0], self._samples[1])
+        failed = tuple(
+            sample is None
+            or sample.mode == core.Mode.FAULT
+            or received is None
+            or now - received > self._state_timeout
+            for sample, received in zip(samples, self._received, strict=True)
+        )
+        if wrist_mode != core.Mode.FAULT or not any(failed):
             self._held_for_fault.clear()
             return
-        samples = (self._samples[0], self._samples[1])
-        for index in core.motors_to_hold(wrist_mode, samples):
+        for index in core.motors_to_hold(samples, (failed[0], failed[1])):
             if index in self._held_for_fault or self._mode_change_busy:
                 continue
             self._held_for_fault.add(index)

@@ -193,11 +193,11 @@ def test_a_wrist_in_fault_holds_every_motor_still_driven() -> None:
 
     torque, passive = motor(core.Mode.TORQUE), motor(core.Mode.PASSIVE)
     faulted, held = motor(core.Mode.FAULT), motor(core.Mode.POSITION)
-    assert core.motors_to_hold(core.Mode.FAULT, (torque, faulted)) == (0,)
-    assert core.motors_to_hold(core.Mode.FAULT, (faulted, passive)) == (1,)
-    assert core.motors_to_hold(core.Mode.FAULT, (held, faulted)) == ()
-    assert core.motors_to_hold(core.Mode.FAULT, (torque, None)) == (0,)  # the other lost
-    assert core.motors_to_hold(core.Mode.TORQUE, (torque, torque)) == ()
+    assert core.motors_to_hold((torque, faulted), (False, True)) == (0,)
+    assert core.motors_to_hold((faulted, passive), (True, False)) == (1,)
+    assert core.motors_to_hold((held, faulted), (False, True)) == ()
+    assert core.motors_to_hold((torque, torque), (False, True)) == (0,)  # the other lost
+    assert core.motors_to_hold((passive, held), (False, False)) == ()  # only disagreeing
 
 
 def test_held_setpoint_after_a_mode_switch() -> None:
