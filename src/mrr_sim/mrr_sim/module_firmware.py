@@ -129,6 +129,10 @@ class FirmwareConfig:
     # A motor cut at once dropped the carried torque onto the brake in one step: a 45 N jolt
     # at the knob of a door the arm held (the fault campaign). A fault stops the motor at once.
     brake_handover_time: float = 0.050
+    # s: a COMMAND is taken only when the STATE it names (state_reference) was sampled at most
+    # this long ago: a host computing from states this old is not in control, and a forged or
+    # garbage COMMAND rarely names a recent STATE (PROTOCOL.md, "Plausibility")
+    reference_max_age: float = 0.150
     state_period: float = 0.0  # 0: reply to every host frame
     heartbeat_period: float = 0.100
     status_interval: int = 1  # STATUS after every Nth STATE (and at once on a change)
@@ -207,6 +211,8 @@ class FirmwareCounters:
     #: COMMANDs whose sequence did not follow the last one taken (not applied; see
     #: :meth:`ModuleFirmware._in_sequence`)
     rx_out_of_sequence: int = 0
+    #: COMMANDs naming a STATE older than reference_max_age, or one never sent (not applied)
+    rx_stale_reference: int = 0
     tx_frames: int = 0
     tx_corrupted: int = 0
     tx_dropped: int = 0
@@ -747,6 +753,10 @@ class ModuleFirmware:
             if not self._in_sequence(int(signals["sequence"]), now):
                 self.counters.rx_out_of_sequence += 1
                 return  # neither applied nor feeding the watchdog
+            if not self._reference_recent(int(signals["state_reference"]), now):
+                self.counters.rx_stale_reference += 1
+                self._reply_state()  # a host that starts gets a STATE to name in its next
+                return
             self._last_host = now
             self._on_command(signals)
             self._reply_state()
@@ -785,6 +795,11 @@ class ModuleFirmware:
             return True
         self._refused_sequence = sequence
         return False
+
+    def _reference_recent(self, reference: int, now: float) -> bool:
+        """Whether the STATE a COMMAND names was sampled within ``reference_max_age``."""
+        sampled = self._state_sampled[reference % codec.STATE_SEQUENCE_MODULO]
+        return sampled is not None and now - sampled <= self.config.reference_max_age
 
     def _on_command(self, signals: dict) -> None:
         try:

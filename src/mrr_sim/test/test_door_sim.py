@@ -77,7 +77,8 @@ def test_position_mode_over_can_holds_the_app_b_pose(rig):
                     node,
                     mode=int(Mode.POSITION),
                     sequence=(step // period) % 64,
-                    state_reference=0,
+                    # the newest STATE of the module, as a host that keeps up names
+                    state_reference=sim.by_node[node].firmware._state_sequence,
                     position_setpoint=setpoint,
                     feedforward_torque=0.0,
                 )
@@ -126,7 +127,8 @@ def test_a_cut_cable_loses_the_module_frames_both_ways_and_its_watchdog_holds(ri
                 for node, setpoint in target.items():
                     arbitration, data = encode(
                         Frame.COMMAND, node, mode=int(Mode.POSITION), sequence=(step // 4) % 64,
-                        state_reference=0, position_setpoint=setpoint, feedforward_torque=0.0,
+                        state_reference=sim.by_node[node].firmware._state_sequence,
+                        position_setpoint=setpoint, feedforward_torque=0.0,
                     )  # fmt: skip
                     host.send(
                         can.Message(arbitration_id=arbitration, data=data, is_extended_id=False)

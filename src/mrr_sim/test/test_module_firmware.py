@@ -44,8 +44,10 @@ class Rig:
         self.fw.receive(arbitration_id, data, self.t)
         self._collect()
 
-    def command(self, mode, setpoint=0.0, feedforward=0.0, torque_loop=0, state_reference=0):
+    def command(self, mode, setpoint=0.0, feedforward=0.0, torque_loop=0, state_reference=None):
         self.seq = (self.seq + 1) % codec.COMMAND_SEQUENCE_MODULO
+        if state_reference is None:  # the newest STATE sent, as a host that keeps up names
+            state_reference = self.fw._state_sequence
         signals = {
             "mode": int(mode),
             "sequence": self.seq,
@@ -364,7 +366,9 @@ def test_commands_feed_watchdog_and_silence_trips_it():
     assert status["status"] & Flag.BRAKE_ENGAGED
     assert not status["status"] & Flag.HOLDING
     assert rig.fw.motor_torque == 0.0
-    braked_at = next(t for t, s in rig.of(Frame.STATUS) if s["status"] & Flag.BRAKE_ENGAGED)
+    braked_at = next(
+        t for t, s in rig.of(Frame.STATUS) if t > trip_time and s["status"] & Flag.BRAKE_ENGAGED
+    )
     assert braked_at - trip_time == pytest.approx(rig.fw.config.hold_time, abs=0.002)
 
 
@@ -375,20 +379,23 @@ def test_the_brake_takes_the_held_torque_over_in_a_ramp_but_a_fault_cuts_the_mot
     rig = Rig()
     rig.plant.external_torque = -8.0  # a load the joint holds against
     rig.step(0.3, host=lambda: rig.command(Mode.POSITION, 0.0))
-    rig.step(0.05 + rig.fw.config.hold_time - 0.002)  # silent: trips, holds, until just before
-    carried = rig.fw.motor_torque
-    assert carried == pytest.approx(8.0, abs=0.5) and rig.fw.flags & Flag.HOLDING
+    rig.step(0.05 + rig.fw.config.hold_time - 0.02)  # silent: trips and holds
+    assert rig.fw.flags & Flag.HOLDING
     held = rig.plant.position
-    torques = []
-    for _ in range(80):
+    torques, braked = [], []
+    for i in range(120):
         rig.step(DT)
         torques.append(rig.fw.motor_torque)
-    braked = [i for i in range(80) if rig.fw.flags & Flag.BRAKE_ENGAGED]
+        if rig.fw.flags & Flag.BRAKE_ENGAGED:
+            braked.append(i)
     assert braked, "the brake engaged"
     span = round(rig.fw.config.brake_handover_time / DT)
-    start = next(i for i, tau in enumerate(torques) if tau < 0.97 * carried)
-    ramp = torques[start : start + span]
-    steps = [a - b for a, b in zip([carried, *ramp], ramp, strict=False)]
+    start = braked[0]
+    assert start >= 1  # the loop began while it still held
+    carried = torques[start - 1]
+    assert carried == pytest.approx(8.0, abs=0.5)
+    ramp = torques[start - 1 : start + span]  # from the last held torque on
+    steps = [a - b for a, b in itertools.pairwise(ramp)]
     assert max(steps) < 2.0 * carried / span  # no step bigger than twice the ramp's slope
     assert all(tau == 0.0 for tau in torques[start + span :])
     assert rig.plant.position == pytest.approx(held, abs=1e-4)  # the brake holds it
@@ -411,8 +418,10 @@ def test_a_command_out_of_the_hosts_sequence_is_refused_and_two_in_a_row_resync(
     assert rig.fw.mode is Mode.POSITION
     target = rig.fw.position_target
 
-    def forged(sequence: int, mode=Mode.TORQUE, setpoint=30.0) -> None:
-        signals = {"mode": int(mode), "sequence": sequence, "state_reference": 0,
+    def forged(sequence: int, mode=Mode.TORQUE, setpoint=30.0, reference=None) -> None:
+        if reference is None:  # names the newest STATE: only the sequence gives it away
+            reference = rig.fw._state_sequence
+        signals = {"mode": int(mode), "sequence": sequence, "state_reference": reference,
                    "feedforward_torque": 0.0}  # fmt: skip
         if mode is Mode.TORQUE:
             signals |= {"torque_setpoint": setpoint, "torque_loop": 0, "rest_leak": 0}
@@ -427,7 +436,13 @@ def test_a_command_out_of_the_hosts_sequence_is_refused_and_two_in_a_row_resync(
     assert rig.fw.counters.rx_out_of_sequence == refused + 2
     rig.step(0.01, host=lambda: rig.command(Mode.POSITION, 0.0))  # the host's stream goes on
     assert rig.fw.mode is Mode.POSITION and rig.fw.counters.rx_out_of_sequence == refused + 2
-    # a forged frame with the lucky number is applied, and undone within two host cycles
+    # a forged frame with the next number but naming a STATE it never sent recently: refused
+    stale = rig.fw.counters.rx_stale_reference
+    forged((rig.seq + 1) % 64, reference=(rig.fw._state_sequence + 1) % 256)  # 255 STATEs old
+    assert rig.fw.mode is Mode.POSITION and rig.fw.counters.rx_stale_reference == stale + 1
+    rig.seq = (rig.seq + 1) % 64  # that number was taken for the sequence
+    # a forged frame with the lucky number and a recent STATE is applied, and undone within
+    # two host cycles
     forged((rig.seq + 1) % 64)
     assert rig.fw.mode is Mode.TORQUE
     rig.command(Mode.POSITION, 0.0)  # a repeat of the forged number: refused
@@ -748,6 +763,7 @@ def test_lean_cycle_sends_status_every_nth_state_and_at_once_on_a_change():
     )
     response = rig.last(Frame.RESPONSE)
     assert response["result"] == Result.OK and rig.fw.config.status_interval == 4
+    rig.send(Frame.HOST_HEARTBEAT, counter=1)  # the host has a STATE to name
     rig.frames.clear()
     for _ in range(40):
         rig.command(Mode.TORQUE, 0.0)
