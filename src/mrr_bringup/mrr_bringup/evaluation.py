@@ -281,9 +281,8 @@ def run_entry(
     if ages_note:
         ages["sensor_to_actuation_note"] = ages_note
     door_deg = math.degrees(angle) if angle is not None else float("nan")
-    if result is None:
-        return _entry_without_result(run, record, figures, ages, door_deg, bag_dir, started, codes)
     reached = door_deg >= run.target_deg - ANGLE_TOLERANCE_DEG
+    told = _result_fields(result, reached)
     entry: dict[str, Any] = {
         "name": run.name,
         "strategy": run.strategy,
@@ -291,23 +290,14 @@ def run_entry(
         "pivot_friction_nm": run.door.friction_moment,
         "target_deg": run.target_deg,
         "door_angle_deg": round(door_deg, 2),
-        "success": bool(result.success and reached),
-        "duration_s": round(float(result.duration), 2),
+        **told,
         "bag": str(bag_dir),
         "pull_force_n": run.pull_force,
         "mean_commanded_force_n": round_figure(figures.get("mean_commanded_force_n")),
         "mean_knob_force_along_pull_n": round_figure(figures["mean_knob_force_along_pull_n"]),
         "peak_internal_force_n": round_figure(figures["peak_internal_force_n"]),
         "internal_force_p95_n": round_figure(figures.get("internal_force_p95_n")),
-        "control_rate_hz": round(float(result.control_rate_hz), 1),
-        "late_cycles": int(result.late_cycles),
-        "cycles": int(result.cycles),
-        "latency_p50_ms": round(float(result.latency_p50_ms), 3),
-        "latency_p99_ms": round(float(result.latency_p99_ms), 3),
         **ages,
-        "estimated_angle_deg": round(math.degrees(result.angle_reached), 2),
-        "message": result.message,
-        "failed_module": result.failed_module,
         "waist_start_deg": run.door.waist_start_deg,
         "radius_estimate_m": run.radius_estimate,
         "steady_samples": figures["steady_samples"],
@@ -331,44 +321,32 @@ def run_entry(
     return entry
 
 
+def _result_fields(result: Any, reached: bool) -> dict[str, Any]:
+    """The entry's fields the action result gives.
+
+    None for each (and :data:`NO_RESULT_MESSAGE`) when no result came.
+    """
+    if result is None:
+        keys = ("duration_s", "control_rate_hz", "late_cycles", "cycles", "latency_p50_ms",
+                "latency_p99_ms", "estimated_angle_deg")  # fmt: skip
+        return {"success": False, **dict.fromkeys(keys), "message": NO_RESULT_MESSAGE,
+                "failed_module": ""}  # fmt: skip
+    return {
+        "success": bool(result.success and reached),
+        "duration_s": round(float(result.duration), 2),
+        "control_rate_hz": round(float(result.control_rate_hz), 1),
+        "late_cycles": int(result.late_cycles),
+        "cycles": int(result.cycles),
+        "latency_p50_ms": round(float(result.latency_p50_ms), 3),
+        "latency_p99_ms": round(float(result.latency_p99_ms), 3),
+        "estimated_angle_deg": round(math.degrees(result.angle_reached), 2),
+        "message": result.message,
+        "failed_module": result.failed_module,
+    }
+
+
 #: The message of a run whose goal got no result.
 NO_RESULT_MESSAGE = "no result: the open_door server went away during the goal"
-
-
-def _entry_without_result(  # noqa: PLR0917 - run_entry's arguments, passed on
-    run: RunSpec,
-    record: RunRecord,
-    figures: dict[str, Any],
-    ages: dict[str, Any],
-    door_deg: float,
-    bag_dir: Path,
-    started: float,
-    codes: Any,
-) -> dict[str, Any]:
-    """:func:`run_entry` for a goal that got no result: what the truth and the bag say."""
-    return {
-        "name": run.name,
-        "strategy": run.strategy,
-        "door_radius_m": run.door.knob_radius,
-        "pivot_friction_nm": run.door.friction_moment,
-        "target_deg": run.target_deg,
-        "door_angle_deg": round(door_deg, 2),
-        "success": False,
-        "duration_s": None,
-        "bag": str(bag_dir),
-        "pull_force_n": run.pull_force,
-        "mean_commanded_force_n": round_figure(figures.get("mean_commanded_force_n")),
-        "mean_knob_force_along_pull_n": round_figure(figures["mean_knob_force_along_pull_n"]),
-        **ages,
-        "message": NO_RESULT_MESSAGE,
-        "failed_module": "",
-        "peak_knob_force_n": round_figure(
-            max((peak for _, peak in record.knob_force_peaks), default=None)
-        ),
-        "wall_time_s": round(time.monotonic() - started, 1),
-        "exit_codes": codes,
-        "stage_changes": [[round(t, 3), stage] for t, stage in record.stage_changes],
-    }
 
 
 def round_figure(value: float | None, digits: int = 3) -> float | None:
