@@ -130,9 +130,10 @@ class FirmwareConfig:
     # at the knob of a door the arm held (the fault campaign). A fault stops the motor at once.
     brake_handover_time: float = 0.050
     # s: a COMMAND is taken only when the STATE it names (state_reference) was sampled at most
-    # this long ago: a host computing from states this old is not in control, and a forged or
-    # garbage COMMAND rarely names a recent STATE (PROTOCOL.md, "Plausibility")
-    reference_max_age: float = 0.150
+    # this long ago (0: three watchdog timeouts, 150 ms by default): a host computing from
+    # states this old is not in control, and a forged or garbage COMMAND rarely names a recent
+    # STATE (PROTOCOL.md, "Plausibility")
+    reference_max_age: float = 0.0
     state_period: float = 0.0  # 0: reply to every host frame
     heartbeat_period: float = 0.100
     status_interval: int = 1  # STATUS after every Nth STATE (and at once on a change)
@@ -797,9 +798,15 @@ class ModuleFirmware:
         return False
 
     def _reference_recent(self, reference: int, now: float) -> bool:
-        """Whether the STATE a COMMAND names was sampled within ``reference_max_age``."""
+        """Whether the STATE a COMMAND names is recent (``reference_max_age``).
+
+        The limit follows the watchdog the host configured: a host that asks for a slow
+        watchdog (a loaded machine) may also compute from older states.
+        """
         sampled = self._state_sampled[reference % codec.STATE_SEQUENCE_MODULO]
-        return sampled is not None and now - sampled <= self.config.reference_max_age
+        cfg = self.config
+        limit = cfg.reference_max_age or 3.0 * cfg.watchdog_timeout
+        return sampled is not None and now - sampled <= limit
 
     def _on_command(self, signals: dict) -> None:
         try:

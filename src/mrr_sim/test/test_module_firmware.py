@@ -462,6 +462,26 @@ def test_a_command_out_of_the_hosts_sequence_is_refused_and_two_in_a_row_resync(
     assert fresh.fw.mode is Mode.TORQUE and fresh.fw.counters.rx_out_of_sequence == 0
 
 
+@pytest.mark.parametrize(("watchdog", "taken"), [(0.05, False), (0.25, True)])
+def test_a_command_naming_an_old_state_is_refused_by_three_watchdog_timeouts(watchdog, taken):
+    """A COMMAND computed from a STATE 0.3 s old: refused under the default 50 ms watchdog
+    (limit 150 ms), taken when the host asked for a 250 ms watchdog (limit 750 ms)."""
+    rig = Rig(watchdog_timeout=watchdog)
+    tick = itertools.count()
+
+    def host() -> None:  # a 250 Hz host naming the newest STATE
+        if next(tick) % 4 == 0:
+            rig.command(Mode.POSITION, 0.0)
+
+    rig.step(0.2, host=host)
+    old = rig.fw._state_sequence
+    rig.step(0.3, host=host)  # 75 STATEs later: the number is not reused yet
+    refused = rig.fw.counters.rx_stale_reference
+    rig.command(Mode.POSITION, 0.2, state_reference=old)
+    assert rig.fw.counters.rx_stale_reference == refused + (0 if taken else 1)
+    assert (rig.fw.position_target == pytest.approx(0.2)) is taken  # codec resolution 1e-6
+
+
 def test_garbage_commands_never_keep_the_watchdog_of_a_silent_host_fed():
     rig = Rig()
     rig.step(0.2, host=lambda: rig.command(Mode.TORQUE, 0.5))
