@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             index += 1
             print(f"[sweep] {run.name}", file=sys.stderr, flush=True)
             try:
-                entry = run_case(run, out / group, graph, index=index)
+                entry, _ = run_case(run, out / group, graph, index=index)
             except DemoError as exc:
                 entry = {"name": run.name, "strategy": run.strategy, "success": False,
                          "message": str(exc), "door_radius_m": run.door.knob_radius,

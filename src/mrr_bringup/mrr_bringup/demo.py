@@ -180,41 +180,21 @@ def run_case(
     result_timeout: float = 240.0,
     progress: DoorProgress | None = None,
     fault: FaultHook | None = None,
-) -> dict[str, Any]:
+    follow_joint_truth: bool = False,
+) -> tuple[dict[str, Any], RunRecord]:
     """Bring the graph up, run one goal, evaluate it, stop the graph (finalising the bag).
 
     ``progress``, when given, is told the start-up steps, each stage change and the true door
     angle while the goal runs (:mod:`mrr_bringup.progress`). ``fault``, when given, injects a
-    fault during the goal (:class:`FaultHook`).
+    fault during the goal (:class:`FaultHook`). ``follow_joint_truth``: the record holds
+    ``/sim/joint_states`` too (the sim's truth).
 
     Returns:
-        The run's summary entry (the keys of ``summary.json``, plus diagnostics).
+        The run's summary entry (the keys of ``summary.json``, plus diagnostics), and what the
+        evaluator followed live.
 
     Raises:
         DemoError: the graph did not come up, a process died, or no result came in time.
-    """
-    return run_case_record(
-        run, out_dir, graph_file, index=index, snapshot=snapshot, log=log,
-        result_timeout=result_timeout, progress=progress, fault=fault,
-    )[0]  # fmt: skip
-
-
-def run_case_record(
-    run: RunSpec,
-    out_dir: Path,
-    graph_file: Path,
-    *,
-    index: int = 0,
-    snapshot: Path | None = None,
-    log: IO[str] | None = None,
-    result_timeout: float = 240.0,
-    progress: DoorProgress | None = None,
-    fault: FaultHook | None = None,
-    follow_joint_truth: bool = False,
-) -> tuple[dict[str, Any], RunRecord]:
-    """:func:`run_case`, returning what the evaluator followed live as well.
-
-    ``follow_joint_truth``: the record holds ``/sim/joint_states`` too (the sim's truth).
     """
     import mrr_description
     import pinocchio as pin
@@ -358,7 +338,7 @@ def run_case_record(
     return entry, record
 
 
-#: What :func:`run_case_record` waits for in place of a result that cannot come.
+#: What :func:`run_case` waits for in place of a result that cannot come.
 _NO_RESULT = object()
 
 
@@ -459,7 +439,7 @@ def run_demo(
         shot = out_dir / "snapshot.png" if index == 0 else None
         progress = DoorProgress(run.target_deg, label=f"[demo] {run.name} ", stream=stream)
         try:
-            entry = run_case(
+            entry, _ = run_case(
                 run, out_dir, graph_file, index=index, snapshot=shot, progress=progress
             )
         except DemoError as exc:

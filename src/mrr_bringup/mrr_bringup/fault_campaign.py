@@ -1,6 +1,6 @@
 """``./mrr experiment faults``: inject each fault in turn during the door pull, against the truth.
 
-One *case* is one run of the demo's graph (:func:`mrr_bringup.demo.run_case_record`) on the
+One *case* is one run of the demo's graph (:func:`mrr_bringup.demo.run_case`) on the
 default door with the ``force`` strategy, with one fault injected once the door has been pulled
 past ``after_deg``. The faults (:func:`campaign_faults`):
 
@@ -300,9 +300,8 @@ class FaultInjector:
         self.graph: Graph | None = None
         self.evaluator: RunEvaluator | None = None
         self.spy: BusSpy | None = None
-        #: monotonic s when the fault began and when it ended (a hang's SIGCONT)
+        #: monotonic s when the fault began
         self.injected_at: float | None = None
-        self.fault_ended_at: float | None = None
         #: sim time of the last /sim/door sample before the fault (at most 50 ms before it)
         self.fault_sim_time: float | None = None
         self.injected_at_deg: float | None = None
@@ -311,7 +310,6 @@ class FaultInjector:
         self.steal_at_fault: tuple[float | None, float | None] = (None, None)
         self.stages: list[str] = []
         self.reports: dict[int, ModuleReport] = {}
-        self.ended_at: float | None = None
 
     # -- FaultHook
     def start(self, graph: Graph, evaluator: RunEvaluator) -> None:
@@ -343,7 +341,6 @@ class FaultInjector:
 
     def ended(self) -> None:
         """Keep what the spy saw and stop it (before the graph's shutdown hold)."""
-        self.ended_at = time.monotonic()
         if self.spy is not None:
             self.reports = self.spy.snapshot()
             self.spy.close()
@@ -377,7 +374,6 @@ class FaultInjector:
             self.garbage_sent = self.spy.send_garbage(
                 fault.duration, self.seed, sorted(self.modules.values())
             )
-        self.fault_ended_at = time.monotonic()
 
     def _watch_steal(self) -> None:
         """Read the host's CPU steal now and :data:`STEAL_WINDOW_S` later (a timer thread)."""
@@ -652,10 +648,10 @@ def case_setup(graph_file: Path | None = None, **options: Any) -> CaseSetup:
     """The :class:`CaseSetup` of a graph file (default: the installed demo graph)."""
     import mrr_description
 
-    from mrr_bringup.demo import _sim_param, default_graph
+    from mrr_bringup.demo import _sim_param, default_graph, graph_assembly
 
     graph_file = graph_file or default_graph()
-    arm = mrr_description.get_assembly(str(_sim_param(graph_file, "assembly", "thesis_arm")))
+    arm = mrr_description.get_assembly(graph_assembly(graph_file))
     channel = str(_sim_param(graph_file, "can.channel", "239.74.163.2"))
     modules = {m.name: m.node_id for m in arm.can_modules}
     return CaseSetup(graph_file, modules, channel, **options)
@@ -677,7 +673,7 @@ def run_fault_case(
     ``host_steal_s``, aborted it first) says nothing about the fault: it is run again, up to
     ``attempts`` runs in all, and the row lists the runs lost that way (``earlier_attempts``).
     """
-    from mrr_bringup.demo import DemoError, RunSpec, _can_port, run_case_record
+    from mrr_bringup.demo import DemoError, RunSpec, _can_port, run_case
     from mrr_bringup.progress import DoorProgress
 
     lost: list[dict[str, Any]] = []
@@ -696,7 +692,7 @@ def run_fault_case(
         progress = DoorProgress(run.target_deg, label=f"[faults] {fault.name} ", stream=stream)
         steal_before = host_steal()
         try:
-            entry, record = run_case_record(
+            entry, record = run_case(
                 run, out_dir, setup.graph_file, index=index * attempts + attempt,
                 progress=progress, fault=injector, follow_joint_truth=True, result_timeout=120.0,
             )  # fmt: skip

@@ -600,6 +600,9 @@ class WristNode(Node):
 
     def _hold_driven_motors(self, wrist_mode: int) -> None:
         """A motor failed: every other motor still driven holds where it is, once per fault."""
+        if wrist_mode != core.Mode.FAULT:  # every cycle of a healthy wrist: nothing to work out
+            self._held_for_fault.clear()
+            return
         now = time.monotonic()
         samples = (self._samples[0], self._samples[1])
         failed = tuple(
@@ -609,7 +612,7 @@ class WristNode(Node):
             or now - received > self._state_timeout
             for sample, received in zip(samples, self._received, strict=True)
         )
-        if wrist_mode != core.Mode.FAULT or not any(failed):
+        if not any(failed):
             self._held_for_fault.clear()
             return
         for index in core.motors_to_hold(samples, (failed[0], failed[1])):
