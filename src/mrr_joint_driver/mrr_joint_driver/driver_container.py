@@ -307,12 +307,14 @@ class DriverContainer:
             return 0
         self._held_for_shutdown = True
         now = time.monotonic()
-        frames = [f for node in self.nodes for f in node.core.shutdown_frames(now)]
+        per_module = [node.core.shutdown_frames(now) for node in self.nodes]
+        frames = [frame for module_frames in per_module for frame in module_frames]
         for arbitration_id, data in frames:
             self.link.send(arbitration_id, data)
-        if frames:
+        held = sum(1 for module_frames in per_module if module_frames)
+        if held:
             self.container.get_logger().info(
-                f"commanded {len(frames)} modules to hold before exit; their watchdogs brake "
+                f"commanded {held} modules to hold before exit; their watchdogs brake "
                 "them after the hold time"
             )
         return len(frames)

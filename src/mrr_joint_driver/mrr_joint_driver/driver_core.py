@@ -1153,6 +1153,8 @@ class DriverCore:
             return None, [], "the module is still silent; cannot clear MODULE_LOST"
         if not self.connected:
             return None, [], f"no frames from module node {self.config.node_id} yet"
+        if request is Request.HOME:
+            argument = codec.HOME_KEY
         token = self._new_request(request, now)
         frame = codec.encode(
             Frame.REQUEST, self.config.node_id, request=int(request), token=token, argument=argument
@@ -1326,21 +1328,24 @@ class DriverCore:
         if not self.connected:
             return []
         view = self.module
-        self._sequence = (self._sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
         active = view.firmware_mode in (Mode.POSITION, Mode.TORQUE)
         hold = {"position_setpoint": view.position} if active else {}
-        frame = codec.encode(
-            Frame.COMMAND,
-            self.config.node_id,
-            mode=int(Mode.POSITION if active else Mode.OFF),
-            sequence=self._sequence,
-            state_reference=self.state_reference,
-            feedforward_torque=self._clamp_torque(view.mean_torque) if active else 0.0,
-            **hold,
-        )
-        self._record_sent(frame)
-        self._count_bits(now, *frame)
-        return [frame]
+        frames = []
+        for _ in range(2):  # a module enters a new mode on the second of two (PROTOCOL.md)
+            self._sequence = (self._sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
+            frame = codec.encode(
+                Frame.COMMAND,
+                self.config.node_id,
+                mode=int(Mode.POSITION if active else Mode.OFF),
+                sequence=self._sequence,
+                state_reference=self.state_reference,
+                feedforward_torque=self._clamp_torque(view.mean_torque) if active else 0.0,
+                **hold,
+            )
+            self._record_sent(frame)
+            self._count_bits(now, *frame)
+            frames.append(frame)
+        return frames
 
     def _home_pending(self) -> bool:
         return any(p.request is Request.HOME and p.result is None for p in self._pending.values())

@@ -726,8 +726,10 @@ class JointDriverNode(Node):
             self._control.join(timeout=1.0)
         if self.link is not None:
             # shutdown is a safe state: the module holds (then its watchdog brakes it)
-            for arbitration_id, data in self.core.shutdown_frames(time.monotonic()):
+            frames = self.core.shutdown_frames(time.monotonic())
+            for arbitration_id, data in frames:
                 self.link.send(arbitration_id, data)
+            if frames:
                 self.get_logger().info(
                     f"commanded module '{self.config.module}' to hold before exit"
                 )

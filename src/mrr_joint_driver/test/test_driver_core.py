@@ -27,7 +27,7 @@ from mrr_protocol.codec import FaultCode, Frame, Mode, Request
 from mrr_protocol.exceptions import ProtocolError
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
-from mrr_sim.module_firmware import ModuleFirmware, firmware_config
+from mrr_sim.module_firmware import Flag, ModuleFirmware, firmware_config
 
 from mrr_protocol import codec
 
@@ -1355,5 +1355,35 @@ def test_unstamped_commands_are_taken_as_before_and_counted():
         # a switch with no time (a caller without a clock): nothing is checked after it
         assert bench.core.set_mode(Mode.POSITION)[0]
         assert bench.core.command(0.2, 0.0, stamp=1.0)[0]
+    finally:
+        bench.close()
+
+
+def test_the_shutdown_frames_put_a_torque_module_into_a_hold_where_it_is():
+    """Shutdown is a safe state: the host's last frames (two, since the module enters a new
+    mode on the second of two in a row) switch a module in TORQUE to POSITION at its measured
+    position; after the host falls silent the module's watchdog holds it, then brakes."""
+    bench = Bench(driver={"module_hold_time": 0.2})
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.TORQUE)[0]
+        bench.run(0.3, each_cycle=lambda: bench.core.command(0.0, 0.0))
+        assert bench.fw.mode is Mode.TORQUE
+        frames = bench.core.shutdown_frames(bench.t)
+        commands = [codec.decode(*frame).signals for frame in frames]
+        assert [c["mode"] for c in commands] == [Mode.POSITION, Mode.POSITION]
+        assert commands[1]["sequence"] == (commands[0]["sequence"] + 1) % 64
+        assert commands[0]["position_setpoint"] == pytest.approx(bench.core.module.position)
+        bench.host_send(frames)
+        assert bench.fw.mode is Mode.POSITION
+        start = bench.plant.position
+        bench.host_send([])  # nothing more from the host
+        for _ in range(400):  # 0.4 s of module time, the host silent
+            actuation = bench.fw.control(bench.t, bench.plant.measure())
+            bench.plant.apply(actuation.motor_torque, actuation.brake_engaged)
+            bench.plant.step(0.001)
+            bench.t += 0.001
+        assert abs(bench.plant.position - start) < 5e-3
+        assert bench.fw.mode is Mode.FAULT and bench.fw.flags & Flag.BRAKE_ENGAGED
     finally:
         bench.close()

@@ -123,6 +123,12 @@ class Request(enum.IntEnum):
     CONFIG_WRITE = 17
 
 
+#: REQUEST.argument of a HOME request. Homing moves the joint on its own, so the module takes
+#: the request only with this key (ASCII "H"), as CANopen's store command asks for its "save"
+#: signature: a garbage or misaddressed REQUEST frame does not start a motion.
+HOME_KEY = 0x48
+
+
 class Result(enum.IntEnum):
     """RESPONSE.result codes."""
 

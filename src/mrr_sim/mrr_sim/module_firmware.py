@@ -214,6 +214,12 @@ class FirmwareCounters:
     rx_out_of_sequence: int = 0
     #: COMMANDs naming a STATE older than reference_max_age, or one never sent (not applied)
     rx_stale_reference: int = 0
+    #: COMMANDs naming a new mode that the one before did not name (remembered, not entered;
+    #: see :meth:`ModuleFirmware._on_command`)
+    rx_mode_unconfirmed: int = 0
+    #: CONFIG_WRITEs refused because they would change a value while the motor is powered, and
+    #: HOME requests without :data:`codec.HOME_KEY`
+    rx_refused_unsafe: int = 0
     tx_frames: int = 0
     tx_corrupted: int = 0
     tx_dropped: int = 0
@@ -335,6 +341,9 @@ class ModuleFirmware:
         self._last_command: float | None = None
         self._taken_sequence = 0
         self._refused_sequence: int | None = None
+        # a mode change (from, to) named by the last COMMAND taken, awaiting the next one's
+        # confirmation (_on_command); a change of mode by the module itself voids it
+        self._pending_mode: tuple[Mode, Mode] | None = None
         self._trip_time = 0.0
         self._last_state_tx = -math.inf
         self._last_heartbeat_tx = -math.inf
@@ -415,6 +424,11 @@ class ModuleFirmware:
         if truth.position <= cfg.limit_switch_min:
             flags |= FLAG_LIMIT_NEGATIVE
         self.flags = flags
+
+    @property
+    def state_sequence(self) -> int:
+        """The number of the newest STATE sent (what a host that keeps up names in a COMMAND)."""
+        return self._state_sequence
 
     def home_switch_active(self) -> bool:
         """The homing switch: active on the positive side of ``home_switch_position`` (truth)."""
@@ -812,13 +826,28 @@ class ModuleFirmware:
         try:
             wanted = Mode(int(signals["mode"]))
         except ValueError:
+            self._pending_mode = None
             self.counters.rx_refused += 1
             return
         entered = wanted is not self.mode
         if entered:
             if wanted not in COMMAND_TRANSITIONS[self.mode]:
+                self._pending_mode = None
                 self.counters.rx_refused += 1
                 return
+            if self._pending_mode != (self.mode, wanted):
+                # Two in a row (PROTOCOL.md, "Mode changes are confirmed"): a new mode is
+                # entered by the second of two consecutive COMMANDs that name it. This one is
+                # remembered and otherwise ignored: the present mode goes on with its last
+                # setpoints, and STATUS keeps echoing the COMMAND those came from, so the
+                # host never sees a mode its COMMAND of that number did not name. A forged
+                # frame that gets through the sequence and reference checks is undone by the
+                # host's next COMMAND, which names the present mode.
+                self._pending_mode = (self.mode, wanted)
+                self.counters.rx_mode_unconfirmed += 1
+                return
+        self._pending_mode = None
+        if entered:
             # The entry starts the new loop against the feed-forward this COMMAND carries:
             # POSITION's integral takes the motor torque minus it, so a feed-forward that
             # differs from the last mode's (PASSIVE sends none) is no torque step.
@@ -916,6 +945,10 @@ class ModuleFirmware:
             int(signals["argument"]),
         )
         if request == Request.HOME:
+            if argument != codec.HOME_KEY:
+                self.counters.rx_refused_unsafe += 1
+                self._respond(request, token, Result.REFUSED)
+                return
             if self.mode not in HOMING_ALLOWED_FROM:
                 self._respond(request, token, Result.REFUSED)
                 return
@@ -960,6 +993,12 @@ class ModuleFirmware:
         Parameter.STATUS_INTERVAL: ("status_interval", 1.0, 255.0),
     }
 
+    def _powered(self) -> bool:
+        """Whether the motor is driven: an active mode, or the watchdog's hold in FAULT."""
+        return self.mode in ACTIVE_MODES or bool(
+            self.mode is Mode.FAULT and self.flags & FLAG_HOLDING
+        )
+
     def _on_config(self, signals: dict) -> None:
         operation, token = int(signals["operation"]), int(signals["token"])
         try:
@@ -977,6 +1016,17 @@ class ModuleFirmware:
                 return
             if parameter is Parameter.STATUS_INTERVAL:
                 value = round(value)
+            if self._powered() and not math.isclose(
+                value, getattr(self.config, name), rel_tol=1e-6, abs_tol=1e-6
+            ):
+                # limits, watchdog and rating change only with the motor off: a stray write
+                # must not widen them under a running task (rewriting a value is fine, as a
+                # host that reconnects to a holding module does)
+                self.counters.rx_refused_unsafe += 1
+                self._respond(
+                    operation, token, Result.REFUSED, parameter, getattr(self.config, name)
+                )
+                return
             setattr(self.config, name, value)
         elif operation != Request.CONFIG_READ:
             self._respond(operation, token, Result.UNKNOWN_REQUEST)

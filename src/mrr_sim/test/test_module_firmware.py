@@ -62,6 +62,15 @@ class Rig:
             signals["rest_leak"] = 0
         self.send(Frame.COMMAND, **signals)
 
+    def enter(self, mode, setpoint=0.0):
+        """COMMANDs naming ``mode`` until the module is in it: it enters a new mode on the second
+        taken (a host that has no STATE to name yet has its first refused)."""
+        for _ in range(3):
+            self.command(mode, setpoint)
+            if self.fw.mode is mode:
+                return
+        raise AssertionError(f"the module did not enter {mode.name}")
+
     def request(self, request, argument=0):
         self.token = (self.token + 1) & 0xFF
         self.send(Frame.REQUEST, request=int(request), token=self.token, argument=argument)
@@ -441,20 +450,28 @@ def test_a_command_out_of_the_hosts_sequence_is_refused_and_two_in_a_row_resync(
     forged((rig.seq + 1) % 64, reference=(rig.fw._state_sequence + 1) % 256)  # 255 STATEs old
     assert rig.fw.mode is Mode.POSITION and rig.fw.counters.rx_stale_reference == stale + 1
     rig.seq = (rig.seq + 1) % 64  # that number was taken for the sequence
-    # a forged frame with the lucky number and a recent STATE is applied, and undone within
-    # two host cycles
+    # a forged frame with the lucky number and a recent STATE gets through both checks, but
+    # names a new mode, which needs a second COMMAND: not entered, and the host's next undoes it
+    unconfirmed = rig.fw.counters.rx_mode_unconfirmed
     forged((rig.seq + 1) % 64)
-    assert rig.fw.mode is Mode.TORQUE
+    assert rig.fw.mode is Mode.POSITION and rig.fw.position_target == target
+    assert rig.fw.counters.rx_mode_unconfirmed == unconfirmed + 1
     rig.command(Mode.POSITION, 0.0)  # a repeat of the forged number: refused
     rig.command(Mode.POSITION, 0.0)  # follows the refused one: taken
     assert rig.fw.mode is Mode.POSITION
+    # one naming the present mode is applied, and undone by the host's next COMMAND
+    forged((rig.seq + 1) % 64, Mode.POSITION, 0.7)
+    assert rig.fw.position_target == pytest.approx(0.7)
+    rig.command(Mode.POSITION, 0.0)
+    rig.command(Mode.POSITION, 0.0)
+    assert rig.fw.position_target == pytest.approx(target)
     # a host that starts again elsewhere in the numbering is taken from its second COMMAND
     rig.seq = (rig.seq + 30) % 64
     rig.command(Mode.POSITION, 0.0)
-    assert rig.fw.counters.rx_out_of_sequence == refused + 4
+    assert rig.fw.counters.rx_out_of_sequence == refused + 5
     rig.command(Mode.POSITION, 0.0)
     rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
-    assert rig.fw.counters.rx_out_of_sequence == refused + 4
+    assert rig.fw.counters.rx_out_of_sequence == refused + 5
     # after a watchdog timeout without any COMMAND, the first one starts a new stream
     fresh = Rig()
     fresh.seq = 40
@@ -566,7 +583,7 @@ def test_homing_finds_switch_and_sets_zero(start):
     rig = Rig(position=start, power_up_offset=0.7, home_switch_position=0.05, home_position=0.05)
     rig.step(0.01, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=0))
     assert rig.fw.position == pytest.approx(start - 0.7, abs=1e-5)
-    response = rig.request(Request.HOME)
+    response = rig.request(Request.HOME, codec.HOME_KEY)
     assert response["result"] == Result.OK
     assert rig.fw.mode is Mode.HOMING
     rig.step(8.0, host=lambda: rig.send(Frame.HOST_HEARTBEAT, counter=0))
@@ -580,12 +597,77 @@ def test_homing_finds_switch_and_sets_zero(start):
 
 def test_homing_refused_in_fault_and_commands_refused_while_homing():
     rig = Rig(home_switch_position=0.3)
-    rig.request(Request.HOME)
+    rig.request(Request.HOME, codec.HOME_KEY)
     rig.step(0.01, host=lambda: rig.command(Mode.TORQUE, 1.0))
     assert rig.fw.mode is Mode.HOMING
     assert rig.fw.counters.rx_refused > 0
     rig.fw.inject_fault(FaultCode.ENCODER)
-    assert rig.request(Request.HOME)["result"] == Result.REFUSED
+    assert rig.request(Request.HOME, codec.HOME_KEY)["result"] == Result.REFUSED
+
+
+def test_a_home_request_without_the_key_starts_no_motion():
+    """Bus garbage with a HOME code in a REQUEST frame (the fault campaign sends such) is
+    refused in every mode; the module goes on in its mode."""
+    rig = Rig(home_switch_position=0.3)
+    rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
+    for argument in (0, 1, 0x47, 0xFF):
+        assert rig.request(Request.HOME, argument)["result"] == Result.REFUSED
+    assert rig.fw.mode is Mode.POSITION and rig.fw.counters.rx_refused_unsafe == 4
+    assert rig.request(Request.HOME, codec.HOME_KEY)["result"] == Result.OK
+    assert rig.fw.mode is Mode.HOMING
+
+
+def test_a_mode_change_needs_two_commands_in_a_row():
+    """The first COMMAND naming a new mode is remembered, the second enters it; STATUS keeps
+    echoing the last COMMAND applied, whose mode it reports, in between."""
+    rig = Rig()
+    rig.step(0.05, host=lambda: rig.command(Mode.POSITION, 0.0))
+    applied, unconfirmed = rig.seq, rig.fw.counters.rx_mode_unconfirmed
+    rig.command(Mode.TORQUE, 0.5)
+    assert rig.fw.mode is Mode.POSITION
+    assert rig.fw.counters.rx_mode_unconfirmed == unconfirmed + 1
+    rig.step(0.002)  # a STATUS goes out: the old mode, after the old COMMAND
+    status = rig.last(Frame.STATUS)
+    assert (status["mode"], status["command_sequence"]) == (Mode.POSITION, applied)
+    rig.command(Mode.TORQUE, 0.5)
+    assert rig.fw.mode is Mode.TORQUE and rig.fw.torque_setpoint == pytest.approx(0.5)
+    # a new mode named once, then the present one again: nothing changes
+    rig.command(Mode.OFF)
+    rig.command(Mode.TORQUE, 0.5)
+    rig.command(Mode.OFF)
+    assert rig.fw.mode is Mode.TORQUE
+    assert rig.fw.counters.rx_mode_unconfirmed == unconfirmed + 3
+    rig.command(Mode.OFF)
+    assert rig.fw.mode is Mode.OFF
+
+
+def test_limits_and_watchdog_do_not_change_while_the_motor_is_powered():
+    """A CONFIG_WRITE that changes a value is refused in an active mode (a stray frame must not
+    widen the watchdog under a running task); rewriting the same value, as a host that
+    reconnects does, is fine, and so is any change with the motor off."""
+    rig = Rig()
+
+    def write(value: float, token: int) -> dict:
+        rig.send(
+            Frame.CONFIG_REQUEST,
+            operation=int(Request.CONFIG_WRITE),
+            token=token,
+            parameter=int(Parameter.WATCHDOG_TIMEOUT),
+            watchdog_timeout=value,
+        )
+        return rig.last(Frame.RESPONSE)
+
+    rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 0.0))
+    before = rig.fw.config.watchdog_timeout
+    response = write(5.0, 1)
+    assert response["result"] == Result.REFUSED
+    assert response["watchdog_timeout"] == pytest.approx(before)
+    assert rig.fw.config.watchdog_timeout == before and rig.fw.counters.rx_refused_unsafe == 1
+    assert write(before, 2)["result"] == Result.OK
+    rig.step(0.01, host=lambda: rig.command(Mode.OFF))
+    assert rig.fw.mode is Mode.OFF
+    assert write(0.1, 3)["result"] == Result.OK
+    assert rig.fw.config.watchdog_timeout == pytest.approx(0.1)
 
 
 def test_brake_requests():
@@ -684,7 +766,7 @@ def _switch_while_moving(first, second):
     before_state = rig.last(Frame.STATE)
     before_status = rig.last(Frame.STATUS)
     setpoint = before_status["motor_torque"] if second == Mode.TORQUE else before_state["position"]
-    rig.step(0.001, host=lambda: rig.command(second, setpoint))
+    rig.step(0.002, host=lambda: rig.command(second, setpoint))  # entered on the second
     after_state = rig.last(Frame.STATE)
     assert rig.fw.mode is second
     return before_state, after_state
@@ -721,6 +803,15 @@ def _cycles_with_numbers(rig, cycles, reference_of):
     return numbers
 
 
+def _enter_unmeasured(rig):
+    """Enter TORQUE, then forget the entry's own ages: the tests measure their cycles only."""
+    rig.enter(Mode.TORQUE)
+    rig.step(PERIOD)
+    rig.fw.ages.clear()
+    rig.fw.age_counts.clear()
+    rig.fw.age_samples = 0
+
+
 @pytest.mark.parametrize("k", [1, 2, 5, 25])
 def test_a_command_naming_a_state_k_periods_old_measures_k_periods(k):
     """The module's sensor-to-actuation age is now minus the sampling of the STATE named.
@@ -733,8 +824,9 @@ def test_a_command_naming_a_state_k_periods_old_measures_k_periods(k):
     rig.step(0.01)
     warmup = 30
     _cycles_with_numbers(rig, warmup + 200, lambda i, numbers: numbers[i - k] if i >= k else 0)
-    # the first COMMANDs name STATE 0, which this module never sent: no sample
-    assert rig.fw.age_samples == warmup + 200 - k
+    # the first k COMMANDs name STATE 0, which this module never sent: refused; the next one
+    # names TORQUE for the first time and is not applied (entered on the second): no sample
+    assert rig.fw.age_samples == warmup + 200 - k - 1
     ages = np.array(rig.fw.ages)
     assert ages == pytest.approx(k * PERIOD + DT, abs=1e-9)
     figures = rig.fw.latency_figures()
@@ -750,6 +842,7 @@ def test_age_percentiles_of_mixed_references():
     fresh one, p99 and max on the old one; a refused COMMAND measures nothing."""
     rig = Rig()
     rig.step(0.01)
+    _enter_unmeasured(rig)
     _cycles_with_numbers(
         rig, 400, lambda i, numbers: numbers[i - (1 if i % 2 else 3)] if i >= 3 else 0
     )
@@ -790,10 +883,11 @@ def test_lean_cycle_sends_status_every_nth_state_and_at_once_on_a_change():
         rig.step(PERIOD)
     states, statuses = rig.of(Frame.STATE), rig.of(Frame.STATUS)
     assert len(states) == 40
-    # the entry OFF -> TORQUE changed the mode and released the brake: a STATUS at once with
-    # the first STATE, then one after every 4th STATE (the 5th, 9th, ..., 37th)
+    # the entry OFF -> TORQUE (on the second COMMAND) changed the mode and released the
+    # brake: a STATUS at once with the second STATE, then one after every 4th STATE (the 6th,
+    # 10th, ..., 38th)
     assert len(statuses) == 10
-    assert statuses[0][0] == states[0][0] and statuses[0][1]["mode"] == Mode.TORQUE
+    assert statuses[0][0] == states[1][0] and statuses[0][1]["mode"] == Mode.TORQUE
     numbers = [s["state_sequence"] for _, s in statuses]
     assert {(b - a) & 0xFF for a, b in itertools.pairwise(numbers)} == {4}
     # a fault: EMCY and STATUS at once, between two STATEs

@@ -47,18 +47,19 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
     model = ArmModel(world.assembly.urdf())
     names = model.joint_names
     modules = {m.name: m.firmware for m in sim.modules}
-    sequence = 0
+    sequences = dict.fromkeys(modules, 0)
 
     def send(name: str, mode: Mode, **signals: float) -> None:
-        nonlocal sequence
-        sequence = (sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
+        # each module checks its own stream's numbering and that the STATE named is recent
+        # (PROTOCOL.md, "What the module refuses"): number per module, name its newest STATE
+        sequences[name] = (sequences[name] + 1) % codec.COMMAND_SEQUENCE_MODULO
         fw = modules[name]
         frame = codec.encode(
             Frame.COMMAND,
             fw.node_id,
             mode=int(mode),
-            sequence=sequence,
-            state_reference=0,
+            sequence=sequences[name],
+            state_reference=fw.state_sequence,
             **signals,
         )
         fw.receive(*frame, world.time)
