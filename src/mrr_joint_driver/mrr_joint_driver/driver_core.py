@@ -354,6 +354,9 @@ class _ModuleView:
     last_status: float | None = None
     last_heartbeat: float | None = None
     fresh_state: bool = False
+    #: the module's position-profile acceleration limit (CONFIG_READ on connect), rad/s²;
+    #: None until read: a hold then takes no braking distance
+    acceleration_limit: float | None = None
     #: the last output torques read, N·m: their mean is what a bumpless entry starts from (one
     #: sample carries the sensor's noise, which the module's torque loop would integrate)
     torques: deque[float] = field(default_factory=lambda: deque(maxlen=TORQUE_AVERAGE))
@@ -475,6 +478,8 @@ class DriverCore:
         self.torque_command = 0.0
         #: a POSITION entry the module has not confirmed yet: its hold target follows the joint
         self._position_entry = False
+        #: the POSITION target is an entry's hold (no caller's target since the entry)
+        self._entry_hold = False
         #: the node clock's time (s, the clock ~/command stamps use) when the last set_mode
         #: was accepted; a command stamped at or before it is dropped (None: not known)
         self.switched_at: float | None = None
@@ -851,16 +856,30 @@ class DriverCore:
         self, now: float, code: FaultCode, message: str, *, host_side: bool = True
     ) -> None:
         """Enter FAULT: the safe state starts holding where the module is (PROTOCOL.md)."""
-        self.mode = Mode.FAULT
         self._homing_finished = False
         if host_side:
             self.host_fault = code
         self.fault_since = now
         # a module in FAULT refuses commands: the sequence it echoes goes stale
         self._recent_sequences.clear()
-        self.hold_position = self.module.position
-        self.hold_feedforward = self._clamp_torque(self.module.mean_torque)
-        self.setpoint = self.module.position
+        holding = (
+            self.mode is Mode.POSITION
+            and self._entry_hold
+            and not self._position_entry
+            and self.module.firmware_mode == Mode.POSITION
+        )
+        if holding:
+            # already holding (a task that stopped, say): keep the target the module is braking
+            # the joint toward and the feed-forward it carries. A new hold latched while the
+            # joint still decelerates lies further on, and in a closed chain (a grasped door)
+            # joints latched at different instants strain the chain.
+            self.hold_position = self.setpoint
+            self.hold_feedforward = self.feedforward
+        else:
+            self.hold_position = self._stopping_point(now)
+            self.hold_feedforward = self._clamp_torque(self.module.mean_torque)
+        self.mode = Mode.FAULT
+        self.setpoint = self.hold_position
         self.clamped = False
         self._commanded_at = None
         self._set_fault_message(code, message)
@@ -893,6 +912,7 @@ class DriverCore:
                 (Request.CONFIG_WRITE, Parameter.WATCHDOG_TIMEOUT, cfg.module_watchdog_timeout),
                 (Request.CONFIG_WRITE, Parameter.HOLD_TIME, cfg.module_hold_time),
                 (Request.CONFIG_READ, Parameter.RATED_TORQUE, 0.0),
+                (Request.CONFIG_READ, Parameter.ACCELERATION_LIMIT, 0.0),
             ]
         )
         if cfg.status_interval != 1:
@@ -946,6 +966,9 @@ class DriverCore:
             except ValueError:
                 name = str(result)
             self._config_problems.append(f"module refused {parameter.name}: {name}")
+        elif parameter is Parameter.ACCELERATION_LIMIT:
+            limit = float(s.get(parameter.signal, 0.0))
+            self.module.acceleration_limit = limit if limit > 0.0 else None
         elif parameter is Parameter.RATED_TORQUE:
             rating = float(s.get(parameter.signal, 0.0))
             if rating + 0.01 < self.config.rated_torque:
@@ -1049,6 +1072,7 @@ class DriverCore:
         clamped = clamped or limited != setpoint
         self.setpoint = limited
         self._position_entry = False  # the caller's target replaces the entry's hold
+        self._entry_hold = False
         self.feedforward = feedforward
         if now is None:
             now = self._last_cycle if self._last_cycle is not None else -math.inf
@@ -1110,6 +1134,7 @@ class DriverCore:
             self.setpoint = view.position
             self.feedforward = self._clamp_torque(view.mean_torque)
             self._position_entry = True
+            self._entry_hold = True
         elif wanted is Mode.POSITION:
             self.setpoint = view.position
         elif wanted is Mode.TORQUE and self.mode is not Mode.TORQUE:
@@ -1329,7 +1354,7 @@ class DriverCore:
             return []
         view = self.module
         active = view.firmware_mode in (Mode.POSITION, Mode.TORQUE)
-        hold = {"position_setpoint": view.position} if active else {}
+        hold = {"position_setpoint": self._stopping_point(now)} if active else {}
         frames = []
         for _ in range(2):  # a module enters a new mode on the second of two (PROTOCOL.md)
             self._sequence = (self._sequence + 1) % codec.COMMAND_SEQUENCE_MODULO
@@ -1398,15 +1423,33 @@ class DriverCore:
         measured velocity over the measurement's age plus the one-way bus latency, so the
         loop starts at the joint and only has to stop it.
         """
-        view = self.module
-        if view.firmware_mode == Mode.POSITION:
+        if self.module.firmware_mode == Mode.POSITION:
             self._position_entry = False  # entered: the target sent last is the hold
             return
+        self.setpoint = self._stopping_point(now)
+
+    def _stopping_point(self, now: float) -> float:
+        """Where a joint stops when its module's position loop holds it from the next COMMAND.
+
+        The last measured position carried forward by the measured velocity over the
+        measurement's age plus the one-way bus latency (:meth:`_follow_entry`), plus the braking
+        distance v|v| / (2 a) under the module's profile acceleration limit a: the module's
+        POSITION entry starts its reference at the measured position and velocity and brakes it
+        at a toward the target (PROTOCOL.md, COMMAND), so a target at the joint itself is
+        overshot by that distance and the loop pulls the joint back to it. Against a grasped
+        door that pull-back is an internal force: in the fault campaign the knob went from a
+        22.8 N pull to a 33 N hold when every joint held at once (the shoulder pulled back 5
+        mrad at 0.11 rad/s). Within the joint limits.
+        """
+        view = self.module
         age = now - view.last_state if view.last_state is not None else 0.0
         one_way = 0.5 * sum(self.latencies) / len(self.latencies) if self.latencies else 0.0
-        ahead = view.position + view.velocity * max(0.0, min(age + one_way, 0.05))
+        velocity = view.velocity
+        ahead = view.position + velocity * max(0.0, min(age + one_way, 0.05))
+        if view.acceleration_limit:
+            ahead += velocity * abs(velocity) / (2.0 * view.acceleration_limit)
         cfg = self.config
-        self.setpoint = min(max(ahead, cfg.position_min), cfg.position_max)
+        return min(max(ahead, cfg.position_min), cfg.position_max)
 
     def _cycle_frame(self, now: float, dt: float) -> tuple[int, bytes]:
         node = self.config.node_id

@@ -748,8 +748,17 @@ def test_position_entry_holds_where_the_moving_joint_is_when_the_module_enters()
         assert bench.core.set_mode(Mode.POSITION)[0]
         while bench.fw.mode is not Mode.POSITION:
             bench.run(0.001)
-        lag = abs(bench.fw.position_target - bench.fw.position)
+        # the target is where the module's profile brakes the joint to a stop from here
+        braking = velocity * abs(velocity) / (2.0 * bench.fw.config.acceleration_limit)
+        lag = abs(bench.fw.position_target - (bench.fw.position + braking))
         assert lag < 0.5 * velocity * bench.core.config.period, (lag, velocity)
+        # ... so the joint stops there and is not pulled back to where it was
+        path = []
+        bench.run(0.4, each_cycle=lambda: path.append(bench.plant.position))
+        print(
+            f"stop: max {max(path) - path[0]:.6f} final {path[-1] - path[0]:.6f} v {velocity:.4f}"
+        )
+        assert max(path) - path[-1] < 0.1 * braking, (max(path) - path[-1], braking)
     finally:
         bench.close()
 
@@ -1385,5 +1394,37 @@ def test_the_shutdown_frames_put_a_torque_module_into_a_hold_where_it_is():
             bench.t += 0.001
         assert abs(bench.plant.position - start) < 5e-3
         assert bench.fw.mode is Mode.FAULT and bench.fw.flags & Flag.BRAKE_ENGAGED
+    finally:
+        bench.close()
+
+
+def test_a_fault_during_a_hold_keeps_the_hold_target():
+    """A task that stopped holds every joint; a fault that comes then (the campaign's bus
+    conflict, 20-40 ms later) keeps the target each module is braking toward instead of
+    latching a new one further on, which strained the grasped door's closed chain."""
+    bench = Bench()
+    try:
+        bench.run(0.05)
+        assert bench.core.set_mode(Mode.TORQUE)[0]
+        bench.run(0.15, each_cycle=lambda: bench.core.command(16.0, 0.0))
+        assert abs(bench.plant.velocity) > 0.05
+        assert bench.core.set_mode(Mode.POSITION)[0]
+        while bench.core.module.firmware_mode != Mode.POSITION:
+            bench.run(0.001)
+        bench.run(0.008)
+        target = bench.fw.position_target
+        assert abs(bench.plant.velocity) > 0.01  # still braking
+        # another sender's REQUEST on this module's id: a bus conflict, FAULT
+        bench.spy_bus.send(
+            can.Message(
+                arbitration_id=codec.arbitration_id(Frame.REQUEST, NODE),
+                data=bytes([2, 200, 0]),
+                is_extended_id=False,
+            )
+        )
+        bench.run(0.02)
+        assert bench.core.mode is Mode.FAULT
+        assert bench.core.hold_position == pytest.approx(target, abs=2e-6)  # 1 µrad on the wire
+        assert bench.fw.position_target == pytest.approx(target, abs=2e-6)
     finally:
         bench.close()
