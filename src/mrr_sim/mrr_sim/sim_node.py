@@ -8,6 +8,10 @@ short operations. Topics and services (names absolute)::
     /clock               rosgraph_msgs/Clock      sim time at ``clock_rate`` (others: use_sim_time)
     /sim/door            mrr_msgs/DoorState       ground truth: angle, velocity, knob wrench
     /sim/cart_pose       geometry_msgs/PoseStamped  ground truth, frame "world"
+    /odom                nav_msgs/Odometry        the mobile base's own odometry (not under
+                         /sim/: a real base publishes it), pose in "odom" (where the cart
+                         stood at start), twist in mrr_base axes; exact in the sim, as a real
+                         base's wheel odometry over one short move nearly is
     /sim/joint_states    sensor_msgs/JointState   ground truth of every URDF joint
     /sim/cart_velocity   geometry_msgs/Twist (in) drive the cart, mrr_base axes; like a
                          mobile base's cmd_vel it stops the cart when no command came for
@@ -38,6 +42,7 @@ from mrr_ros_common.control_process import CollectorClock, freeze_startup, set_s
 from mrr_ros_common.cycle_inputs import CycleInputs
 from mrr_ros_common.executors import ignore_shutdown_race, quiet_shutdown
 from mrr_ros_common.realtime import describe_scheduling, make_realtime
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -298,6 +303,8 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.door_pub = self.create_publisher(DoorState, "/sim/door", TRUTH_QOS)
         self.cart_pub = self.create_publisher(PoseStamped, "/sim/cart_pose", TRUTH_QOS)
+        self.odom_pub = self.create_publisher(Odometry, "/odom", TRUTH_QOS)
+        self._odom_origin: CartPose | None = None
         self.joint_pub = self.create_publisher(JointState, "/sim/joint_states", TRUTH_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         # Taken by the physics loop (CycleInputs), not dispatched by the executor: at the
@@ -427,6 +434,7 @@ class SimNode(Node):
         cart.pose.orientation.z = math.sin(0.5 * pose.yaw)
         cart.pose.orientation.w = math.cos(0.5 * pose.yaw)
         self.cart_pub.publish(cart)
+        self.odom_pub.publish(self._odometry(pose, stamp))
         joints = JointState()
         joints.header.stamp = stamp
         joints.name = list(self.world.joint_names)
@@ -434,6 +442,26 @@ class SimNode(Node):
         joints.velocity = [p.velocity for p in self.world.plants.values()]
         joints.effort = [p.measure().output_torque for p in self.world.plants.values()]
         self.joint_pub.publish(joints)
+
+    def _odometry(self, pose: CartPose, stamp: Time) -> Odometry:
+        """The base's odometry: the pose relative to where the cart stood first (``odom``)."""
+        if self._odom_origin is None:
+            self._odom_origin = pose
+        origin = self._odom_origin
+        c, s = math.cos(origin.yaw), math.sin(origin.yaw)
+        dx, dy = pose.x - origin.x, pose.y - origin.y
+        yaw = pose.yaw - origin.yaw
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = "odom"
+        odom.child_frame_id = "cart"
+        odom.pose.pose.position.x, odom.pose.pose.position.y = c * dx + s * dy, -s * dx + c * dy
+        odom.pose.pose.orientation.z = math.sin(0.5 * yaw)
+        odom.pose.pose.orientation.w = math.cos(0.5 * yaw)
+        vx, vy, yaw_rate = self.world.cart_velocity
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = vx, vy
+        odom.twist.twist.angular.z = yaw_rate
+        return odom
 
     def _on_bus_error(self, message: str) -> None:
         self.get_logger().warning(message, throttle_duration_sec=5.0)

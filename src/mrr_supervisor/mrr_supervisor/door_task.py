@@ -508,6 +508,7 @@ class DoorTask:
         self._pending_service: tuple[str, float] | None = None
         self._cart_move: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the requested move
         self._service_reply: tuple[str, bool, str] | None = None
+        self._cart_turned: float | None = None  # the odometry's turn of the last cart move
         self._result: TaskResult | None = None
         self._hold: FloatArray | None = None
         self._position_target: FloatArray | None = None
@@ -572,9 +573,14 @@ class DoorTask:
         """Reply of the release service."""
         self._service_reply = ("release", success, message)
 
-    def on_cart_move_result(self, success: bool, message: str) -> None:
-        """Report that the cart move finished (or failed)."""
+    def on_cart_move_result(self, success: bool, message: str, turned: float | None = None) -> None:
+        """Report that the cart move finished (or failed).
+
+        ``turned``: the turn the base's odometry measured over the move, rad; None when there
+        is no odometry, and the commanded turn is counted instead.
+        """
         self._service_reply = ("cart", success, message)
+        self._cart_turned = turned
 
     def cancel(self, reason: str = "cancelled by the client") -> None:
         """Stop the task: stop pulling and hold (the node calls this on a cancel request)."""
@@ -898,8 +904,12 @@ class DoorTask:
         if not ok:
             self.abort(f"repositioning failed: {message}")
             return
-        # The cart turned by dyaw (its odometry): count what the door turned meanwhile.
-        self.estimator.rebase(dyaw)
+        # Count what the door turned while the cart did: the cart's turn by its odometry. The
+        # commanded turn is streamed as a timed velocity profile, and a stall of the loop or
+        # the sim lengthens or shortens it: with the commanded one the estimate jumped by the
+        # difference at the next pull (the door ended at 24-36 deg for an estimate of 30).
+        turned = self._cart_turned
+        self.estimator.rebase(dyaw if turned is None else turned)
         self.estimator.update(sample.tool_pose[:3, :3])
         self._goto(Stage.PULL)
 

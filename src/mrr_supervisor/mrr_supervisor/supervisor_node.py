@@ -51,6 +51,7 @@ from mrr_ros_common.cycle_inputs import CycleInputs, received_monotonic
 from mrr_ros_common.executors import ignore_shutdown_race, make_executor, quiet_shutdown, spin
 from mrr_ros_common.handoff import DeferredPublisher, HandOff
 from mrr_ros_common.inbox import LoopInbox, LoopNotRunning
+from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -109,12 +110,16 @@ ESTIMATE_QOS = LATCHED_RELIABLE
 STAGE_QOS = LATCHED_RELIABLE
 #: Cart drive: best effort, newest only (the sim's subscription is best effort).
 CART_QOS = LATEST_BEST_EFFORT
+#: The base's odometry: the latest is what counts.
+ODOMETRY_QOS = LATEST_BEST_EFFORT
 
 STATUS_MODULE_LOST = ModuleState.STATUS_MODULE_LOST
 #: Keep stepping a finished task this long so its final mode changes (hold) complete, s.
 SETTLE_AFTER_RESULT = 2.0
 #: After the cart stops, wait this long before pulling again (the passive arm settles), s.
 CART_SETTLE_TIME = 0.3
+#: Odometry older than this (s, by its arrival) is not used to measure a cart turn.
+ODOMETRY_MAX_AGE = 0.5
 
 
 def pose_matrix(
@@ -214,6 +219,7 @@ class _ActiveGoal:
     result_at: float | None = None
     cart: CartMotion | None = None
     cart_stopped_at: float | None = None
+    cart_start_yaw: float | None = None  # the base's odometry yaw when the move began, rad
     last_feedback: float = -math.inf
     last_feedback_key: tuple | None = None  # (stage, joint modes) of the last feedback sent
     last_estimate: tuple[float, float] | None = None  # (time, angle) of the last door_estimate
@@ -275,6 +281,14 @@ class SupervisorNode(Node):
             "cart_velocity_topic",
             "/sim/cart_velocity",
             _descriptor("mobile base velocity command (Twist in mrr_base axes)"),
+        ).value
+        odometry_topic = p(
+            "cart_odometry_topic",
+            "/odom",
+            _descriptor(
+                "the mobile base's odometry (nav_msgs/Odometry): a repositioning counts the "
+                "turn it measures, not the one commanded; empty: the commanded turn"
+            ),
         ).value
         self.cart_yaw_rate = float(
             p(
@@ -340,6 +354,12 @@ class SupervisorNode(Node):
         # The joints' states are taken at the start of each control cycle, not dispatched by
         # the executor: six 250 Hz topics woke it 1,500 times a second.
         self._inputs = CycleInputs(self)
+        #: the base's yaw from its odometry, rad, and when it arrived (time.monotonic())
+        self._odometry: tuple[float, float] | None = None
+        if odometry_topic:
+            self._inputs.subscribe(
+                Odometry, odometry_topic, self._on_odometry, ODOMETRY_QOS, with_info=True
+            )
         #: endpoint node -> callback(state, info) taking its state (the arm controller's feed)
         self.state_sinks: dict[str, Callable[..., None]] = {}
         for e in self.endpoints:
@@ -851,6 +871,18 @@ class SupervisorNode(Node):
         # the gripper's services are the sim's: the answer comes on the executor's thread
         future.add_done_callback(lambda f: self._on_loop(done, f))
 
+    def _on_odometry(self, msg: Odometry, info: dict) -> None:
+        q = msg.pose.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self._odometry = (yaw, received_monotonic(info))
+
+    def _odometry_yaw(self) -> float | None:
+        """The base's yaw from odometry received within ODOMETRY_MAX_AGE, else None."""
+        odometry = self._odometry
+        if odometry is None or time.monotonic() - odometry[1] > ODOMETRY_MAX_AGE:
+            return None
+        return odometry[0]
+
     def _start_cart(self, active: _ActiveGoal, request: CartMoveRequest, now: float) -> None:
         try:
             active.cart = CartMotion(
@@ -860,6 +892,7 @@ class SupervisorNode(Node):
             active.task.on_cart_move_result(False, str(exc))
             return
         active.cart_stopped_at = None
+        active.cart_start_yaw = self._odometry_yaw()
         self.get_logger().info(
             f"repositioning: cart by ({request.dx:.3f}, {request.dy:.3f}) m, "
             f"{math.degrees(request.dyaw):.1f} deg"
@@ -879,7 +912,21 @@ class SupervisorNode(Node):
             active.cart_stopped_at = now
         elif now - active.cart_stopped_at >= CART_SETTLE_TIME:
             active.cart = None
-            active.task.on_cart_move_result(True, motion.describe())
+            start, end = active.cart_start_yaw, self._odometry_yaw()
+            turned = None
+            if start is not None and end is not None:
+                turned = math.remainder(end - start, math.tau)
+                self.get_logger().info(
+                    f"repositioned: the cart turned {math.degrees(turned):.2f} deg by its "
+                    f"odometry ({math.degrees(motion.dyaw):.2f} deg commanded)"
+                )
+            else:
+                self.get_logger().warning(
+                    "repositioned without odometry: the door estimate counts the commanded "
+                    f"turn, {math.degrees(motion.dyaw):.2f} deg",
+                    throttle_duration_sec=10.0,
+                )
+            active.task.on_cart_move_result(True, motion.describe(), turned)
 
     def _stop_cart(self, active: _ActiveGoal) -> None:
         if active.cart is not None:

@@ -81,8 +81,14 @@ class KinematicDoorPlant:
         report_velocity: bool = False,
         knob: np.ndarray | None = None,
         cart_lag: float = 0.0,
+        cart_turn_error: float = 0.0,
+        odometry: bool = False,
     ) -> None:
         self.model = model
+        # Each cart turn is off by this fraction of the command (a stall of the timed velocity
+        # profile); with ``odometry`` the reply carries the turn the base really made.
+        self.cart_turn_error = cart_turn_error
+        self.odometry = odometry
         # The last cart_lag rad of each commanded cart turn arrive one cycle after the move's
         # reply (a base still turning when its odometry says done; the arm, passive, follows).
         self.cart_lag = cart_lag
@@ -169,12 +175,13 @@ class KinematicDoorPlant:
             elif isinstance(request, CartMoveRequest):
                 lag = math.copysign(min(self.cart_lag, abs(request.dyaw)), request.dyaw)
                 self._late_turn = lag
+                actual = request.dyaw * (1.0 + self.cart_turn_error)
                 move = np.eye(4)
-                move[:3, :3] = rz(request.dyaw - lag)
+                move[:3, :3] = rz(actual - lag)
                 move[:3, 3] = [request.dx, request.dy, 0.0]
                 self.base = self.base @ move
                 self.follow_door()
-                task.on_cart_move_result(True, "moved")
+                task.on_cart_move_result(True, "moved", actual - lag if self.odometry else None)
         if self._late_turn and not any(isinstance(r, CartMoveRequest) for r in out.requests):
             late = np.eye(4)
             late[:3, :3] = rz(self._late_turn)
@@ -410,6 +417,28 @@ def test_a_cart_turn_that_ends_after_the_reply_does_not_offset_the_estimate(
     # the lag alone would leave the estimate 1.5 deg high per move, and the door short
     assert task.result.angle_reached == pytest.approx(plant.door, abs=math.radians(0.2))
     assert goal.target_angle <= plant.door < goal.target_angle + math.radians(2)
+
+
+@pytest.mark.parametrize("odometry", [True, False])
+def test_a_cart_that_turns_more_than_commanded_is_counted_by_its_odometry(
+    arm: ArmModel, odometry: bool
+) -> None:
+    """A stall lengthens the cart's timed turn (in the demo the door ended at 24-36 deg for an
+    estimate of 30): the turn the base's odometry measured is what the estimate counts. Without
+    odometry the commanded turn is counted and the estimate is off by the difference."""
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal)
+    plant = KinematicDoorPlant(arm, task, radius=0.8, cart_turn_error=0.3, odometry=odometry)
+    run(task, plant)
+    assert any(isinstance(r, CartMoveRequest) for r in plant.requests)
+    assert task.result is not None
+    errors = [abs(true - est) for stage, true, est in plant.history if stage is Stage.PULL]
+    if odometry:
+        assert task.result.success, task.result
+        assert max(errors) < math.radians(0.5)
+        assert task.result.angle_reached == pytest.approx(plant.door, abs=math.radians(0.2))
+    else:
+        assert max(errors) > math.radians(1.0)
 
 
 def test_a_joint_near_a_limit_but_moving_away_triggers_no_repositioning(
