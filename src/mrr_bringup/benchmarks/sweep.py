@@ -113,8 +113,8 @@ def table(entries: list[dict]) -> str:
     """The markdown table of the runs."""
     lines = [
         "| run | strategy | r m | M_f N·m | door deg | reached | F max N | F cmd N | F along N | "
-        "internal peak / p95 N | knob peak N | rate Hz | late | latency p50/p99 ms | "
-        "age p50/p99 ms | within 15 % | internal < 20 % |",
+        "internal peak / p95 N | knob peak / grasp / transitions N | rate Hz | late | "
+        "latency p50/p99 ms | age p50/p99 ms | within 15 % | internal < 20 % |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in entries:
@@ -125,7 +125,8 @@ def table(entries: list[dict]) -> str:
             f"{'yes' if e.get('success') else 'NO'} | {e.get('pull_force_n')} | "
             f"{e.get('mean_commanded_force_n')} | {e.get('mean_knob_force_along_pull_n')} | "
             f"{e.get('peak_internal_force_n')} / {e.get('internal_force_p95_n')} | "
-            f"{e.get('peak_knob_force_n')} | "
+            f"{e.get('peak_knob_force_n')} / {e.get('grasp_peak_force_n')} / "
+            f"{e.get('transition_peak_force_n')} | "
             f"{e.get('control_rate_hz')} | {e.get('late_cycles')} | "
             f"{e.get('latency_p50_ms')}/{e.get('latency_p99_ms')} | "
             f"{e.get('sensor_to_actuation_p50_ms')}/{e.get('sensor_to_actuation_p99_ms')} | "

@@ -78,6 +78,46 @@ class RunRecord:
     joint_truth_names: list[str] = field(default_factory=list)
 
 
+#: A transition's knob force is read over this long after the stage change that begins it, s.
+TRANSITION_WINDOW_S = 0.5
+#: The stages whose start is a transition of the contact: the pull's onsets (the first, and
+#: after each repositioning), each repositioning (PASSIVE and back) and the release.
+TRANSITION_STAGES = frozenset({"pull", "reposition", "release", "done"})
+
+
+def contact_peaks(
+    knob_force_peaks: Sequence[tuple[float, float]],
+    stage_changes: Sequence[tuple[float, str]],
+) -> dict[str, float | None]:
+    """The largest knob force at the grasp and at the transitions (issue 23), N.
+
+    ``grasp_peak_force_n``: from the start of the ``grasp`` stage (the gripper closes) until the
+    first ``pull`` begins. ``transition_peak_force_n``: within :data:`TRANSITION_WINDOW_S` after
+    each stage change into one of :data:`TRANSITION_STAGES` from the first pull on. None where
+    the run has no such stage or no sample in it.
+
+    Args:
+        knob_force_peaks: (time, largest |knob force| since the previous sample) of
+            ``/sim/door`` (``DoorState.knob_force_peak``), s and N.
+        stage_changes: (time, stage) of the task, on the same clock.
+    """
+    grasp_start = next((t for t, stage in stage_changes if stage == "grasp"), None)
+    first_pull = next((t for t, stage in stage_changes if stage == "pull"), None)
+    grasp = None
+    if grasp_start is not None:
+        end = first_pull if first_pull is not None else math.inf
+        grasp = max((f for t, f in knob_force_peaks if grasp_start <= t < end), default=None)
+    windows = [
+        (t, t + TRANSITION_WINDOW_S)
+        for t, stage in stage_changes
+        if stage in TRANSITION_STAGES and first_pull is not None and t >= first_pull
+    ]
+    transition = max(
+        (f for t, f in knob_force_peaks if any(a <= t <= b for a, b in windows)), default=None
+    )
+    return {"grasp_peak_force_n": grasp, "transition_peak_force_n": transition}
+
+
 def steady_mask(
     times: np.ndarray,
     stage_changes: Sequence[tuple[float, str]],
@@ -305,6 +345,10 @@ def run_entry(
         "peak_knob_force_n": round_figure(
             max((peak for _, peak in record.knob_force_peaks), default=None)
         ),
+        **{
+            key: round_figure(value)
+            for key, value in contact_peaks(record.knob_force_peaks, record.stage_changes).items()
+        },
         "wall_time_s": round(time.monotonic() - started, 1),
         "exit_codes": codes,
         # the task's stages as the action feedback reported them: (sim time s, stage)
@@ -379,6 +423,8 @@ SUMMARY_FIELDS = (
     "sensor_to_actuation_samples",
     "sensor_to_actuation_note",
     "peak_knob_force_n",
+    "grasp_peak_force_n",
+    "transition_peak_force_n",
     "mode_switches",
     "mode_switch_spread_max_ms",
     "firmware_switch_spread_max_ms",
@@ -399,7 +445,8 @@ def one_line(e: dict[str, Any]) -> str:
             else "(no force commanded), "
         )
         + f"internal peak/p95 {e['peak_internal_force_n']}/{e.get('internal_force_p95_n')} N; "
-        + f"knob peak {e.get('peak_knob_force_n')} N; "
+        + f"knob peak {e.get('peak_knob_force_n')} N (grasp {e.get('grasp_peak_force_n')}, "
+        + f"transitions {e.get('transition_peak_force_n')}); "
         f"{e['control_rate_hz']} Hz, {e['late_cycles']} late cycles, latency p50/p99 "
         f"{e['latency_p50_ms']}/{e['latency_p99_ms']} ms"
         + ("" if e["success"] else f"; {e.get('message', '')}")

@@ -667,6 +667,8 @@ SUMMARY_FIGURES = (
     ("peak_internal_force_n", "peak internal (orthogonal) force", "N"),
     ("internal_force_p95_n", "internal force, 95th percentile", "N"),
     ("peak_knob_force_n", "peak knob force, every physics step", "N"),
+    ("grasp_peak_force_n", "peak knob force at the grasp (until the pull starts)", "N"),
+    ("transition_peak_force_n", "peak knob force at the switches and the release", "N"),
     ("sensor_to_actuation_p99_ms", "sensor-to-actuation age p99", "ms"),
     ("control_rate_hz", "control rate", "Hz"),
     ("late_cycles", "late cycles", ""),

@@ -7,7 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mrr_bringup.evaluation import MOVING_SPEED_DEG, STEADY_AFTER, RunRecord, evaluate, steady_mask
+from mrr_bringup.evaluation import (
+    MOVING_SPEED_DEG,
+    STEADY_AFTER,
+    TRANSITION_WINDOW_S,
+    RunRecord,
+    contact_peaks,
+    evaluate,
+    steady_mask,
+)
 
 
 def _record(along: float, internal: float, commanded: float | None) -> RunRecord:
@@ -168,3 +176,21 @@ def test_the_summary_peak_is_the_largest_knob_force_peak_of_the_run(tmp_path) ->
     assert run_entry(run, record, **args)["peak_knob_force_n"] == 97.5
     record.knob_force_peaks = []  # no sample came (a sim without the field): no figure
     assert run_entry(run, record, **args)["peak_knob_force_n"] is None
+
+
+def test_the_grasp_and_transition_peaks_come_from_their_windows():
+    """Grasp: from the grasp stage to the first pull; transitions: TRANSITION_WINDOW_S after
+    each pull onset, repositioning and release. The steady pull between them counts in neither."""
+    stages = [(0.0, "approach"), (5.0, "grasp"), (6.0, "pull"), (12.0, "reposition"),
+              (14.0, "pull"), (20.0, "release"), (20.2, "done")]  # fmt: skip
+    peaks = [(t / 100.0, 10.0) for t in range(0, 2100)]  # 10 N everywhere, 100 Hz
+    marks = {4.9: 99.0, 5.5: 12.0, 6.1: 30.0, 9.0: 80.0, 12.2: 25.0, 14.0 + TRANSITION_WINDOW_S
+             + 0.1: 70.0, 20.1: 28.0}  # fmt: skip
+    peaks = [(t, marks.get(round(t, 2), f)) for t, f in peaks]
+    figures = contact_peaks(peaks, stages)
+    # 99 N is in the approach (not grasped yet), 80 N and 70 N in steady pulling
+    assert figures == {"grasp_peak_force_n": 12.0, "transition_peak_force_n": 30.0}
+    assert contact_peaks(peaks, [(0.0, "approach")]) == {
+        "grasp_peak_force_n": None,
+        "transition_peak_force_n": None,
+    }

@@ -10,6 +10,8 @@
     realtime_priority: 0         # SCHED_FIFO for the physics/firmware thread; off, as the drivers
     truth_rate: 100.0            # Hz, /sim/door, /sim/cart_pose, /sim/joint_states
     grasp_tolerance: 0.02        # m
+    grip_force: 150.0            # N, the gripper's hold (a pull beyond it slips)
+    grasp_closing_time: 0.3      # s, the fingers close: the hold ramps up to grip_force
     joint_friction: true         # truth friction in the drives (Tables 2-1, 6-1)
     can.interface: udp_multicast
     can.channel: 239.74.163.2

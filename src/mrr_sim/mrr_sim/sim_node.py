@@ -178,6 +178,25 @@ class SimNode(Node):
                 "largest tool-to-knob distance for /sim/grasp, m", float_range=(0.001, 0.2)
             ),
         ).value
+        grip_force = p(
+            "grip_force",
+            150.0,
+            _descriptor(
+                "the gripper's holding force once closed, N (a pull beyond it slips)",
+                read_only=True,
+                float_range=(1.0, 5000.0),
+            ),
+        ).value
+        closing_time = p(
+            "grasp_closing_time",
+            0.3,
+            _descriptor(
+                "the fingers' closing: the grasp's force limit ramps up to grip_force over "
+                "it, s (0: rigid, closed at once); /sim/grasp answers when it is over",
+                read_only=True,
+                float_range=(0.0, 5.0),
+            ),
+        ).value
         self.max_lag = p(
             "pacing_max_lag",
             Pacer.MAX_LAG,
@@ -256,6 +275,8 @@ class SimNode(Node):
             cart=cart,
             joints=joints,
             grasp_tolerance=float(self.grasp_tolerance),
+            grip_force=float(grip_force),
+            grasp_closing_time=float(closing_time),
             joint_friction=bool(joint_friction),
             wrist=str(wrist),
         )
@@ -477,13 +498,36 @@ class SimNode(Node):
             return response
         try:
             distance = self.world.grasp(self.grasp_tolerance)
-            response.success = True
-            response.message = f"grasped the knob; the tool was {distance * 1000:.1f} mm from it"
+            closing_end = self.world.grasp_closing_end()
         except GraspError as exc:
             response.success, response.message = False, str(exc)
+            return response
         finally:
             self.lock.release()
+        closed = self._wait_for_closing(closing_end)
+        response.success = closed
+        response.message = (
+            f"grasped the knob; the tool was {distance * 1000:.1f} mm from it"
+            if closed
+            else "the gripper did not close: the sim stopped stepping"
+        )
         return response
+
+    def _wait_for_closing(self, closing_end: float | None) -> bool:
+        """Wait, outside the world's lock, until the fingers have closed.
+
+        As a gripper's close command returns when it holds. False when the physics did not get
+        there (it stopped stepping).
+        """
+        if closing_end is None:
+            return True
+        closing = self.world.params.grasp_closing_time
+        deadline = time.monotonic() + closing / max(self.rtf, 0.05) + 2.0
+        while time.monotonic() < deadline:
+            if self.world.time >= closing_end or not self.world.grasped:
+                return self.world.grasped
+            time.sleep(0.005)
+        return False
 
     def _on_release(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         del request

@@ -159,6 +159,11 @@ class WorldParams:
         time_step: physics step, s (1 kHz).
         gravity: m/s^2, along -z.
         grasp_tolerance: largest tool-to-knob distance at which a grasp is accepted, m.
+        grip_force: the gripper's holding force once closed, N: the grasp constraint's force
+            limit (a pull beyond it slips, as fingers do). PyBullet limits each of the
+            constraint's axes, so a force along a diagonal may reach sqrt(3) times it.
+        grasp_closing_time: how long the fingers take to close, s: the constraint's force limit
+            ramps from 0 to ``grip_force`` over it (0: closed at once, a rigid grasp).
         joint_friction: apply the drives' truth friction (off: frictionless joints).
         ground: add a ground plane.
         wrist: how the two DAUJ motor modules drive wrist_yaw / wrist_pitch: ``"dauj"``, the
@@ -173,6 +178,8 @@ class WorldParams:
     time_step: float = 1e-3
     gravity: float = 9.81
     grasp_tolerance: float = 0.02
+    grip_force: float = 150.0
+    grasp_closing_time: float = 0.3
     joint_friction: bool = True
     ground: bool = True
     wrist: str = "dauj"
@@ -187,6 +194,12 @@ class WorldParams:
             raise SimConfigError(f"wrist must be 'dauj' or 'identity', got {self.wrist!r}")
         if not 0.0 < self.grasp_tolerance <= 0.2:
             raise SimConfigError(f"grasp_tolerance {self.grasp_tolerance} m is out of range")
+        if not 1.0 <= self.grip_force <= 5000.0:
+            raise SimConfigError(f"grip_force {self.grip_force} N is out of range 1..5000")
+        if not 0.0 <= self.grasp_closing_time <= 5.0:
+            raise SimConfigError(
+                f"grasp_closing_time {self.grasp_closing_time} s is out of range 0..5"
+            )
         self.door.validate()
 
 
@@ -354,6 +367,8 @@ class World:
         )
         self._disable_gripper_door_contacts()
         self._grasp: int | None = None
+        #: sim time when the fingers began to close (None: not grasping, or closed)
+        self._closing_since: float | None = None
         self._knob_force_peak = 0.0
         self.cart_velocity = (0.0, 0.0, 0.0)
         self.placement = default_placement(self.assembly, self.params.door)
@@ -573,6 +588,8 @@ class World:
                 )
             if self.cart_velocity != (0.0, 0.0, 0.0):
                 self._drive_cart(self.params.time_step)
+            if self._closing_since is not None:
+                self._close_fingers()
             pb.stepSimulation(physicsClientId=c)
             if self._grasp is not None:
                 # every step's knob force, not only the published samples' (DoorState)
@@ -647,8 +664,38 @@ class World:
         """Whether the gripper holds the knob."""
         return self._grasp is not None
 
+    @property
+    def grasp_closed(self) -> bool:
+        """Whether the gripper holds the knob with its full grip force (the closing is over)."""
+        return self._grasp is not None and self._closing_since is None
+
+    def grasp_closing_end(self) -> float | None:
+        """Sim time at which the fingers' closing ends, s (None: not closing)."""
+        if self._closing_since is None:
+            return None
+        return self._closing_since + self.params.grasp_closing_time
+
+    def _close_fingers(self) -> None:
+        """One step of the closing: the grasp's force limit ramps up to ``grip_force``."""
+        assert self._grasp is not None and self._closing_since is not None
+        params = self.params
+        share = (self.time - self._closing_since) / params.grasp_closing_time
+        if share >= 1.0:
+            share, self._closing_since = 1.0, None
+        pb.changeConstraint(
+            self._grasp, maxForce=max(share, 1e-3) * params.grip_force, physicsClientId=self.client
+        )
+
     def grasp(self, tolerance: float | None = None) -> float:
-        """Attach the tool to the knob with a fixed constraint, where they are now.
+        """Close the gripper on the knob, where tool and knob are now.
+
+        A fixed constraint whose force limit ramps from 0 to ``grip_force`` over
+        ``grasp_closing_time`` (the fingers close). A gripper's fingers reach the knob with a
+        limited force that grows as they close, and hold it with at most their grip force; the
+        rigid grasp this replaces held 5000 N from the first step. The constraint holds the
+        relative pose the tool and knob have at the call (no snap across the offset);
+        ``grasp_tolerance`` bounds how far off the tool may be, and a grasp beyond it is
+        refused with the distance.
 
         Args:
             tolerance: largest accepted distance, m (default: the params').
@@ -688,7 +735,12 @@ class World:
             childFrameOrientation=tool_in_door[1],
             physicsClientId=c,
         )
-        pb.changeConstraint(self._grasp, maxForce=5000.0, physicsClientId=c)
+        if self.params.grasp_closing_time > 0.0:
+            self._closing_since = self.time
+            pb.changeConstraint(self._grasp, maxForce=1e-3 * self.params.grip_force,
+                                physicsClientId=c)  # fmt: skip
+        else:
+            pb.changeConstraint(self._grasp, maxForce=self.params.grip_force, physicsClientId=c)
         return distance
 
     def release(self) -> bool:
@@ -697,6 +749,7 @@ class World:
             return False
         pb.removeConstraint(self._grasp, physicsClientId=self.client)
         self._grasp = None
+        self._closing_since = None
         return True
 
     def take_knob_force_peak(self) -> float:

@@ -339,3 +339,45 @@ def test_knob_force_peak_is_the_largest_of_every_physics_step_since_the_last_tak
     world.release()
     world.step(10)
     assert world.take_knob_force_peak() == 0.0  # not grasped: no knob force
+
+
+def _held_door_world(**params) -> World:
+    """No friction, no gravity, a door free both ways, the arm on its brakes (as above)."""
+    w = World(WorldParams(door=DoorParams(friction_moment=0.0), gravity=0.0, **params))
+    pb.changeDynamics(
+        w.door.body, 0, jointLowerLimit=-1.0, jointUpperLimit=1.0, physicsClientId=w.client
+    )
+    return w
+
+
+def test_the_grip_closes_over_its_closing_time_and_holds_at_most_its_grip_force():
+    """Issue 23: the fingers' force limit ramps from 0 to grip_force over grasp_closing_time;
+    an outside pull on the knob is held once the grip is up to it, and one beyond the grip
+    force slips (the door turns in the closed gripper)."""
+    w = _held_door_world(grip_force=50.0, grasp_closing_time=0.2)
+    try:
+        w.grasp()
+        assert w.grasped and not w.grasp_closed
+        assert w.grasp_closing_end() == pytest.approx(w.time + 0.2)
+        forces = []
+        for _ in range(400):
+            w.door.apply_knob_force([30.0, 0.0, 0.0])
+            w.step()
+            forces.append(float(np.linalg.norm(w.knob_wrench()[0])))
+            if len(forces) <= 100:  # within the first half of the closing: at most 25 N a side
+                assert forces[-1] <= math.sqrt(3.0) * 50.0 * len(forces) / 200.0 + 0.1
+        assert w.grasp_closed
+        held = w.door.angle
+        w.step(200)  # the pull goes on; the closed grip holds it
+        for _ in range(200):
+            w.door.apply_knob_force([30.0, 0.0, 0.0])
+            w.step()
+        assert abs(w.door.angle - held) < 1e-3
+        assert max(forces[300:]) == pytest.approx(30.0, rel=0.15)
+        for _ in range(300):  # beyond the grip force: it slips
+            w.door.apply_knob_force([90.0, 0.0, 0.0])
+            w.step()
+        assert abs(w.door.angle - held) > 0.005  # it turned 8 mrad in 0.3 s here
+        assert float(np.linalg.norm(w.knob_wrench()[0])) <= math.sqrt(3.0) * 50.0 + 0.1
+    finally:
+        w.close()

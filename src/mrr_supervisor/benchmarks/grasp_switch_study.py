@@ -1,18 +1,29 @@
-"""The knob force at the grasp and at the POSITION->TORQUE switch after it; without ROS, JSON.
+"""The knob force at the grasp and at the switch to the pull's TORQUE; without ROS, JSON.
 
 What the door task does at the knob, on the sim's world and emulated module firmware alone (COMMAND
 frames go through the firmware's own receive path, as the drivers send them): every module in
 POSITION follows a joint path from the sim's start to the pre-grasp pose (2 s) and on to the grasp
-pose (1 s), holds (``--hold``), the world grasps the knob, POSITION holds ``--post-hold`` more,
-then every module enters TORQUE with the torque loop at once, commanding gravity only. After the
-approach the position loops leave up to the drives' breakaway torque pressed into their friction;
-this measures what the grasp and the switch put on the knob.
+pose (1 s) and holds (``--hold``); the world grasps the knob and the arm holds ``--post-hold``
+more; then every module enters TORQUE with the torque loop at once, commanding gravity only.
+
+Issue 23 asks for each mechanism's share, so it runs four cases, the grasp model against the
+arm's state at the grasp:
+
+- ``rigid``: the old grasp, a fixed constraint at 5000 N from the first step
+  (``grasp_closing_time`` 0); ``soft``: the sim's gripper, whose force limit ramps up to
+  ``grip_force`` over ``grasp_closing_time`` (``mrr_sim.world.WorldParams``);
+- ``stiff``: the arm in POSITION at the grasp, its drives stuck in friction with up to their
+  breakaway torque pressed in by the position loops (the door task today); ``compliant``: the
+  arm entered TORQUE with the torque loop ``--compliant-lead`` s before the grasp, commanding
+  gravity plus a joint impedance about the grasp pose (``--stiffness``, ``--damping``), so the
+  closing closes no loop against a stiff arm.
 
     ./mrr exec -- python src/mrr_supervisor/benchmarks/grasp_switch_study.py [--waist-start-deg DEG]
 
-Prints ``grasp_peak_n`` (largest knob force while POSITION holds after the grasp),
-``switch_peak_n`` (largest in the 0.8 s after the switch), ``settled_n`` (largest from 0.4 s
-after it) and ``held_motor_torque_nm`` per module at the grasp.
+Prints, per case (``rigid_stiff``, ``soft_stiff``, ``rigid_compliant``, ``soft_compliant``),
+``grasp_peak_n`` (largest knob force from the grasp to the end of ``--post-hold``),
+``switch_peak_n`` (largest in the 0.8 s after the switch to the pull's TORQUE), ``settled_n``
+(largest from 0.4 s after it); and ``held_motor_torque_nm`` per module at the grasp of the first.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from mrr_protocol.codec import Frame, Mode
@@ -36,13 +48,44 @@ from mrr_protocol import codec
 CYCLE_STEPS = 4  # the host's 250 Hz cycle in 1 kHz physics steps
 
 
-def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: float = 0.3):
+#: The grasp models: (grip_force N, grasp_closing_time s); None: the sim's defaults.
+GRASPS: dict[str, tuple[float, float] | None] = {"rigid": (5000.0, 0.0), "soft": None}
+#: The arm at the grasp.
+APPROACHES = ("stiff", "compliant")
+
+
+@dataclass(frozen=True)
+class Compliance:
+    """The compliant approach: TORQUE with gravity and a joint impedance about the grasp pose.
+
+    Attributes:
+        lead: how long before the grasp the arm enters it, s.
+        stiffness: N·m/rad per joint (module angle for the DAUJ motors).
+        damping: N·m·s/rad.
+    """
+
+    lead: float = 0.2
+    stiffness: float = 60.0
+    damping: float = 6.0
+
+
+def run(  # noqa: PLR0917 - one scene and its two knobs
+    waist_start_deg: float = WAIST_START_DEG,
+    hold: float = 0.5,
+    post_hold: float = 0.5,
+    grasp: str = "rigid",
+    approach: str = "stiff",
+    compliance: Compliance | None = None,
+):
     """One approach, grasp and switch; returns the figures (see the module docstring)."""
+    compliance = compliance or Compliance()
     door = DoorParams()
     cart = cart_placement(DoorCase(door.knob_radius, door.friction_moment, waist_start_deg))
     phi0 = math.radians(waist_start_deg)
     start = {"waist": phi0, "wrist_yaw": -phi0}  # the sim's start (sim_node arm.waist_start)
-    world = World(WorldParams(door=door, cart=CartPose(*cart), joints=start))
+    gripper = GRASPS[grasp]
+    grip = {} if gripper is None else {"grip_force": gripper[0], "grasp_closing_time": gripper[1]}
+    world = World(WorldParams(door=door, cart=CartPose(*cart), joints=start, **grip))
     sim = ArmSim(world, None, overrides={"watchdog_timeout": 1e9})
     model = ArmModel(world.assembly.urdf())
     names = model.joint_names
@@ -99,16 +142,36 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
         grasp = knob_pose_in_base(cart, door.knob_radius, door.knob_height)
         q_pre = solve_ik(model, offset_along_tool(grasp, -0.05), q0).q
         q_grasp = solve_ik(model, grasp, q_pre).q
+        period = CYCLE_STEPS * world.params.time_step
         for a, b, duration in ((q0, q_pre, 2.0), (q_pre, q_grasp, 1.0), (q_grasp, q_grasp, hold)):
-            n = round(duration / (CYCLE_STEPS * world.params.time_step))
+            n = round(duration / period)
             for k in range(n):
                 cycle(position(a + (b - a) * (k + 1) / n))
+        held_targets = targets(q_grasp)
+
+        def compliant() -> dict[str, tuple[Mode, dict]]:
+            g = model.gravity(q_grasp)
+            return {
+                n: (
+                    Mode.TORQUE,
+                    {
+                        "torque_setpoint": compliance.stiffness * (t - modules[n].position)
+                        - compliance.damping * modules[n].velocity,
+                        "feedforward_torque": g[names.index(n)] if n in names else 0.0,
+                        "torque_loop": 1,
+                        "rest_leak": 0,
+                    },
+                )
+                for n, t in held_targets.items()
+            }
+
+        hold_command = position if approach == "stiff" else (lambda _q: compliant())
+        if approach == "compliant":
+            for _ in range(round(compliance.lead / period)):
+                cycle(compliant())
         world.grasp()
         held = {n: round(f.motor_torque, 2) for n, f in modules.items()}
-        grasp_peak = max(
-            cycle(position(q_grasp))
-            for _ in range(round(post_hold / (CYCLE_STEPS * world.params.time_step)))
-        )
+        grasp_peak = max(cycle(hold_command(q_grasp)) for _ in range(round(post_hold / period)))
         g = model.gravity(q_grasp)
         torque = {
             n: (
@@ -126,7 +189,6 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
     finally:
         world.close()
     return {
-        "waist_start_deg": waist_start_deg,
         "grasp_peak_n": round(grasp_peak, 1),
         "switch_peak_n": round(max(after), 1),
         "settled_n": round(max(after[100:]), 1),
@@ -134,17 +196,52 @@ def run(waist_start_deg: float = WAIST_START_DEG, hold: float = 0.5, post_hold: 
     }
 
 
+def study(
+    waist_start_deg: float = WAIST_START_DEG,
+    hold: float = 0.5,
+    post_hold: float = 0.5,
+    compliance: Compliance | None = None,
+) -> dict:
+    """Every grasp model against every approach (the module docstring)."""
+    out: dict = {"waist_start_deg": waist_start_deg}
+    for approach in APPROACHES:
+        for grasp in GRASPS:
+            out[f"{grasp}_{approach}"] = run(
+                waist_start_deg, hold, post_hold, grasp, approach, compliance
+            )
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run once and print the JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--waist-start-deg", type=float, default=WAIST_START_DEG)
     parser.add_argument("--hold", type=float, default=0.5, help="POSITION hold before the grasp, s")
-    parser.add_argument("--post-hold", type=float, default=0.3, help="and after it, s")
+    parser.add_argument("--post-hold", type=float, default=0.5, help="and after it, s")
+    parser.add_argument(
+        "--compliant-lead", type=float, default=Compliance.lead,
+        help="compliant: TORQUE entered this long before the grasp, s",
+    )  # fmt: skip
+    parser.add_argument(
+        "--stiffness", type=float, default=Compliance.stiffness,
+        help="compliant: joint stiffness about the grasp pose, N·m/rad",
+    )  # fmt: skip
+    parser.add_argument(
+        "--damping", type=float, default=Compliance.damping,
+        help="compliant: joint damping, N·m·s/rad",
+    )  # fmt: skip
     args = parser.parse_args(argv)
-    if args.hold < 0.0 or args.post_hold <= 0.0:
-        print("grasp_switch_study: --hold must be >= 0 and --post-hold > 0 s", file=sys.stderr)
+    if args.hold < 0.0 or args.post_hold <= 0.0 or args.compliant_lead < 0.0:
+        print(
+            "grasp_switch_study: --hold and --compliant-lead must be >= 0 and --post-hold > 0 s",
+            file=sys.stderr,
+        )
         return 2
-    print(json.dumps(run(args.waist_start_deg, args.hold, args.post_hold)))
+    if args.stiffness < 0.0 or args.damping < 0.0:
+        print("grasp_switch_study: --stiffness and --damping must be >= 0", file=sys.stderr)
+        return 2
+    compliance = Compliance(args.compliant_lead, args.stiffness, args.damping)
+    print(json.dumps(study(args.waist_start_deg, args.hold, args.post_hold, compliance)))
     return 0
 
 

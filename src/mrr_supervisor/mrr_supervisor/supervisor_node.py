@@ -120,6 +120,11 @@ SETTLE_AFTER_RESULT = 2.0
 CART_SETTLE_TIME = 0.3
 #: Odometry older than this (s, by its arrival) is not used to measure a cart turn.
 ODOMETRY_MAX_AGE = 0.5
+#: The base is at rest when its odometry's speeds are below these, m/s and rad/s.
+CART_REST_SPEED = 1e-3
+CART_REST_YAW_RATE = 1e-3
+#: A base whose odometry still moves this long after its move's end fails the move, s.
+CART_STOP_TIMEOUT = 3.0
 
 
 def pose_matrix(
@@ -354,8 +359,9 @@ class SupervisorNode(Node):
         # The joints' states are taken at the start of each control cycle, not dispatched by
         # the executor: six 250 Hz topics woke it 1,500 times a second.
         self._inputs = CycleInputs(self)
-        #: the base's yaw from its odometry, rad, and when it arrived (time.monotonic())
-        self._odometry: tuple[float, float] | None = None
+        #: the base's yaw from its odometry, rad, when it arrived (time.monotonic()), and
+        #: whether its twist said it was at rest
+        self._odometry: tuple[float, float, bool] | None = None
         if odometry_topic:
             self._inputs.subscribe(
                 Odometry, odometry_topic, self._on_odometry, ODOMETRY_QOS, with_info=True
@@ -874,14 +880,23 @@ class SupervisorNode(Node):
     def _on_odometry(self, msg: Odometry, info: dict) -> None:
         q = msg.pose.pose.orientation
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        self._odometry = (yaw, received_monotonic(info))
+        v = msg.twist.twist
+        rest = (
+            math.hypot(v.linear.x, v.linear.y) < CART_REST_SPEED
+            and abs(v.angular.z) < CART_REST_YAW_RATE
+        )
+        self._odometry = (yaw, received_monotonic(info), rest)
 
-    def _odometry_yaw(self) -> float | None:
-        """The base's yaw from odometry received within ODOMETRY_MAX_AGE, else None."""
+    def _fresh_odometry(self) -> tuple[float, float, bool] | None:
         odometry = self._odometry
         if odometry is None or time.monotonic() - odometry[1] > ODOMETRY_MAX_AGE:
             return None
-        return odometry[0]
+        return odometry
+
+    def _odometry_yaw(self) -> float | None:
+        """The base's yaw from odometry received within ODOMETRY_MAX_AGE, else None."""
+        odometry = self._fresh_odometry()
+        return None if odometry is None else odometry[0]
 
     def _start_cart(self, active: _ActiveGoal, request: CartMoveRequest, now: float) -> None:
         try:
@@ -907,6 +922,22 @@ class SupervisorNode(Node):
         twist.linear.x, twist.linear.y, twist.angular.z = v.vx, v.vy, v.wz
         self._cart_pub.publish(twist)
         if not motion.done(now):
+            return
+        odometry = self._fresh_odometry()
+        if odometry is not None and not odometry[2]:
+            # The base still moves by its odometry: its commands lag the profile (a stall of
+            # the hand-off or of the base), and a turn counted now is short of the one it ends
+            # with (in a sweep run the base turned 19.6 deg of a 12 deg move, 0.85 s after the
+            # profile ended, and the estimate lost the difference). Wait for it to stop.
+            active.cart_stopped_at = None
+            if now - motion.start - motion.duration > CART_STOP_TIMEOUT:
+                active.cart = None
+                self._cart_pub.publish(Twist())
+                active.task.on_cart_move_result(
+                    False,
+                    f"the cart still moved {CART_STOP_TIMEOUT:g} s after its move ended "
+                    "(by its odometry)",
+                )
             return
         if active.cart_stopped_at is None:
             active.cart_stopped_at = now
