@@ -16,6 +16,9 @@
       approach_speed_fraction: 0.3  # of the URDF velocity limits
       grasp_tolerance: 0.01         # m
       settle_timeout: 3.0           # s
+      grasp_stiffness: 150.0        # N*m/rad: the gripper closes on an arm in TORQUE, gravity +
+      grasp_damping: 10.0           #   this joint impedance about the grasp pose (0: POSITION)
+      grasp_settle_time: 0.2        # s in TORQUE before the gripper closes
       force_ramp_time: 0.5          # s
       pull_speed: 0.05              # m/s: force strategy pulls with the least force up to the
                                     # goal's that keeps the knob moving this fast (0: constant)

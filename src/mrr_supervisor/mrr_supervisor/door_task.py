@@ -120,7 +120,12 @@ FAULT_NAMES: dict[int, str] = {
 
 
 def stage_modes(
-    strategy: Strategy, stage: Stage, joint_names: Sequence[str], active_joint: str
+    strategy: Strategy,
+    stage: Stage,
+    joint_names: Sequence[str],
+    active_joint: str,
+    *,
+    compliant_grasp: bool = False,
 ) -> dict[str, Mode]:
     """The working mode each joint must be in during ``stage``.
 
@@ -129,12 +134,16 @@ def stage_modes(
         stage: the task stage.
         joint_names: the arm's joints.
         active_joint: the ACTIVE joint of the multimode strategy.
+        compliant_grasp: the grasp in TORQUE (gravity and a joint impedance about the grasp
+            pose, ``DoorTaskConfig.grasp_stiffness``) instead of POSITION.
 
     Returns:
         joint name -> mode.
     """
     if stage is Stage.REPOSITION:
         return dict.fromkeys(joint_names, Mode.PASSIVE)
+    if stage is Stage.GRASP and compliant_grasp:
+        return dict.fromkeys(joint_names, Mode.TORQUE)
     if stage is Stage.PULL:
         return _strategy_class(strategy).pull_modes(joint_names, active_joint)
     return dict.fromkeys(joint_names, Mode.POSITION)
@@ -321,6 +330,14 @@ class DoorTaskConfig:
         stall_timeout: pulling this long without ``stall_angle`` of progress aborts, s.
         stall_angle: progress that resets the stall timer, rad.
         max_duration: the whole task may take this long, s.
+        grasp_stiffness: the compliant grasp (issue 23): in the grasp stage every joint is in
+            TORQUE with gravity plus K (q_grasp - q) - D qdot, this K, N·m/rad, so the closing
+            gripper closes no loop against an arm held stiff by its position loops and its
+            drives' friction (64.8 N at the knob in ``grasp_switch_study.py``, 2.4 N with K =
+            150); 0: the grasp in POSITION, as before.
+        grasp_damping: that impedance's D, N·m·s/rad.
+        grasp_settle_time: time in the compliant modes before the gripper closes, s (the
+            switch from the approach's POSITION settles).
     """
 
     pre_grasp_standoff: float = 0.10
@@ -349,6 +366,9 @@ class DoorTaskConfig:
     stall_timeout: float = 15.0
     stall_angle: float = math.radians(0.5)
     max_duration: float = 240.0
+    grasp_stiffness: float = 150.0
+    grasp_damping: float = 10.0
+    grasp_settle_time: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -626,7 +646,13 @@ class DoorTask:
             )
         self._wrench_command = np.zeros(6)
         self._task_torque = np.zeros(self.model.dof)
-        desired = stage_modes(self.goal.strategy, self.stage, self._names, self.active_joint)
+        desired = stage_modes(
+            self.goal.strategy,
+            self.stage,
+            self._names,
+            self.active_joint,
+            compliant_grasp=self.config.grasp_stiffness > 0.0,
+        )
         confirmed = self._manage_modes(desired, modes)
         handler = {
             Stage.APPROACH: self._approach,
@@ -801,8 +827,20 @@ class DoorTask:
             )
 
     def _grasp(self, sample: KinematicsSample, qdot: FloatArray, confirmed: bool) -> None:
+        c = self.config
         if self._trajectory is not None:
             self._position_target = self._trajectory.final
+        if c.grasp_stiffness > 0.0:
+            # Compliant: gravity (the command's feed-forward) plus a joint impedance about the
+            # grasp pose. The gripper closes once the joints are in TORQUE and settled.
+            if not confirmed or self._modes_confirmed_at is None:
+                return
+            target = self._position_target if self._position_target is not None else sample.q
+            self._task_torque = c.grasp_stiffness * (target - sample.q) - c.grasp_damping * qdot
+            if self._pending_service is None and (
+                self._now - self._modes_confirmed_at < c.grasp_settle_time
+            ):
+                return
         reply = self._service("grasp", GraspRequest(), self.config.service_timeout)
         if reply is None:
             return

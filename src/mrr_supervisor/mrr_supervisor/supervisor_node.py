@@ -508,6 +508,24 @@ class SupervisorNode(Node):
             settle_timeout=num(
                 "settle_timeout", d.settle_timeout, "approach settle time, s", 0.0, 60.0
             ),
+            grasp_stiffness=num(
+                "grasp_stiffness",
+                d.grasp_stiffness,
+                "compliant grasp: TORQUE with gravity + this joint stiffness about the grasp "
+                "pose while the gripper closes, N·m/rad; 0: the grasp in POSITION",
+                0.0,
+                5000.0,
+            ),
+            grasp_damping=num(
+                "grasp_damping", d.grasp_damping, "compliant grasp damping, N·m·s/rad", 0.0, 500.0
+            ),
+            grasp_settle_time=num(
+                "grasp_settle_time",
+                d.grasp_settle_time,
+                "compliant grasp: time in TORQUE before the gripper closes, s",
+                0.0,
+                5.0,
+            ),
             force_ramp_time=num(
                 "force_ramp_time", d.force_ramp_time, "pull force ramp, s", 0.0, 10.0
             ),

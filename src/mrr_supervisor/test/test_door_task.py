@@ -282,6 +282,69 @@ def test_modes_per_strategy_and_stage(arm: ArmModel) -> None:
     multimode = stage_modes(Strategy.MULTIMODE, Stage.PULL, names, "shoulder")
     assert multimode.pop("shoulder") is Mode.POSITION
     assert set(multimode.values()) == {Mode.PASSIVE}
+    for strategy in Strategy:
+        compliant = stage_modes(strategy, Stage.GRASP, names, "shoulder", compliant_grasp=True)
+        assert set(compliant.values()) == {Mode.TORQUE}
+
+
+@pytest.mark.parametrize("stiffness", [150.0, 0.0])
+def test_the_gripper_closes_on_a_compliant_arm_after_it_settles(
+    arm: ArmModel, stiffness: float
+) -> None:
+    """Issue 23: in the grasp stage every joint is in TORQUE with gravity and a joint impedance
+    about the grasp pose, and the grasp is requested grasp_settle_time after they are; with a
+    stiffness of 0 the grasp is in POSITION, as before."""
+    config = DoorTaskConfig(grasp_stiffness=stiffness)
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal, config)
+    plant = KinematicDoorPlant(arm, task)
+    seen: dict[str, object] = {}
+
+    def hook(now, task, plant):
+        wanted = Mode.TORQUE if stiffness else Mode.POSITION
+        in_modes = all(m is wanted for m in plant.modes.values())
+        if task.stage is Stage.GRASP and in_modes and "grasp_modes_at" not in seen:
+            seen["grasp_modes_at"] = now
+        if "grasp_requested_at" not in seen and any(
+            isinstance(r, GraspRequest) for r in plant.requests
+        ):
+            seen["grasp_requested_at"] = now
+            seen["modes"] = set(plant.modes.values())
+
+    run(task, plant, hook=hook)
+    assert task.result is not None and task.result.success, task.result
+    if stiffness:
+        assert seen["modes"] == {Mode.TORQUE}
+        waited = seen["grasp_requested_at"] - seen["grasp_modes_at"]
+        assert waited >= config.grasp_settle_time - 2 * DT
+    else:
+        assert seen["modes"] == {Mode.POSITION}
+
+
+def test_the_compliant_grasp_commands_gravity_and_an_impedance_about_the_grasp_pose(
+    arm: ArmModel,
+) -> None:
+    """The grasp stage's TORQUE command: the gravity as the feed-forward, and K (q* - q) -
+    D qdot about the grasp pose q* as the setpoint."""
+    config = DoorTaskConfig()
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.FORCE)
+    task = DoorTask(arm, goal, config)
+    plant = KinematicDoorPlant(arm, task)
+    out = None
+    now = 0.0
+    while task.stage is not Stage.GRASP or set(plant.modes.values()) != {Mode.TORQUE}:
+        out = task.step(now, plant.readings(now))
+        plant.apply(now, out)
+        now += DT
+    target = plant.q.copy()
+    plant.q = target + 0.01  # the arm sags 10 mrad off the grasp pose in every joint
+    out = task.step(now, plant.readings(now))
+    gravity = arm.evaluate(plant.q).gravity
+    for i, name in enumerate(arm.joint_names):
+        command = out.commands[name]
+        assert command.mode is Mode.TORQUE
+        assert command.feedforward == pytest.approx(gravity[i])
+        assert command.setpoint == pytest.approx(-config.grasp_stiffness * 0.01, abs=0.05)
 
 
 # ------------------------------------------------------------------ door angle, cart moves
