@@ -10,6 +10,8 @@
     release_service: /sim/release
     cart_velocity_topic: /sim/cart_velocity  # stands in for the mobile base's drive
     cart_yaw_rate: 0.2              # rad/s
+    cart_acceleration: 0.25         # m/s^2, the cart's speed ramps (0: steps)
+    cart_yaw_acceleration: 0.5      # rad/s^2, its turn-rate ramps
     feedback_rate: 10.0             # Hz, and at once on a stage or joint mode change
     task:
       pre_grasp_standoff: 0.05      # m, back from the knob along the gripper axis

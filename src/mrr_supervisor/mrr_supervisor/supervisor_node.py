@@ -302,6 +302,26 @@ class SupervisorNode(Node):
                 _descriptor("turn rate of the cart in repositioning, rad/s", float_range=(0.01, 2)),
             ).value
         )
+        self.cart_acceleration = float(
+            p(
+                "cart_acceleration",
+                0.25,
+                _descriptor(
+                    "the cart's speed ramps in repositioning, m/s² (0: velocity steps)",
+                    float_range=(0.0, 5.0),
+                ),
+            ).value
+        )
+        self.cart_yaw_acceleration = float(
+            p(
+                "cart_yaw_acceleration",
+                0.5,
+                _descriptor(
+                    "the cart's turn-rate ramps in repositioning, rad/s² (0: steps)",
+                    float_range=(0.0, 10.0),
+                ),
+            ).value
+        )
         self.feedback_period = 1.0 / float(
             p(
                 "feedback_rate",
@@ -919,7 +939,14 @@ class SupervisorNode(Node):
     def _start_cart(self, active: _ActiveGoal, request: CartMoveRequest, now: float) -> None:
         try:
             active.cart = CartMotion(
-                request.dx, request.dy, request.dyaw, request.speed, self.cart_yaw_rate, now
+                request.dx,
+                request.dy,
+                request.dyaw,
+                request.speed,
+                self.cart_yaw_rate,
+                now,
+                self.cart_acceleration,
+                self.cart_yaw_acceleration,
             )
         except ConfigError as exc:
             active.task.on_cart_move_result(False, str(exc))
