@@ -65,8 +65,8 @@ class Compliance:
     """
 
     lead: float = 0.2
-    stiffness: float = 60.0
-    damping: float = 6.0
+    stiffness: float = 150.0  # the door task's task.grasp_stiffness
+    damping: float = 10.0  # and task.grasp_damping
 
 
 def run(  # noqa: PLR0917 - one scene and its two knobs
