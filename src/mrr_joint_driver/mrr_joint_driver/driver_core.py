@@ -1436,10 +1436,11 @@ class DriverCore:
         distance v|v| / (2 a) under the module's profile acceleration limit a: the module's
         POSITION entry starts its reference at the measured position and velocity and brakes it
         at a toward the target (PROTOCOL.md, COMMAND), so a target at the joint itself is
-        overshot by that distance and the loop pulls the joint back to it. Against a grasped
-        door that pull-back is an internal force: in the fault campaign the knob went from a
-        22.8 N pull to a 33 N hold when every joint held at once (the shoulder pulled back 5
-        mrad at 0.11 rad/s). Within the joint limits.
+        overshot by that distance and the loop then pulls the joint back to it. With this
+        target, and a fault during a hold keeping it (:meth:`_enter_fault`), the fault
+        campaign's lost shoulder, whose abort holds the five other joints of the grasped arm
+        mid-pull, went from 33.8 N at the knob to 23.0-30.8 N in five runs (pull 22.9 N).
+        Within the joint limits.
         """
         view = self.module
         age = now - view.last_state if view.last_state is not None else 0.0
