@@ -19,4 +19,6 @@
     door.knob_radius: 0.8        # m, thesis 5.3.2
     door.knob_height: 1.01       # m
     door.friction_moment: 18.0   # N*m, M_f
+    door.closer_stiffness: 0.0   # N*m/rad, a door closer's spring (0..25; issue 25)
+    door.closer_preload: 0.0     # N*m, its moment at the closed position (0..10)
     # cart.x / cart.y / cart.yaw unset: the thesis's App. B placement in front of the knob

@@ -11,6 +11,11 @@ eq. (5.1), J_d rho_dd = F r - M_f sign(rho_d) - b rho_d, and a slow pull needs F
 Coulomb friction is PyBullet's velocity motor with target 0 and a force limit of M_f (it holds
 the door still up to M_f and brakes a moving door with M_f); the viscous part is the joint's
 damping.
+
+A door closer (issue 25; not in the thesis) adds a moment that closes the door, M_c = P + k rho:
+a preload P at the closed position, which holds the door against its stop, plus a spring k. It
+is applied as an external torque before every physics step (:meth:`Door.before_step`), so a
+slow pull needs F = (M_f + P + k rho) / r, and a released door with M_c above M_f swings shut.
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ class DoorParams:
         thickness: panel thickness, m (assumption).
         mass: panel mass, kg (assumption; with the width it sets J_d of (5.1)).
         max_angle: the door's stop when fully open, rad (assumption).
+        closer_stiffness: k of the door closer, N·m/rad (0: no closer; 0..25).
+        closer_preload: P of the door closer, its moment at the closed position, N·m (0..10).
     """
 
     width: float = 0.900
@@ -52,6 +59,8 @@ class DoorParams:
     thickness: float = 0.040
     mass: float = 15.0
     max_angle: float = 100.0 * DEG
+    closer_stiffness: float = 0.0
+    closer_preload: float = 0.0
 
     def validate(self) -> None:
         """Raise :class:`SimConfigError` naming the first parameter out of range."""
@@ -64,12 +73,20 @@ class DoorParams:
             ("thickness", 0.005 <= self.thickness <= 0.2, "0.005..0.2 m"),
             ("mass", 0.5 <= self.mass <= 200.0, "0.5..200 kg"),
             ("max_angle", 5 * DEG <= self.max_angle <= 175 * DEG, "5..175 deg"),
+            ("closer_stiffness", 0.0 <= self.closer_stiffness <= 25.0, "0..25 N*m/rad"),
+            ("closer_preload", 0.0 <= self.closer_preload <= 10.0, "0..10 N*m"),
         ]
         for name, ok, allowed in checks:
             if not ok:
                 raise SimConfigError(
                     f"door {name}={getattr(self, name)!r} is out of range {allowed}"
                 )
+
+    def closer_moment(self, angle: float) -> float:
+        """M_c = P + k rho, the closer's closing moment at door angle ``angle`` rad, N·m."""
+        if self.closer_stiffness == 0.0 and self.closer_preload == 0.0:
+            return 0.0
+        return self.closer_preload + self.closer_stiffness * max(0.0, angle)
 
     @property
     def inertia(self) -> float:
@@ -179,6 +196,20 @@ class Door:
             pb.VELOCITY_CONTROL,
             targetVelocity=0.0,
             force=self.friction_moment,
+            physicsClientId=self.client,
+        )
+
+    def before_step(self) -> None:
+        """Apply the closer's moment for the next physics step (nothing without a closer)."""
+        moment = self.params.closer_moment(self.angle)
+        if moment == 0.0:
+            return
+        # the door opens about -z: the closing moment is about +z, in the world frame
+        pb.applyExternalTorque(
+            self.body,
+            self.HINGE,
+            torqueObj=[0.0, 0.0, moment],
+            flags=pb.WORLD_FRAME,
             physicsClientId=self.client,
         )
 

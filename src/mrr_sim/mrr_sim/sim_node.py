@@ -153,6 +153,24 @@ class SimNode(Node):
                 _descriptor("hinge viscous friction, N·m·s/rad", read_only=True),
             ).value,
             mass=p("door.mass", defaults.mass, _descriptor("panel mass, kg", read_only=True)).value,
+            closer_stiffness=p(
+                "door.closer_stiffness",
+                defaults.closer_stiffness,
+                _descriptor(
+                    "door closer spring k, N·m/rad (0: no closer)",
+                    read_only=True,
+                    float_range=(0.0, 25.0),
+                ),
+            ).value,
+            closer_preload=p(
+                "door.closer_preload",
+                defaults.closer_preload,
+                _descriptor(
+                    "door closer preload at the closed position, N·m",
+                    read_only=True,
+                    float_range=(0.0, 10.0),
+                ),
+            ).value,
         )
         cart_xyz = [
             p(

@@ -590,6 +590,7 @@ class World:
                 self._drive_cart(self.params.time_step)
             if self._closing_since is not None:
                 self._close_fingers()
+            self.door.before_step()
             pb.stepSimulation(physicsClientId=c)
             if self._grasp is not None:
                 # every step's knob force, not only the published samples' (DoorState)

@@ -11,6 +11,7 @@ from mrr_sim.door import Door, DoorParams
 from mrr_sim.sim_errors import SimConfigError
 
 DT = 1e-3  # the sim's fixed 1 kHz step
+DEG_IN_RAD = math.pi / 180.0
 
 
 @pytest.fixture
@@ -120,3 +121,52 @@ def test_panel_geometry(client):
     # Closed: the panel fills x in [-t, 0], y in [0, w] (hinge at y = 0), z in [0, h].
     assert np.allclose(lower, [-params.thickness, 0.0, 0.0], atol=1e-3)
     assert np.allclose(upper, [0.0, params.width, params.height], atol=1e-3)
+
+
+def _step(door: Door, client: int, force: float = 0.0) -> None:
+    door.pull(force)
+    door.before_step()
+    pb.stepSimulation(physicsClientId=client)
+
+
+@pytest.mark.parametrize(("stiffness", "preload"), [(10.0, 4.0), (25.0, 0.0), (0.0, 10.0)])
+def test_a_closer_adds_its_moment_to_what_a_slow_pull_needs(client, stiffness, preload):
+    """Issue 25's closer, M_c = P + k rho: at 15 deg the door holds under a pull moment just
+    below M_f + M_c and opens under one just above it."""
+    angle = 15.0 * DEG_IN_RAD
+    need = 12.0 + preload + stiffness * angle
+    for factor, opens in ((0.93, False), (1.08, True)):
+        door = Door(client, DoorParams(friction_moment=12.0, closer_stiffness=stiffness,
+                                       closer_preload=preload))  # fmt: skip
+        door.reset(angle)
+        force = factor * need / door.params.knob_radius
+        for _ in range(round(0.5 / DT)):
+            _step(door, client, force)
+        moved = door.angle - angle
+        assert (moved > 1e-3) is opens, (factor, moved)
+        if not opens:
+            assert abs(moved) < 1e-3  # nor does the closer win against friction and pull
+        pb.removeBody(door.body, physicsClientId=client)
+
+
+def test_a_released_door_with_a_closer_above_its_friction_swings_shut(client):
+    door = Door(client, DoorParams(friction_moment=6.0, closer_stiffness=20.0, closer_preload=5.0))
+    door.reset(30.0 * DEG_IN_RAD)
+    for _ in range(round(3.0 / DT)):
+        _step(door, client)
+    assert door.angle < 1.0 * DEG_IN_RAD
+    pb.removeBody(door.body, physicsClientId=client)
+    # without a closer the same door stays where it was left
+    plain = Door(client, DoorParams(friction_moment=6.0))
+    plain.reset(30.0 * DEG_IN_RAD)
+    for _ in range(round(1.0 / DT)):
+        _step(plain, client)
+    assert plain.angle == pytest.approx(30.0 * DEG_IN_RAD, abs=1e-4)
+
+
+def test_closer_ranges_are_checked():
+    with pytest.raises(SimConfigError, match="closer_stiffness"):
+        DoorParams(closer_stiffness=30.0).validate()
+    with pytest.raises(SimConfigError, match="closer_preload"):
+        DoorParams(closer_preload=-1.0).validate()
+    assert DoorParams(closer_stiffness=10.0, closer_preload=2.0).closer_moment(-0.1) == 2.0
