@@ -177,12 +177,28 @@ class ModuleReport:
         return mode
 
 
+def cut_time(last_state: float | None, requested_at: float, answered_at: float) -> float:
+    """When a module's cable was really cut, monotonic s.
+
+    The sim cuts it when its parameter callback runs, somewhere between the request and the
+    answer (``requested_at``, ``answered_at``). The module's last STATE before the cut
+    (``last_state``, the bus spy's kernel stamp) places it within one period. In one campaign
+    run the answer came 110 ms after the request, and a fault timed from the request counted
+    those 110 ms of pulling as the fault's. Without a STATE in that span (none seen, or one from
+    before the request), the request.
+    """
+    if last_state is None or not requested_at <= last_state <= answered_at:
+        return requested_at
+    return last_state
+
+
 class BusSpy:
     """Reads the modules' own STATUS and EMCY frames off the bus, in a thread of its own.
 
     Stamps are the kernel's receive times on the monotonic clock, so a late read of this
     thread does not move them. The garbage it sends itself (:meth:`send_garbage`) is left out:
-    a forged STATUS on a module's id says nothing of the module.
+    a forged STATUS on a module's id says nothing of the module. It also keeps when each
+    module's newest STATE came (:attr:`last_state`), which dates a cut cable.
     """
 
     def __init__(self, channel: str, port: int, node_ids: Collection[int]) -> None:
@@ -191,6 +207,8 @@ class BusSpy:
 
         self.node_ids = frozenset(node_ids)
         self.reports = {n: ModuleReport() for n in self.node_ids}
+        #: node id -> kernel stamp (monotonic s) of its newest STATE
+        self.last_state: dict[int, float] = {}
         #: the garbage this spy sent (:meth:`send_garbage`): not what a module said
         self._sent: set[tuple[int, bytes]] = set()
         self._lock = threading.Lock()
@@ -206,15 +224,20 @@ class BusSpy:
         from mrr_protocol import codec
 
         wanted = {codec.function_code(codec.Frame.STATUS), codec.function_code(codec.Frame.EMCY)}
+        state = codec.function_code(codec.Frame.STATE)
         offset = time.time() - time.monotonic()
         while not self._stop.is_set():
             for frame in self._reader.read(time_offset=offset, timeout=0.02):
                 arbitration = frame.arbitration_id
-                if (
-                    frame.is_error_frame
-                    or frame.is_extended_id
-                    or arbitration >> codec.NODE_ID_BITS not in wanted
-                ):
+                if frame.is_error_frame or frame.is_extended_id:
+                    continue
+                if arbitration >> codec.NODE_ID_BITS == state:
+                    node = arbitration & codec.NODE_ID_MASK
+                    if node in self.node_ids and (arbitration, frame.data) not in self._sent:
+                        with self._lock:
+                            self.last_state[node] = frame.timestamp
+                    continue
+                if arbitration >> codec.NODE_ID_BITS not in wanted:
                     continue
                 node = arbitration & codec.NODE_ID_MASK
                 if node not in self.node_ids or (arbitration, frame.data) in self._sent:
@@ -367,8 +390,19 @@ class FaultInjector:
                 finally:
                     os.killpg(pid, signal.SIGCONT)
         elif fault.kind == "module_lost":
-            self.injected_at = time.monotonic()
+            requested = time.monotonic()
             self._disconnect([fault.target])
+            answered = time.monotonic()
+            time.sleep(0.05)  # the spy reads the last STATE that got through
+            with self.spy._lock:
+                last = self.spy.last_state.get(self.modules[fault.target])
+            self.injected_at = cut_time(last, requested, answered)
+            # the sim time of the cut: the newest door sample's, less the wall time since (the
+            # sim runs at real time in the campaign's graph; the sample's own delay makes this
+            # a little early, so the motion after the fault is counted from a little before)
+            stamp = self.evaluator.door_stamp()
+            if stamp is not None:
+                self.fault_sim_time = stamp - (time.monotonic() - self.injected_at)
         else:
             self.injected_at = time.monotonic()
             self.garbage_sent = self.spy.send_garbage(

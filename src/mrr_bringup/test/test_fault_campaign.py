@@ -20,6 +20,7 @@ from mrr_bringup.fault_campaign import (
     ModuleReport,
     campaign_faults,
     case_row,
+    cut_time,
     garbage_frame,
     held_after,
     markdown_table,
@@ -180,3 +181,13 @@ def test_a_fault_that_never_came_is_no_pass() -> None:
     injector = FaultInjector(fault, "239.74.163.2", 1, MODULES)
     row = case_row(fault, injector, {"success": False, "message": "aborted"}, RunRecord())
     assert not row["pass"] and row["verdict"].startswith("not injected")
+
+
+def test_a_cut_cable_is_dated_by_the_modules_last_state_not_by_the_request():
+    """The sim applies the cut between the parameter request and its answer (110 ms apart in
+    one run); the module's last STATE seen on the bus dates it. A STATE outside that span, or
+    none, says nothing of the cut: the request's time stands."""
+    assert cut_time(10.104, requested_at=10.0, answered_at=10.11) == 10.104
+    assert cut_time(9.99, requested_at=10.0, answered_at=10.11) == 10.0  # from before
+    assert cut_time(10.2, requested_at=10.0, answered_at=10.11) == 10.0  # after: not the cut
+    assert cut_time(None, requested_at=10.0, answered_at=10.11) == 10.0
