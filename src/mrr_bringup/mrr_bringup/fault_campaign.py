@@ -177,17 +177,16 @@ class ModuleReport:
         return mode
 
 
-def cut_time(last_state: float | None, requested_at: float, answered_at: float) -> float:
+def cut_time(last_state: float | None, requested_at: float) -> float:
     """When a module's cable was really cut, monotonic s.
 
-    The sim cuts it when its parameter callback runs, somewhere between the request and the
-    answer (``requested_at``, ``answered_at``). The module's last STATE before the cut
-    (``last_state``, the bus spy's kernel stamp) places it within one period. In one campaign
-    run the answer came 110 ms after the request, and a fault timed from the request counted
-    those 110 ms of pulling as the fault's. Without a STATE in that span (none seen, or one from
-    before the request), the request.
+    The sim cuts it once its parameter callback has run and its physics takes the next step,
+    which can be well after the request (in one campaign run its answer came 110 ms late, and a
+    fault timed from the request counted that time of pulling as the fault's). Read after the
+    answer, the module's last STATE on the bus (``last_state``, the bus spy's kernel stamp)
+    places the cut within one period. Without a STATE since the request, the request.
     """
-    if last_state is None or not requested_at <= last_state <= answered_at:
+    if last_state is None or last_state < requested_at:
         return requested_at
     return last_state
 
@@ -391,12 +390,11 @@ class FaultInjector:
                     os.killpg(pid, signal.SIGCONT)
         elif fault.kind == "module_lost":
             requested = time.monotonic()
-            self._disconnect([fault.target])
-            answered = time.monotonic()
+            self._disconnect([fault.target])  # answered: the cut is in force
             time.sleep(0.05)  # the spy reads the last STATE that got through
             with self.spy._lock:
                 last = self.spy.last_state.get(self.modules[fault.target])
-            self.injected_at = cut_time(last, requested, answered)
+            self.injected_at = cut_time(last, requested)
             # the sim time of the cut: the newest door sample's, less the wall time since (the
             # sim runs at real time in the campaign's graph; the sample's own delay makes this
             # a little early, so the motion after the fault is counted from a little before)

@@ -184,10 +184,10 @@ def test_a_fault_that_never_came_is_no_pass() -> None:
 
 
 def test_a_cut_cable_is_dated_by_the_modules_last_state_not_by_the_request():
-    """The sim applies the cut between the parameter request and its answer (110 ms apart in
-    one run); the module's last STATE seen on the bus dates it. A STATE outside that span, or
-    none, says nothing of the cut: the request's time stands."""
-    assert cut_time(10.104, requested_at=10.0, answered_at=10.11) == 10.104
-    assert cut_time(9.99, requested_at=10.0, answered_at=10.11) == 10.0  # from before
-    assert cut_time(10.2, requested_at=10.0, answered_at=10.11) == 10.0  # after: not the cut
-    assert cut_time(None, requested_at=10.0, answered_at=10.11) == 10.0
+    """The sim applies the cut some time after the parameter request (its answer came 110 ms
+    late in one run); the module's last STATE seen on the bus, read after the answer, dates
+    it. None since the request says nothing of the cut: the request's time stands."""
+    assert cut_time(10.104, requested_at=10.0) == 10.104
+    assert cut_time(10.2, requested_at=10.0) == 10.2  # the sim's answer was late
+    assert cut_time(9.99, requested_at=10.0) == 10.0  # from before the request
+    assert cut_time(None, requested_at=10.0) == 10.0
