@@ -1439,7 +1439,7 @@ class DriverCore:
         overshot by that distance and the loop then pulls the joint back to it. With this
         target, and a fault during a hold keeping it (:meth:`_enter_fault`), the fault
         campaign's lost shoulder, whose abort holds the five other joints of the grasped arm
-        mid-pull, went from 33.8 N at the knob to 23.0-30.8 N in six runs (pull 22.9 N).
+        mid-pull, went from 33.8 N at the knob to 23.0-34.7 N in eleven runs (pull 22.9 N).
         Within the joint limits.
         """
         view = self.module
