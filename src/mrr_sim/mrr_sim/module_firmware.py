@@ -217,7 +217,6 @@ class FirmwareCounters:
     #: COMMANDs naming a new mode that the one before did not name (remembered, not entered;
     #: see :meth:`ModuleFirmware._on_command`)
     rx_mode_unconfirmed: int = 0
-    #: CONFIG_WRITEs refused because they would change a value while the motor is powered, and
     #: HOME requests without :data:`codec.HOME_KEY`
     rx_refused_unsafe: int = 0
     tx_frames: int = 0
@@ -993,12 +992,6 @@ class ModuleFirmware:
         Parameter.STATUS_INTERVAL: ("status_interval", 1.0, 255.0),
     }
 
-    def _powered(self) -> bool:
-        """Whether the motor is driven: an active mode, or the watchdog's hold in FAULT."""
-        return self.mode in ACTIVE_MODES or bool(
-            self.mode is Mode.FAULT and self.flags & FLAG_HOLDING
-        )
-
     def _on_config(self, signals: dict) -> None:
         operation, token = int(signals["operation"]), int(signals["token"])
         try:
@@ -1016,17 +1009,6 @@ class ModuleFirmware:
                 return
             if parameter is Parameter.STATUS_INTERVAL:
                 value = round(value)
-            if self._powered() and not math.isclose(
-                value, getattr(self.config, name), rel_tol=1e-6, abs_tol=1e-6
-            ):
-                # limits, watchdog and rating change only with the motor off: a stray write
-                # must not widen them under a running task (rewriting a value is fine, as a
-                # host that reconnects to a holding module does)
-                self.counters.rx_refused_unsafe += 1
-                self._respond(
-                    operation, token, Result.REFUSED, parameter, getattr(self.config, name)
-                )
-                return
             setattr(self.config, name, value)
         elif operation != Request.CONFIG_READ:
             self._respond(operation, token, Result.UNKNOWN_REQUEST)

@@ -641,35 +641,6 @@ def test_a_mode_change_needs_two_commands_in_a_row():
     assert rig.fw.mode is Mode.OFF
 
 
-def test_limits_and_watchdog_do_not_change_while_the_motor_is_powered():
-    """A CONFIG_WRITE that changes a value is refused in an active mode (a stray frame must not
-    widen the watchdog under a running task); rewriting the same value, as a host that
-    reconnects does, is fine, and so is any change with the motor off."""
-    rig = Rig()
-
-    def write(value: float, token: int) -> dict:
-        rig.send(
-            Frame.CONFIG_REQUEST,
-            operation=int(Request.CONFIG_WRITE),
-            token=token,
-            parameter=int(Parameter.WATCHDOG_TIMEOUT),
-            watchdog_timeout=value,
-        )
-        return rig.last(Frame.RESPONSE)
-
-    rig.step(0.05, host=lambda: rig.command(Mode.TORQUE, 0.0))
-    before = rig.fw.config.watchdog_timeout
-    response = write(5.0, 1)
-    assert response["result"] == Result.REFUSED
-    assert response["watchdog_timeout"] == pytest.approx(before)
-    assert rig.fw.config.watchdog_timeout == before and rig.fw.counters.rx_refused_unsafe == 1
-    assert write(before, 2)["result"] == Result.OK
-    rig.step(0.01, host=lambda: rig.command(Mode.OFF))
-    assert rig.fw.mode is Mode.OFF
-    assert write(0.1, 3)["result"] == Result.OK
-    assert rig.fw.config.watchdog_timeout == pytest.approx(0.1)
-
-
 def test_brake_requests():
     rig = Rig()
     assert rig.request(Request.SET_BRAKE, 0)["result"] == Result.OK
