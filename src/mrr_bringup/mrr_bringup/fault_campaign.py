@@ -250,6 +250,11 @@ class BusSpy:
                         frame.timestamp, int(signals["mode"]), int(signals["fault_code"])
                     )
 
+    def last_state_of(self, node_id: int) -> float | None:
+        """Kernel stamp (monotonic s) of the newest STATE of ``node_id`` (None: none yet)."""
+        with self._lock:
+            return self.last_state.get(node_id)
+
     def send_garbage(self, seconds: float, seed: int, node_ids: Sequence[int]) -> int:
         """Send :func:`garbage_frame` s at :data:`GARBAGE_RATE_HZ` for ``seconds``.
 
@@ -392,8 +397,7 @@ class FaultInjector:
             requested = time.monotonic()
             self._disconnect([fault.target])  # answered: the cut is in force
             time.sleep(0.05)  # the spy reads the last STATE that got through
-            with self.spy._lock:
-                last = self.spy.last_state.get(self.modules[fault.target])
+            last = self.spy.last_state_of(self.modules[fault.target])
             self.injected_at = cut_time(last, requested)
             # the sim time of the cut: the newest door sample's, less the wall time since (the
             # sim runs at real time in the campaign's graph; the sample's own delay makes this

@@ -201,9 +201,10 @@ class Door:
 
     def before_step(self) -> None:
         """Apply the closer's moment for the next physics step (nothing without a closer)."""
-        moment = self.params.closer_moment(self.angle)
-        if moment == 0.0:
-            return
+        p = self.params
+        if p.closer_stiffness == 0.0 and p.closer_preload == 0.0:
+            return  # the common case: no joint-state read on the 1 kHz physics step
+        moment = p.closer_moment(self.angle)
         # the door opens about -z: the closing moment is about +z, in the world frame
         pb.applyExternalTorque(
             self.body,

@@ -148,16 +148,16 @@ def run(  # noqa: PLR0917 - one scene and its two knobs
             for k in range(n):
                 cycle(position(a + (b - a) * (k + 1) / n))
         held_targets = targets(q_grasp)
+        g_grasp = model.gravity(q_grasp)
 
         def compliant() -> dict[str, tuple[Mode, dict]]:
-            g = model.gravity(q_grasp)
             return {
                 n: (
                     Mode.TORQUE,
                     {
                         "torque_setpoint": compliance.stiffness * (t - modules[n].position)
                         - compliance.damping * modules[n].velocity,
-                        "feedforward_torque": g[names.index(n)] if n in names else 0.0,
+                        "feedforward_torque": g_grasp[names.index(n)] if n in names else 0.0,
                         "torque_loop": 1,
                         "rest_leak": 0,
                     },
