@@ -12,6 +12,7 @@
   <exec_depend>mrr_joint_driver</exec_depend>
   <exec_depend>mrr_sim</exec_depend>
   <exec_depend>mrr_supervisor</exec_depend>
+  <exec_depend>mrr_wrist</exec_depend>
   <exec_depend>mrr_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

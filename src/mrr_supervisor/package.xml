@@ -26,7 +26,7 @@
   <test_depend>python3-hypothesis</test_depend>
 
   <test_depend>mrr_wrist</test_depend>
-  <!-- benchmarks/grasp_switch_study.py, knob_force_study.py: the sim scene -->
+  <!-- benchmarks/knob_force_study.py: the sim scene -->
   <test_depend>mrr_sim</test_depend>
 
   <export>

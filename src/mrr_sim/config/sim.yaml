@@ -12,6 +12,10 @@
     grasp_tolerance: 0.02        # m
     grip_force: 150.0            # N, the gripper's hold (a pull beyond it slips)
     grasp_closing_time: 0.3      # s, the fingers close: the hold ramps up to grip_force
+    grip_stiffness: 5000.0       # N/m, the fingers and pads (0: a rigid grasp constraint)
+    grip_damping: 50.0           # N*s/m
+    grip_rotational_stiffness: 200.0  # N*m/rad
+    grip_rotational_damping: 0.1      # N*m*s/rad
     joint_friction: true         # truth friction in the drives (Tables 2-1, 6-1)
     can.interface: udp_multicast
     can.channel: 239.74.163.2

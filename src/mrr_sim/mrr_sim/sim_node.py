@@ -209,12 +209,28 @@ class SimNode(Node):
             "grasp_closing_time",
             0.3,
             _descriptor(
-                "the fingers' closing: the grasp's force limit ramps up to grip_force over "
-                "it, s (0: rigid, closed at once); /sim/grasp answers when it is over",
+                "the fingers' closing: the grip and its hold ramp up to grip_force over "
+                "it, s (0: closed at once); /sim/grasp answers when it is over",
                 read_only=True,
                 float_range=(0.0, 5.0),
             ),
         ).value
+        grip_gains = {
+            name: p(
+                name,
+                default,
+                _descriptor(text, read_only=True, float_range=(0.0, top)),
+            ).value
+            for name, default, top, text in (
+                ("grip_stiffness", 5.0e3, 1e6,
+                 "the fingers' stiffness, N/m (0: a rigid grasp, a fixed constraint)"),
+                ("grip_damping", 50.0, 1e4, "the fingers' damping, N*s/m"),
+                ("grip_rotational_stiffness", 200.0, 1e5,
+                 "the fingers' rotational stiffness, N*m/rad"),
+                ("grip_rotational_damping", 0.1, 1e3,
+                 "the fingers' rotational damping, N*m*s/rad"),
+            )
+        }  # fmt: skip
         self.max_lag = p(
             "pacing_max_lag",
             Pacer.MAX_LAG,
@@ -295,6 +311,7 @@ class SimNode(Node):
             grasp_tolerance=float(self.grasp_tolerance),
             grip_force=float(grip_force),
             grasp_closing_time=float(closing_time),
+            **{name: float(value) for name, value in grip_gains.items()},
             joint_friction=bool(joint_friction),
             wrist=str(wrist),
         )

@@ -36,6 +36,13 @@ from mrr_description import Assembly
 from mrr_model.modules import module_class as module_class_model
 
 from mrr_sim.door import Door, DoorParams
+from mrr_sim.gripper import (
+    CompliantGrip,
+    GripGains,
+    RigidGrip,
+    fit_to_step,
+    tool_effective_inertia,
+)
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointMeasurement, JointPlant
 from mrr_sim.pybullet_wrist import DaujWrist
@@ -180,6 +187,10 @@ class WorldParams:
     grasp_tolerance: float = 0.02
     grip_force: float = 150.0
     grasp_closing_time: float = 0.3
+    grip_stiffness: float = 5.0e3
+    grip_damping: float = 50.0
+    grip_rotational_stiffness: float = 200.0
+    grip_rotational_damping: float = 0.1
     joint_friction: bool = True
     ground: bool = True
     wrist: str = "dauj"
@@ -200,6 +211,14 @@ class WorldParams:
             raise SimConfigError(
                 f"grasp_closing_time {self.grasp_closing_time} s is out of range 0..5"
             )
+        for name, value, top in (
+            ("grip_stiffness", self.grip_stiffness, 1e6),
+            ("grip_damping", self.grip_damping, 1e4),
+            ("grip_rotational_stiffness", self.grip_rotational_stiffness, 1e5),
+            ("grip_rotational_damping", self.grip_rotational_damping, 1e3),
+        ):
+            if not 0.0 <= value <= top:
+                raise SimConfigError(f"{name} {value} is out of range 0..{top:g}")
         self.door.validate()
 
 
@@ -366,9 +385,7 @@ class World:
             physicsClientId=c,
         )
         self._disable_gripper_door_contacts()
-        self._grasp: int | None = None
-        #: sim time when the fingers began to close (None: not grasping, or closed)
-        self._closing_since: float | None = None
+        self._grip: CompliantGrip | RigidGrip | None = None
         self._knob_force_peak = 0.0
         self.cart_velocity = (0.0, 0.0, 0.0)
         self.placement = default_placement(self.assembly, self.params.door)
@@ -588,15 +605,14 @@ class World:
                 )
             if self.cart_velocity != (0.0, 0.0, 0.0):
                 self._drive_cart(self.params.time_step)
-            if self._closing_since is not None:
-                self._close_fingers()
+            grip = self._grip
+            if grip is not None:
+                grip.apply(self.time)
             self.door.before_step()
             pb.stepSimulation(physicsClientId=c)
-            if self._grasp is not None:
+            if grip is not None:
                 # every step's knob force, not only the published samples' (DoorState)
-                fx, fy, fz = pb.getConstraintState(self._grasp, physicsClientId=c)[:3]
-                force = math.sqrt(fx * fx + fy * fy + fz * fz)
-                self._knob_force_peak = max(self._knob_force_peak, force)
+                self._knob_force_peak = max(self._knob_force_peak, grip.knob_force_size())
             self.steps += 1
             self.time = self.steps * self.params.time_step
             self._read_joints()
@@ -663,40 +679,32 @@ class World:
     @property
     def grasped(self) -> bool:
         """Whether the gripper holds the knob."""
-        return self._grasp is not None
+        return self._grip is not None
 
     @property
     def grasp_closed(self) -> bool:
-        """Whether the gripper holds the knob with its full grip force (the closing is over)."""
-        return self._grasp is not None and self._closing_since is None
+        """Whether the gripper holds the knob with its full grip (the closing is over)."""
+        return self._grip is not None and self._grip.closed(self.time)
 
     def grasp_closing_end(self) -> float | None:
         """Sim time at which the fingers' closing ends, s (None: not closing)."""
-        if self._closing_since is None:
+        if self._grip is None or self._grip.closed(self.time):
             return None
-        return self._closing_since + self.params.grasp_closing_time
+        return self._grip.start + self._grip.closing_time
 
-    def _close_fingers(self) -> None:
-        """One step of the closing: the grasp's force limit ramps up to ``grip_force``."""
-        assert self._grasp is not None and self._closing_since is not None
-        params = self.params
-        share = (self.time - self._closing_since) / params.grasp_closing_time
-        if share >= 1.0:
-            share, self._closing_since = 1.0, None
-        pb.changeConstraint(
-            self._grasp, maxForce=max(share, 1e-3) * params.grip_force, physicsClientId=self.client
-        )
+    @property
+    def grip(self) -> CompliantGrip | RigidGrip | None:
+        """The grip holding the knob, if any (:mod:`mrr_sim.gripper`)."""
+        return self._grip
 
     def grasp(self, tolerance: float | None = None) -> float:
         """Close the gripper on the knob, where tool and knob are now.
 
-        A fixed constraint whose force limit ramps from 0 to ``grip_force`` over
-        ``grasp_closing_time`` (the fingers close). A gripper's fingers reach the knob with a
-        limited force that grows as they close, and hold it with at most their grip force; the
-        rigid grasp this replaces held 5000 N from the first step. The constraint holds the
-        relative pose the tool and knob have at the call (no snap across the offset);
-        ``grasp_tolerance`` bounds how far off the tool may be, and a grasp beyond it is
-        refused with the distance.
+        The fingers (:mod:`mrr_sim.gripper`) hold the relative pose the tool and knob have at
+        the call (no snap across the offset), with a grip that ramps up from 0 over
+        ``grasp_closing_time`` to ``grip_force``: compliant fingers by default, the rigid
+        constraint with ``grip_stiffness`` 0. ``grasp_tolerance`` bounds how far off the tool
+        may be, and a grasp beyond it is refused with the distance.
 
         Args:
             tolerance: largest accepted distance, m (default: the params').
@@ -711,46 +719,34 @@ class World:
         distance = self.knob_distance()
         if distance > tol:
             raise GraspError(distance, tol)
-        if self._grasp is not None:
+        if self._grip is not None:
             return distance
-        c = self.client
-        # Constraint frames are relative to each link's inertial frame (PyBullet convention).
-        tool_state = pb.getLinkState(self.arm, self.tool_link, True, True, physicsClientId=c)
-        door_state = pb.getLinkState(self.door.body, Door.HINGE, True, True, physicsClientId=c)
-        tool_in_com = pb.multiplyTransforms(
-            *pb.invertTransform(tool_state[0], tool_state[1]), tool_state[4], tool_state[5]
-        )
-        tool_in_door = pb.multiplyTransforms(
-            *pb.invertTransform(door_state[0], door_state[1]), tool_state[4], tool_state[5]
-        )
-        self._grasp = pb.createConstraint(
-            self.arm,
-            self.tool_link,
-            self.door.body,
-            Door.HINGE,
-            pb.JOINT_FIXED,
-            [0.0, 0.0, 0.0],
-            parentFramePosition=tool_in_com[0],
-            childFramePosition=tool_in_door[0],
-            parentFrameOrientation=tool_in_com[1],
-            childFrameOrientation=tool_in_door[1],
-            physicsClientId=c,
-        )
-        if self.params.grasp_closing_time > 0.0:
-            self._closing_since = self.time
-            pb.changeConstraint(self._grasp, maxForce=1e-3 * self.params.grip_force,
-                                physicsClientId=c)  # fmt: skip
+        p, c = self.params, self.client
+        bodies = (c, self.arm, self.tool_link, self.door.body, Door.HINGE)
+        if p.grip_stiffness > 0.0:
+            tool = pb.getLinkState(self.arm, self.tool_link, True, True, physicsClientId=c)
+            point = pb.multiplyTransforms(*pb.invertTransform(tool[0], tool[1]), tool[4], tool[5])
+            mass, inertia = tool_effective_inertia(c, self.arm, self.tool_link, point[0])
+            nominal = GripGains(
+                p.grip_stiffness,
+                p.grip_damping,
+                p.grip_rotational_stiffness,
+                p.grip_rotational_damping,
+            )
+            gains = fit_to_step(nominal, mass, inertia, p.time_step)
+            self._grip = CompliantGrip(
+                *bodies, gains, p.grip_force, p.grasp_closing_time, self.time
+            )
         else:
-            pb.changeConstraint(self._grasp, maxForce=self.params.grip_force, physicsClientId=c)
+            self._grip = RigidGrip(*bodies, p.grip_force, p.grasp_closing_time, self.time)
         return distance
 
     def release(self) -> bool:
-        """Detach the gripper from the knob; returns whether it was holding it."""
-        if self._grasp is None:
+        """Open the gripper; returns whether it was holding the knob."""
+        if self._grip is None:
             return False
-        pb.removeConstraint(self._grasp, physicsClientId=self.client)
-        self._grasp = None
-        self._closing_since = None
+        self._grip.remove()
+        self._grip = None
         return True
 
     def take_knob_force_peak(self) -> float:
@@ -759,20 +755,16 @@ class World:
         return peak
 
     def knob_wrench(self) -> tuple[np.ndarray, np.ndarray]:
-        """Wrench the gripper applies to the knob, from the grasp constraint's reaction.
+        """Wrench the gripper applies to the knob in the last physics step.
 
         Returns:
             (force N, moment N·m about the tool point), both in the ``tool`` frame; zeros when
             not grasped.
         """
-        if self._grasp is None:
+        if self._grip is None:
             return np.zeros(3), np.zeros(3)
-        reaction = np.array(pb.getConstraintState(self._grasp, physicsClientId=self.client))
+        force_world, torque_world = self._grip.wrench_on_knob()
         _, R = self.tool_pose()
-        # getConstraintState gives the constraint's force on the parent (tool) in world axes;
-        # the gripper applies the opposite to the knob.
-        force_world = -reaction[:3]
-        torque_world = -reaction[3:6]
         return R.T @ force_world, R.T @ torque_world
 
     def door_truth(self) -> DoorTruth:

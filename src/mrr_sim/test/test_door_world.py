@@ -177,8 +177,11 @@ def test_grasp_refuses_far_from_the_knob_and_attaches_near(world):
     assert world.knob_wrench()[0].tolist() == [0.0, 0.0, 0.0]
 
 
-def test_knob_wrench_is_the_constraint_reaction_in_the_tool_frame():
-    w = World(WorldParams(door=DoorParams(friction_moment=0.0), gravity=0.0))
+@pytest.mark.parametrize("stiffness", [5.0e3, 0.0], ids=["compliant", "rigid"])
+def test_knob_wrench_is_the_grips_hold_on_the_knob_in_the_tool_frame(stiffness):
+    w = World(
+        WorldParams(door=DoorParams(friction_moment=0.0), gravity=0.0, grip_stiffness=stiffness)
+    )
     try:
         # Let the door swing both ways so the stop takes no load, hold the arm on its brakes.
         pb.changeDynamics(
@@ -187,16 +190,21 @@ def test_knob_wrench_is_the_constraint_reaction_in_the_tool_frame():
         w.grasp()
         hinge_moments = {}
         for pull in (0.0, 15.0):
-            for _ in range(300):
+            moments = []
+            for step in range(600):
                 w.door.apply_knob_force([pull, 0.0, 0.0])  # an outside pull, opening
                 w.step()
-            force, torque = w.knob_wrench()
-            _, R = w.tool_pose()
-            knob = w.door.knob_position()
-            # Moment of the gripper's wrench on the knob about the hinge axis (-z, opening).
-            moment = np.cross(knob, R @ force) + R @ torque
-            hinge_moments[pull] = float(moment @ [0.0, 0.0, -1.0])
-        assert abs(w.door.angle) < 1e-3  # the arm on its brakes holds the door
+                if step < 300:
+                    continue  # averaged over the last 0.3 s: the compliant grip rings
+                force, torque = w.knob_wrench()
+                _, R = w.tool_pose()
+                knob = w.door.knob_position()
+                # Moment of the gripper's wrench on the knob about the hinge axis (-z, opening)
+                moment = np.cross(knob, R @ force) + R @ torque
+                moments.append(float(moment @ [0.0, 0.0, -1.0]))
+            hinge_moments[pull] = float(np.mean(moments))
+        # the arm on its brakes holds the door, up to the fingers' deflection F / k
+        assert abs(w.door.angle) < 1e-3 + (15.0 / stiffness / KNOB_R if stiffness else 0.0)
         # The gripper balances the outside pull's moment F r about the hinge (the split
         # between force and moment at a fixed grasp is the solver's, the moment is not).
         delta = hinge_moments[15.0] - hinge_moments[0.0]
@@ -322,15 +330,17 @@ def test_a_braked_arm_stays_put_whatever_sits_outboard_of_the_wrist(assembly):
         w.close()
 
 
-def test_knob_force_peak_is_the_largest_of_every_physics_step_since_the_last_take(world):
-    world.reset()
+def test_knob_force_peak_is_the_largest_of_every_physics_step_since_the_last_take():
+    world = _held_door_world()
     world.grasp()
     assert world.take_knob_force_peak() == 0.0  # nothing stepped since the grasp
     rng = np.random.default_rng(3)
     largest = 0.0
-    for _ in range(200):
-        # an outside push that changes every step: the peak falls between 100 Hz samples
-        world.door.apply_knob_force([float(rng.uniform(-40.0, 40.0)), 0.0, 0.0])
+    for step in range(200):
+        # an outside push that changes every 20 ms: the peak falls between 100 Hz samples
+        if step % 20 == 0:
+            push = float(rng.uniform(-40.0, 40.0))
+        world.door.apply_knob_force([push, 0.0, 0.0])
         world.step()
         largest = max(largest, float(np.linalg.norm(world.knob_wrench()[0])))
     assert largest > 1.0
@@ -339,6 +349,7 @@ def test_knob_force_peak_is_the_largest_of_every_physics_step_since_the_last_tak
     world.release()
     world.step(10)
     assert world.take_knob_force_peak() == 0.0  # not grasped: no knob force
+    world.close()
 
 
 def _held_door_world(**params) -> World:
@@ -350,11 +361,14 @@ def _held_door_world(**params) -> World:
     return w
 
 
-def test_the_grip_closes_over_its_closing_time_and_holds_at_most_its_grip_force():
-    """Issue 23: the fingers' force limit ramps from 0 to grip_force over grasp_closing_time;
-    an outside pull on the knob is held once the grip is up to it, and one beyond the grip
-    force slips (the door turns in the closed gripper)."""
-    w = _held_door_world(grip_force=50.0, grasp_closing_time=0.2)
+@pytest.mark.parametrize("stiffness", [5.0e3, 0.0], ids=["compliant", "rigid"])
+def test_the_grip_closes_over_its_closing_time_and_holds_at_most_its_grip_force(stiffness):
+    """Issue 23: the grip ramps from 0 to grip_force over grasp_closing_time; an outside pull
+    on the knob is held once the grip is closed, and one beyond the grip force slips (the door
+    turns in the closed gripper). The compliant fingers (default) hold it at the spring's
+    deflection, F / k; the rigid constraint limits each axis, so up to sqrt(3) times."""
+    w = _held_door_world(grip_force=50.0, grasp_closing_time=0.2, grip_stiffness=stiffness)
+    cap = 50.0 if stiffness else math.sqrt(3.0) * 50.0
     try:
         w.grasp()
         assert w.grasped and not w.grasp_closed
@@ -364,20 +378,24 @@ def test_the_grip_closes_over_its_closing_time_and_holds_at_most_its_grip_force(
             w.door.apply_knob_force([30.0, 0.0, 0.0])
             w.step()
             forces.append(float(np.linalg.norm(w.knob_wrench()[0])))
-            if len(forces) <= 100:  # within the first half of the closing: at most 25 N a side
-                assert forces[-1] <= math.sqrt(3.0) * 50.0 * len(forces) / 200.0 + 0.1
+            if len(forces) <= 100:  # within the first half of the closing: at most half the grip
+                assert forces[-1] <= cap * len(forces) / 200.0 + 0.1
         assert w.grasp_closed
         held = w.door.angle
         w.step(200)  # the pull goes on; the closed grip holds it
-        for _ in range(200):
+        forces = []
+        for _ in range(400):
             w.door.apply_knob_force([30.0, 0.0, 0.0])
             w.step()
-        assert abs(w.door.angle - held) < 1e-3
-        assert max(forces[300:]) == pytest.approx(30.0, rel=0.15)
+            forces.append(float(np.linalg.norm(w.knob_wrench()[0])))
+        # within twice the spring's static deflection (it rings on this frictionless door)
+        give = 2.0 * 30.0 / stiffness / KNOB_R if stiffness else 0.0
+        assert abs(w.door.angle - held) < 1e-3 + give
+        assert float(np.mean(forces)) == pytest.approx(30.0, rel=0.15)
         for _ in range(300):  # beyond the grip force: it slips
             w.door.apply_knob_force([90.0, 0.0, 0.0])
             w.step()
-        assert abs(w.door.angle - held) > 0.005  # it turned 8 mrad in 0.3 s here
-        assert float(np.linalg.norm(w.knob_wrench()[0])) <= math.sqrt(3.0) * 50.0 + 0.1
+        assert abs(w.door.angle - held) > 0.005  # it turned 8 mrad in 0.3 s (rigid)
+        assert float(np.linalg.norm(w.knob_wrench()[0])) <= cap + 0.1
     finally:
         w.close()

@@ -10,20 +10,24 @@ Issue 23 asks for each mechanism's share, so it runs four cases, the grasp model
 arm's state at the grasp:
 
 - ``rigid``: the old grasp, a fixed constraint at 5000 N from the first step
-  (``grasp_closing_time`` 0); ``soft``: the sim's gripper, whose force limit ramps up to
-  ``grip_force`` over ``grasp_closing_time`` (``mrr_sim.world.WorldParams``);
+  (``grip_stiffness`` and ``grasp_closing_time`` 0); ``soft``: the sim's gripper, compliant
+  fingers whose grip ramps up to ``grip_force`` over ``grasp_closing_time``
+  (:mod:`mrr_sim.gripper`);
 - ``stiff``: the arm in POSITION at the grasp, its drives stuck in friction with up to their
   breakaway torque pressed in by the position loops (the door task today); ``compliant``: the
   arm entered TORQUE with the torque loop ``--compliant-lead`` s before the grasp, commanding
   gravity plus a joint impedance about the grasp pose (``--stiffness``, ``--damping``), so the
   closing closes no loop against a stiff arm.
 
-    ./mrr exec -- python src/mrr_supervisor/benchmarks/grasp_switch_study.py [--waist-start-deg DEG]
+    ./mrr exec -- python src/mrr_experiments/benchmarks/grasp_switch_study.py \
+        [--waist-start-deg DEG]
 
 Prints, per case (``rigid_stiff``, ``soft_stiff``, ``rigid_compliant``, ``soft_compliant``),
 ``grasp_peak_n`` (largest knob force from the grasp to the end of ``--post-hold``),
 ``switch_peak_n`` (largest in the 0.8 s after the switch to the pull's TORQUE), ``settled_n``
-(largest from 0.4 s after it); and ``held_motor_torque_nm`` per module at the grasp of the first.
+(largest from 0.4 s after it); ``pull_peak_n`` (largest in the pull that follows, the force law
+with the pull rising by ``PULL_RATE`` through the door's breakaway) and ``pull_door_deg`` (how far
+the door opened in it); and ``held_motor_torque_nm`` per module at the grasp.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import json
 import math
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from mrr_protocol.codec import Frame, Mode
@@ -40,16 +45,29 @@ from mrr_sim.door import DoorParams
 from mrr_sim.pybullet_sim import ArmSim
 from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement, knob_pose_in_base
 from mrr_sim.world import CartPose, World, WorldParams
+from mrr_supervisor.force_control import ForceController, default_damping, door_pull_wrench
 from mrr_supervisor.ik import offset_along_tool, solve_ik
 from mrr_supervisor.model import ArmModel
 
 from mrr_protocol import codec
+from mrr_wrist import dauj
 
 CYCLE_STEPS = 4  # the host's 250 Hz cycle in 1 kHz physics steps
 
 
-#: The grasp models: (grip_force N, grasp_closing_time s); None: the sim's defaults.
-GRASPS: dict[str, tuple[float, float] | None] = {"rigid": (5000.0, 0.0), "soft": None}
+#: The grasp models as WorldParams overrides: the old rigid grasp (a fixed constraint at
+#: 5000 N from the first step) and the sim's compliant fingers (its defaults).
+GRASPS: dict[str, dict[str, Any]] = {
+    "rigid": {"grip_force": 5000.0, "grasp_closing_time": 0.0, "grip_stiffness": 0.0},
+    "soft": {},
+}
+#: The pull after the switch: the door task's force law with the pull rising from PULL_START
+#: by PULL_RATE up to PULL_MAX (the force strategy's speed loop starts about there and rises
+#: about so while the door is stuck), for PULL_TIME s: through the default door's breakaway.
+PULL_START = 8.0  # N
+PULL_RATE = 15.0  # N/s
+PULL_MAX = 30.0  # N
+PULL_TIME = 1.8  # s
 #: The arm at the grasp.
 APPROACHES = ("stiff", "compliant")
 
@@ -83,9 +101,7 @@ def run(  # noqa: PLR0917 - one scene and its two knobs
     cart = cart_placement(DoorCase(door.knob_radius, door.friction_moment, waist_start_deg))
     phi0 = math.radians(waist_start_deg)
     start = {"waist": phi0, "wrist_yaw": -phi0}  # the sim's start (sim_node arm.waist_start)
-    gripper = GRASPS[grasp]
-    grip = {} if gripper is None else {"grip_force": gripper[0], "grasp_closing_time": gripper[1]}
-    world = World(WorldParams(door=door, cart=CartPose(*cart), joints=start, **grip))
+    world = World(WorldParams(door=door, cart=CartPose(*cart), joints=start, **GRASPS[grasp]))
     sim = ArmSim(world, None, overrides={"watchdog_timeout": 1e9})
     model = ArmModel(world.assembly.urdf())
     names = model.joint_names
@@ -137,11 +153,32 @@ def run(  # noqa: PLR0917 - one scene and its two knobs
             for n, t in targets(q).items()
         }
 
+    def pull_command(tau: np.ndarray) -> dict[str, tuple[Mode, dict]]:
+        """TORQUE with the torque loop; the DAUJ wrist's joint torques mapped by (4-28)."""
+        loads = {n: float(tau[i]) for i, n in enumerate(names) if n in modules}
+        if world.wrist is not None:
+            theta1, theta3 = dauj.module_to_motor_angles(
+                modules["wrist_m1"].position, modules["wrist_m3"].position
+            )
+            pitch, yaw = dauj.arm_joints_to_dauj(
+                float(tau[names.index("wrist_yaw")]), float(tau[names.index("wrist_pitch")])
+            )
+            loads["wrist_m1"], loads["wrist_m3"] = dauj.motor_torques(
+                theta1, theta3, pitch, yaw, world.wrist.phi
+            )
+        return {
+            n: (
+                Mode.TORQUE,
+                {"torque_setpoint": 0.0, "feedforward_torque": t, "torque_loop": 1, "rest_leak": 0},
+            )
+            for n, t in loads.items()
+        }
+
     try:
         q0 = np.array([world.joint_positions()[n] for n in names])
-        grasp = knob_pose_in_base(cart, door.knob_radius, door.knob_height)
-        q_pre = solve_ik(model, offset_along_tool(grasp, -0.05), q0).q
-        q_grasp = solve_ik(model, grasp, q_pre).q
+        knob = knob_pose_in_base(cart, door.knob_radius, door.knob_height)
+        q_pre = solve_ik(model, offset_along_tool(knob, -0.05), q0).q
+        q_grasp = solve_ik(model, knob, q_pre).q
         period = CYCLE_STEPS * world.params.time_step
         for a, b, duration in ((q0, q_pre, 2.0), (q_pre, q_grasp, 1.0), (q_grasp, q_grasp, hold)):
             n = round(duration / period)
@@ -186,12 +223,23 @@ def run(  # noqa: PLR0917 - one scene and its two knobs
             for n in modules
         }
         after = [cycle(torque) for _ in range(200)]  # 0.8 s
+        # the pull: tau = J_b^T F_b + g - D qdot (5.4), (5.5), the wrist's share through (4-28)
+        law = ForceController(model, default_damping(model, q_grasp))
+        pull = []
+        for k in range(round(PULL_TIME / period)):
+            q = np.array([world.joint_positions()[n] for n in names])
+            qdot = np.array([world.joint_velocities()[n] for n in names])
+            force = min(PULL_MAX, PULL_START + PULL_RATE * k * period)
+            pull.append(cycle(pull_command(law.compute(q, qdot, door_pull_wrench(force)).tau)))
+        door_moved = math.degrees(world.door.angle)
     finally:
         world.close()
     return {
         "grasp_peak_n": round(grasp_peak, 1),
         "switch_peak_n": round(max(after), 1),
         "settled_n": round(max(after[100:]), 1),
+        "pull_peak_n": round(max(pull), 1),
+        "pull_door_deg": round(door_moved, 2),
         "held_motor_torque_nm": held,
     }
 
