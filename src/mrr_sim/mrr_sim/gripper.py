@@ -118,8 +118,13 @@ def _link_state(client: int, body: int, link: int):
 
 
 def _point_velocity(state, point: np.ndarray) -> np.ndarray:
-    """Velocity of a point of a link, from its centre of mass's (state[0], [6], [7])."""
-    return np.array(state[6]) + np.cross(np.array(state[7]), point - np.array(state[0]))
+    """Velocity of a point of a link, from its centre of mass's (state[0], [6], [7]).
+
+    v + w x (p - c) on Python floats: numpy's cross on 3-vectors cost the 1 kHz step 60 µs.
+    """
+    (cx, cy, cz), (vx, vy, vz), (wx, wy, wz) = state[0], state[6], state[7]
+    rx, ry, rz = float(point[0]) - cx, float(point[1]) - cy, float(point[2]) - cz
+    return np.array((vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx))
 
 
 class CompliantGrip:
