@@ -40,7 +40,9 @@ import pybullet as pb
 #: inertia) it drives: sqrt(k / m) dt and c dt / m. The stiffness's is the DAUJ transmission's;
 #: the damping's was found by trial on the thesis arm's door pull, where c dt / m = 0.78
 #: diverged (c = 100 N·s/m on m = 0.13 kg) and 0.39 did not: the arm's other explicit couplings
-#: (the DAUJ transmission) leave the damping less room than a lone mass's c dt / m < 2.
+#: leave the damping less room than a lone mass's c dt / m < 2. The rotational damping c_r = 0.5
+#: N·m·s/rad diverged too, though c_r dt / I = 0.1: the DAUJ transmission's own damping already
+#: takes the wrist links to their bound (``mrr_sim.pybullet_wrist``), hence the default 0.1.
 STIFFNESS_STEP_BOUND = 0.65
 DAMPING_STEP_BOUND = 0.5
 #: Lever of the fingers' hold against a moment, m: the grip holds at most grip_force times it

@@ -170,3 +170,51 @@ def test_closer_ranges_are_checked():
     with pytest.raises(SimConfigError, match="closer_preload"):
         DoorParams(closer_preload=-1.0).validate()
     assert DoorParams(closer_stiffness=10.0, closer_preload=2.0).closer_moment(-0.1) == 2.0
+
+
+def _extended_5_1(params: DoorParams, force: float, seconds: float) -> list[float]:
+    """The door angle every DT of (5.1) with the closer and hinge damping (issue 25):
+    J theta_dd = F r - M_f sgn(theta_d) - k (theta + theta_0) - c theta_d, theta_0 = P / k,
+    from rest at 0, integrated at DT / 20 (semi-implicit Euler); the door opens only while the
+    pull's moment beats friction and closer (stiction at rest)."""
+    j, r = params.inertia, params.knob_radius
+    theta = velocity = 0.0
+    out = []
+    sub = DT / 20.0
+    for _ in range(round(seconds / DT)):
+        for _ in range(20):
+            drive = force * r - params.closer_moment(theta) - params.viscous * velocity
+            if velocity == 0.0 and abs(drive) <= params.friction_moment:
+                continue  # stuck
+            friction = math.copysign(params.friction_moment, velocity if velocity else drive)
+            velocity += (drive - friction) / j * sub
+            theta += velocity * sub
+        out.append(theta)
+    return out
+
+
+@pytest.mark.parametrize(
+    ("friction", "stiffness", "preload", "damping"),
+    [(6.0, 20.0, 5.0, 10.0), (12.0, 25.0, 0.0, 20.0), (18.0, 0.0, 10.0, 0.0)],
+)
+def test_a_pulled_door_follows_5_1_extended_with_its_closer_and_damping(
+    client, friction, stiffness, preload, damping
+):
+    """The sim's door against the ODE of issue 25 on its own: a constant pull opens it as
+    J theta_dd = F r - M_f sgn(theta_d) - k (theta + theta_0) - c theta_d says, within 3 % of
+    the angle the ODE reaches at each of 0.25, 0.5 and 1 s."""
+    params = DoorParams(friction_moment=friction, closer_stiffness=stiffness,
+                        closer_preload=preload, viscous=damping)  # fmt: skip
+    door = Door(client, params)
+    # beats friction and the closer up to about 35 deg, so the door keeps moving for the second
+    # and stays short of its stop
+    force = (friction + preload + 4.0 + stiffness * 0.6) / params.knob_radius
+    expected = _extended_5_1(params, force, 1.0)
+    angles = []
+    for _ in range(round(1.0 / DT)):
+        _step(door, client, force)
+        angles.append(door.angle)
+    for seconds in (0.25, 0.5, 1.0):
+        k = round(seconds / DT) - 1
+        assert expected[k] > 1.0 * DEG_IN_RAD  # it opened, and noticeably
+        assert angles[k] == pytest.approx(expected[k], rel=0.03), seconds
