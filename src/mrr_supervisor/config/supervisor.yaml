@@ -37,6 +37,8 @@
       hinge_side: -1                # position baseline only (the thesis door, App. B)
       opening_sign: 0               # 0: latch the opening sense from the motion
       cart_speed: 0.1               # m/s
+      ceiling_time: 2.0             # s: force strategy at the goal's whole pull_force this long
+                                    # with the knob still (< 5 mm/s) aborts, naming the ceiling
       stale_timeout: 0.75           # s: a ROS-side gap this long aborts. The drivers and the
                                     # modules watch their own links: by default a module is lost
                                     # after 3 cycles + 20 ms and its watchdog trips at 50 ms; the

@@ -45,6 +45,10 @@ from mrr_supervisor.force_control import (
 from mrr_supervisor.ik import IkOptions, solve_ik
 from mrr_supervisor.model import ArmModel, FloatArray, KinematicsSample
 
+#: Knob speed along the pull below which a pull at the ceiling counts as not moving, m/s
+#: (a tenth of the task's default pull speed).
+CEILING_SPEED = 0.005
+
 
 @dataclass(frozen=True)
 class PullCommand:
@@ -150,6 +154,8 @@ class ForcePull(PullStrategy):
         self._controller: ForceController | None = None
         self._regulator: PullForceRegulator | None = None
         self._last_cycle: float | None = None
+        #: since when the pull has been at the goal's force with the knob not moving (s)
+        self._at_ceiling_since: float | None = None
 
     @classmethod
     def pull_modes(cls, joint_names: Sequence[str], active_joint: str) -> dict[str, Mode]:
@@ -159,6 +165,7 @@ class ForcePull(PullStrategy):
     def begin(self, sample: KinematicsSample, door_angle: float, grasp_q: FloatArray) -> None:
         """The force law at the first pull (damping at the grasp posture); later, a restart."""
         self._last_cycle = None
+        self._at_ceiling_since = None
         if self._controller is None:
             damping = default_damping(self.model, grasp_q, self.config.damping_time_constant)
             for name, value in self.config.damping.items():
@@ -189,17 +196,44 @@ class ForcePull(PullStrategy):
         """The joint torques of the force law and the wrench they command."""
         c = self.config
         assert self._controller is not None
+        speed = pull_speed(sample, qdot)
         if self._regulator is not None:
             last = self._last_cycle
             dt = 0.0 if last is None else now - last
-            force = self._regulator.update(pull_speed(sample, qdot), dt)
+            force = self._regulator.update(speed, dt)
         else:
             ramp = min(1.0, t / c.force_ramp_time) if c.force_ramp_time > 0 else 1.0
             force = self.goal.pull_force * ramp
         self._last_cycle = now
+        self._check_ceiling(force, speed, now)
         wrench = door_pull_wrench(force)
         terms = self._controller.compute(sample.q, qdot, wrench, sample)
         return PullCommand(task_torque=terms.tau - terms.gravity, wrench=wrench * terms.task_scale)
+
+    def _check_ceiling(self, force: float, speed: float, now: float) -> None:
+        """Abort when the whole goal force has not moved the knob for ``ceiling_time``.
+
+        A door whose quasi-static need, (M_f + closer moment) / r by (5.2), is above the goal's
+        ``pull_force`` cannot be opened within it: a legitimate failure, said as such at once
+        instead of after ``stall_timeout``.
+
+        Raises:
+            PullAborted: the ceiling held the knob still for ``ceiling_time``.
+        """
+        limit = self.config.ceiling_time
+        ceiling = self.goal.pull_force
+        if limit <= 0.0 or force < ceiling * (1.0 - 1e-9) or not speed < CEILING_SPEED:
+            self._at_ceiling_since = None
+            return
+        if self._at_ceiling_since is None:
+            self._at_ceiling_since = now
+        elif now - self._at_ceiling_since >= limit:
+            raise PullAborted(
+                f"the door needs more than the pull ceiling: {ceiling:.1f} N (the goal's "
+                f"pull_force_n) held it for {now - self._at_ceiling_since:.1f} s with the knob "
+                f"at {1000.0 * speed:.1f} mm/s; its friction and closer need more at this "
+                "radius"
+            )
 
 
 class MultimodePull(PullStrategy):

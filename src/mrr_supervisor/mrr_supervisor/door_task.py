@@ -328,6 +328,10 @@ class DoorTaskConfig:
         service_timeout: time allowed for a grasp or release reply, s.
         cart_timeout: time allowed for a cart move, s.
         stall_timeout: pulling this long without ``stall_angle`` of progress aborts, s.
+        ceiling_time: the force strategy pulling with the goal's whole ``pull_force`` this long
+            while the knob moves slower than ``CEILING_SPEED`` aborts, naming the ceiling: the
+            door needs more than the goal allows (its friction and closer over the radius,
+            (5.2)), s (0: off; then only ``stall_timeout`` ends such a pull).
         stall_angle: progress that resets the stall timer, rad.
         max_duration: the whole task may take this long, s.
         grasp_stiffness: the compliant grasp (issue 23): in the grasp stage every joint is in
@@ -364,6 +368,7 @@ class DoorTaskConfig:
     service_timeout: float = 5.0
     cart_timeout: float = 30.0
     stall_timeout: float = 15.0
+    ceiling_time: float = 2.0
     stall_angle: float = math.radians(0.5)
     max_duration: float = 240.0
     grasp_stiffness: float = 150.0

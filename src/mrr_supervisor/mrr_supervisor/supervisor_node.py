@@ -616,6 +616,13 @@ class SupervisorNode(Node):
             stall_timeout=num(
                 "stall_timeout", d.stall_timeout, "no progress this long aborts, s", 1.0, 600.0
             ),
+            ceiling_time=num(
+                "ceiling_time",
+                d.ceiling_time,
+                "force strategy: pulling at the goal's force this long without motion aborts, s",
+                0.0,
+                60.0,
+            ),
             stall_angle=deg("stall_angle", d.stall_angle, "progress that counts", 10.0),
             max_duration=num("max_duration", d.max_duration, "task time limit, s", 1.0, 3600.0),
         )

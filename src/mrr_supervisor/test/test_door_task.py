@@ -609,6 +609,36 @@ def test_force_strategy_with_pull_speed_pulls_with_what_the_door_needs(arm: ArmM
         assert need <= settled <= 1.1 * need  # what the door needs, plus the damping's share
 
 
+@pytest.mark.parametrize("pull_speed", [0.05, 0.0], ids=["regulated", "constant"])
+def test_a_door_that_needs_more_than_the_ceiling_aborts_naming_it(
+    arm: ArmModel, pull_speed: float
+) -> None:
+    """Issue 25: the goal's pull_force is the ceiling. The plant's door needs 18 N·m / 0.8 m =
+    22.5 N; with 20 N allowed it never moves, and the task says so within ceiling_time of
+    reaching the ceiling (not after the 15 s stall timeout). With 30 N the same door opens."""
+    config = DoorTaskConfig(pull_speed=pull_speed, pull_speed_kp=5.0, pull_speed_ki=50.0)
+    for ceiling, opens in ((20.0, False), (30.0, True)):
+        goal = DoorGoal(knob_pose=knob_pose(), pull_force=ceiling, strategy=Strategy.FORCE)
+        task = DoorTask(arm, goal, config)
+        plant = KinematicDoorPlant(arm, task, report_velocity=True)
+        pulling = []
+
+        def hook(now, task, plant, pulling=pulling):
+            if task.stage is Stage.PULL:
+                pulling.append(now)
+
+        run(task, plant, hook=hook)
+        assert task.result is not None
+        assert task.result.success is opens, task.result.message
+        if not opens:
+            assert "pull ceiling" in task.result.message
+            assert "20.0 N" in task.result.message
+            assert plant.door < 1e-6
+            # the regulator climbs to the ceiling first (50 N/(m/s)/s at 0.05 m/s: 8 s)
+            assert pulling[-1] - pulling[0] < config.ceiling_time + 9.0
+            assert pulling[-1] - pulling[0] < config.stall_timeout
+
+
 def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:
     goal = DoorGoal(knob_pose=knob_pose(), strategy=Strategy.MULTIMODE)
     task = DoorTask(arm, goal)
