@@ -96,11 +96,10 @@ def graph_for_run(
         extra: list[tuple[str, Any]] = []
         if spec.package == "mrr_sim" and spec.executable == "sim":
             extra += [
-                ("door.knob_radius", float(run.door.knob_radius)),
+                *run.door.sim_parameters().items(),
                 # the knob sits 0.1 m in from the free edge at least (the sim's 0.9 m door
                 # holds knobs up to 0.8 m; the sweep's 1.0 m door is 1.1 m wide)
                 ("door.width", max(0.9, float(run.door.knob_radius) + 0.1)),
-                ("door.friction_moment", float(run.door.friction_moment)),
                 ("cart.x", float(cart[0])),
                 ("cart.y", float(cart[1])),
                 ("cart.yaw", float(cart[2])),
@@ -210,7 +209,11 @@ def run_case(
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     assembly = str(_sim_param(graph_file, "assembly", "thesis_arm"))
     cart = cart_placement(run.door, assembly)
-    knob_height = float(_sim_param(graph_file, "door.knob_height", 1.01))
+    knob_height = (
+        float(run.door.knob_height)
+        if run.door.knob_height is not None
+        else float(_sim_param(graph_file, "door.knob_height", 1.01))
+    )
     specs = graph_for_run(graph_file, run, bag_dir, _can_port(index), cart)
     log_dir = out_dir / "logs" / run.name
     log_dir.mkdir(parents=True, exist_ok=True)

@@ -44,11 +44,29 @@ class DoorCase:
         waist_start_deg: thesis 5.4.2 initial placement: the cart stands so that the arm meets
             the handle point with this waist angle (elbowink3.m: Phi_0), deg. Default
             :data:`WAIST_START_DEG`.
+        knob_height: H, m; None: the sim's (its parameters decide, 1.01 m by default).
+        viscous: the hinge's viscous damping, N·m·s/rad; None: the sim's.
+        closer_stiffness: the door closer's spring, N·m/rad; None: the sim's (no closer).
+        closer_preload: its moment at the closed position, N·m; None: the sim's.
     """
 
     knob_radius: float = 0.8
     friction_moment: float = 18.0
     waist_start_deg: float = WAIST_START_DEG
+    knob_height: float | None = None
+    viscous: float | None = None
+    closer_stiffness: float | None = None
+    closer_preload: float | None = None
+
+    def sim_parameters(self) -> dict[str, float]:
+        """The sim's ``door.*`` parameters this case sets (the None ones are left to the sim)."""
+        out = {"door.knob_radius": float(self.knob_radius),
+               "door.friction_moment": float(self.friction_moment)}  # fmt: skip
+        for name in ("knob_height", "viscous", "closer_stiffness", "closer_preload"):
+            value = getattr(self, name)
+            if value is not None:
+                out[f"door.{name}"] = float(value)
+        return out
 
 
 def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float, float, float]:
@@ -61,7 +79,11 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
     from mrr_sim.door import DoorParams
     from mrr_sim.world import app_b_placement
 
-    params = DoorParams(knob_radius=door.knob_radius, friction_moment=door.friction_moment)
+    params = DoorParams(
+        knob_radius=door.knob_radius,
+        friction_moment=door.friction_moment,
+        knob_height=door.knob_height if door.knob_height is not None else DoorParams.knob_height,
+    )
     arm = mrr_description.get_assembly(assembly)
     placement = app_b_placement(arm, params, math.radians(PLACEMENT_THETA1_DEG))
     c = float(

@@ -8,6 +8,8 @@ experiment with it. Both run in-process (no ROS graph needed) on the driver's re
 core at 250 Hz exchanging DBC-encoded frames with the emulated module firmware (1 kHz torque loop,
 sensor noise, encoder quantisation), which drives the joint plant with the truth friction.
 ``mrr experiment faults`` runs the whole graph once per fault (:mod:`mrr_bringup.fault_campaign`).
+``mrr experiment doors`` runs it once per drawn door and strategy
+(:mod:`mrr_bringup.door_benchmark`).
 """
 
 from __future__ import annotations
@@ -113,6 +115,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     faults.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     faults.set_defaults(func=_faults)
 
+    doors = sub.add_parser(
+        "doors",
+        help="open randomized doors with closers with each strategy (issue 25)",
+        description="Draw --count doors with --seed (knob radius 0.45-1.1 m and height "
+        "0.85-1.15 m, pivot friction 6-30 N*m, hinge damping 0-20 N*m*s/rad, a closer of "
+        "0-25 N*m/rad with a 0-10 N*m preload) and open each with every strategy in a fresh "
+        "bring-up, with a bag per run. Writes doors.json, doors.md and doors.png; exits 0 "
+        "only if every run whose door needs no more than the pull ceiling succeeded.",
+    )
+    doors.add_argument(
+        "-o", "--output", type=Path, default=None, help="output directory (default results/doors)"
+    )
+    doors.add_argument("--config", type=Path, default=None, help="graph YAML (default: installed)")
+    doors.add_argument("--count", type=int, default=30, help="doors to draw")
+    doors.add_argument("--seed", type=int, default=1, help="seed of the draw")
+    doors.add_argument(
+        "--strategies",
+        default="force,multimode,position",
+        help="comma-separated strategies (force, multimode, position)",
+    )
+    doors.add_argument("--target-deg", type=float, default=30.0, help="target door angle, deg")
+    doors.add_argument(
+        "--pull-force", type=float, default=45.0, help="the goal's pull_force, the ceiling, N"
+    )
+    doors.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    doors.set_defaults(func=_doors)
+
 
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--module", choices=MODULES, default="large", help="module type")
@@ -150,6 +179,32 @@ def _faults(args: argparse.Namespace) -> int:
             json_file=args.json,
         )
     except CampaignError as exc:
+        raise MrrError(str(exc)) from exc
+
+
+def _doors(args: argparse.Namespace) -> int:
+    import os
+
+    from mrr_bringup.door_benchmark import BenchmarkError, parse_strategies, run_benchmark
+
+    if args.config is not None and not args.config.is_file():
+        raise MrrError(f"graph file '{args.config}' does not exist")
+    if not 1.0 <= args.pull_force <= 200.0:
+        raise MrrError(f"--pull-force must be in 1..200 N, got {args.pull_force}")
+    _check_output(args.json)
+    root = Path(os.environ.get("MRR_ROOT", "."))
+    try:
+        return run_benchmark(
+            args.output or root / "results" / "doors",
+            args.config,
+            count=args.count,
+            seed=args.seed,
+            strategies=parse_strategies(args.strategies),
+            target_deg=args.target_deg,
+            pull_force=args.pull_force,
+            json_file=args.json,
+        )
+    except BenchmarkError as exc:
         raise MrrError(str(exc)) from exc
 
 
