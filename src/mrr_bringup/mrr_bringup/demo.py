@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import IO, Any, Protocol
 
 from mrr_sim.scenario import DoorCase, cart_placement, knob_pose_in_base
+from mrr_sim.sim_errors import SimConfigError
 
 from mrr_bringup.bringup import (
     COMMANDING_EXECUTABLES,
@@ -208,7 +209,10 @@ def run_case(
     os.environ["ROS_DOMAIN_ID"] = str(101 + (os.getpid() + index) % 9)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     assembly = str(_sim_param(graph_file, "assembly", "thesis_arm"))
-    cart = cart_placement(run.door, assembly)
+    try:
+        cart = cart_placement(run.door, assembly)
+    except SimConfigError as exc:
+        raise DemoError(f"run '{run.name}': no cart placement for this door: {exc}") from None
     knob_height = (
         float(run.door.knob_height)
         if run.door.knob_height is not None
