@@ -23,8 +23,6 @@ import numpy as np
 #: 8 (it is singular at the straight wrist, pitch 0). 52 deg (pitch 15 deg, condition 3.3) was
 #: tried: the force run's internal knob force did not improve (p95 32 N against 22-52 N).
 PLACEMENT_THETA1_DEG = 63.0
-#: Offsets from it tried in turn when the design angle puts a joint out of its limits, deg.
-PLACEMENT_THETA1_SEARCH_DEG = (0.0, -3.0, 3.0, -6.0, 6.0, -9.0, 9.0, -12.0, 12.0, -15.0, 15.0)
 #: Default initial placement (thesis 5.4.2 Phi_0), deg: the best of the placement study
 #: (the graph sweep's ``--only placement``). The gripper faces the door, so the
 #: wrist yaw starts at minus the waist angle, here +25 deg, and turns toward 0 as the door opens:
@@ -79,8 +77,7 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
     is the App. B one for every Phi_0 (the thesis turns the arm's waist, not the cart).
     """
     from mrr_sim.door import DoorParams
-    from mrr_sim.sim_errors import SimConfigError
-    from mrr_sim.world import app_b_placement
+    from mrr_sim.world import app_b_placement_near
 
     params = DoorParams(
         knob_radius=door.knob_radius,
@@ -88,21 +85,9 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
         knob_height=door.knob_height if door.knob_height is not None else DoorParams.knob_height,
     )
     arm = mrr_description.get_assembly(assembly)
-    # The design Theta1_0 first; a knob far above or below the thesis's 1.01 m puts the App. B
-    # pose's wrist pitch (Theta1 + Theta2) out of its +-30 deg, and then the nearest Theta1_0
-    # that keeps every joint in its limits sets the cart's distance (issue 25's knob heights).
-    refusals = []
-    for offset in PLACEMENT_THETA1_SEARCH_DEG:
-        try:
-            placement = app_b_placement(arm, params, math.radians(PLACEMENT_THETA1_DEG + offset))
-            break
-        except SimConfigError as exc:
-            refusals.append(f"{PLACEMENT_THETA1_DEG + offset:g} deg: {exc}")
-    else:
-        raise SimConfigError(
-            f"no App. B placement reaches a knob at {params.knob_height:.3f} m "
-            f"({'; '.join(refusals[:2])}; ...)"
-        )
+    # the design Theta1_0, or the nearest that keeps every joint in its limits (a knob far
+    # from the thesis's 1.01 m); the sim's own start pose uses the same rule
+    placement = app_b_placement_near(arm, params, math.radians(PLACEMENT_THETA1_DEG))
     c = float(
         np.linalg.norm(
             np.array(arm.frame_positions["tool"]) - np.array(arm.frame_positions["wrist_center"])

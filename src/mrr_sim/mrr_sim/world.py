@@ -141,14 +141,44 @@ def app_b_placement(
     return Placement(joints=joints, cart=cart)
 
 
+#: Offsets from the design Theta1_0 tried in turn when it puts a joint out of its limits, deg:
+#: a knob far above or below the thesis's 1.01 m takes the App. B pose's wrist pitch (Theta1 +
+#: Theta2) past its +-30 deg, and the nearest Theta1_0 that keeps every joint in its limits
+#: sets the cart's distance instead (issue 25's knob heights, 0.85-1.15 m).
+APP_B_THETA1_SEARCH_DEG = (0.0, -3.0, 3.0, -6.0, 6.0, -9.0, 9.0, -12.0, 12.0, -15.0, 15.0)
+
+
+def app_b_placement_near(
+    assembly: Assembly, door: DoorParams, theta1: float = APP_B_THETA1
+) -> Placement:
+    """:func:`app_b_placement` at ``theta1`` (rad), else at the nearest angle that has one.
+
+    Raises:
+        SimConfigError: no angle of :data:`APP_B_THETA1_SEARCH_DEG` gives a placement.
+    """
+    refusals = []
+    for offset in APP_B_THETA1_SEARCH_DEG:
+        try:
+            return app_b_placement(assembly, door, theta1 + math.radians(offset))
+        except SimConfigError as exc:
+            refusals.append(f"{math.degrees(theta1) + offset:g} deg: {exc}")
+    raise SimConfigError(
+        f"no App. B placement reaches a knob at {door.knob_height:.3f} m "
+        f"({'; '.join(refusals[:2])}; ...)"
+    )
+
+
 def default_placement(assembly: Assembly, door: DoorParams) -> Placement:
     """App. B placement when the arm has the thesis's joints, else zero pose 1.2 m from the door.
+
+    The App. B placement is :func:`app_b_placement_near`'s: the design Theta1_0 or the nearest
+    angle that keeps every joint in its limits.
 
     Raises:
         SimConfigError: never for the fallback; see :func:`app_b_placement`.
     """
     try:
-        return app_b_placement(assembly, door)
+        return app_b_placement_near(assembly, door)
     except SimConfigError:
         joints = {name: 0.0 for name in assembly.joint_names}
         return Placement(joints, CartPose(x=1.2, y=door.knob_radius, yaw=math.pi / 2.0))

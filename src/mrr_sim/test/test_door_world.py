@@ -12,7 +12,14 @@ import pybullet as pb
 import pytest
 from mrr_sim.door import DoorParams
 from mrr_sim.sim_errors import GraspError, SimConfigError
-from mrr_sim.world import CartPose, World, WorldParams, png_bytes
+from mrr_sim.world import (
+    CartPose,
+    World,
+    WorldParams,
+    app_b_placement,
+    app_b_placement_near,
+    png_bytes,
+)
 
 L0, L1, L2, C = 0.620, 0.380, 0.380, 0.200  # thesis 5.3.2
 KNOB_R, KNOB_H = 0.800, 1.010
@@ -399,3 +406,21 @@ def test_the_grip_closes_over_its_closing_time_and_holds_at_most_its_grip_force(
         assert float(np.linalg.norm(w.knob_wrench()[0])) <= cap + 0.1
     finally:
         w.close()
+
+
+@pytest.mark.parametrize("height", [0.85, 1.01, 1.15])
+def test_every_knob_height_of_issue_25_has_a_placement_within_the_joint_limits(height):
+    """A knob at 1.135 m put the design App. B pose's wrist pitch at 31.4 deg, past its 30, and
+    the sim fell back to a zero pose the arm could not hold: the placement searches the nearest
+    Theta1_0 instead. The thesis's 1.01 m keeps the design angle (wrist pitch 6.6 deg)."""
+    assembly = mrr_description.get_assembly("thesis_arm")
+    door = DoorParams(knob_height=height)
+    placement = app_b_placement_near(assembly, door)
+    for name, value in placement.joints.items():
+        info = assembly.joint(name)
+        assert info.lower <= value <= info.upper, name
+    if height == 1.01:
+        assert placement == app_b_placement(assembly, door)
+        assert math.degrees(placement.joints["wrist_pitch"]) == pytest.approx(6.6, abs=0.1)
+    with pytest.raises(SimConfigError, match=r"no App\. B placement"):
+        app_b_placement_near(assembly, DoorParams(knob_height=1.9))
