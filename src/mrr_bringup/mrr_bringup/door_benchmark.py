@@ -232,16 +232,22 @@ def plot(runs: Sequence[dict[str, Any]], path: Path) -> None:
     axes[0].bar(names, [stats[n]["success"] / stats[n]["runs"] for n in names])
     axes[0].set_ylim(0, 1)
     axes[0].set_ylabel("success rate")
-    axes[0].set_title("success per strategy")
+    axes[0].set_title("success per strategy (all doors drawn)")
     for name in names:
-        ok = [r for r in runs if r["strategy"] == name and r["internal_p95_pct_of_along"]]
+        # the successful runs, as in the summary (a refused door's few steady samples are not
+        # a pull's internal force)
+        ok = [
+            r
+            for r in runs
+            if r["strategy"] == name and r["success"] and r["internal_p95_pct_of_along"]
+        ]
         pct = [r["internal_p95_pct_of_along"] for r in ok]
         axes[1].scatter([r["door"]["knob_radius"] for r in ok], pct, label=name, s=14)
         axes[2].scatter([r["door"]["closer_stiffness"] for r in ok], pct, label=name, s=14)
     axes[1].set_xlabel("knob radius (m)")
     axes[2].set_xlabel("closer stiffness (N·m/rad)")
     for ax in axes[1:]:
-        ax.set_ylabel("internal force p95 (% of the along-pull force)")
+        ax.set_ylabel("internal force p95, successful runs (% of along-pull)")
         ax.legend()
         ax.grid(alpha=0.3)
     fig.tight_layout()
