@@ -36,6 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
+from mrr_sim.bullet_inertia import present_mass_matrix
+
 #: Stability bounds of the explicit grip at the physics step dt on the effective mass m (or
 #: inertia) it drives: sqrt(k / m) dt and c dt / m. The stiffness's is the DAUJ transmission's;
 #: the damping's was found by trial on the thesis arm's door pull, where c dt / m = 0.78
@@ -92,16 +94,10 @@ def tool_effective_inertia(
     """Smallest effective mass (kg) and rotational inertia (kg·m²) of a link at a point.
 
     With every joint free: m = 1 / lambda_max(J_v M^-1 J_v^T), and the same with J_w. Fixed-base
-    bodies only.
+    bodies only (PyBullet's Jacobian then has no base columns).
     """
-    movable = [
-        i
-        for i in range(pb.getNumJoints(body, physicsClientId=client))
-        if pb.getJointInfo(body, i, physicsClientId=client)[2] != pb.JOINT_FIXED
-    ]
-    q = [pb.getJointState(body, i, physicsClientId=client)[0] for i in movable]
+    _, q, mass_matrix = present_mass_matrix(client, body)
     zeros = [0.0] * len(q)
-    mass_matrix = np.array(pb.calculateMassMatrix(body, q, physicsClientId=client))
     jv, jw = pb.calculateJacobian(
         body, link, list(point_in_com), q, zeros, zeros, physicsClientId=client
     )
@@ -129,7 +125,32 @@ def _point_velocity(state, point: np.ndarray) -> np.ndarray:
     return np.array((vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx))
 
 
-class CompliantGrip:
+class _Closing:
+    """The closing both grips share: a share of the hold rising from 0 to 1 over a time.
+
+    Args:
+        grip_force: the hold once closed, N.
+        closing_time: how long the fingers take to close, s (0: at once).
+        now: sim time of the grasp, s.
+    """
+
+    def __init__(self, grip_force: float, closing_time: float, now: float) -> None:
+        self.grip_force = grip_force
+        self.closing_time = closing_time
+        self.start = now
+
+    def share(self, now: float) -> float:
+        """The closing's share at ``now``: 0 at the grasp, 1 once closed."""
+        if self.closing_time <= 0.0:
+            return 1.0
+        return min(1.0, max(0.0, (now - self.start) / self.closing_time))
+
+    def closed(self, now: float) -> bool:
+        """Whether the closing is over."""
+        return self.share(now) >= 1.0
+
+
+class CompliantGrip(_Closing):
     """Spring-damper fingers between the tool frame and the door (the module docstring).
 
     Args:
@@ -154,12 +175,10 @@ class CompliantGrip:
         closing_time: float,
         now: float,
     ) -> None:
+        super().__init__(grip_force, closing_time, now)
         self.client, self.arm, self.tool_link = client, arm, tool_link
         self.door, self.door_link = door, door_link
         self.gains = gains
-        self.grip_force = grip_force
-        self.closing_time = closing_time
-        self.start = now
         tool = _link_state(client, arm, tool_link)
         panel = _link_state(client, door, door_link)
         # the door's grasp frame: where the tool frame is now, in the panel's COM frame
@@ -168,17 +187,6 @@ class CompliantGrip:
         )
         self.force = np.zeros(3)  # on the tool, world frame, N
         self.torque = np.zeros(3)  # on the tool, world frame, N·m
-        self.slipped = 0.0  # how far the grasp point slid on the door, m
-
-    def share(self, now: float) -> float:
-        """The closing's share at ``now``: 0 at the grasp, 1 once closed."""
-        if self.closing_time <= 0.0:
-            return 1.0
-        return min(1.0, max(0.0, (now - self.start) / self.closing_time))
-
-    def closed(self, now: float) -> bool:
-        """Whether the closing is over."""
-        return self.share(now) >= 1.0
 
     def apply(self, now: float) -> None:
         """Compute the grip's force and moment and apply them for the coming physics step."""
@@ -193,19 +201,12 @@ class CompliantGrip:
         limit = share * self.grip_force
         elastic = share * g.stiffness * gap
         size = float(np.linalg.norm(elastic))
-        if size > limit and size > 0.0:
+        slipped = size > limit and size > 0.0
+        if slipped:
             # the fingers slip: the grasp point slides on the door until the spring holds
             # exactly the grip force
-            kept = gap * (limit / size)
-            self.slipped += float(np.linalg.norm(gap - kept))
-            p_knob = p_tool + kept
+            p_knob = p_tool + gap * (limit / size)
             elastic = elastic * (limit / size)
-            self._anchor = (
-                pb.multiplyTransforms(
-                    *pb.invertTransform(panel[0], panel[1]), p_knob.tolist(), q_knob
-                )[0],
-                self._anchor[1],
-            )
         relative = _point_velocity(panel, p_knob) - _point_velocity(tool, p_tool)
         force = elastic + share * g.damping * relative
         size = float(np.linalg.norm(force))
@@ -223,11 +224,10 @@ class CompliantGrip:
             turn = pb.getQuaternionFromAxisAngle(axis, kept - angle)
             q_knob = pb.multiplyTransforms([0, 0, 0], turn, [0, 0, 0], q_knob)[1]
             angle = kept
-            self._anchor = (
-                self._anchor[0],
-                pb.multiplyTransforms(
-                    *pb.invertTransform(panel[0], panel[1]), p_knob.tolist(), q_knob
-                )[1],
+            slipped = True
+        if slipped:  # the door's grasp frame where the slip left it, in the panel's COM frame
+            self._anchor = pb.multiplyTransforms(
+                *pb.invertTransform(panel[0], panel[1]), p_knob.tolist(), q_knob
             )
         spin = np.array(panel[7]) - np.array(tool[7])
         torque = share * (g.rotational_stiffness * angle * np.array(axis)
@@ -259,7 +259,7 @@ class CompliantGrip:
         """Open the fingers (nothing to undo: the forces act one step at a time)."""
 
 
-class RigidGrip:
+class RigidGrip(_Closing):
     """The old grasp: a fixed constraint whose force limit ramps up to the grip force.
 
     It holds the relative pose the tool and the door have at the grasp. PyBullet limits each of
@@ -277,10 +277,8 @@ class RigidGrip:
         closing_time: float,
         now: float,
     ) -> None:
+        super().__init__(grip_force, closing_time, now)
         self.client = client
-        self.grip_force = grip_force
-        self.closing_time = closing_time
-        self.start = now
         # constraint frames are relative to each link's inertial frame (PyBullet convention)
         tool = pb.getLinkState(arm, tool_link, True, True, physicsClientId=client)
         panel = pb.getLinkState(door, door_link, True, True, physicsClientId=client)
@@ -308,16 +306,6 @@ class RigidGrip:
         pb.changeConstraint(
             self.constraint, maxForce=share * self.grip_force, physicsClientId=self.client
         )
-
-    def share(self, now: float) -> float:
-        """The closing's share at ``now``."""
-        if self.closing_time <= 0.0:
-            return 1.0
-        return min(1.0, max(0.0, (now - self.start) / self.closing_time))
-
-    def closed(self, now: float) -> bool:
-        """Whether the closing is over."""
-        return self.share(now) >= 1.0
 
     def apply(self, now: float) -> None:
         """One step of the closing: the constraint's force limit ramps up."""

@@ -43,6 +43,7 @@ import numpy as np
 import pybullet as pb
 from mrr_model.modules import module_class as module_class_model
 
+from mrr_sim.bullet_inertia import present_mass_matrix
 from mrr_sim.joint_friction import JointFriction, module_friction
 from mrr_sim.joint_plant import JointPlant
 from mrr_sim.sim_errors import SimConfigError
@@ -123,18 +124,8 @@ class DaujWrist:
         roll); a wrist at the end of the chain is softer than the nominal transmission
         instead of diverging.
         """
-        c, body = self.client, self.body
-        movable = [
-            i
-            for i in range(pb.getNumJoints(body, physicsClientId=c))
-            if pb.getJointInfo(body, i, physicsClientId=c)[2] != pb.JOINT_FIXED
-        ]
-        q = [pb.getJointState(body, i, physicsClientId=c)[0] for i in movable]
-        mass = np.array(pb.calculateMassMatrix(body, q, physicsClientId=c))
-        offset = mass.shape[0] - len(movable)  # a floating base's six rows come first
-        inertia = np.array(
-            [mass[offset + movable.index(i)][offset + movable.index(i)] for i in self.indices]
-        )
+        movable, _, mass = present_mass_matrix(self.client, self.body)
+        inertia = np.array([mass[movable.index(i), movable.index(i)] for i in self.indices])
         self.stiffness = np.minimum(
             TRANSMISSION_STIFFNESS, (STIFFNESS_STEP_BOUND / dt) ** 2 * inertia
         )

@@ -722,11 +722,6 @@ class World:
             return None
         return self._grip.start + self._grip.closing_time
 
-    @property
-    def grip(self) -> CompliantGrip | RigidGrip | None:
-        """The grip holding the knob, if any (:mod:`mrr_sim.gripper`)."""
-        return self._grip
-
     def grasp(self, tolerance: float | None = None) -> float:
         """Close the gripper on the knob, where tool and knob are now.
 

@@ -94,10 +94,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "was within the limits (door <= 1 deg, joints <= 0.03 rad, knob force <= 1.5 x the pull "
         "before the fault, every module held within 100 ms, the task stopped with its cause).",
     )
-    faults.add_argument(
-        "-o", "--output", type=Path, default=None, help="output directory (default results/faults)"
-    )
-    faults.add_argument("--config", type=Path, default=None, help="graph YAML (default: installed)")
+    _graph_run_arguments(faults, "faults")
     faults.add_argument(
         "--only", default="", help="comma-separated fault names (default: all; see faults.json)"
     )
@@ -112,7 +109,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=3,
         help="runs per fault at most, when a run ends before its fault (a host stall)",
     )
-    faults.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     faults.set_defaults(func=_faults)
 
     doors = sub.add_parser(
@@ -124,10 +120,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "bring-up, with a bag per run. Writes doors.json, doors.md and doors.png; exits 0 "
         "only if every run whose door needs no more than the pull ceiling succeeded.",
     )
-    doors.add_argument(
-        "-o", "--output", type=Path, default=None, help="output directory (default results/doors)"
-    )
-    doors.add_argument("--config", type=Path, default=None, help="graph YAML (default: installed)")
+    _graph_run_arguments(doors, "doors")
     doors.add_argument("--count", type=int, default=30, help="doors to draw")
     doors.add_argument("--seed", type=int, default=1, help="seed of the draw")
     doors.add_argument(
@@ -139,8 +132,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     doors.add_argument(
         "--pull-force", type=float, default=45.0, help="the goal's pull_force, the ceiling, N"
     )
-    doors.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     doors.set_defaults(func=_doors)
+
+
+def _graph_run_arguments(parser: argparse.ArgumentParser, name: str) -> None:
+    """-o, --config and --json of the experiments that run the whole graph."""
+    parser.add_argument(
+        "-o", "--output", type=Path, default=None, help=f"output directory (default results/{name})"
+    )
+    parser.add_argument("--config", type=Path, default=None, help="graph YAML (default: installed)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+
+
+def _graph_run_output(args: argparse.Namespace, name: str) -> Path:
+    """Check ``--config`` and ``--json``; the output directory (default results/<name>)."""
+    import os
+
+    if args.config is not None and not args.config.is_file():
+        raise MrrError(f"graph file '{args.config}' does not exist")
+    _check_output(args.json)
+    return args.output or Path(os.environ.get("MRR_ROOT", ".")) / "results" / name
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -155,21 +166,16 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 
 def _faults(args: argparse.Namespace) -> int:
-    import os
-
     from mrr_bringup.fault_campaign import CampaignError, run_campaign
 
     if not 0.0 < args.after_deg < 25.0:
         raise MrrError(f"--after-deg must be in (0, 25) deg, got {args.after_deg}")
     if not 1 <= args.attempts <= 10:
         raise MrrError(f"--attempts must be in 1..10, got {args.attempts}")
-    if args.config is not None and not args.config.is_file():
-        raise MrrError(f"graph file '{args.config}' does not exist")
-    _check_output(args.json)
-    root = Path(os.environ.get("MRR_ROOT", "."))
+    output = _graph_run_output(args, "faults")
     try:
         return run_campaign(
-            args.output or root / "results" / "faults",
+            output,
             args.config,
             [n.strip() for n in args.only.split(",") if n.strip()],
             after_deg=args.after_deg,
@@ -183,19 +189,14 @@ def _faults(args: argparse.Namespace) -> int:
 
 
 def _doors(args: argparse.Namespace) -> int:
-    import os
-
     from mrr_bringup.door_benchmark import BenchmarkError, parse_strategies, run_benchmark
 
-    if args.config is not None and not args.config.is_file():
-        raise MrrError(f"graph file '{args.config}' does not exist")
     if not 1.0 <= args.pull_force <= 200.0:
         raise MrrError(f"--pull-force must be in 1..200 N, got {args.pull_force}")
-    _check_output(args.json)
-    root = Path(os.environ.get("MRR_ROOT", "."))
+    output = _graph_run_output(args, "doors")
     try:
         return run_benchmark(
-            args.output or root / "results" / "doors",
+            output,
             args.config,
             count=args.count,
             seed=args.seed,
