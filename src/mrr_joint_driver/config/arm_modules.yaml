@@ -8,7 +8,7 @@
 # Units SI (rad, N*m, s, Hz). Bus: the emulator's udp_multicast group on this host; load
 # socketcan_vcan0.yaml after this file to point every driver at vcan0 or a real can0.
 # Timeouts and the fault policy are not set here: the driver's defaults apply (module lost
-# within 3 cycles + 20 ms, module watchdog 50 ms, hold 0.5 s then brake; PROTOCOL.md). The
+# within 3 cycles + 35 ms, module watchdog 50 ms, hold 0.5 s then brake; PROTOCOL.md). The
 # control thread runs under SCHED_FIFO 60, below module_sim's 70: at normal priority, other
 # processes on a loaded 2-core host held a driver off for 357 ms and its module's watchdog
 # tripped.

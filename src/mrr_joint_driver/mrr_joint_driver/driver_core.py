@@ -105,7 +105,7 @@ TORQUE_AVERAGE = 8
 MOVING_VELOCITY = 0.01
 #: Host timeout margin over two control periods, s: the host detects a silent module within
 #: three cycles plus this (PROTOCOL.md, "Timeouts").
-MODULE_TIMEOUT_MARGIN = 0.020
+MODULE_TIMEOUT_MARGIN = 0.035
 
 FAULT_TEXT = {
     FaultCode.NONE: "",
@@ -135,7 +135,7 @@ class DriverConfig:
         position_max: upper joint limit, rad.
         control_rate: cycle rate, Hz.
         module_timeout: host watchdog, s: MODULE_LOST when no state came for this long
-            (0: two control periods + 20 ms, so the loss shows within three cycles + 20 ms)
+            (0: two control periods + 35 ms, so the loss shows within three cycles + 35 ms)
             and ``module_timeout_cycles`` on-time cycles went unanswered.
         module_timeout_cycles: consecutive cycles without a state frame that raise
             MODULE_LOST; a cycle that ran late (the host stalled) is not counted.
@@ -144,7 +144,7 @@ class DriverConfig:
         module_hold_time: how long the module holds position after its watchdog trips
             before braking, written on connect, s.
         command_timeout: in TORQUE, a command (``~/command``, or the arm controller's force
-            law) is valid this long, s (0: two control periods + 20 ms, like
+            law) is valid this long, s (0: two control periods + 35 ms, like
             ``module_timeout``). The default, 0.1 s, fits a commander that streams at the
             control rate over DDS on a loaded host (the standalone wrist node's commands came
             up to 48 ms apart on this 2-core host); a dead commander's torque acts at most

@@ -175,7 +175,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         "module_timeout",
         DriverConfig.module_timeout,
         _descriptor(
-            "no state for this long -> MODULE_LOST, s (0: two cycles + 20 ms)",
+            "no state for this long -> MODULE_LOST, s (0: two cycles + 35 ms)",
             float_range=(0.0, 10.0),
         ),
     ).value
@@ -208,7 +208,7 @@ def declare_driver_parameters(node: Node) -> DriverSettings:
         "command_timeout",
         DriverConfig.command_timeout,
         _descriptor(
-            "in TORQUE a command is valid this long, s (0: two cycles + 20 ms); a commander "
+            "in TORQUE a command is valid this long, s (0: two cycles + 35 ms); a commander "
             "that falls silent leaves the joint held, then braked (COMMAND_EXPIRED)",
             float_range=(0.0, 10.0),
         ),

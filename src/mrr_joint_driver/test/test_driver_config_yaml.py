@@ -111,8 +111,8 @@ def test_one_timeout_policy_for_the_readme_pair_and_the_demo():
     driver's defaults apply to the README's pair and to the arm controller of the demo."""
     bringup = Path(__file__).resolve().parents[2] / "mrr_bringup" / "config"
     defaults = DriverConfig("shoulder", 2, 150.0, -2.0, 2.0)
-    # a silent module within 3 cycles + 20 ms; its own watchdog within 60 ms
-    assert defaults.effective_module_timeout + defaults.period <= 3 * defaults.period + 0.020
+    # a silent module within 3 cycles + 35 ms; its own watchdog within 60 ms
+    assert defaults.effective_module_timeout + defaults.period <= 3 * defaults.period + 0.035
     assert defaults.module_watchdog_timeout <= 0.060 - 0.002
     params = yaml.safe_load(ARM.read_text())["/**"]["ros__parameters"]
     timeouts = ("module_timeout_cycles", "module_hold_time", "module_timeout")

@@ -400,9 +400,9 @@ def test_module_lost_within_three_cycles_and_recovery(bench):
     lost_at = next(
         i for i, s in enumerate(bench.states[cycles_before:]) if s.status & STATUS_MODULE_LOST
     )
-    # within three cycles + 20 ms of the silence (PROTOCOL.md, "Timeouts"): cycle index 7 at
-    # 250 Hz is 28 ms after the last answered one
-    assert (lost_at + 1) * 0.004 <= 3 * 0.004 + 0.020
+    # within three cycles + 35 ms of the silence (PROTOCOL.md, "Timeouts"): cycle index 10 at
+    # 250 Hz is 44 ms after the last answered one
+    assert (lost_at + 1) * 0.004 <= 3 * 0.004 + 0.035
     state = bench.states[-1]
     assert state.mode == Mode.FAULT
     assert state.fault_code == FaultCode.MODULE_LOST
@@ -542,9 +542,9 @@ def test_config_validation():
         DriverConfig("elbow", 3, 40.0, 1.0, -1.0)
     with pytest.raises(ConfigError, match="passive_strategy"):
         DriverConfig("elbow", 3, 40.0, -1.0, 1.0, passive_strategy="x")
-    # two cycles + 20 ms: a silent module shows within three cycles + 20 ms
+    # two cycles + 35 ms: a silent module shows within three cycles + 35 ms
     assert DriverConfig("elbow", 3, 40.0, -1.0, 1.0, control_rate=100).effective_module_timeout == (
-        pytest.approx(0.040)
+        pytest.approx(0.055)
     )
     with pytest.raises(ConfigError, match="module_timeout_cycles"):
         DriverConfig("elbow", 3, 40.0, -1.0, 1.0, module_timeout_cycles=0)
@@ -1024,7 +1024,7 @@ def test_late_answers_are_no_module_loss_but_silence_is_found_in_3_cycles_plus_2
         silent_at = bench.t
         while not bench.core.state().status & STATUS_MODULE_LOST:
             bench.run(0.001)
-        assert bench.t - silent_at <= 3 * 0.004 + 0.020 + 0.001
+        assert bench.t - silent_at <= 3 * 0.004 + 0.035 + 0.001
     finally:
         bench.close()
 

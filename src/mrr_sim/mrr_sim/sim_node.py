@@ -432,7 +432,7 @@ class SimNode(Node):
 
     def _check_stall(self, began: float, locked: float, stepped: float, ended: float) -> None:
         # The stand-in firmware answers the host every step: a step that takes this long
-        # silences every module (the host declares them lost after 3 cycles + 20 ms). Say where.
+        # silences every module (the host declares them lost after 3 cycles + 35 ms). Say where.
         # beyond the wall time a step is paced to (dt / real_time_factor)
         rtf = float(self.rtf)
         paced = self.world.params.time_step / rtf if rtf > 0.0 else 0.0

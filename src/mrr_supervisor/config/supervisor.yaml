@@ -41,8 +41,8 @@
                                     # with the knob still (< 5 mm/s) aborts, naming the ceiling
       stale_timeout: 0.75           # s: a ROS-side gap this long aborts. The drivers and the
                                     # modules watch their own links: by default a module is lost
-                                    # after 3 cycles + 20 ms and its watchdog trips at 50 ms; the
-                                    # demo graph raises both to 0.5 s (graph.yaml), hence 0.75 here
+                                    # after 3 cycles + 35 ms and its watchdog trips at 50 ms, so
+                                    # this is a last resort for a state that stopped changing
       mode_switch_timeout: 1.0      # s
       service_timeout: 5.0          # s
       cart_timeout: 30.0            # s
