@@ -11,8 +11,7 @@ F = (M_f + P + k theta_target) / r, exceeds it cannot be opened within it: the t
 ``beyond``, and its failure is a legitimate one when the task says so (the force strategy aborts
 naming the ceiling, ``DoorTaskConfig.ceiling_time``).
 
-Not built (issue 25): the mirrored door (hinge on the other side) and the ``adaptive``
-strategy; asking for ``adaptive`` is refused with that message.
+Not built (issue 25): the mirrored door (hinge on the other side).
 
 Writes, under the output directory: a bag per run, ``doors.json`` (``{"runs": [...]}``),
 ``doors.md`` and ``doors.png`` (success per strategy; internal force against radius and closer
@@ -39,10 +38,8 @@ RANGES: dict[str, tuple[float, float]] = {
     "closer_stiffness": (0.0, 25.0),  # N·m/rad
     "closer_preload": (0.0, 10.0),  # N·m
 }
-#: Strategies this stack has.
-STRATEGIES = ("force", "multimode", "position")
-#: Asked for but not built, with why.
-NOT_BUILT = {"adaptive": "the 'adaptive' (Open Sesame) strategy is not built yet (issue 25)"}
+#: Strategies this stack has, in the order the table lists them.
+STRATEGIES = ("force", "multimode", "adaptive", "position")
 #: The sweep's ceiling: the goal's pull_force, N.
 PULL_FORCE = 45.0
 #: ``position`` assumes a radius this much too long.
@@ -82,14 +79,12 @@ def parse_strategies(text: str) -> list[str]:
     """The comma-separated strategies, checked.
 
     Raises:
-        BenchmarkError: an unknown one, or one not built.
+        BenchmarkError: an unknown one, or none.
     """
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
         raise BenchmarkError("--strategies names none")
     for name in names:
-        if name in NOT_BUILT:
-            raise BenchmarkError(NOT_BUILT[name])
         if name not in STRATEGIES:
             raise BenchmarkError(f"unknown strategy '{name}'; known: {', '.join(STRATEGIES)}")
     return names

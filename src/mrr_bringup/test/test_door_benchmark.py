@@ -29,10 +29,9 @@ def test_the_quasi_static_need_is_5_2_with_the_closer_at_the_target():
     assert bench.quasi_static_need(door, 30.0) == pytest.approx(expected)
 
 
-def test_strategies_are_checked_and_the_unbuilt_one_says_so():
+def test_strategies_are_checked():
     assert bench.parse_strategies("force, position") == ["force", "position"]
-    with pytest.raises(bench.BenchmarkError, match="not built"):
-        bench.parse_strategies("force,adaptive")
+    assert bench.parse_strategies("adaptive") == ["adaptive"]
     with pytest.raises(bench.BenchmarkError, match="unknown strategy 'pull'"):
         bench.parse_strategies("pull")
     with pytest.raises(bench.BenchmarkError, match="names none"):

@@ -37,6 +37,9 @@
       hinge_side: -1                # position baseline only (the thesis door, App. B)
       opening_sign: 0               # 0: latch the opening sense from the motion
       cart_speed: 0.1               # m/s
+      adaptive_gain: 4000.0         # s/m^2: adaptive strategy, its tangent estimate turns toward
+                                    # the tool's velocity v at gamma |v|^2 (0.1 s at 5 cm/s)
+      adaptive_radial_gain: 5.0     # 1/s: its radial force loop (integral) to zero radial force
       ceiling_time: 2.0             # s: force strategy at the goal's whole pull_force this long
                                     # with the knob still (< 5 mm/s) aborts, naming the ceiling
       stale_timeout: 0.75           # s: a ROS-side gap this long aborts. The drivers and the

@@ -12,7 +12,10 @@ the first pull and each pull after a repositioning) and asks it every cycle for 
 * ``multimode`` (:class:`MultimodePull`): thesis 6.4, one joint POSITION moving at a set speed
   in the sense that pulls the knob, every other joint PASSIVE;
 * ``position`` (:class:`PositionPull`): the baseline, every joint POSITION along the arc of an
-  assumed radius, by IK.
+  assumed radius, by IK;
+* ``adaptive`` (:class:`AdaptivePull`): the literature's radius-free baseline (Karayiannidis et
+  al., "Open Sesame!"), every joint TORQUE with the force law of ``force``, pulling along a
+  tangent estimated online from the tool's velocity, its radial force driven to zero.
 
 Pure code: no rclpy, nothing blocks.
 """
@@ -123,6 +126,8 @@ class PullStrategy(ABC):
         t: float,
         now: float,
         hold: FloatArray | None,
+        *,
+        wrench_estimate: FloatArray,
     ) -> PullCommand:
         """This cycle's commands.
 
@@ -133,6 +138,8 @@ class PullStrategy(ABC):
             now: the cycle's time, s.
             hold: the joint positions captured at the segment's first cycle, rad (None: not
                 yet captured).
+            wrench_estimate: the wrench the arm applies at ``tool`` from the modules' torque
+                sensors, in ``tool`` (:func:`~mrr_supervisor.force_control.estimate_tool_wrench`).
 
         Raises:
             PullAborted: the strategy cannot go on pulling.
@@ -192,23 +199,35 @@ class ForcePull(PullStrategy):
         t: float,
         now: float,
         hold: FloatArray | None,
+        *,
+        wrench_estimate: FloatArray,
     ) -> PullCommand:
         """The joint torques of the force law and the wrench they command."""
         c = self.config
         assert self._controller is not None
-        speed = pull_speed(sample, qdot)
+        last = self._last_cycle
+        dt = 0.0 if last is None else now - last
+        self._last_cycle = now
+        speed = self._pull_speed(sample, qdot, dt)
         if self._regulator is not None:
-            last = self._last_cycle
-            dt = 0.0 if last is None else now - last
             force = self._regulator.update(speed, dt)
         else:
             ramp = min(1.0, t / c.force_ramp_time) if c.force_ramp_time > 0 else 1.0
             force = self.goal.pull_force * ramp
-        self._last_cycle = now
         self._check_ceiling(force, speed, now)
-        wrench = door_pull_wrench(force)
+        wrench = self._pull_wrench(force, sample, wrench_estimate, dt)
         terms = self._controller.compute(sample.q, qdot, wrench, sample)
         return PullCommand(task_torque=terms.tau - terms.gravity, wrench=wrench * terms.task_scale)
+
+    def _pull_speed(self, sample: KinematicsSample, qdot: FloatArray, dt: float) -> float:
+        """The knob's speed along the pull, m/s: along the tool's pull axis."""
+        return pull_speed(sample, qdot)
+
+    def _pull_wrench(
+        self, force: float, sample: KinematicsSample, wrench_estimate: FloatArray, dt: float
+    ) -> FloatArray:
+        """The body wrench of (5.1) with pull ``force``: along -y of ``tool``."""
+        return door_pull_wrench(force)
 
     def _check_ceiling(self, force: float, speed: float, now: float) -> None:
         """Abort when the whole goal force has not moved the knob for ``ceiling_time``.
@@ -234,6 +253,109 @@ class ForcePull(PullStrategy):
                 f"at {1000.0 * speed:.1f} mm/s; its friction and closer need more at this "
                 "radius"
             )
+
+
+class AdaptivePull(ForcePull):
+    """The radius-free baseline of the literature, in TORQUE with the force law of ``force``.
+
+    Karayiannidis, Smith, Viña, Ögren and Kragic, "'Open Sesame!' Adaptive force/velocity
+    control for opening unknown doors" (IROS 2012) and "An adaptive control approach for
+    opening doors and drawers under uncertainties" (T-RO 2016). Their method, in the plane of
+    the door's motion:
+
+    * the end effector's velocity v is tangent to the knob's arc (a revolute joint allows no
+      radial velocity), so an estimate of the radial direction r is corrected by the measured
+      velocity's component along it; the tangent t is r turned by 90 deg;
+    * the motion is commanded along the estimated tangent, and a force loop along the estimated
+      radial direction drives the measured radial force to a small desired value.
+
+    Their robots were velocity controlled: they command a tangential velocity and put the force
+    loop inside the velocity reference. This arm is torque controlled, so here (departures,
+    also in doc/doors.md):
+
+    * the tangential command is a force, the pull of ``force`` with the same ramp or pull-speed
+      regulator, ceiling and limits; the speed regulated is the knob's along the estimate;
+    * the update law is a gradient law on the tangent itself, with t the estimate (unit and
+      horizontal in ``mrr_base``) and v the tool's horizontal velocity,
+
+          t_dot = gamma (I - t t^T) v (v^T t),
+
+      the gradient of (t^T v)^2 / 2 on the unit circle: it turns t toward the line of v at a
+      rate gamma |v|^2, so it stops learning when the knob stops (the papers scale theirs by
+      the commanded speed instead), and a knob pushed back along the same line leaves it as
+      it is;
+    * the radial force is the measured one from the joints' torque sensors (they had a wrist
+      force sensor), f_r = r^T f, and the loop is integral only: F_r <- F_r - k_r f_r dt,
+      clamped to half the pull ceiling; the desired radial force is zero;
+    * the first estimate is the door's normal at the grasp (the tool's pull axis, as the knob
+      pose gives it), and between pull segments the estimate is carried in ``tool``
+      coordinates across the repositioning, which moves the base.
+
+    The moment commanded is zero, as in ``force``.
+    """
+
+    name = "adaptive"
+
+    def __init__(self, model: ArmModel, goal: DoorGoal, config: DoorTaskConfig) -> None:
+        super().__init__(model, goal, config)
+        #: the tangent estimate: unit, horizontal, in ``mrr_base``
+        self.tangent = np.zeros(3)
+        #: the same in ``tool`` coordinates at the last cycle (carried across a repositioning)
+        self._tangent_tool: FloatArray | None = None
+        #: the radial force loop's integral, N
+        self.radial_force = 0.0
+
+    def begin(self, sample: KinematicsSample, door_angle: float, grasp_q: FloatArray) -> None:
+        """The force law as in ``force``; the tangent estimate from the last, or the normal."""
+        super().begin(sample, door_angle, grasp_q)
+        R = sample.tool_pose[:3, :3]
+        tool_axis = PULL_AXIS_TOOL if self._tangent_tool is None else self._tangent_tool
+        tangent = _horizontal_unit(R @ tool_axis)
+        if tangent is None:
+            raise PullAborted("adaptive: the pull axis is vertical in this posture")
+        self.tangent = tangent
+        self.radial_force = 0.0
+
+    def _pull_speed(self, sample: KinematicsSample, qdot: FloatArray, dt: float) -> float:
+        """Update the tangent estimate from the tool's velocity; the speed along it, m/s."""
+        R = sample.tool_pose[:3, :3]
+        v = R @ (sample.body_jacobian @ qdot)[:3]
+        v[2] = 0.0
+        t = self.tangent
+        along = float(t @ v)
+        # explicit step of t_dot = gamma (I - t t^T) v (v^T t), at most 1 of gamma |v|^2 dt
+        gain = min(self.config.adaptive_gain * dt, 1.0 / max(float(v @ v), 1e-12))
+        moved = _horizontal_unit(t + gain * (v - along * t) * along)
+        if moved is not None:
+            self.tangent = moved
+        self._tangent_tool = R.T @ self.tangent
+        return float(self.tangent @ v)
+
+    def _pull_wrench(
+        self, force: float, sample: KinematicsSample, wrench_estimate: FloatArray, dt: float
+    ) -> FloatArray:
+        """``force`` along the tangent estimate, the radial loop's force across it, in ``tool``."""
+        R = sample.tool_pose[:3, :3]
+        radial = np.cross(np.array([0.0, 0.0, 1.0]), self.tangent)
+        measured = float(radial @ (R @ wrench_estimate[:3]))
+        limit = 0.5 * self.goal.pull_force
+        self.radial_force = float(
+            np.clip(
+                self.radial_force - self.config.adaptive_radial_gain * measured * dt,
+                -limit,
+                limit,
+            )
+        )
+        wrench = np.zeros(6)
+        wrench[:3] = R.T @ (force * self.tangent + self.radial_force * radial)
+        return wrench
+
+
+def _horizontal_unit(vector: FloatArray) -> FloatArray | None:
+    """``vector`` with its z dropped, made unit; None when it is (nearly) vertical."""
+    flat = np.array([vector[0], vector[1], 0.0])
+    norm = float(np.linalg.norm(flat))
+    return None if norm < 1e-6 else flat / norm
 
 
 class MultimodePull(PullStrategy):
@@ -286,6 +408,8 @@ class MultimodePull(PullStrategy):
         t: float,
         now: float,
         hold: FloatArray | None,
+        *,
+        wrench_estimate: FloatArray,
     ) -> PullCommand:
         """The held posture with the ACTIVE joint moved on by its speed times ``t``."""
         a = self._active_index
@@ -350,6 +474,8 @@ class PositionPull(PullStrategy):
         t: float,
         now: float,
         hold: FloatArray | None,
+        *,
+        wrench_estimate: FloatArray,
     ) -> PullCommand:
         """The tool pose on the arc of the estimated radius, by IK."""
         assert self._arc is not None and self._q_cmd is not None
@@ -379,7 +505,7 @@ class PositionPull(PullStrategy):
 
 #: The strategies by name (``OpenDoor.strategy``): the one place a strategy is registered.
 STRATEGIES: dict[str, type[PullStrategy]] = {
-    cls.name: cls for cls in (ForcePull, MultimodePull, PositionPull)
+    cls.name: cls for cls in (ForcePull, MultimodePull, PositionPull, AdaptivePull)
 }
 
 

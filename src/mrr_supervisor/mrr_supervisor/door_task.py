@@ -102,6 +102,7 @@ class Strategy(Enum):
     FORCE = "force"  # every joint TORQUE: tau = J_b^T F_b + g - D q_dot
     MULTIMODE = "multimode"  # thesis 6.4: one joint POSITION, the rest PASSIVE
     POSITION = "position"  # baseline: every joint POSITION along an arc from a radius estimate
+    ADAPTIVE = "adaptive"  # baseline: every joint TORQUE along a tangent estimated from motion
 
 
 #: Thesis 6.4: "only one joint is in active mode, the elbow and wrist joints are in passive
@@ -328,10 +329,17 @@ class DoorTaskConfig:
         service_timeout: time allowed for a grasp or release reply, s.
         cart_timeout: time allowed for a cart move, s.
         stall_timeout: pulling this long without ``stall_angle`` of progress aborts, s.
-        ceiling_time: the force strategy pulling with the goal's whole ``pull_force`` this long
-            while the knob moves slower than ``CEILING_SPEED`` aborts, naming the ceiling: the
-            door needs more than the goal allows (its friction and closer over the radius,
-            (5.2)), s (0: off; then only ``stall_timeout`` ends such a pull).
+        adaptive_gain: adaptive strategy: gain gamma of its tangent estimate's update law,
+            s/m^2 (the estimate turns toward the tool's horizontal velocity v at a rate gamma
+            |v|^2: 4000 is a 0.1 s time constant at 5 cm/s, so the estimate lags a door
+            turning at omega by about omega / (gamma |v|^2) rad).
+        adaptive_radial_gain: adaptive strategy: integral gain of its radial force loop, which
+            drives the measured radial force at the knob to zero, 1/s.
+        ceiling_time: the force (and the adaptive) strategy pulling with the goal's whole
+            ``pull_force`` this long while the knob moves slower than ``CEILING_SPEED`` aborts,
+            naming the ceiling: the door needs more than the goal allows (its friction and
+            closer over the radius, (5.2)), s (0: off; then only ``stall_timeout`` ends such a
+            pull).
         stall_angle: progress that resets the stall timer, rad.
         max_duration: the whole task may take this long, s.
         grasp_stiffness: the compliant grasp (issue 23): in the grasp stage every joint is in
@@ -368,6 +376,8 @@ class DoorTaskConfig:
     service_timeout: float = 5.0
     cart_timeout: float = 30.0
     stall_timeout: float = 15.0
+    adaptive_gain: float = 4000.0
+    adaptive_radial_gain: float = 5.0
     ceiling_time: float = 2.0
     stall_angle: float = math.radians(0.5)
     max_duration: float = 240.0
@@ -539,6 +549,7 @@ class DoorTask:
         self._position_target: FloatArray | None = None
         self._task_torque = np.zeros(model.dof)
         self._wrench_command = np.zeros(6)
+        self._wrench_estimate = np.zeros(6)
         self._modes_confirmed_at: float | None = None
         self._trajectory: JointTrajectory | None = None
         self._grasp_q: FloatArray | None = None
@@ -573,6 +584,11 @@ class DoorTask:
             raise ConfigError(f"pull_speed must be >= 0 m/s, got {c.pull_speed}")
         if c.reposition_angle <= 0.0 or c.stale_timeout <= 0.0:
             raise ConfigError("reposition_angle and stale_timeout must be > 0")
+        if not (c.adaptive_gain > 0.0 and c.adaptive_radial_gain >= 0.0):
+            raise ConfigError(
+                "adaptive_gain must be > 0 s/m^2 and adaptive_radial_gain >= 0 1/s, got "
+                f"{c.adaptive_gain} and {c.adaptive_radial_gain}"
+            )
 
     # ------------------------------------------------------------------------ public events
     @property
@@ -639,6 +655,7 @@ class DoorTask:
             self._check_health(now, readings)
         q, qdot, tau, modes = self._unpack(readings)
         sample = self.model.evaluate(q)
+        self._wrench_estimate = estimate_tool_wrench(sample, tau)
         if self._hold is None:
             self._hold = q.copy()
         if (
@@ -681,7 +698,7 @@ class DoorTask:
             stage=self.stage,
             door_angle=self.estimator.angle,
             wrench_command=self._wrench_command.copy(),
-            wrench_estimate=estimate_tool_wrench(sample, tau),
+            wrench_estimate=self._wrench_estimate.copy(),
             joint_names=self._names,
             joint_modes=tuple(modes),
         )
@@ -889,7 +906,9 @@ class DoorTask:
         angle = self.estimator.update(sample.tool_pose[:3, :3])
         t = self._now - self._modes_confirmed_at
         try:
-            command = self._strategy.command(sample, qdot, t, self._now, self._hold)
+            command = self._strategy.command(
+                sample, qdot, t, self._now, self._hold, wrench_estimate=self._wrench_estimate
+            )
         except PullAborted as exc:
             self.abort(exc.reason, exc.failed_module)
             return

@@ -616,10 +616,24 @@ class SupervisorNode(Node):
             stall_timeout=num(
                 "stall_timeout", d.stall_timeout, "no progress this long aborts, s", 1.0, 600.0
             ),
+            adaptive_gain=num(
+                "adaptive_gain",
+                d.adaptive_gain,
+                "adaptive strategy: tangent estimate's gain, s/m^2",
+                1.0,
+                1e6,
+            ),
+            adaptive_radial_gain=num(
+                "adaptive_radial_gain",
+                d.adaptive_radial_gain,
+                "adaptive strategy: radial force loop's integral gain, 1/s",
+                0.0,
+                100.0,
+            ),
             ceiling_time=num(
                 "ceiling_time",
                 d.ceiling_time,
-                "force strategy: pulling at the goal's force this long without motion aborts, s",
+                "force/adaptive: pulling at the goal's force this long without motion aborts, s",
                 0.0,
                 60.0,
             ),

@@ -7,6 +7,7 @@ import pytest
 from mrr_protocol.codec import Mode
 from mrr_supervisor.door_strategies import (
     STRATEGIES,
+    AdaptivePull,
     ForcePull,
     MultimodePull,
     PositionPull,
@@ -21,7 +22,12 @@ NAMES = ["waist", "shoulder", "elbow", "wrist_yaw", "wrist_pitch", "gripper_roll
 
 def test_every_strategy_of_the_goal_has_one_class() -> None:
     assert set(STRATEGIES) == {s.value for s in Strategy}
-    assert {"force": ForcePull, "multimode": MultimodePull, "position": PositionPull} == STRATEGIES
+    assert {
+        "force": ForcePull,
+        "multimode": MultimodePull,
+        "position": PositionPull,
+        "adaptive": AdaptivePull,
+    } == STRATEGIES
     for name, cls in STRATEGIES.items():
         assert issubclass(cls, PullStrategy) and cls.name == name
         assert strategy_class(name) is cls
@@ -32,13 +38,14 @@ def test_an_unknown_strategy_name_lists_the_known_ones() -> None:
         strategy_class("impedance")
     message = str(err.value)
     assert "unknown strategy 'impedance'" in message
-    assert "one of force, multimode, position" in message
-    assert err.value.known == ["force", "multimode", "position"]
+    assert "one of adaptive, force, multimode, position" in message
+    assert err.value.known == ["adaptive", "force", "multimode", "position"]
     assert isinstance(err.value, ConfigError)  # the supervisor rejects the goal with it
 
 
 def test_each_strategy_declares_the_pull_modes_stage_modes_uses() -> None:
     assert set(ForcePull.pull_modes(NAMES, "").values()) == {Mode.TORQUE}
+    assert set(AdaptivePull.pull_modes(NAMES, "").values()) == {Mode.TORQUE}
     assert set(PositionPull.pull_modes(NAMES, "").values()) == {Mode.POSITION}
     multimode = MultimodePull.pull_modes(NAMES, "elbow")
     assert multimode.pop("elbow") is Mode.POSITION
@@ -54,7 +61,7 @@ def test_goal_checks_belong_to_the_strategy() -> None:
     with pytest.raises(ConfigError, match="radius_estimate > 0"):
         PositionPull.check_goal(DoorGoal(knob_pose=pose))
     MultimodePull.check_goal(DoorGoal(knob_pose=pose, active_joint="elbow"))
-    for cls in (ForcePull, PositionPull):
+    for cls in (ForcePull, PositionPull, AdaptivePull):
         with pytest.raises(ConfigError, match=f"only for the multimode strategy \\({cls.name}\\)"):
             cls.check_goal(DoorGoal(knob_pose=pose, active_joint="elbow", radius_estimate=0.8))
 
@@ -68,3 +75,40 @@ def test_the_task_pulls_through_the_strategy_of_its_goal() -> None:
     task = DoorTask(model, goal)
     assert isinstance(task._strategy, MultimodePull)
     assert task._strategy.active_joint == task.active_joint == "shoulder"
+
+
+def test_the_adaptive_radial_loop_drives_the_measured_radial_force_to_zero() -> None:
+    """The torque sensors read what is commanded plus a 5 N push across the tangent (say, the
+    arm's unmodelled dynamics): the loop takes it out within its 1/k_r time constants, and the
+    pull along the tangent stays the goal's force. The arm does not move, so the tangent
+    estimate stays the door's normal at the grasp."""
+    import mrr_description
+    from mrr_supervisor.door_task import DoorTaskConfig
+    from mrr_supervisor.model import ArmModel
+
+    model = ArmModel(mrr_description.get_assembly("thesis_arm").urdf())
+    config = DoorTaskConfig(force_ramp_time=0.0, adaptive_radial_gain=5.0)
+    strategy = AdaptivePull(model, DoorGoal(knob_pose=np.eye(4), pull_force=30.0), config)
+    q = np.array([0.0, -1.0, 0.7, 0.0, 0.3, 0.0])
+    sample = model.evaluate(q)
+    strategy.begin(sample, 0.0, q)
+    R = sample.tool_pose[:3, :3]
+    tangent = strategy.tangent.copy()
+    radial = np.cross([0.0, 0.0, 1.0], tangent)
+    push = np.zeros(6)
+    push[:3] = R.T @ (5.0 * radial)
+    measured = push.copy()
+    history = []
+    for k in range(500):  # 2 s at 250 Hz
+        out = strategy.command(
+            sample, np.zeros(6), k * 0.004, k * 0.004, None, wrench_estimate=measured
+        )
+        assert out.wrench is not None and out.task_torque is not None
+        measured = out.wrench + push
+        applied = R @ measured[:3]
+        history.append((float(applied @ radial), float(applied @ tangent)))
+    np.testing.assert_allclose(strategy.tangent, tangent, atol=1e-9)
+    assert history[0][0] == pytest.approx(5.0, abs=0.2)
+    assert abs(history[-1][0]) < 0.05  # 2 s is 10 time constants
+    assert strategy.radial_force == pytest.approx(-5.0, abs=0.05)
+    assert history[-1][1] == pytest.approx(30.0, abs=1e-6)

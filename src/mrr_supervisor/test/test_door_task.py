@@ -17,6 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mrr_protocol.codec import Mode
+from mrr_supervisor.door_strategies import AdaptivePull
 from mrr_supervisor.door_task import (
     MULTIMODE_DEFAULT_ACTIVE_JOINT,
     TRANSITIONS,
@@ -79,6 +80,7 @@ class KinematicDoorPlant:
         hinge_side: int = -1,
         mode_delay: float = 0.04,
         report_velocity: bool = False,
+        report_torque: bool = False,
         knob: np.ndarray | None = None,
         cart_lag: float = 0.0,
         cart_turn_error: float = 0.0,
@@ -94,6 +96,9 @@ class KinematicDoorPlant:
         self.cart_lag = cart_lag
         self._late_turn = 0.0
         self.report_velocity = report_velocity  # joint rates from the last step (else 0)
+        # the torque sensors read the commanded TORQUE (statics: the arm has no mass); else 0
+        self.report_torque = report_torque
+        self.tau = np.zeros(len(model.joint_names))
         self._q_before: np.ndarray | None = None
         self.task = task
         self.radius = radius
@@ -133,7 +138,7 @@ class KinematicDoorPlant:
             out[name] = JointReading(
                 position=float(self.q[i]),
                 velocity=float(rates[i]),
-                torque=0.0,
+                torque=float(self.tau[i]) if self.report_torque else 0.0,
                 mode=self.modes[name],
                 stamp=self.frozen_stamps.get(name, now),
                 fault_code=self.faults.get(name, 0),
@@ -205,10 +210,17 @@ class KinematicDoorPlant:
         # A module acts on a command only if it was meant for the mode the module is in.
         modes = [self.modes[n] if commands[n].mode is self.modes[n] else Mode.OFF for n in names]
         strategy = self.task.goal.strategy
-        if strategy is Strategy.FORCE and all(m is Mode.TORQUE for m in modes):
+        torque_strategy = strategy in (Strategy.FORCE, Strategy.ADAPTIVE)
+        if torque_strategy and all(m is Mode.TORQUE for m in modes):
             tau = np.array([commands[n].setpoint + commands[n].feedforward for n in names])
-            wrench = estimate_tool_wrench(self.model.evaluate(self.q), tau)
-            pull = -wrench[1]
+            self.tau = tau
+            sample = self.model.evaluate(self.q)
+            wrench = estimate_tool_wrench(sample, tau)
+            # the pull is the force along the knob's true tangent (-y of the knob frame)
+            pull = float(
+                (sample.tool_pose[:3, :3] @ wrench[:3])
+                @ (self.knob_in_base(self.door)[:3, :3] @ np.array([0.0, -1.0, 0.0]))
+            )
             rate = self.RATE_PER_NM * max(0.0, pull * self.radius - self.friction)
             previous = self.door
             self.door += rate * DT
@@ -637,6 +649,50 @@ def test_a_door_that_needs_more_than_the_ceiling_aborts_naming_it(
             # the regulator climbs to the ceiling first (50 N/(m/s)/s at 0.05 m/s: 8 s)
             assert pulling[-1] - pulling[0] < config.ceiling_time + 9.0
             assert pulling[-1] - pulling[0] < config.stall_timeout
+
+
+def _true_tangent(plant: KinematicDoorPlant) -> np.ndarray:
+    """The knob's direction of opening in ``mrr_base``: -y of the knob frame (horizontal)."""
+    return plant.knob_in_base(plant.door)[:3, :3] @ np.array([0.0, -1.0, 0.0])
+
+
+@pytest.mark.parametrize("radius", [0.6, 1.0])
+def test_adaptive_strategy_learns_the_tangent_from_the_motion_and_opens_the_door(
+    arm: ArmModel, radius: float
+) -> None:
+    """Issue 25's baseline: the tangent estimate starts 20 deg off (set at the first pull
+    cycle), turns onto the knob's true tangent from the tool's velocity alone, follows it as
+    the door turns and across the repositionings (the base moves), and the door opens. The
+    plant's door moves with the force along its true tangent, so an estimate that stayed off
+    would pull with cos(20 deg) of the force and push the rest into the hinge."""
+    goal = DoorGoal(knob_pose=knob_pose(), pull_force=40.0, strategy=Strategy.ADAPTIVE)
+    config = DoorTaskConfig(pull_speed=0.05, pull_speed_kp=5.0, pull_speed_ki=50.0)
+    task = DoorTask(arm, goal, config)
+    plant = KinematicDoorPlant(arm, task, radius=radius, report_velocity=True, report_torque=True)
+    strategy = task._strategy
+    assert isinstance(strategy, AdaptivePull)
+    errors: list[tuple[float, float]] = []  # (time, estimate's error to the true tangent, rad)
+    moving: list[float] = []  # when the door began to move
+
+    def hook(now, task, plant):
+        if task.stage is not Stage.PULL or strategy._last_cycle != now:
+            return  # the estimate is the strategy's only in the cycles it commands
+        if not errors:
+            strategy.tangent = rz(math.radians(20.0))[:3, :3] @ strategy.tangent
+        if not moving and plant.door > math.radians(0.2):
+            moving.append(now)
+        true = _true_tangent(plant)
+        errors.append((now, math.acos(min(1.0, float(strategy.tangent @ true)))))
+
+    stages = run(task, plant, hook=hook)
+    assert task.result is not None and task.result.success, task.result
+    assert Stage.REPOSITION in stages
+    assert plant.door >= goal.target_angle
+    assert errors[0][1] == pytest.approx(math.radians(20.0), abs=math.radians(1.0))
+    # learnt within 2 s of the door moving, then kept within 1 deg, repositionings included
+    # (the estimate lags a turning door by its rate over gamma |v|^2: 0.6 deg here)
+    late = [e for t, e in errors if t > moving[0] + 2.0]
+    assert late and max(late) < math.radians(1.0), math.degrees(max(late))
 
 
 def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:

@@ -125,8 +125,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     doors.add_argument("--seed", type=int, default=1, help="seed of the draw")
     doors.add_argument(
         "--strategies",
-        default="force,multimode,position",
-        help="comma-separated strategies (force, multimode, position)",
+        default="force,multimode,adaptive,position",
+        help="comma-separated strategies (force, multimode, adaptive, position)",
     )
     doors.add_argument("--target-deg", type=float, default=30.0, help="target door angle, deg")
     doors.add_argument(

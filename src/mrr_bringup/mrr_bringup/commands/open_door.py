@@ -25,7 +25,7 @@ ACTION = "/mrr/open_door"
 #: The action server unseen this long while a goal runs: it is gone (its process died), s.
 SERVER_GONE_AFTER = 2.0
 #: The OpenDoor goal's strategies (its STRATEGY_* constants; test_open_door_cli.py checks).
-STRATEGIES = ("force", "multimode", "position")
+STRATEGIES = ("force", "multimode", "position", "adaptive")
 #: Short names of the joint modes (ModuleState.MODE_*) for the feedback line.
 MODE_SHORT = {0: "off", 1: "pos", 2: "trq", 3: "pas", 4: "hom", 5: "FLT"}
 
