@@ -48,6 +48,11 @@ from mrr_supervisor.force_control import (
 from mrr_supervisor.ik import IkOptions, solve_ik
 from mrr_supervisor.model import ArmModel, FloatArray, KinematicsSample
 
+#: The adaptive strategy's tangent estimate turns at most this fast, rad/s (a door opened at
+#: 5 cm/s at a 0.45 m knob turns at 0.11 rad/s).
+ADAPTIVE_MAX_TURN_RATE = 0.5
+#: Time constant of the low-pass on the tool velocity the adaptive estimate learns from, s.
+ADAPTIVE_VELOCITY_FILTER = 0.05
 #: Knob speed along the pull below which a pull at the ceiling counts as not moving, m/s
 #: (a tenth of the task's default pull speed).
 CEILING_SPEED = 0.005
@@ -282,8 +287,13 @@ class AdaptivePull(ForcePull):
 
       the gradient of (t^T v)^2 / 2 on the unit circle: it turns t toward the line of v at a
       rate gamma |v|^2, so it stops learning when the knob stops (the papers scale theirs by
-      the commanded speed instead), and a knob pushed back along the same line leaves it as
-      it is;
+      the commanded speed instead);
+    * three guards a torque-controlled arm needs, because its tool also moves the way it is
+      pushed (into the grip's compliance), so the velocity can echo the commanded force: v
+      is low-passed over ``ADAPTIVE_VELOCITY_FILTER``, the estimate learns only while the
+      knob moves the way it is pulled (v^T t > 0), and it turns at most
+      ``ADAPTIVE_MAX_TURN_RATE``. Without them, a transient turned the estimate by 90 deg in
+      a few cycles on a 1 m door, and the arm pushed the door shut;
     * the radial force is the measured one from the joints' torque sensors (they had a wrist
       force sensor), f_r = r^T f, and the loop is integral only: F_r <- F_r - k_r f_r dt,
       clamped to half the pull ceiling; the desired radial force is zero;
@@ -304,6 +314,8 @@ class AdaptivePull(ForcePull):
         self._tangent_tool: FloatArray | None = None
         #: the radial force loop's integral, N
         self.radial_force = 0.0
+        #: the tool's horizontal velocity in ``mrr_base``, low-passed, m/s
+        self._velocity = np.zeros(3)
 
     def begin(self, sample: KinematicsSample, door_angle: float, grasp_q: FloatArray) -> None:
         """The force law as in ``force``; the tangent estimate from the last, or the normal."""
@@ -315,19 +327,28 @@ class AdaptivePull(ForcePull):
             raise PullAborted("adaptive: the pull axis is vertical in this posture")
         self.tangent = tangent
         self.radial_force = 0.0
+        self._velocity = np.zeros(3)
 
     def _pull_speed(self, sample: KinematicsSample, qdot: FloatArray, dt: float) -> float:
-        """Update the tangent estimate from the tool's velocity; the speed along it, m/s."""
+        """Update the tangent estimate from the tool's velocity; the speed along it, m/s.
+
+        In the angle phi of t: phi_dot = gamma (v^T t) (t x v)_z, the update law above, with v
+        low-passed over ``ADAPTIVE_VELOCITY_FILTER``, only while v^T t > 0 (the knob moving
+        the way it is pulled), and phi_dot limited to ``ADAPTIVE_MAX_TURN_RATE``.
+        """
         R = sample.tool_pose[:3, :3]
         v = R @ (sample.body_jacobian @ qdot)[:3]
         v[2] = 0.0
-        t = self.tangent
-        along = float(t @ v)
-        # explicit step of t_dot = gamma (I - t t^T) v (v^T t), at most 1 of gamma |v|^2 dt
-        gain = min(self.config.adaptive_gain * dt, 1.0 / max(float(v @ v), 1e-12))
-        moved = _horizontal_unit(t + gain * (v - along * t) * along)
-        if moved is not None:
-            self.tangent = moved
+        if dt > 0.0:
+            self._velocity += (dt / (ADAPTIVE_VELOCITY_FILTER + dt)) * (v - self._velocity)
+        t, vf = self.tangent, self._velocity
+        along = float(t @ vf)
+        if along > 0.0:
+            across = float(t[0] * vf[1] - t[1] * vf[0])
+            limit = ADAPTIVE_MAX_TURN_RATE * dt
+            turn = float(np.clip(self.config.adaptive_gain * along * across * dt, -limit, limit))
+            c, s = math.cos(turn), math.sin(turn)
+            self.tangent = np.array([c * t[0] - s * t[1], s * t[0] + c * t[1], 0.0])
         self._tangent_tool = R.T @ self.tangent
         return float(self.tangent @ v)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from mrr_protocol.codec import Mode
@@ -112,3 +114,46 @@ def test_the_adaptive_radial_loop_drives_the_measured_radial_force_to_zero() -> 
     assert abs(history[-1][0]) < 0.05  # 2 s is 10 time constants
     assert strategy.radial_force == pytest.approx(-5.0, abs=0.05)
     assert history[-1][1] == pytest.approx(30.0, abs=1e-6)
+
+
+def test_the_adaptive_estimate_learns_only_from_motion_along_the_pull_and_turns_boundedly() -> None:
+    """A knob moving back against the pull teaches nothing; a 20 ms radial jerk of 0.3 m/s
+    (the tool bouncing in the grip) turns the estimate by at most the rate limit times its
+    length; a steady motion 10 deg off the estimate is learnt."""
+    import mrr_description
+    from mrr_supervisor.door_strategies import ADAPTIVE_MAX_TURN_RATE
+    from mrr_supervisor.door_task import DoorTaskConfig
+    from mrr_supervisor.model import ArmModel
+
+    model = ArmModel(mrr_description.get_assembly("thesis_arm").urdf())
+    strategy = AdaptivePull(model, DoorGoal(knob_pose=np.eye(4)), DoorTaskConfig())
+    q = np.array([0.0, -1.0, 0.7, 0.0, 0.3, 0.0])
+    sample = model.evaluate(q)
+    strategy.begin(sample, 0.0, q)
+    R = sample.tool_pose[:3, :3]
+    start = strategy.tangent.copy()
+    radial = np.cross([0.0, 0.0, 1.0], start)
+
+    def qdot_for(v_world: np.ndarray) -> np.ndarray:  # joint rates that move the tool at v
+        twist = np.concatenate([R.T @ v_world, np.zeros(3)])
+        return np.linalg.lstsq(sample.body_jacobian, twist, rcond=None)[0]
+
+    def drive(v_world: np.ndarray, seconds: float, t0: float) -> float:
+        qdot = qdot_for(v_world)
+        for k in range(round(seconds / 0.004)):
+            now = t0 + k * 0.004
+            strategy.command(sample, qdot, now, now, None, wrench_estimate=np.zeros(6))
+        return t0 + seconds
+
+    def turned() -> float:
+        return math.degrees(math.acos(min(1.0, float(strategy.tangent @ start))))
+
+    now = drive(-0.05 * start + 0.02 * radial, 1.0, 0.0)  # backwards, and across
+    assert turned() < 1e-6
+    now = drive(0.3 * radial + 0.01 * start, 0.02, now)  # a jerk, mostly across
+    assert turned() <= math.degrees(ADAPTIVE_MAX_TURN_RATE * 0.02) + 1e-6
+    now = drive(np.zeros(3), 0.5, now)
+    off = math.radians(10.0)
+    line = math.cos(off) * start + math.sin(off) * radial
+    drive(0.05 * line, 2.0, now)
+    assert math.degrees(math.acos(min(1.0, float(strategy.tangent @ line)))) < 0.2

@@ -689,10 +689,11 @@ def test_adaptive_strategy_learns_the_tangent_from_the_motion_and_opens_the_door
     assert Stage.REPOSITION in stages
     assert plant.door >= goal.target_angle
     assert errors[0][1] == pytest.approx(math.radians(20.0), abs=math.radians(1.0))
-    # learnt within 2 s of the door moving, then kept within 1 deg, repositionings included
-    # (the estimate lags a turning door by its rate over gamma |v|^2: 0.6 deg here)
+    # learnt within 2 s of the door moving, then kept within 1.5 deg, repositionings included
+    # (the estimate lags a turning door by its rate over gamma |v|^2, 0.6 deg here, and by
+    # the velocity filter's 50 ms)
     late = [e for t, e in errors if t > moving[0] + 2.0]
-    assert late and max(late) < math.radians(1.0), math.degrees(max(late))
+    assert late and max(late) < math.radians(1.5), math.degrees(max(late))
 
 
 def test_multimode_strategy_one_active_joint(arm: ArmModel) -> None:
