@@ -66,7 +66,7 @@ class RunSpec:
 
     Attributes:
         name: run name (bag directory name and log prefix).
-        strategy: ``force``, ``multimode`` or ``position``.
+        strategy: ``force``, ``multimode``, ``adaptive`` or ``position``.
         door: the world.
         pull_force: commanded pull, N.
         target_deg: target door angle, deg.
@@ -104,8 +104,12 @@ def graph_for_run(
                 ("cart.x", float(cart[0])),
                 ("cart.y", float(cart[1])),
                 ("cart.yaw", float(cart[2])),
-                ("arm.waist_start", math.radians(run.door.waist_start_deg)),
+                ("arm.waist_start", run.door.waist_start),
             ]
+        elif spec.package == "mrr_arm_controller":
+            # the position baseline is told the hinge's side, as it is told the radius (+1:
+            # on the tool's +x side at the grasp, which the mirrored door's is)
+            extra += [("task.hinge_side", -run.door.side)]
         elif spec.package == "mrr_bringup" and spec.executable == "recorder":
             extra += [("output", str(bag_dir)), ("recording", True)]
         out.append(replace(spec, parameters=(*spec.parameters, *extra)))
@@ -273,7 +277,7 @@ def run_case(
             fault.start(graph, ev)
         time.sleep(1.0)  # the recorder discovers topics every 0.2 s
         goal = ev.OpenDoor.Goal()
-        knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height)
+        knob = knob_pose_in_base(cart, run.door.knob_radius, knob_height, run.door.side)
         goal.knob_pose.header.frame_id = "mrr_base"
         p, o = goal.knob_pose.pose.position, goal.knob_pose.pose.orientation
         p.x, p.y, p.z = (float(v) for v in knob[:3, 3])

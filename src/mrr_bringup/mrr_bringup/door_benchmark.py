@@ -1,17 +1,17 @@
 """``./mrr experiment doors``: the door task on randomized doors with closers (issue 25).
 
 Each door is drawn with the seed from :data:`RANGES` (knob radius and height, pivot friction,
-hinge damping, a closer's spring and preload) and every strategy opens it in a fresh bring-up of
+hinge damping, a closer's spring and preload) and its hinge side, left (the thesis's door) or
+right (mirrored), with even odds, and every strategy opens it in a fresh bring-up of
 the whole graph (:func:`mrr_bringup.demo.run_case`), the cart placed for it by the rule of the
 demo and the sweep (:func:`mrr_sim.scenario.cart_placement`). The supervisor still knows only
-the knob pose; ``position`` assumes a radius 10 % too long, as in the sweep.
+the knob pose; ``position`` assumes a radius 10 % too long, as in the sweep, and is told the
+hinge's side.
 
 The goal's ``pull_force`` is the ceiling. A door whose quasi-static need, (5.2) with the closer,
 F = (M_f + P + k theta_target) / r, exceeds it cannot be opened within it: the table marks it
 ``beyond``, and its failure is a legitimate one when the task says so (the force strategy aborts
 naming the ceiling, ``DoorTaskConfig.ceiling_time``).
-
-Not built (issue 25): the mirrored door (hinge on the other side).
 
 Writes, under the output directory: a bag per run, ``doors.json`` (``{"runs": [...]}``),
 ``doors.md`` and ``doors.png`` (success per strategy; internal force against radius and closer
@@ -40,6 +40,8 @@ RANGES: dict[str, tuple[float, float]] = {
 }
 #: Strategies this stack has, in the order the table lists them.
 STRATEGIES = ("force", "multimode", "adaptive", "position")
+#: The hinge sides drawn: the thesis's door and the mirrored one.
+HINGE_SIDES = ("left", "right")
 #: The sweep's ceiling: the goal's pull_force, N.
 PULL_FORCE = 45.0
 #: ``position`` assumes a radius this much too long.
@@ -50,18 +52,26 @@ class BenchmarkError(ValueError):
     """A bad argument: an unknown or unbuilt strategy, a count or target out of range."""
 
 
-def draw_doors(count: int, seed: int) -> list[dict[str, float]]:
-    """``count`` doors drawn uniformly from :data:`RANGES` with ``seed`` (mm and 0.01 rounded)."""
+def draw_doors(count: int, seed: int) -> list[dict[str, Any]]:
+    """``count`` doors drawn uniformly from :data:`RANGES` with ``seed`` (rounded to 0.001).
+
+    The hinge side comes from a stream of its own (the seed's second), so the other
+    parameters of a seed's doors are the ones they were before the mirrored door existed.
+    """
     if count < 1:
         raise BenchmarkError(f"--count must be >= 1, got {count}")
     rng = np.random.default_rng(seed)
-    return [
+    sides = np.random.default_rng([seed, 1]).integers(0, 2, size=count)
+    doors: list[dict[str, Any]] = [
         {name: round(float(rng.uniform(lo, hi)), 3) for name, (lo, hi) in RANGES.items()}
         for _ in range(count)
     ]
+    for door, side in zip(doors, sides, strict=True):
+        door["hinge_side"] = HINGE_SIDES[int(side)]
+    return doors
 
 
-def quasi_static_need(door: dict[str, float], target_deg: float) -> float:
+def quasi_static_need(door: dict[str, Any], target_deg: float) -> float:
     """The pull a slow opening needs at the target, (5.2) with the closer, N.
 
     F = (M_f + P + k theta_target) / r: friction and the closer's moment at the target angle
@@ -95,7 +105,7 @@ def run_name(index: int, strategy: str) -> str:
     return f"door{index:02d}_{strategy}"
 
 
-def door_case(door: dict[str, float]):
+def door_case(door: dict[str, Any]):
     """The sim's world of one drawn door (:class:`mrr_sim.scenario.DoorCase`)."""
     from mrr_sim.scenario import DoorCase
 
@@ -106,12 +116,13 @@ def door_case(door: dict[str, float]):
         viscous=door["viscous"],
         closer_stiffness=door["closer_stiffness"],
         closer_preload=door["closer_preload"],
+        hinge_side=door.get("hinge_side", "left"),
     )
 
 
 def run_entry(
     index: int,
-    door: dict[str, float],
+    door: dict[str, Any],
     strategy: str,
     *,
     target_deg: float,
@@ -197,14 +208,15 @@ def markdown(runs: Sequence[dict[str, Any]], seed: int) -> str:
         )
     lines += [
         "",
-        "| door | strategy | r m | H m | M_f N·m | c N·m·s/rad | k N·m/rad | P N·m | need N | "
-        "door deg | ok | internal p95 % | knob peak N | failure |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| door | strategy | hinge | r m | H m | M_f N·m | c N·m·s/rad | k N·m/rad | P N·m | "
+        "need N | door deg | ok | internal p95 % | knob peak N | failure |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in runs:
         d = r["door"]
         lines.append(
-            f"| {r['door_index']} | {r['strategy']} | {d['knob_radius']} | {d['knob_height']} | "
+            f"| {r['door_index']} | {r['strategy']} | {d.get('hinge_side', 'left')} | "
+            f"{d['knob_radius']} | {d['knob_height']} | "
             f"{d['friction_moment']} | {d['viscous']} | {d['closer_stiffness']} | "
             f"{d['closer_preload']} | {r['quasi_static_need_n']}"
             f"{'' if r['within_ceiling'] else ' (beyond)'} | {r['door_angle_deg']} | "

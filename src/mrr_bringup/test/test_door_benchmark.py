@@ -22,6 +22,25 @@ def test_the_draw_is_seeded_and_stays_in_issue_25s_ranges():
         bench.draw_doors(0, seed=1)
 
 
+def test_both_hinge_sides_are_drawn_and_the_other_parameters_are_the_seeds_as_before():
+    """The mirrored door comes from a stream of its own: seed 1's doors keep the radius,
+    friction, closer... they had before the hinge side was drawn (doc/doors.md's figures)."""
+    import numpy as np
+
+    doors = bench.draw_doors(30, seed=1)
+    sides = [d["hinge_side"] for d in doors]
+    assert set(sides) == {"left", "right"}
+    assert 8 <= sides.count("right") <= 22
+    rng = np.random.default_rng(1)
+    for door in doors:
+        for name, (lo, hi) in bench.RANGES.items():
+            assert door[name] == round(float(rng.uniform(lo, hi)), 3)
+    assert doors[0]["knob_radius"] == 0.783  # the first door of doc/doors.md
+    case = bench.door_case(dict(doors[0], hinge_side="right"))
+    assert case.hinge_side == "right" and case.side == -1
+    assert case.sim_parameters()["door.hinge_side"] == "right"
+
+
 def test_the_quasi_static_need_is_5_2_with_the_closer_at_the_target():
     door = {"knob_radius": 0.8, "friction_moment": 18.0, "closer_preload": 4.0,
             "closer_stiffness": 10.0}  # fmt: skip
@@ -54,7 +73,8 @@ def test_records_the_table_and_the_plot(tmp_path):
     assert runs[0]["within_ceiling"] and not runs[1]["within_ceiling"]
     assert runs[0]["internal_p95_pct_of_along"] == 5.0
     assert runs[0]["failure"] is None and "ceiling" in runs[1]["failure"]
-    assert set(runs[0]["door"]) == set(bench.RANGES)  # every parameter drawn is recorded
+    # every parameter drawn is recorded
+    assert set(runs[0]["door"]) == {*bench.RANGES, "hinge_side"}
     s = bench.summary(runs)["force"]
     assert (s["success"], s["runs"], s["success_within_ceiling"], s["within_ceiling"]) == (
         1, 2, 1, 1,

@@ -25,4 +25,6 @@
     door.friction_moment: 18.0   # N*m, M_f
     door.closer_stiffness: 0.0   # N*m/rad, a door closer's spring (0..25; issue 25)
     door.closer_preload: 0.0     # N*m, its moment at the closed position (0..10)
+    door.hinge_side: left        # the hinge seen from the arm: left (the thesis door) or right
+                                 # (mirrored, knob at -y; the cart at the reflected placement)
     # cart.x / cart.y / cart.yaw unset: the thesis's App. B placement in front of the knob

@@ -12,6 +12,13 @@ Coulomb friction is PyBullet's velocity motor with target 0 and a force limit of
 the door still up to M_f and brakes a moving door with M_f); the viscous part is the joint's
 damping.
 
+The mirrored door (issue 25, ``hinge_side`` "right"): the same door reflected in the plane
+y = 0, so it extends along -y from the hinge, its knob at (0, -r, H); it opens towards +x as
+well, by a rotation about +z, and at angle rho the knob is at (r sin rho, -r cos rho, H). Seen
+from the arm, which faces the door (-x), the thesis's door has its hinge on the left of the
+knob and the mirrored one on the right. Every angle (rho, the closer's) keeps its sense: > 0
+opens.
+
 A door closer (issue 25; not in the thesis) adds a moment that closes the door, M_c = P + k rho:
 a preload P at the closed position, which holds the door against its stop, plus a spring k. It
 is applied as an external torque before every physics step (:meth:`Door.before_step`), so a
@@ -29,6 +36,8 @@ import pybullet as pb
 from mrr_sim.sim_errors import SimConfigError
 
 DEG = math.pi / 180.0
+#: The door's hinge, as seen from the arm facing it: "left" is the thesis's door.
+HINGE_SIDES = ("left", "right")
 
 
 @dataclass(frozen=True)
@@ -48,6 +57,8 @@ class DoorParams:
         max_angle: the door's stop when fully open, rad (assumption).
         closer_stiffness: k of the door closer, N·m/rad (0: no closer; 0..25).
         closer_preload: P of the door closer, its moment at the closed position, N·m (0..10).
+        hinge_side: "left" (the thesis's door: hinge at y = 0, knob at +y) or "right" (the
+            mirrored door, knob at -y), as seen from the arm facing the door.
     """
 
     width: float = 0.900
@@ -61,6 +72,12 @@ class DoorParams:
     max_angle: float = 100.0 * DEG
     closer_stiffness: float = 0.0
     closer_preload: float = 0.0
+    hinge_side: str = "left"
+
+    @property
+    def side(self) -> int:
+        """+1 for the thesis's door (knob at +y from the hinge), -1 for the mirrored one."""
+        return 1 if self.hinge_side == "left" else -1
 
     def validate(self) -> None:
         """Raise :class:`SimConfigError` naming the first parameter out of range."""
@@ -76,6 +93,7 @@ class DoorParams:
             ("closer_stiffness", 0.0 <= self.closer_stiffness <= 25.0, "0..25 N*m/rad"),
             ("closer_preload", 0.0 <= self.closer_preload <= 10.0, "0..10 N*m"),
         ]
+        checks.append(("hinge_side", self.hinge_side in HINGE_SIDES, "'left' or 'right'"))
         for name, ok, allowed in checks:
             if not ok:
                 raise SimConfigError(
@@ -109,11 +127,12 @@ class Door:
         self.params.validate()
         self.client = client
         p = self.params
+        s = p.side
         half = np.array([0.5 * p.thickness, 0.5 * p.width, 0.5 * p.height])
         # Panel link frame = hinge frame (on the hinge axis, at the ground); the box is offset.
-        panel_center = [-half[0], half[1], half[2]]
-        self._knob_local = np.array([0.0, p.knob_radius, p.knob_height])
-        knob_center = [0.02, p.knob_radius, p.knob_height]
+        panel_center = [-half[0], s * half[1], half[2]]
+        self._knob_local = np.array([0.0, s * p.knob_radius, p.knob_height])
+        knob_center = [0.02, s * p.knob_radius, p.knob_height]
         # Shapes sit in their link's frame (the hinge frame), offset by their own frame.
         panel_col = pb.createCollisionShape(
             pb.GEOM_BOX,
@@ -156,7 +175,8 @@ class Door:
             linkInertialFrameOrientations=[[0, 0, 0, 1], [0, 0, 0, 1]],
             linkParentIndices=[0, 1],
             linkJointTypes=[pb.JOINT_REVOLUTE, pb.JOINT_FIXED],
-            linkJointAxis=[[0.0, 0.0, -1.0], [0.0, 0.0, 0.0]],
+            # the door opens about -z (about +z mirrored): rho > 0 opens either door
+            linkJointAxis=[[0.0, 0.0, -float(s)], [0.0, 0.0, 0.0]],
             physicsClientId=client,
         )
         # A massless fixed child is only a visual: give it negligible inertia so it is legal.
@@ -205,11 +225,11 @@ class Door:
         if p.closer_stiffness == 0.0 and p.closer_preload == 0.0:
             return  # the common case: no joint-state read on the 1 kHz physics step
         moment = p.closer_moment(self.angle)
-        # the door opens about -z: the closing moment is about +z, in the world frame
+        # the door opens about -side z: the closing moment is about +side z, in the world frame
         pb.applyExternalTorque(
             self.body,
             self.HINGE,
-            torqueObj=[0.0, 0.0, moment],
+            torqueObj=[0.0, 0.0, p.side * moment],
             flags=pb.WORLD_FRAME,
             physicsClientId=self.client,
         )
@@ -232,7 +252,7 @@ class Door:
         """World position of the knob K (on the door face), m."""
         rho = self.angle
         r, h = self.params.knob_radius, self.params.knob_height
-        return np.array([r * math.sin(rho), r * math.cos(rho), h])
+        return np.array([r * math.sin(rho), self.params.side * r * math.cos(rho), h])
 
     def knob_local(self) -> np.ndarray:
         """Knob K in the panel link frame (the hinge frame), m."""
@@ -241,7 +261,7 @@ class Door:
     def outward_normal(self) -> np.ndarray:
         """Unit normal of the door face carrying the knob (+x when closed), world frame."""
         rho = self.angle
-        return np.array([math.cos(rho), -math.sin(rho), 0.0])
+        return np.array([math.cos(rho), -self.params.side * math.sin(rho), 0.0])
 
     def panel_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World pose of the panel link frame: (position, quaternion xyzw)."""

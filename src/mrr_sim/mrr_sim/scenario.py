@@ -3,7 +3,9 @@
 Pure geometry of the sim's world (:mod:`mrr_sim.world`, :mod:`mrr_sim.door`), shared by the
 demo, the sweep and the studies that do without the graph. World frame: the door frame of
 App. B's elbowink2.m: origin where the hinge axis meets the ground, z up, the closed panel in
-the plane x = 0 along +y, the knob K = (0, r, H) on its +x face. The arm's base frame
+the plane x = 0 along +y, the knob K = (0, r, H) on its +x face; the mirrored door (hinge on
+the right, issue 25) lies along -y, its knob at (0, -r, H), and every placement is the thesis
+door's reflected in y = 0 (cart at -y, waist start reversed). The arm's base frame
 ``mrr_base`` sits on the waist axis at ground level, placed by the cart pose (x, y, yaw).
 
 What a run's perception would give the supervisor (the knob pose in ``mrr_base``) is computed
@@ -48,6 +50,7 @@ class DoorCase:
         viscous: the hinge's viscous damping, N·m·s/rad; None: the sim's.
         closer_stiffness: the door closer's spring, N·m/rad; None: the sim's (no closer).
         closer_preload: its moment at the closed position, N·m; None: the sim's.
+        hinge_side: "left" (the thesis's door) or "right" (mirrored), seen from the arm.
     """
 
     knob_radius: float = 0.8
@@ -57,11 +60,25 @@ class DoorCase:
     viscous: float | None = None
     closer_stiffness: float | None = None
     closer_preload: float | None = None
+    hinge_side: str = "left"
 
-    def sim_parameters(self) -> dict[str, float]:
+    @property
+    def side(self) -> int:
+        """+1 for the thesis's door (knob at +y from the hinge), -1 for the mirrored one."""
+        return 1 if self.hinge_side == "left" else -1
+
+    @property
+    def waist_start(self) -> float:
+        """The sim's ``arm.waist_start``, rad: ``waist_start_deg``, reversed when mirrored."""
+        return self.side * math.radians(self.waist_start_deg)
+
+    def sim_parameters(self) -> dict[str, float | str]:
         """The sim's ``door.*`` parameters this case sets (the None ones are left to the sim)."""
-        out = {"door.knob_radius": float(self.knob_radius),
-               "door.friction_moment": float(self.friction_moment)}  # fmt: skip
+        out: dict[str, float | str] = {
+            "door.knob_radius": float(self.knob_radius),
+            "door.friction_moment": float(self.friction_moment),
+            "door.hinge_side": self.hinge_side,
+        }
         for name in ("knob_height", "viscous", "closer_stiffness", "closer_preload"):
             value = getattr(self, name)
             if value is not None:
@@ -74,7 +91,8 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
 
     The App. B placement puts the waist axis at H_0 + LL (cos Phi_0, sin Phi_0) with the handle
     point H_0 = (c, a) in front of the knob; Phi_0 = ``waist_start_deg``. The cart's heading
-    is the App. B one for every Phi_0 (the thesis turns the arm's waist, not the cart).
+    is the App. B one for every Phi_0 (the thesis turns the arm's waist, not the cart). For
+    the mirrored door the placement is reflected in y = 0.
     """
     from mrr_sim.door import DoorParams
     from mrr_sim.world import app_b_placement_near
@@ -83,6 +101,7 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
         knob_radius=door.knob_radius,
         friction_moment=door.friction_moment,
         knob_height=door.knob_height if door.knob_height is not None else DoorParams.knob_height,
+        hinge_side=door.hinge_side,
     )
     arm = mrr_description.get_assembly(assembly)
     # the design Theta1_0, or the nearest that keeps every joint in its limits (a knob far
@@ -97,19 +116,20 @@ def cart_placement(door: DoorCase, assembly: str = "thesis_arm") -> tuple[float,
     phi0 = math.radians(door.waist_start_deg)
     return (
         c + reach * math.cos(phi0),
-        door.knob_radius + reach * math.sin(phi0),
+        door.side * (door.knob_radius + reach * math.sin(phi0)),
         placement.cart.yaw,
     )
 
 
 def knob_pose_in_base(
-    cart: tuple[float, float, float], knob_radius: float, knob_height: float
+    cart: tuple[float, float, float], knob_radius: float, knob_height: float, side: int = 1
 ) -> np.ndarray:
     """Grasp pose of ``tool`` at the closed door's knob, in ``mrr_base`` (4x4).
 
     The sim's door (mrr_sim.door): hinge at the world origin, closed panel in the plane x = 0
-    along +y, knob K = (0, r, H) on its +x face. The grasp frame has +y into the door (world
-    -x) and z up, so x = y cross z = world +y.
+    along +y (``side`` +1) or -y (-1, mirrored), knob K = (0, side r, H) on its +x face. The
+    grasp frame has +y into the door (world -x) and z up, so x = y cross z = world +y, for
+    either door.
     """
     x, y, yaw = cart
     c, s = math.cos(yaw), math.sin(yaw)
@@ -117,7 +137,8 @@ def knob_pose_in_base(
     R_world_tool = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     g = np.eye(4)
     g[:3, :3] = R_world_base.T @ R_world_tool
-    g[:3, 3] = R_world_base.T @ (np.array([0.0, knob_radius, knob_height]) - np.array([x, y, 0]))
+    knob = np.array([0.0, side * knob_radius, knob_height])
+    g[:3, 3] = R_world_base.T @ (knob - np.array([x, y, 0]))
     return g
 
 
@@ -138,29 +159,34 @@ def base_in_world(cart: tuple[float, float, float]) -> np.ndarray:
 
 
 def knob_pose_on_arc(
-    cart: tuple[float, float, float], knob_radius: float, knob_height: float, door_angle: float
+    cart: tuple[float, float, float],
+    knob_radius: float,
+    knob_height: float,
+    door_angle: float,
+    side: int = 1,
 ) -> np.ndarray:
     """Grasp pose of ``tool`` at the knob of the door opened by ``door_angle`` rad, in ``mrr_base``.
 
     The knob turns with the door about the hinge; the door opens towards +x, a negative turn
-    about +z. At ``door_angle`` 0 this is :func:`knob_pose_in_base`.
+    about +z (positive for the mirrored door, ``side`` -1). At ``door_angle`` 0 this is
+    :func:`knob_pose_in_base`.
     """
     base = base_in_world(cart)
-    grasp_world = base @ knob_pose_in_base(cart, knob_radius, knob_height)
-    return np.linalg.inv(base) @ rotation_about_hinge(-door_angle) @ grasp_world
+    grasp_world = base @ knob_pose_in_base(cart, knob_radius, knob_height, side)
+    return np.linalg.inv(base) @ rotation_about_hinge(-side * door_angle) @ grasp_world
 
 
 def start_posture(door: DoorCase, assembly: str = "thesis_arm") -> dict[str, float]:
     """The sim's start posture of the arm at the cart placement of ``door``, rad per joint.
 
     The App. B posture with the waist at ``waist_start_deg`` and the wrist yaw at minus it (the
-    gripper faces the door).
+    gripper faces the door); both reversed for the mirrored door.
     """
     from mrr_sim.door import DoorParams
     from mrr_sim.world import app_b_placement
 
     arm = mrr_description.get_assembly(assembly)
     start = dict(app_b_placement(arm, DoorParams(knob_radius=door.knob_radius)).joints)
-    start["waist"] = math.radians(door.waist_start_deg)
-    start["wrist_yaw"] = -math.radians(door.waist_start_deg)
+    start["waist"] = door.waist_start
+    start["wrist_yaw"] = -door.waist_start
     return start

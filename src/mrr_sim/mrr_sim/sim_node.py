@@ -171,6 +171,15 @@ class SimNode(Node):
                     float_range=(0.0, 10.0),
                 ),
             ).value,
+            hinge_side=p(
+                "door.hinge_side",
+                defaults.hinge_side,
+                _descriptor(
+                    "'left' (the thesis's door) or 'right' (mirrored: the knob at -y), the "
+                    "hinge as seen from the arm facing the door",
+                    read_only=True,
+                ),
+            ).value,
         )
         cart_xyz = [
             p(

@@ -137,7 +137,7 @@ def app_b_placement(
                 f"App. B pose puts {name} at {math.degrees(value):.1f} deg, outside its limits"
             )
     # mrr_base +y (the arm's zero direction) points at the door (-x): yaw = +90 deg.
-    cart = CartPose(x=c + reach, y=door.knob_radius, yaw=math.pi / 2.0)
+    cart = CartPose(x=c + reach, y=door.side * door.knob_radius, yaw=math.pi / 2.0)
     return Placement(joints=joints, cart=cart)
 
 
@@ -181,7 +181,8 @@ def default_placement(assembly: Assembly, door: DoorParams) -> Placement:
         return app_b_placement_near(assembly, door)
     except SimConfigError:
         joints = {name: 0.0 for name in assembly.joint_names}
-        return Placement(joints, CartPose(x=1.2, y=door.knob_radius, yaw=math.pi / 2.0))
+        cart = CartPose(x=1.2, y=door.side * door.knob_radius, yaw=math.pi / 2.0)
+        return Placement(joints, cart)
 
 
 @dataclass(frozen=True)

@@ -93,8 +93,11 @@ def test_slow_constant_speed_pull_needs_friction_moment(client, friction_moment)
     assert float(np.mean(moments)) == pytest.approx(friction_moment, rel=0.10)
 
 
-def test_knob_position_follows_the_door(client):
-    door = Door(client)
+@pytest.mark.parametrize(("hinge_side", "side"), [("left", 1), ("right", -1)])
+def test_knob_position_follows_the_door(client, hinge_side, side):
+    """The mirrored door ("right") is the thesis's reflected in y = 0: its knob starts at
+    (0, -r) and an opening angle turns it towards +x, as the thesis door's does."""
+    door = Door(client, DoorParams(hinge_side=hinge_side))
     for angle in (0.0, 0.2, 0.7):
         door.reset(angle)
         position, quat = door.panel_pose()
@@ -102,8 +105,14 @@ def test_knob_position_follows_the_door(client):
         knob = position + R @ door.knob_local()
         assert np.allclose(knob, door.knob_position(), atol=1e-9)
         r = door.params.knob_radius
-        assert np.allclose(knob[:2], [r * math.sin(angle), r * math.cos(angle)], atol=1e-9)
+        expected = [r * math.sin(angle), side * r * math.cos(angle)]
+        assert np.allclose(knob[:2], expected, atol=1e-9)
         assert np.allclose(R @ [1.0, 0.0, 0.0], door.outward_normal(), atol=1e-9)
+
+
+def test_the_hinge_side_is_checked(client):
+    with pytest.raises(SimConfigError, match="hinge_side='up' is out of range 'left' or 'right'"):
+        Door(client, DoorParams(hinge_side="up"))
 
 
 def test_friction_moment_range_is_checked(client):
@@ -121,6 +130,10 @@ def test_panel_geometry(client):
     # Closed: the panel fills x in [-t, 0], y in [0, w] (hinge at y = 0), z in [0, h].
     assert np.allclose(lower, [-params.thickness, 0.0, 0.0], atol=1e-3)
     assert np.allclose(upper, [0.0, params.width, params.height], atol=1e-3)
+    mirrored = Door(client, DoorParams(hinge_side="right"))
+    lower, upper = pb.getAABB(mirrored.body, Door.HINGE, physicsClientId=client)
+    assert np.allclose(lower, [-params.thickness, -params.width, 0.0], atol=1e-3)
+    assert np.allclose(upper, [0.0, 0.0, params.height], atol=1e-3)
 
 
 def _step(door: Door, client: int, force: float = 0.0) -> None:
@@ -194,17 +207,28 @@ def _extended_5_1(params: DoorParams, force: float, seconds: float) -> list[floa
 
 
 @pytest.mark.parametrize(
-    ("friction", "stiffness", "preload", "damping"),
-    [(6.0, 20.0, 5.0, 10.0), (12.0, 25.0, 0.0, 20.0), (18.0, 0.0, 10.0, 0.0)],
+    "params",
+    [
+        DoorParams(friction_moment=6.0, closer_stiffness=20.0, closer_preload=5.0, viscous=10.0),
+        DoorParams(friction_moment=12.0, closer_stiffness=25.0, closer_preload=0.0, viscous=20.0),
+        DoorParams(friction_moment=18.0, closer_stiffness=0.0, closer_preload=10.0, viscous=0.0),
+        DoorParams(
+            friction_moment=12.0,
+            closer_stiffness=25.0,
+            closer_preload=5.0,
+            viscous=20.0,
+            hinge_side="right",
+        ),
+    ],
+    ids=["light", "stiff_closer", "preload_only", "mirrored"],
 )
-def test_a_pulled_door_follows_5_1_extended_with_its_closer_and_damping(
-    client, friction, stiffness, preload, damping
-):
+def test_a_pulled_door_follows_5_1_extended_with_its_closer_and_damping(client, params):
     """The sim's door against the ODE of issue 25 on its own: a constant pull opens it as
     J theta_dd = F r - M_f sgn(theta_d) - k (theta + theta_0) - c theta_d says, within 3 % of
-    the angle the ODE reaches at each of 0.25, 0.5 and 1 s."""
-    params = DoorParams(friction_moment=friction, closer_stiffness=stiffness,
-                        closer_preload=preload, viscous=damping)  # fmt: skip
+    the angle the ODE reaches at each of 0.25, 0.5 and 1 s. The mirrored door obeys the same
+    ODE: its closer closes it, not the other way."""
+    friction, preload = params.friction_moment, params.closer_preload
+    stiffness = params.closer_stiffness
     door = Door(client, params)
     # beats friction and the closer up to about 35 deg, so the door keeps moving for the second
     # and stays short of its stop

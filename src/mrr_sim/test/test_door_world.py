@@ -235,23 +235,75 @@ def test_cart_pose_and_drive(world):
         world.set_cart_velocity(5.0)
 
 
-def test_door_opens_with_the_arm_attached(frictionless):
-    """A constant pull from the arm (tau = J_b^T F_b on the tool) opens the door (5.1)."""
-    w = frictionless
+def test_the_mirrored_door_gets_the_reflected_placement_and_the_tool_on_its_knob():
+    """Issue 25's mirrored door (hinge on the right): the cart stands at the reflected App. B
+    placement (y = -r), the arm at the same App. B joint angles, and the tool is on the knob at
+    (0, -r, H) with the gripper axis into the door; the placement the demo gives (the waist
+    start reversed) keeps every joint within its limits, as the thesis door's does."""
+    from mrr_sim.scenario import DoorCase, cart_placement, knob_pose_in_base, start_posture
+
+    door = DoorParams(hinge_side="right")
+    w = World(WorldParams(door=door))
+    try:
+        assert w.cart_pose().y == pytest.approx(-KNOB_R)
+        position, R = w.tool_pose()
+        assert np.allclose(position, [0.0, -KNOB_R, KNOB_H], atol=1e-6)
+        assert np.allclose(R[:, 1], [-1.0, 0.0, 0.0], atol=1e-6)
+        assert w.knob_distance() < 1e-6
+    finally:
+        w.close()
+    assembly = mrr_description.get_assembly("thesis_arm")
+    distances = {}
+    for hinge_side in ("left", "right"):
+        case = DoorCase(hinge_side=hinge_side)
+        cart = cart_placement(case)
+        joints = start_posture(case)
+        w = World(WorldParams(door=DoorParams(hinge_side=hinge_side), cart=CartPose(*cart),
+                              joints=joints))  # fmt: skip
+        try:
+            distances[hinge_side] = w.knob_distance()
+            knob = knob_pose_in_base(cart, KNOB_R, KNOB_H, case.side)
+            base = np.eye(4)
+            c, s = math.cos(cart[2]), math.sin(cart[2])
+            base[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+            base[:2, 3] = cart[:2]
+            assert np.allclose((base @ knob)[:3, 3], w.door.knob_position(), atol=1e-6)
+            for name, value in joints.items():
+                info = assembly.joint(name)
+                assert info.lower <= value <= info.upper, (hinge_side, name)
+        finally:
+            w.close()
+    # the start posture is the App. B one turned at the waist: a few mm off, the same for both
+    assert distances["right"] == pytest.approx(distances["left"], abs=1e-6)
+    assert distances["left"] < 0.01
+    assert start_posture(DoorCase(hinge_side="right"))["waist"] == pytest.approx(
+        -start_posture(DoorCase())["waist"]
+    )
+
+
+@pytest.mark.parametrize("hinge_side", ["left", "right"])
+def test_door_opens_with_the_arm_attached(hinge_side):
+    """A constant pull from the arm (tau = J_b^T F_b on the tool) opens the door (5.1), the
+    mirrored one as well."""
+    w = World(WorldParams(joint_friction=False, wrist="identity",
+                          door=DoorParams(hinge_side=hinge_side)))  # fmt: skip
     model = pin.buildModelFromXML(mrr_description.load("thesis_arm"))
     data = model.createData()
     tool = model.getFrameId("tool")
     names = list(model.names)[1:]
-    w.grasp()
-    pull = np.array([0.0, -40.0, 0.0, 0.0, 0.0, 0.0])  # 40 N towards the cart, tool frame
-    for _ in range(1500):
-        q = np.array([w.joint_positions()[n] for n in names])
-        J = pin.computeFrameJacobian(model, data, q, tool, pin.ReferenceFrame.LOCAL)
-        tau = pin.computeGeneralizedGravity(model, data, q) + J.T @ pull
-        damping = -2.0 * np.array([w.joint_velocities()[n] for n in names])
-        w.set_motor_torques(dict(zip(names, tau + damping, strict=True)))
-        w.step()
-    assert w.door.angle > 2.0 * math.pi / 180.0  # 40 N * 0.8 m = 32 N*m > M_f = 18 N*m
+    try:
+        w.grasp()
+        pull = np.array([0.0, -40.0, 0.0, 0.0, 0.0, 0.0])  # 40 N towards the cart, tool frame
+        for _ in range(1500):
+            q = np.array([w.joint_positions()[n] for n in names])
+            J = pin.computeFrameJacobian(model, data, q, tool, pin.ReferenceFrame.LOCAL)
+            tau = pin.computeGeneralizedGravity(model, data, q) + J.T @ pull
+            damping = -2.0 * np.array([w.joint_velocities()[n] for n in names])
+            w.set_motor_torques(dict(zip(names, tau + damping, strict=True)))
+            w.step()
+        assert w.door.angle > 2.0 * math.pi / 180.0  # 40 N * 0.8 m = 32 N*m > M_f = 18 N*m
+    finally:
+        w.close()
 
 
 def test_snapshot_png(world):

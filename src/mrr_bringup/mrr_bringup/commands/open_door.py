@@ -109,9 +109,10 @@ def _sim_knob_pose(cli, timeout: float) -> list[float]:
             "no /sim in this domain to take the knob pose from (is `./mrr bringup` running?); "
             "on a real door give --knob-pose X Y Z QX QY QZ QW"
         )
-    names = ["door.knob_radius", "door.knob_height"]
+    names = ["door.knob_radius", "door.knob_height", "door.hinge_side"]
     reply = cli.call(client, GetParameters.Request(names=names), timeout)
-    radius, height = (float(v.double_value) for v in reply.values)
+    radius, height = (float(v.double_value) for v in reply.values[:2])
+    side = -1 if reply.values[2].string_value == "right" else 1
     poses: list[Any] = []
     cli.node.create_subscription(
         PoseStamped, "/sim/cart_pose", poses.append, qos_profile_sensor_data
@@ -122,7 +123,7 @@ def _sim_knob_pose(cli, timeout: float) -> list[float]:
             raise MrrError("no /sim/cart_pose within the timeout; is the sim running?")
         time.sleep(0.05)
     p, o = poses[-1].pose.position, poses[-1].pose.orientation
-    knob = knob_pose_in_base((p.x, p.y, yaw_of(o.x, o.y, o.z, o.w)), radius, height)
+    knob = knob_pose_in_base((p.x, p.y, yaw_of(o.x, o.y, o.z, o.w)), radius, height, side)
     q = pin.Quaternion(knob[:3, :3]).coeffs()  # x, y, z, w
     return [*(float(v) for v in knob[:3, 3]), *(float(v) for v in q)]
 
