@@ -90,10 +90,25 @@ def graph_for_run(
     bag_dir: Path,
     can_port: int,
     cart: tuple[float, float, float],
+    *,
+    work_dir: Path | None = None,
 ) -> list[ProcessSpec]:
-    """The graph of ``graph_file`` with this run's door, cart, CAN port and bag directory."""
+    """The graph of ``graph_file`` with this run's door, cart, CAN port and bag directory.
+
+    Args:
+        graph_file: the graph (``config/graph.yaml``).
+        run: the run.
+        bag_dir: its bag directory.
+        can_port: its CAN bus (udp_multicast) port.
+        cart: the cart's start pose (x m, y m, yaw rad).
+        work_dir: where a run's own params file goes (the mirrored door's, below).
+
+    Raises:
+        DemoError: a run that needs its own params file and has no ``work_dir``.
+    """
     out: list[ProcessSpec] = []
-    for spec in load_graph(graph_file):
+    for loaded in load_graph(graph_file):
+        spec = loaded
         extra: list[tuple[str, Any]] = []
         if spec.package == "mrr_sim" and spec.executable == "sim":
             extra += [
@@ -106,10 +121,21 @@ def graph_for_run(
                 ("cart.yaw", float(cart[2])),
                 ("arm.waist_start", run.door.waist_start),
             ]
-        elif spec.package == "mrr_arm_controller":
-            # the position baseline is told the hinge's side, as it is told the radius (+1:
-            # on the tool's +x side at the grasp, which the mirrored door's is)
-            extra += [("task.hinge_side", -run.door.side)]
+        elif spec.package == "mrr_arm_controller" and run.door.hinge_side != "left":
+            # The position baseline is told the hinge's side, as it is told the radius (+1: on
+            # the tool's +x side at the grasp, which the mirrored door's is). Not as a `-p`: a
+            # `-p` rule joins the `/**` section of the first params file that has one (the
+            # drivers'), and the supervisor's own `/mrr/supervisor` section, read later, wins
+            # over it. A params file of its own, after the others, wins.
+            if work_dir is None:
+                raise DemoError(f"run '{run.name}': the mirrored door needs a work directory")
+            work_dir.mkdir(parents=True, exist_ok=True)
+            path = work_dir / "supervisor_run.yaml"
+            path.write_text(
+                "/mrr/supervisor:\n  ros__parameters:\n"
+                f"    task:\n      hinge_side: {-run.door.side}\n"
+            )
+            spec = replace(spec, params_files=(*spec.params_files, path))
         elif spec.package == "mrr_bringup" and spec.executable == "recorder":
             extra += [("output", str(bag_dir)), ("recording", True)]
         out.append(replace(spec, parameters=(*spec.parameters, *extra)))
@@ -222,9 +248,9 @@ def run_case(
         if run.door.knob_height is not None
         else float(_sim_param(graph_file, "door.knob_height", 1.01))
     )
-    specs = graph_for_run(graph_file, run, bag_dir, _can_port(index), cart)
     log_dir = out_dir / "logs" / run.name
     log_dir.mkdir(parents=True, exist_ok=True)
+    specs = graph_for_run(graph_file, run, bag_dir, _can_port(index), cart, work_dir=log_dir)
     sink = log or (log_dir.parent / f"{run.name}.log").open("w")
     graph = Graph(specs, log_dir=log_dir, out=sink)
     evaluator: RunEvaluator | None = None

@@ -24,6 +24,7 @@ import json
 import math
 import statistics
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,12 @@ RANGES: dict[str, tuple[float, float]] = {
 }
 #: Strategies this stack has, in the order the table lists them.
 STRATEGIES = ("force", "multimode", "adaptive", "position")
+#: Failures in which the host, not the strategy, stopped a run: the supervisor's own cycle ran
+#: late (this 2-core machine stalls processes for 50-300 ms now and then), or a module fell
+#: silent while nothing in the run cut it (the sim's physics stalled). Each is the stack's
+#: safety answer, and says nothing about the strategy: such a run is tried once more, and
+#: ``doors.json`` keeps the first failure (``host_failure``).
+HOST_FAILURES = ("this process hung or stalled", "(module lost)")
 #: The hinge sides drawn: the thesis's door and the mirrored one.
 HINGE_SIDES = ("left", "right")
 #: The sweep's ceiling: the goal's pull_force, N.
@@ -165,6 +172,29 @@ def run_entry(
     return out
 
 
+def is_host_failure(entry: dict[str, Any]) -> bool:
+    """Whether a run's result says the host stopped it (:data:`HOST_FAILURES`)."""
+    message = str(entry.get("message") or "")
+    return not entry.get("success") and any(m in message for m in HOST_FAILURES)
+
+
+def _run(spec: Any, out_dir: Path, graph: Path, *, index: int, label: str, target_deg: float,
+         stream: Any) -> dict[str, Any]:  # fmt: skip
+    """One run in a fresh bring-up (:func:`mrr_bringup.demo.run_case`), with its progress bar."""
+    from mrr_bringup.demo import DemoError, run_case
+    from mrr_bringup.progress import DoorProgress
+
+    progress = DoorProgress(target_deg, label=label, stream=stream)
+    try:
+        entry, _ = run_case(spec, out_dir, graph, index=index, progress=progress)
+    except DemoError as exc:
+        entry = {"success": False, "message": f"the run failed: {exc}",
+                 "bag": str(out_dir / spec.name)}  # fmt: skip
+    finally:
+        progress.close()
+    return entry
+
+
 def _percentile(values: Sequence[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 1) if values else None
 
@@ -280,8 +310,7 @@ def run_benchmark(
     Returns:
         0 when every run within its ceiling succeeded, 1 otherwise.
     """
-    from mrr_bringup.demo import DemoError, RunSpec, default_graph, run_case
-    from mrr_bringup.progress import DoorProgress
+    from mrr_bringup.demo import RunSpec, default_graph
 
     if not 1.0 <= target_deg <= 90.0:
         raise BenchmarkError(f"--target-deg must be in 1..90, got {target_deg}")
@@ -304,20 +333,21 @@ def run_benchmark(
                 else 0.0,
             )
             label = f"[doors] {len(runs) + 1}/{total} {name} "
-            progress = DoorProgress(target_deg, label=label, stream=stream)
-            try:
-                entry, _ = run_case(spec, out_dir, graph, index=len(runs), progress=progress)
-            except DemoError as exc:
-                entry = {"success": False, "message": f"the run failed: {exc}",
-                         "bag": str(out_dir / name)}  # fmt: skip
-            finally:
-                progress.close()
+            where = {"index": len(runs), "label": label, "target_deg": target_deg, "stream": stream}
+            entry = _run(spec, out_dir, graph, **where)
+            first_failure = None
+            if is_host_failure(entry):
+                first_failure = entry.get("message")
+                echo(f"[doors] {name}: the host stopped it ({first_failure}); once more")
+                spec = replace(spec, name=f"{name}_again")
+                entry = _run(spec, out_dir, graph, **where)
             runs.append(
                 run_entry(
                     index, door, strategy, target_deg=target_deg, pull_force=pull_force,
                     entry=entry,
                 )
             )  # fmt: skip
+            runs[-1]["host_failure"] = first_failure
             verdict = "ok" if runs[-1]["success"] else f"failed: {runs[-1]['failure']}"
             echo(f"[doors] {name}: {verdict}")
     data = {"seed": seed, "count": count, "ranges": RANGES, "summary": summary(runs),

@@ -84,3 +84,15 @@ def test_records_the_table_and_the_plot(tmp_path):
     assert "(beyond)" in text and "pull ceiling" in text
     bench.plot(runs, tmp_path / "doors.png")
     assert (tmp_path / "doors.png").stat().st_size > 1000
+
+
+def test_a_run_the_host_stopped_is_told_from_one_the_strategy_lost():
+    """The supervisor's late-cycle abort and a module lost with nothing cut are the host's;
+    the ceiling, a stall of the door or a refused goal are the strategy's (no second try)."""
+    late = "supervisor cycle 52 ms after the last one (bound 50 ms): this process hung or stalled"
+    lost = "module 'waist' reported a fault, module lost (module lost): no state from node 1"
+    for message in (late, lost):
+        assert bench.is_host_failure({"success": False, "message": message})
+    for message in ("the door needs more than the pull ceiling: 45.0 N", "the door does not open"):
+        assert not bench.is_host_failure({"success": False, "message": message})
+    assert not bench.is_host_failure({"success": True, "message": late})

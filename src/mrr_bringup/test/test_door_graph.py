@@ -20,7 +20,7 @@ import pytest
 import rclpy
 import yaml
 from mrr_bringup.bringup import Graph, load_graph
-from mrr_bringup.demo import RunSpec, graph_for_run
+from mrr_bringup.demo import DemoError, RunSpec, graph_for_run
 from mrr_sim.scenario import WAIST_START_DEG, DoorCase, cart_placement, knob_pose_in_base
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -35,6 +35,35 @@ GRAPHS = {"thesis_arm": "graph.yaml", "thesis_arm_spherical": "graph_spherical.y
 def _params(path: Path) -> dict[str, dict]:
     data = yaml.safe_load(path.read_text())
     return {node: section["ros__parameters"] for node, section in data.items()}
+
+
+@pytest.mark.parametrize(("hinge_side", "expected"), [("left", -1), ("right", 1)])
+def test_the_position_baseline_is_told_the_mirrored_doors_hinge_side(
+    tmp_path: Path, hinge_side: str, expected: int
+) -> None:
+    """The hosted supervisor resolves its ``task.hinge_side`` from the arm controller's command
+    line as the controller hands it on (``hosted_node_args``): the mirrored door's run file,
+    after the supervisor's own params file, wins; the thesis door keeps the file's -1."""
+    from mrr_joint_driver.driver_container import hosted_node_args
+    from rclpy.node import Node
+
+    run = RunSpec("mirror_test", "position", DoorCase(hinge_side=hinge_side))
+    specs = graph_for_run(CONFIG / "graph.yaml", run, tmp_path / "bag", 7, (0.0, 0.0, 0.0),
+                          work_dir=tmp_path / "work")  # fmt: skip
+    (controller,) = [s for s in specs if s.executable == "arm_controller"]
+    args = hosted_node_args(controller.command("arm_controller"))
+    context = rclpy.context.Context()
+    rclpy.init(args=[], context=context)
+    try:
+        node = Node("supervisor", namespace="/mrr", context=context, cli_args=args,
+                    use_global_arguments=False)  # fmt: skip
+        assert node.declare_parameter("task.hinge_side", 0).value == expected
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    with pytest.raises(DemoError, match="work directory"):
+        graph_for_run(CONFIG / "graph.yaml", RunSpec("x", "position", DoorCase(hinge_side="right")),
+                      tmp_path / "bag2", 7, (0.0, 0.0, 0.0))  # fmt: skip
 
 
 #: What only the robot description says about a module.
