@@ -35,7 +35,10 @@ class StandIns:
 
         from mrr_msgs.action import OpenDoor
 
-        self.outcome = outcome
+        # "<outcome>_mirrored": the sim has the mirrored door (door.hinge_side right); without
+        # it the sim is one from before the mirrored door, which has no door.hinge_side
+        self.mirrored = outcome.endswith("_mirrored")
+        self.outcome = outcome.removesuffix("_mirrored")
         self.goals: list = []
         self.canceled = threading.Event()
         self.running = threading.Event()
@@ -44,6 +47,8 @@ class StandIns:
         self.sim = rclpy.create_node("sim", context=self.context)
         self.sim.declare_parameter("door.knob_radius", 0.9)
         self.sim.declare_parameter("door.knob_height", 1.05)
+        if self.mirrored:
+            self.sim.declare_parameter("door.hinge_side", "right")
         pose = PoseStamped()
         pose.header.frame_id = "world"
         pose.pose.position.x, pose.pose.position.y = CART[0], CART[1]
@@ -139,7 +144,7 @@ def _open_door(*args: str) -> subprocess.Popen:
         signal.signal(signal.SIGINT, previous)
 
 
-@pytest.mark.parametrize("stand_ins", ["succeed"], indirect=True)
+@pytest.mark.parametrize("stand_ins", ["succeed", "succeed_mirrored"], indirect=True)
 def test_open_door_sends_the_goal_and_shows_the_feedback(stand_ins) -> None:
     from mrr_sim.scenario import knob_pose_in_base
 
@@ -152,7 +157,7 @@ def test_open_door_sends_the_goal_and_shows_the_feedback(stand_ins) -> None:
     (goal,) = stand_ins.goals
     assert (goal.strategy, goal.pull_force, goal.active_joint) == ("multimode", 20.0, "elbow")
     assert goal.target_angle == pytest.approx(math.radians(10.0))
-    knob = knob_pose_in_base(CART, 0.9, 1.05)
+    knob = knob_pose_in_base(CART, 0.9, 1.05, -1 if stand_ins.mirrored else 1)
     p = goal.knob_pose.pose.position
     assert (p.x, p.y, p.z) == pytest.approx(tuple(knob[:3, 3]))
     assert goal.knob_pose.header.frame_id == "mrr_base"

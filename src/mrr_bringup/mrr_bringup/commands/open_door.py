@@ -109,10 +109,15 @@ def _sim_knob_pose(cli, timeout: float) -> list[float]:
             "no /sim in this domain to take the knob pose from (is `./mrr bringup` running?); "
             "on a real door give --knob-pose X Y Z QX QY QZ QW"
         )
-    names = ["door.knob_radius", "door.knob_height", "door.hinge_side"]
+    names = ["door.knob_radius", "door.knob_height"]
     reply = cli.call(client, GetParameters.Request(names=names), timeout)
-    radius, height = (float(v.double_value) for v in reply.values[:2])
-    side = -1 if reply.values[2].string_value == "right" else 1
+    if len(reply.values) != len(names):
+        raise MrrError("/sim does not have door.knob_radius and door.knob_height; give --knob-pose")
+    radius, height = (float(v.double_value) for v in reply.values)
+    # asked apart: a sim without the mirrored door answers an unknown name with no values
+    side_reply = cli.call(client, GetParameters.Request(names=["door.hinge_side"]), timeout)
+    mirrored = [v.string_value for v in side_reply.values] == ["right"]
+    side = -1 if mirrored else 1
     poses: list[Any] = []
     cli.node.create_subscription(
         PoseStamped, "/sim/cart_pose", poses.append, qos_profile_sensor_data
