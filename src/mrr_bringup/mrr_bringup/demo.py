@@ -46,6 +46,7 @@ from mrr_bringup.evaluation import (
     RunRecord,
     one_line,
     read_bag_series,
+    release_angle,
     run_entry,
 )
 from mrr_bringup.evaluator_node import RunEvaluator
@@ -358,8 +359,9 @@ def run_case(
             req = Snapshot.Request(path=str(snapshot.resolve()), width=960, height=720)
             shot = ev.snapshot.call_async(req)
             _wait(shot.done, 30.0, "the snapshot", lambda: None)
-        angle = ev.door_angle()
         record = ev.live_record()
+        released = release_angle(record)
+        angle = released if released is not None else ev.door_angle()
     finally:
         if fault is not None:
             fault.ended()

@@ -21,8 +21,9 @@ knob, in ``tool``; the pull is along -y of ``tool``):
   from the cumulative histogram in the sim's last /diagnostics of the run, in 0.1 ms bins (each
   figure is its bin's upper edge); null, with ``sensor_to_actuation_note`` saying why, when the
   bag holds none;
-* ``door_angle_deg``: the final true door angle; ``success`` needs the action to succeed and the
-  true angle to be within ``ANGLE_TOLERANCE_DEG`` of the target.
+* ``door_angle_deg``: the true door angle at the release (:func:`release_angle`; the final one
+  for a run that did not get there); ``success`` needs the action to succeed and that angle to
+  be within ``ANGLE_TOLERANCE_DEG`` of the target.
 
 The live part of a run's record (``/sim/door`` and the action feedback) comes from
 :class:`mrr_bringup.evaluator_node.RunEvaluator`; the commanded pull and the joint torques are
@@ -83,6 +84,21 @@ TRANSITION_WINDOW_S = 0.5
 #: The stages whose start is a transition of the contact: the pull's onsets (the first, and
 #: after each repositioning), each repositioning (PASSIVE and back) and the release.
 TRANSITION_STAGES = frozenset({"pull", "reposition", "release", "done"})
+
+
+def release_angle(record: RunRecord) -> float | None:
+    """The true door angle when the task let go of the knob, rad; None without a release.
+
+    The door sample at the task's stage change to ``release``: the arm still holds the knob
+    then, and the gripper opens after it. A door whose closer beats its friction swings shut
+    once let go, as a real one does, so its angle at the end of the run says nothing about
+    what the task reached (seed 1's door 29 read 18.5 deg at the end, 30 at the release).
+    """
+    start = next((t for t, stage in record.stage_changes if stage == "release"), None)
+    if start is None:
+        return None
+    before = [row for row in record.door if row[0] <= start]
+    return float(before[-1][1]) if before else None
 
 
 def contact_peaks(
@@ -310,7 +326,9 @@ def run_entry(
         record: what the evaluator saw, with the bag's series read in.
         result: the ``OpenDoor`` action's result; None when none came (its server died
             during the goal: the entry says so, and the result's figures are None).
-        angle: the final true door angle, rad (None: no ``/sim/door`` sample came).
+        angle: the true door angle the run reached, rad: at the release
+            (:func:`release_angle`), or the final one for a run that did not get there
+            (None: no ``/sim/door`` sample came).
         bag_dir: the run's bag directory.
         started: when the run began, ``time.monotonic()`` s.
         codes: the graph's exit codes.

@@ -194,3 +194,20 @@ def test_the_grasp_and_transition_peaks_come_from_their_windows():
         "grasp_peak_force_n": None,
         "transition_peak_force_n": None,
     }
+
+
+def test_the_angle_reached_is_the_doors_at_the_release_not_after_its_closer_shut_it():
+    """Seed 1's door 29 (a 24 N·m/rad closer against 6.4 N·m of friction): the task reached
+    30 deg and released; the door swung back to 18.5 deg by the end of the run. The angle
+    reached is the one at the stage change to release; without a release, there is none."""
+    from mrr_bringup.evaluation import release_angle
+
+    record = RunRecord()
+    record.stage_changes = [(0.0, "approach"), (5.0, "pull"), (20.0, "release"), (21.0, "done")]
+    record.door = [(t, math.radians(min(30.0, 2.0 * max(0.0, t - 5.0)) if t <= 20.0
+                                   else 30.0 - 11.5 * (t - 20.0)), 0.0, 0.0, 0.0, 0.0)
+                   for t in np.arange(0.0, 21.01, 0.01)]  # fmt: skip
+    assert math.degrees(record.door[-1][1]) == pytest.approx(18.5, abs=0.2)
+    assert math.degrees(release_angle(record)) == pytest.approx(30.0, abs=1e-6)
+    aborted = RunRecord(door=record.door[:900], stage_changes=[(5.0, "pull"), (9.0, "aborted")])
+    assert release_angle(aborted) is None
