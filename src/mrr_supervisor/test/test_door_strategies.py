@@ -16,7 +16,14 @@ from mrr_supervisor.door_strategies import (
     PullStrategy,
     strategy_class,
 )
-from mrr_supervisor.door_task import DoorGoal, DoorTask, Stage, Strategy, stage_modes
+from mrr_supervisor.door_task import (
+    DoorGoal,
+    DoorTask,
+    DoorTaskConfig,
+    Stage,
+    Strategy,
+    stage_modes,
+)
 from mrr_supervisor.exceptions import ConfigError, UnknownStrategy
 
 NAMES = ["waist", "shoulder", "elbow", "wrist_yaw", "wrist_pitch", "gripper_roll"]
@@ -79,21 +86,26 @@ def test_the_task_pulls_through_the_strategy_of_its_goal() -> None:
     assert task._strategy.active_joint == task.active_joint == "shoulder"
 
 
+def _adaptive_at_rest(goal: DoorGoal, config: DoorTaskConfig):
+    """An adaptive pull set up on the thesis arm at rest in a reaching posture, and its sample."""
+    import mrr_description
+    from mrr_supervisor.model import ArmModel
+
+    model = ArmModel(mrr_description.get_assembly("thesis_arm").urdf())
+    strategy = AdaptivePull(model, goal, config)
+    q = np.array([0.0, -1.0, 0.7, 0.0, 0.3, 0.0])
+    sample = model.evaluate(q)
+    strategy.begin(sample, 0.0, q)
+    return strategy, sample
+
+
 def test_the_adaptive_radial_loop_drives_the_measured_radial_force_to_zero() -> None:
     """The torque sensors read what is commanded plus a 5 N push across the tangent (say, the
     arm's unmodelled dynamics): the loop takes it out within its 1/k_r time constants, and the
     pull along the tangent stays the goal's force. The arm does not move, so the tangent
     estimate stays the door's normal at the grasp."""
-    import mrr_description
-    from mrr_supervisor.door_task import DoorTaskConfig
-    from mrr_supervisor.model import ArmModel
-
-    model = ArmModel(mrr_description.get_assembly("thesis_arm").urdf())
     config = DoorTaskConfig(force_ramp_time=0.0, adaptive_radial_gain=5.0)
-    strategy = AdaptivePull(model, DoorGoal(knob_pose=np.eye(4), pull_force=30.0), config)
-    q = np.array([0.0, -1.0, 0.7, 0.0, 0.3, 0.0])
-    sample = model.evaluate(q)
-    strategy.begin(sample, 0.0, q)
+    strategy, sample = _adaptive_at_rest(DoorGoal(knob_pose=np.eye(4), pull_force=30.0), config)
     R = sample.tool_pose[:3, :3]
     tangent = strategy.tangent.copy()
     radial = np.cross([0.0, 0.0, 1.0], tangent)
@@ -120,16 +132,9 @@ def test_the_adaptive_estimate_learns_only_from_motion_along_the_pull_and_turns_
     """A knob moving back against the pull teaches nothing; a 20 ms radial jerk of 0.3 m/s
     (the tool bouncing in the grip) turns the estimate by at most the rate limit times its
     length; a steady motion 10 deg off the estimate is learnt."""
-    import mrr_description
     from mrr_supervisor.door_strategies import ADAPTIVE_MAX_TURN_RATE
-    from mrr_supervisor.door_task import DoorTaskConfig
-    from mrr_supervisor.model import ArmModel
 
-    model = ArmModel(mrr_description.get_assembly("thesis_arm").urdf())
-    strategy = AdaptivePull(model, DoorGoal(knob_pose=np.eye(4)), DoorTaskConfig())
-    q = np.array([0.0, -1.0, 0.7, 0.0, 0.3, 0.0])
-    sample = model.evaluate(q)
-    strategy.begin(sample, 0.0, q)
+    strategy, sample = _adaptive_at_rest(DoorGoal(knob_pose=np.eye(4)), DoorTaskConfig())
     R = sample.tool_pose[:3, :3]
     start = strategy.tangent.copy()
     radial = np.cross([0.0, 0.0, 1.0], start)
